@@ -1,0 +1,92 @@
+"""Nonlinear disturbance observer, eq (7)-(10), read as SPEC R1-R2, and its
+discrete-time form for a sampled controller (SPEC R6).
+
+Continuous (R1, R2): xi = (x, y), p(xi) = L xi, l = L::
+
+    d_hat = z + L xi,   z' = -L z - L (L xi + g u)   =>   d_hat' = L (d - d_hat)
+
+Discrete, sample time dt, input u_k held over the step. Over one step the
+pose moves by Delta xi = G_k u_k + integral of d, where G_k = integral of
+g(theta(tau)) d tau is exact because theta' = w_k is constant::
+
+    G_k = dt sinc(w_k dt / 2) R(theta_k + w_k dt / 2) diag(1, r)
+
+so d_bar_k = (Delta xi - G_k u_k) / dt is the mean disturbance over the step.
+The observer is the exact discretisation of d_hat' = L (d - d_hat) with that
+mean held: d_hat_{k+1} = a d_hat_k + (1 - a) d_bar_k, a = exp(-L dt). Written
+in the NDOB form with beta = (1 - a) / dt::
+
+    d_hat_k = z_k + beta xi_k,   z_{k+1} = a d_hat_k - beta (xi_k + G_k u_k)
+
+It is stable for every L dt > 0 (0 < a < 1) and unbiased: a constant d gives
+d_bar = d, so d_hat -> d. (Forward Euler on z with g frozen at theta_k is
+biased by about (dt/2) g' u whenever w != 0.) beta -> L as dt -> 0.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from .plant import input_matrix
+
+#: Below this |w dt / 2| [rad], sinc is evaluated by its Taylor series
+#: (truncation error < 1e-21, well under double precision).
+SINC_SERIES_BELOW = 1e-3
+
+
+def estimate(z, xi, gain):
+    """d_hat = z + gain xi, eq (8) with p(xi) = gain xi."""
+    return z + gain * xi
+
+
+def z_rate(z, xi, theta, u, r, L):
+    """Observer internal state rate z' = -L z - L (L xi + g u), eq (9)."""
+    return -L * z - L * (L * xi + ca.mtimes(input_matrix(theta, r), u))
+
+
+def sinc(a):
+    """sin(a) / a, smooth and finite at a = 0."""
+    small = ca.fabs(a) < SINC_SERIES_BELOW
+    safe = ca.if_else(small, 1, a)
+    return ca.if_else(small, 1 - a**2 / 6 + a**4 / 120, ca.sin(safe) / safe)
+
+
+def step_input_matrix(theta, w, r, dt):
+    """G = integral over [0, dt] of g(theta + w tau) d tau, shape (2, 2), exact."""
+    half = 0.5 * w * dt
+    mid = theta + half
+    c, s = ca.cos(mid), ca.sin(mid)
+    scale = dt * sinc(half)
+    return scale * ca.vertcat(ca.horzcat(c, -r * s), ca.horzcat(s, r * c))
+
+
+def discrete_gains(L, dt):
+    """(a, beta) = (exp(-L dt), (1 - exp(-L dt)) / dt) of the discrete observer."""
+    a = ca.exp(-L * dt)
+    return a, (1 - a) / dt
+
+
+def discrete_update(z, xi, theta, u, r, L, dt):
+    """z_{k+1} of the discrete observer from sample k (pose, held input u_k)."""
+    a, beta = discrete_gains(L, dt)
+    d_hat = estimate(z, xi, beta)
+    return a * d_hat - beta * (xi + ca.mtimes(step_input_matrix(theta, u[1], r, dt), u))
+
+
+def ndob_rate_function() -> ca.Function:
+    """``ndob_rate(z[2], xi[2], theta, u[2], r, L) -> (z_dot[2], d_hat[2])``, eq (8)-(9)."""
+    z, xi, theta, u = ca.SX.sym("z", 2), ca.SX.sym("xi", 2), ca.SX.sym("theta"), ca.SX.sym("u", 2)
+    r, L = ca.SX.sym("r"), ca.SX.sym("L")
+    return ca.Function("ndob_rate", [z, xi, theta, u, r, L],
+                       [z_rate(z, xi, theta, u, r, L), estimate(z, xi, L)],
+                       ["z", "xi", "theta", "u", "r", "L"], ["z_dot", "d_hat"])
+
+
+def ndob_discrete_function() -> ca.Function:
+    """``ndob_discrete(z[2], xi[2], theta, u[2], r, L, dt) -> (z_next[2], d_hat[2])``."""
+    z, xi, theta, u = ca.SX.sym("z", 2), ca.SX.sym("xi", 2), ca.SX.sym("theta"), ca.SX.sym("u", 2)
+    r, L, dt = ca.SX.sym("r"), ca.SX.sym("L"), ca.SX.sym("dt")
+    _, beta = discrete_gains(L, dt)
+    return ca.Function("ndob_discrete", [z, xi, theta, u, r, L, dt],
+                       [discrete_update(z, xi, theta, u, r, L, dt), estimate(z, xi, beta)],
+                       ["z", "xi", "theta", "u", "r", "L", "dt"], ["z_next", "d_hat"])
