@@ -1,0 +1,30 @@
+# wmrgen: every target sets up what it needs (virtualenv, packages, generated C).
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+OUT ?= out
+
+.PHONY: all setup codegen sim test clean
+
+all: sim
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+codegen: $(STAMP)
+	$(PY) -m wmrgen codegen
+
+sim: codegen
+	$(PY) -m wmrgen sim --out $(OUT) scenarios
+
+test: codegen
+	$(PY) -m pytest --benchmark-skip -q
+
+clean:
+	rm -rf $(OUT) generated/*/ generated/.build-*

@@ -1,0 +1,97 @@
+"""The ``wmrgen`` command: ``codegen`` and ``sim``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .build import DEFAULT_BUILD_ROOT, BuildError
+from .codegen import CodegenError
+from .runtime import BACKENDS, ensure_build, load_library
+from .scenario import ScenarioError, load_scenario
+from .simulate import SimulationDiverged, simulate
+
+DEFAULT_OUT = Path("out")
+
+
+def _codegen(args) -> int:
+    build = ensure_build(Path(args.build_root), args.compiler)
+    action = "reused" if build.reused else "built"
+    print(f"{action} {build.library} (key {build.key}) in {build.seconds:.2f} s")
+    return 0
+
+
+def _describe(scenario) -> str:
+    c = scenario.controller
+    law = c.law + ("+ndob" if c.ndob else "")
+    return f"{scenario.time.control:<10} {law:<10} r={scenario.robot.r:g}"
+
+
+def _sim(args) -> int:
+    scenarios = [load_scenario(path) for path in _expand(args.scenarios)]
+    names = [s.name for s in scenarios]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise ScenarioError(f"two scenario files share the name {duplicates[0]!r}; "
+                            "their outputs would overwrite each other")
+    from .results import write_run  # after validation: nothing is written for a bad file
+    library = load_library(args.backend, Path(args.build_root), args.compiler)
+    width = max(len(n) for n in names)
+    for scenario in scenarios:
+        result = simulate(scenario, library)
+        directory = Path(args.out) / scenario.name
+        m = write_run(result, directory)
+        print(f"{scenario.name:<{width}}  {_describe(scenario)}  "
+              f"peak|v|={m['peak_abs_v']:7.3f} m/s  v0={m['v0']:6.3f}  "
+              f"final |e_D|={m['final_abs_e_D']:.2e} |e_L|={m['final_abs_e_L']:.2e} "
+              f"|e_th|={m['final_abs_e_theta']:.2e}  rms10={m['rms_pos_err_last10s']:.3e} m"
+              f"  -> {directory}")
+    return 0
+
+
+def _expand(paths: list[str]) -> list[Path]:
+    """Scenario files; a directory stands for the ``*.toml`` files in it."""
+    files = []
+    for name in paths:
+        path = Path(name)
+        if path.is_dir():
+            found = sorted(path.glob("*.toml"))
+            if not found:
+                raise ScenarioError(f"{path}: no *.toml scenario files in this directory")
+            files += found
+        else:
+            files.append(path)
+    return files
+
+
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(prog="wmrgen", description=__doc__)
+    commands = top.add_subparsers(dest="command", required=True)
+
+    def common(sub):
+        sub.add_argument("--build-root", default=str(DEFAULT_BUILD_ROOT),
+                         help="directory of cached builds (default: the project's generated/)")
+        sub.add_argument("--compiler", default=None, help="C compiler (default: cc, gcc or clang)")
+
+    codegen = commands.add_parser("codegen", help="generate the C and compile it (cached)")
+    common(codegen)
+    codegen.set_defaults(run=_codegen)
+
+    sim = commands.add_parser("sim", help="simulate scenario files and write out/<name>/")
+    sim.add_argument("scenarios", nargs="+", help="scenario .toml files or directories of them")
+    sim.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
+    sim.add_argument("--backend", choices=BACKENDS, default="compiled",
+                     help="compiled C (default) or CasADi's virtual machine")
+    common(sim)
+    sim.set_defaults(run=_sim)
+    return top
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (ScenarioError, SimulationDiverged, BuildError, CodegenError) as exc:
+        print(f"wmrgen: error: {exc}", file=sys.stderr)
+        return 2

@@ -1,0 +1,41 @@
+"""Scalar figures of merit of one run (written to ``metrics.json``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Window lengths [s] of the steady-state metrics.
+FINAL_WINDOW = 10.0
+OBSERVER_SETTLE = 10.0
+
+METRIC_DEFINITIONS = {
+    "peak_abs_v": "max |v| over the run [m/s]",
+    "peak_abs_w": "max |w| over the run [rad/s]",
+    "v0": "v at t = 0 [m/s]",
+    "w0": "w at t = 0 [rad/s]",
+    "final_abs_e_D": "|e_D| at t_end [m]",
+    "final_abs_e_L": "|e_L| at t_end [m]",
+    "final_abs_e_theta": "|e_theta| at t_end [rad]",
+    "rms_pos_err_last10s": "RMS of sqrt(e_D^2 + e_L^2) over t >= t_end - 10 s [m]",
+    "max_dhat_err_after10s": "max |d_hat - d| (Euclidean) over t >= 10 s [m/s]; null if the run is shorter",
+}
+
+
+def compute_metrics(signals: dict[str, np.ndarray]) -> dict[str, float | None]:
+    """The :data:`METRIC_DEFINITIONS` figures from named signal arrays."""
+    t = signals["t"]
+    position_error = np.hypot(signals["e_D"], signals["e_L"])
+    last = t >= t[-1] - FINAL_WINDOW - 1e-9 * max(1.0, t[-1])
+    settled = t >= OBSERVER_SETTLE - 1e-9 * OBSERVER_SETTLE
+    dhat_error = np.hypot(signals["d_hat_x"] - signals["d_x"], signals["d_hat_y"] - signals["d_y"])
+    return {
+        "peak_abs_v": float(np.max(np.abs(signals["v"]))),
+        "peak_abs_w": float(np.max(np.abs(signals["w"]))),
+        "v0": float(signals["v"][0]),
+        "w0": float(signals["w"][0]),
+        "final_abs_e_D": float(abs(signals["e_D"][-1])),
+        "final_abs_e_L": float(abs(signals["e_L"][-1])),
+        "final_abs_e_theta": float(abs(signals["e_theta"][-1])),
+        "rms_pos_err_last10s": float(np.sqrt(np.mean(position_error[last] ** 2))),
+        "max_dhat_err_after10s": float(np.max(dhat_error[settled])) if settled.any() else None,
+    }
