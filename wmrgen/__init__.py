@@ -8,16 +8,30 @@ Public surface::
     result.t, result.e_D, ...                   # arrays named like the CSV columns
     lib = wmrgen.load_library()
     lib.plant([0, 0, 0], [1, 0], 1.0, 1.0)      # any generated function
+
+Names are imported on first use, so that the plotting and report modules can
+be used without loading CasADi.
 """
 
-from .build import BuildError as BuildError, CompilerNotFound as CompilerNotFound
-from .metrics import compute_metrics as compute_metrics
-from .parameters import Scenario as Scenario
-from .runtime import Library as Library, load_library as load_library
-from .scenario import ScenarioError as ScenarioError, load_scenario as load_scenario
-from .simulate import (SimulationDiverged as SimulationDiverged,
-                       SimulationResult as SimulationResult, simulate as simulate)
+from importlib import import_module
 
-__all__ = ["BuildError", "CompilerNotFound", "Library", "Scenario", "ScenarioError",
-           "SimulationDiverged", "SimulationResult", "compute_metrics", "load_library",
-           "load_scenario", "simulate"]
+_EXPORTS = {
+    "BuildError": "build", "CompilerNotFound": "build",
+    "compute_metrics": "metrics",
+    "Scenario": "parameters",
+    "Library": "runtime", "load_library": "runtime",
+    "ScenarioError": "scenario", "load_scenario": "scenario",
+    "SimulationDiverged": "simulation", "SimulationResult": "simulation", "simulate": "simulation",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'wmrgen' has no attribute {name!r}")
+    return getattr(import_module(f".{module}", __name__), name)
+
+
+def __dir__():
+    return __all__

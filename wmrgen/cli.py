@@ -1,4 +1,4 @@
-"""The ``wmrgen`` command: ``codegen`` and ``sim``."""
+"""The ``wmrgen`` command: ``codegen``, ``sim`` and ``report``."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from .build import DEFAULT_BUILD_ROOT, BuildError
 from .codegen import CodegenError
 from .runtime import BACKENDS, ensure_build, load_library
 from .scenario import ScenarioError, load_scenario
-from .simulate import SimulationDiverged, simulate
+from .simulation import SimulationDiverged, simulate
 
 DEFAULT_OUT = Path("out")
 
@@ -47,6 +47,29 @@ def _sim(args) -> int:
               f"final |e_D|={m['final_abs_e_D']:.2e} |e_L|={m['final_abs_e_L']:.2e} "
               f"|e_th|={m['final_abs_e_theta']:.2e}  rms10={m['rms_pos_err_last10s']:.3e} m"
               f"  -> {directory}")
+    if _has_paper_runs(Path(args.out)):
+        _write_reproduction(Path(args.out))
+    return 0
+
+
+def _has_paper_runs(out: Path) -> bool:
+    from .plots import CIRCLE, CONVENTIONAL, STRAIGHT
+    return all((out / name / "trajectory.npz").is_file() for name in (STRAIGHT, CIRCLE, CONVENTIONAL))
+
+
+def _write_reproduction(out: Path) -> None:
+    from .report import write_reproduction
+    written = write_reproduction(out)
+    figures = sum(p.suffix == ".png" for p in written)
+    print(f"wrote {figures} figures to {out / 'figures'} and {out / 'report.md'}, {out / 'report.json'}")
+
+
+def _report(args) -> int:
+    out = Path(args.out)
+    if not _has_paper_runs(out):
+        raise ScenarioError(f"{out}: the report needs runs of straight_proposed, circle_proposed "
+                            "and circle_conventional; run `wmrgen sim` on scenarios/ first")
+    _write_reproduction(out)
     return 0
 
 
@@ -85,6 +108,10 @@ def parser() -> argparse.ArgumentParser:
                      help="compiled C (default) or CasADi's virtual machine")
     common(sim)
     sim.set_defaults(run=_sim)
+
+    report = commands.add_parser("report", help="figures and the claims report from saved runs")
+    report.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")
+    report.set_defaults(run=_report)
     return top
 
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from .metrics import compute_metrics
 from .parameters import SIGNAL_NAMES
-from .simulate import SimulationResult
+from .simulation import SimulationResult
 
 
 def _atomic_write(path: Path, data: bytes) -> None:

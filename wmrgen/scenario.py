@@ -46,9 +46,13 @@ def _convert(source: str, key: str, value, default):
     if isinstance(default, float):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             _fail(source, key, f"must be a number, got {value!r}")
-        if not math.isfinite(value):
-            _fail(source, key, f"must be finite, got {value!r}")
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number):
+            _fail(source, key, f"must be a finite double-precision number, got {value!r}")
+        return number
     if isinstance(default, str):
         if not isinstance(value, str):
             _fail(source, key, f"must be a string, got {value!r}")
@@ -76,7 +80,7 @@ def _path(source: str, table):
     if not isinstance(table, dict):
         _fail(source, "path", f"must be a table, got {table!r}")
     kind = table.get("kind", "circle")
-    if kind not in PATH_KINDS:
+    if not isinstance(kind, str) or kind not in PATH_KINDS:
         _fail(source, "path.kind", f"must be one of {', '.join(PATH_KINDS)}, got {kind!r}")
     cls = PATH_KINDS[kind]
     return _section(source, {k: v for k, v in table.items() if k != "kind"}, cls, "path", cls())
@@ -130,11 +134,11 @@ def check_runnable(scenario: Scenario, source: str | None = None) -> None:
     _positive(source, "time.t_end", time.t_end)
     _positive(source, "time.dt", time.dt)
     steps = time.t_end / time.dt
+    if not math.isfinite(steps) or steps > MAX_STEPS:
+        _fail(source, "time.dt", f"gives {steps:.3g} steps, more than {MAX_STEPS}")
     if abs(steps - round(steps)) > GRID_TOLERANCE * max(steps, 1.0):
         _fail(source, "time.dt", f"must divide time.t_end = {time.t_end} into whole steps, "
                                  f"got {time.dt}")
-    if round(steps) > MAX_STEPS:
-        _fail(source, "time.dt", f"gives {round(steps)} steps, more than {MAX_STEPS}")
     if time.control not in CONTROL_MODES:
         _fail(source, "time.control", f"must be one of {', '.join(CONTROL_MODES)}, "
                                       f"got {time.control!r}")

@@ -13,7 +13,7 @@ import wmrgen
 from wmrgen.metrics import METRIC_DEFINITIONS, compute_metrics
 from wmrgen.parameters import SIGNAL_NAMES, Gains, Scenario, TimeGrid
 from wmrgen.results import read_trajectory, write_run
-from wmrgen.simulate import chunk_plan
+from wmrgen.simulation import chunk_plan
 
 #: The compiled library against CasADi's VM on a whole run: same operations,
 #: double precision, 4000 steps of a contracting loop.
