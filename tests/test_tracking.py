@@ -11,7 +11,7 @@ import pytest
 from wmrgen.tracking import wrap_angle
 
 EXACT = 1e-12  # closed form evaluated in double precision
-TRIG = 1e-15  # sin(pi) = 1.2e-16 in double, times offsets of order 1
+WRAP = 1e-13  # range reduction of angles up to 100 rad costs ~100 ulps of pi
 CODEGEN = 1e-14  # compiled C vs CasADi VM: same graph, same operations
 
 PI = math.pi  # the double nearest pi; it is below the true pi, so -PI lies in (-pi, pi]
@@ -44,7 +44,7 @@ def test_kanayama_errors_for_simple_poses(library, pose, desired, expected):
 def test_heading_error_wrap(library, difference, wrapped):
     """theta = 0 so that theta_d - theta is exactly ``difference`` (no rounding at +-PI)."""
     e_theta = library.posture_error([0, 0, 0], [0, 0, difference])[2]
-    assert e_theta == pytest.approx(wrapped, abs=1e3 * TRIG)
+    assert e_theta == pytest.approx(wrapped, abs=WRAP)
 
 
 def test_wrap_range_and_angle_preserved(rng):
@@ -54,8 +54,8 @@ def test_wrap_range_and_angle_preserved(rng):
     angles = np.concatenate([rng.uniform(-50, 50, 200), [k * PI for k in range(-5, 6)]])
     wrapped = np.asarray(f.map(angles.size)(angles)).ravel()
     assert np.all(np.abs(wrapped) <= PI)
-    np.testing.assert_allclose(np.cos(wrapped), np.cos(angles), atol=1e3 * TRIG)
-    np.testing.assert_allclose(np.sin(wrapped), np.sin(angles), atol=1e3 * TRIG)
+    np.testing.assert_allclose(np.cos(wrapped), np.cos(angles), atol=WRAP)
+    np.testing.assert_allclose(np.sin(wrapped), np.sin(angles), atol=WRAP)
 
 
 def test_error_is_the_world_difference_rotated_into_the_robot_frame(library, rng):

@@ -115,8 +115,16 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
-    document.setdefault("name", path.stem)
+    if "name" not in document:
+        if not _valid_name(path.stem):
+            _fail(str(path), "name", f"missing, and the file name {path.stem!r} is not a valid "
+                                     "scenario name (letters, digits, '-', '_', '.'): add name = ...")
+        document["name"] = path.stem
     return parse_scenario(document, str(path))
+
+
+def _valid_name(name: str) -> bool:
+    return bool(name) and all(c.isalnum() or c in "-_." for c in name)
 
 
 def _positive(source, key, value, strict=True):
@@ -127,7 +135,7 @@ def _positive(source, key, value, strict=True):
 def check_runnable(scenario: Scenario, source: str | None = None) -> None:
     """Range checks shared by files and Scenarios built in Python."""
     source = source or f"scenario {scenario.name!r}"
-    if not scenario.name or not all(c.isalnum() or c in "-_." for c in scenario.name):
+    if not _valid_name(scenario.name):
         _fail(source, "name", f"must be non-empty letters, digits, '-', '_' or '.', got "
                               f"{scenario.name!r}")
     time = scenario.time

@@ -1,0 +1,159 @@
+"""NDOB eq (7)-(10) at the symbolic level: the continuous identity
+d_hat' = L (d - d_hat) by AD, and the discrete observer's ingredients (SPEC R6).
+Convergence on a simulated run is tested elsewhere."""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from wmrgen.observer import (SINC_SERIES_BELOW, discrete_gains, discrete_update, estimate,
+                             step_input_matrix, z_rate)
+from wmrgen.plant import input_matrix
+
+CANCEL = 1e-10  # terms like L^2 xi ~ 3e4 cancel in the identities: a few ulps of 3e4
+QUAD = 1e-14  # relative to dt: 40-node Gauss-Legendre is exact to rounding for |w dt| <= 5
+EPS = np.finfo(float).eps  # rounding of 1 - exp(-L dt), divided by dt in beta
+CODEGEN = 1e-13  # compiled C vs CasADi VM on values ~1e3: same graph, same operations
+N_POINTS = 8  # seeded random points per identity
+NODES, WEIGHTS = np.polynomial.legendre.leggauss(40)
+
+
+def numpy_g(theta, r):
+    return np.array([[np.cos(theta), -r * np.sin(theta)], [np.sin(theta), r * np.cos(theta)]])
+
+
+def quadrature_G(theta, w, r, dt):
+    """Integral over [0, dt] of g(theta + w tau) d tau by Gauss-Legendre."""
+    taus = 0.5 * dt * (NODES + 1)
+    return 0.5 * dt * sum(wq * numpy_g(theta + w * tau, r) for wq, tau in zip(WEIGHTS, taus))
+
+
+def random_points(rng, n=N_POINTS):
+    """Columns: z, xi, theta, u, r, L, d (sizes 2, 2, 1, 2, 1, 1, 2)."""
+    return dict(z=rng.uniform(-300, 300, (2, n)), xi=rng.uniform(-20, 20, (2, n)),
+                theta=rng.uniform(-math.pi, math.pi, (1, n)), u=rng.uniform(-3, 3, (2, n)),
+                r=rng.uniform(0, 2, (1, n)), L=rng.uniform(1, 40, (1, n)),
+                d=rng.uniform(-2, 2, (2, n)))
+
+
+def test_continuous_identity_by_ad(rng):
+    """Along xi' = g u + d, theta' = w, z' = z_rate: d/dt estimate = L (d - d_hat)."""
+    z, xi, theta, u = ca.SX.sym("z", 2), ca.SX.sym("xi", 2), ca.SX.sym("theta"), ca.SX.sym("u", 2)
+    r, L, d = ca.SX.sym("r"), ca.SX.sym("L"), ca.SX.sym("d", 2)
+    state = ca.vertcat(xi, theta, z)
+    state_rate = ca.vertcat(ca.mtimes(input_matrix(theta, r), u) + d, u[1],
+                            z_rate(z, xi, theta, u, r, L))
+    d_hat = estimate(z, xi, L)
+    residual = ca.jtimes(d_hat, state, state_rate) - L * (d - d_hat)
+    f = ca.Function("residual", [z, xi, theta, u, r, L, d], [residual])
+    p = random_points(rng)
+    values = np.asarray(f.map(N_POINTS)(p["z"], p["xi"], p["theta"], p["u"], p["r"], p["L"],
+                                        p["d"]))
+    np.testing.assert_allclose(values, 0.0, atol=CANCEL)
+
+
+def test_continuous_identity_is_symbolic_in_d():
+    """The residual does not depend on d at all: d_hat' - L (d - d_hat) has zero d-Jacobian."""
+    z, xi, theta, u = ca.SX.sym("z", 2), ca.SX.sym("xi", 2), ca.SX.sym("theta"), ca.SX.sym("u", 2)
+    r, L, d = ca.SX.sym("r"), ca.SX.sym("L"), ca.SX.sym("d", 2)
+    state = ca.vertcat(xi, theta, z)
+    state_rate = ca.vertcat(ca.mtimes(input_matrix(theta, r), u) + d, u[1],
+                            z_rate(z, xi, theta, u, r, L))
+    d_hat = estimate(z, xi, L)
+    d_hat_rate = ca.jtimes(d_hat, state, state_rate)
+    jac = ca.Function("j", [L], [ca.densify(ca.jacobian(d_hat_rate, d))])
+    np.testing.assert_allclose(np.asarray(jac(28.0)), 28.0 * np.eye(2), atol=0)
+
+
+def test_ndob_rate_function_is_eq8_eq9(library, rng):
+    z, xi, theta, u = rng.normal(size=2), rng.normal(size=2), 0.4, rng.normal(size=2)
+    r, L = 1.0, 28.0
+    z_dot, d_hat = library.ndob_rate(z, xi, theta, u, r, L)
+    np.testing.assert_allclose(d_hat, z + L * xi, atol=CANCEL)
+    np.testing.assert_allclose(z_dot, -L * z - L * (L * xi + numpy_g(theta, r) @ u), atol=CANCEL)
+    symbolic = [np.asarray(o).ravel() for o in library.symbolic("ndob_rate")(z, xi, theta, u, r, L)]
+    np.testing.assert_allclose(np.concatenate([z_dot, d_hat]), np.concatenate(symbolic),
+                               rtol=CODEGEN, atol=CODEGEN)
+
+
+#: w [rad/s] at which |w dt / 2| crosses to the sinc series branch, for dt = 0.01.
+THRESHOLD_W = 2 * SINC_SERIES_BELOW / 0.01
+
+
+@pytest.mark.parametrize("w", [0.0, 1e-12, -1e-7, 1e-3, 0.999 * THRESHOLD_W, 1.001 * THRESHOLD_W,
+                               -0.999 * THRESHOLD_W, 1.0, -3.0, 30.0, -250.0, 500.0])
+@pytest.mark.parametrize("r", [1.0, 0.0, 0.35])
+def test_step_input_matrix_is_the_integral_of_g(w, r):
+    theta_s, w_s, r_s, dt_s = ca.SX.sym("theta"), ca.SX.sym("w"), ca.SX.sym("r"), ca.SX.sym("dt")
+    f = ca.Function("G", [theta_s, w_s, r_s, dt_s], [step_input_matrix(theta_s, w_s, r_s, dt_s)])
+    theta, dt = 0.8, 0.01
+    np.testing.assert_allclose(np.asarray(f(theta, w, r, dt)), quadrature_G(theta, w, r, dt),
+                               rtol=0, atol=QUAD * dt)
+
+
+@pytest.mark.parametrize("dt", [1e-4, 0.01, 0.1])
+def test_step_input_matrix_for_other_steps(dt):
+    f = ca.Function("G", [], [step_input_matrix(-2.0, 7.0, 1.0, dt)])
+    np.testing.assert_allclose(np.asarray(f()["o0"]), quadrature_G(-2.0, 7.0, 1.0, dt),
+                               rtol=0, atol=QUAD * dt)
+
+
+def test_step_input_matrix_derivative_in_w_at_zero():
+    """d G / d w at w = 0 is the integral of tau g'(theta) = dt^2 / 2 g'(theta): finite
+    through the series branch."""
+    w = ca.SX.sym("w")
+    theta, r, dt = 0.8, 1.0, 0.01
+    jac = ca.Function("dG", [w], [ca.jacobian(ca.vec(step_input_matrix(theta, w, r, dt)), w)])
+    g_prime = np.array([[-math.sin(theta), -r * math.cos(theta)],
+                        [math.cos(theta), -r * math.sin(theta)]])
+    expected = (dt**2 / 2 * g_prime).ravel(order="F")
+    np.testing.assert_allclose(np.asarray(jac(0.0)).ravel(), expected, rtol=0, atol=QUAD * dt**2)
+
+
+@pytest.mark.parametrize("dt", [1e-2, 1e-3, 1e-4, 1e-5, 1e-6])
+@pytest.mark.parametrize("L", [1.0, 28.0])
+def test_discrete_gains_tend_to_L(L, dt):
+    """a = exp(-L dt) in (0, 1); 0 <= L - beta <= L^2 dt / 2 (alternating series), so beta -> L."""
+    a, beta = (float(v) for v in discrete_gains(L, dt))
+    assert 0 < a < 1
+    assert a == pytest.approx(math.exp(-L * dt), rel=EPS)
+    rounding = 4 * EPS / dt
+    assert -rounding <= L - beta <= L**2 * dt / 2 + rounding
+
+
+def test_discrete_gains_at_the_paper_step():
+    """L dt = 0.28: beta = (1 - e^-0.28) / 0.01 = 24.42..., below L = 28 (stable: 0 < a < 1)."""
+    a, beta = (float(v) for v in discrete_gains(28.0, 0.01))
+    assert beta == pytest.approx((1 - math.exp(-0.28)) / 0.01, rel=EPS)
+    assert a == pytest.approx(math.exp(-0.28), rel=EPS)
+
+
+def test_discrete_update_is_exact_for_a_held_disturbance(rng):
+    """With xi_{k+1} = xi_k + G u + dt d (d constant over the step):
+    d_hat_{k+1} = a d_hat_k + (1 - a) d, the exact discretisation of d_hat' = L (d - d_hat)."""
+    z, xi, theta, u = ca.SX.sym("z", 2), ca.SX.sym("xi", 2), ca.SX.sym("theta"), ca.SX.sym("u", 2)
+    r, L, d, dt = ca.SX.sym("r"), ca.SX.sym("L"), ca.SX.sym("d", 2), ca.SX.sym("dt")
+    a, beta = discrete_gains(L, dt)
+    xi_next = xi + ca.mtimes(step_input_matrix(theta, u[1], r, dt), u) + dt * d
+    d_hat_next = estimate(discrete_update(z, xi, theta, u, r, L, dt), xi_next, beta)
+    residual = d_hat_next - (a * estimate(z, xi, beta) + (1 - a) * d)
+    f = ca.Function("residual", [z, xi, theta, u, r, L, d, dt], [residual])
+    p = random_points(rng)
+    steps = rng.uniform(1e-3, 0.1, (1, N_POINTS))
+    values = np.asarray(f.map(N_POINTS)(p["z"], p["xi"], p["theta"], p["u"], p["r"], p["L"],
+                                        p["d"], steps))
+    np.testing.assert_allclose(values, 0.0, atol=CANCEL)
+
+
+@pytest.mark.parametrize("w", [0.0, 1e-9, 1.0])
+def test_ndob_discrete_compiled_matches_symbolic(library, w):
+    args = ([3.0, -2.0], [15.0, 13.0], 0.3, [2.0, w], 1.0, 28.0, 0.01)
+    compiled = np.concatenate(library.ndob_discrete(*args))
+    outputs = library.symbolic("ndob_discrete")(*args)
+    symbolic = np.concatenate([np.asarray(o).ravel() for o in outputs])
+    assert np.all(np.isfinite(compiled))
+    np.testing.assert_allclose(compiled, symbolic, rtol=CODEGEN, atol=CODEGEN)
