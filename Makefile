@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out
 
-.PHONY: all setup codegen sim test clean
+.PHONY: all setup codegen sim verify test clean
 
 all: sim
 
@@ -20,8 +20,13 @@ setup: $(STAMP)
 codegen: $(STAMP)
 	$(PY) -m wmrgen codegen
 
+# verify first: the report that sim writes takes claim C8 from out/verify.json
 sim: codegen
+	$(PY) -m wmrgen verify --out $(OUT) scenarios
 	$(PY) -m wmrgen sim --out $(OUT) scenarios
+
+verify: codegen
+	$(PY) -m wmrgen verify --report --out $(OUT) scenarios
 
 test: codegen
 	$(PY) -m pytest --benchmark-skip -q

@@ -1,4 +1,4 @@
-"""The ``wmrgen`` command: ``codegen``, ``sim`` and ``report``."""
+"""The ``wmrgen`` command: ``codegen``, ``sim``, ``report`` and ``verify``."""
 
 from __future__ import annotations
 
@@ -88,6 +88,37 @@ def _expand(paths: list[str]) -> list[Path]:
     return files
 
 
+def _parse_box(items: list[str]) -> dict:
+    box = {}
+    for item in items:
+        name, _, bounds = item.partition("=")
+        lo, sep, hi = bounds.partition(":")
+        try:
+            box[name] = (float(lo), float(hi))
+        except ValueError:
+            raise ScenarioError(f"--box {item!r}: expected NAME=LO:HI with numbers") from None
+        if not sep:
+            raise ScenarioError(f"--box {item!r}: expected NAME=LO:HI")
+    return box
+
+
+def _verify(args) -> int:
+    from .verify import table_header, verify, write_json
+
+    scenarios = [load_scenario(path) for path in _expand(args.scenarios)]
+    print(table_header())
+    try:
+        verdicts = verify(scenarios, seed=args.seed, box_override=_parse_box(args.box))
+    except ValueError as exc:
+        raise ScenarioError(f"verify: {exc}") from None
+    path = Path(args.out) / "verify.json"
+    write_json(verdicts, path)
+    print(f"wrote {path}")
+    if args.report and _has_paper_runs(Path(args.out)):
+        _write_reproduction(Path(args.out))
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="wmrgen", description=__doc__)
     commands = top.add_subparsers(dest="command", required=True)
@@ -112,6 +143,17 @@ def parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="figures and the claims report from saved runs")
     report.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")
     report.set_defaults(run=_report)
+
+    check = commands.add_parser("verify", help="check Theorem 1 (V_dot <= 0) per configuration")
+    check.add_argument("scenarios", nargs="*", default=["scenarios"],
+                       help="scenario files or directories (default: scenarios)")
+    check.add_argument("--out", default=str(DEFAULT_OUT), help="where verify.json goes (default: out)")
+    check.add_argument("--seed", type=int, default=0, help="seed of the counterexample search")
+    check.add_argument("--box", action="append", default=[], metavar="NAME=LO:HI",
+                       help="override one range of the box, e.g. --box e_D=-5:5 (repeatable)")
+    check.add_argument("--report", action="store_true",
+                       help="then refresh the reproduction report (its claim C8) from saved runs")
+    check.set_defaults(run=_verify)
     return top
 
 

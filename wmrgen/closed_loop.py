@@ -158,6 +158,14 @@ def closed_loop_function() -> ca.Function:
                        ["t", "X", "p"], ["X_dot"])
 
 
+def closed_loop_jacobian_function() -> ca.Function:
+    """``closed_loop_jacobian(t, X[5], p) -> A_cl[5x5]`` = d X_dot / d X (continuous loop)."""
+    t = ca.SX.sym("t")
+    X, _, p = _symbols()
+    jacobian = ca.densify(ca.jacobian(closed_loop_rhs(t, X, unpack(p)), X))
+    return ca.Function("closed_loop_jacobian", [t, X, p], [jacobian], ["t", "X", "p"], ["A_cl"])
+
+
 def control_function() -> ca.Function:
     """``control(t, pose[3], d_hat[2], p) -> (u[2], e[3], e_D_norm)``, eq (5)/(6) + (11)."""
     t, pose, d_hat = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("d_hat", 2)

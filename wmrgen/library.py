@@ -33,6 +33,7 @@ def library_functions() -> tuple[ca.Function, ...]:
         observer.ndob_discrete_function(),
         lyapunov.lyapunov_function(),
         closed_loop.closed_loop_function(),
+        closed_loop.closed_loop_jacobian_function(),
         closed_loop.control_function(),
     ]
     for mode in CONTROL_MODES:

@@ -1,0 +1,193 @@
+"""``wmrgen verify``: Theorem 1 checked per controller configuration.
+
+For each configuration the scenarios use (plus the theorem's own setting, the
+nominal unicycle, for both laws): the exact identity of V_dot against its
+closed form, a sign certificate on a box when the identity holds, and
+otherwise a certified counterexample. Writes ``out/verify.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .certificate import certify
+from .counterexample import Counterexample, search
+from .error_dynamics import GAINS, VARIABLES, Configuration, vdot_function
+from .identity import check_identity, closed_form_terms
+from .normaliser import normalise
+from .parameters import Scenario
+
+#: Each gain of the box spans its scenario value times [1 - GAIN_SPREAD, 1 + GAIN_SPREAD].
+GAIN_SPREAD = 0.2
+#: Default ranges of the non-gain variables: errors up to the paper's initial
+#: errors and beyond, headings all round, t >= 0, reference speeds of both paths.
+DEFAULT_RANGES = {
+    "e_D": (-20.0, 20.0), "e_L": (-20.0, 20.0), "e_theta": (-math.pi, math.pi),
+    "t": (0.0, 100.0), "v_r": (0.0, 3.0), "w_r": (-2.0, 2.0), "theta_d": (-math.pi, math.pi),
+    "d_hat_x": (-2.0, 2.0), "d_hat_y": (-2.0, 2.0),
+}
+
+
+def configuration_of(scenario: Scenario) -> Configuration:
+    return Configuration(law=scenario.controller.law, ndob=scenario.controller.ndob,
+                         r=scenario.robot.r, disturbance=scenario.disturbance.effective_scale != 0)
+
+
+def default_box(scenario: Scenario) -> dict[str, tuple[float, float]]:
+    """The box of a scenario: :data:`DEFAULT_RANGES` and its gains spread by GAIN_SPREAD."""
+    g, o, n = scenario.gains, scenario.observer, scenario.normaliser
+    values = {"k1": g.k1, "k2": g.k2, "k3": g.k3, "kD": g.kD, "kL": g.kL, "ktheta": g.ktheta,
+              "T": g.T, "E": n.E, "slope": n.slope, "cx": o.C[0], "cy": o.C[1]}
+    box = dict(DEFAULT_RANGES)
+    box.update({k: (v * (1 - GAIN_SPREAD), v * (1 + GAIN_SPREAD)) for k, v in values.items()})
+    return box
+
+
+def check_box(box: dict) -> None:
+    """Reject a box that leaves the model's domain (clear message, no NaN later)."""
+    missing = [n for n in VARIABLES + GAINS if n not in box]
+    if missing:
+        raise ValueError(f"the box lacks {', '.join(missing)}")
+    for name, (lo, hi) in box.items():
+        if not lo <= hi:
+            raise ValueError(f"box {name}: lower bound {lo} above upper bound {hi}")
+    for name in ("kL", "T", "E", "slope"):
+        if box[name][0] <= 0:
+            raise ValueError(f"box {name}: must stay > 0, got {box[name]}")
+    if box["t"][0] < 0:
+        raise ValueError(f"box t: must stay >= 0, got {box['t']}")
+    if box["E"][0] * box["slope"][0] < 2:
+        raise ValueError("box E, slope: E * slope must stay >= 2 (normaliser, SPEC R5)")
+
+
+@dataclass
+class Verdict:
+    config: Configuration
+    identity: str
+    remainder: str | None
+    certificate: str
+    certificate_steps: list[str]
+    box: dict
+    counterexample: Counterexample | None
+    terms: dict | None
+
+    def as_dict(self) -> dict:
+        ce = None
+        if self.counterexample is not None:
+            ce = {"point": self.counterexample.point, "vdot": self.counterexample.vdot,
+                  "vdot_interval": list(self.counterexample.vdot_interval), "terms": self.terms}
+        return {"config": self.config.as_dict(), "identity": self.identity,
+                "remainder": self.remainder, "certificate": self.certificate,
+                "certificate_steps": self.certificate_steps,
+                "box": {k: list(v) for k, v in self.box.items()}, "counterexample": ce}
+
+
+def explain_terms(config: Configuration, point: dict[str, float]) -> dict[str, float]:
+    """V_dot at ``point`` split into the closed form's terms and the remainder."""
+    sym = {n: ca.SX.sym(n) for n in VARIABLES + GAINS}
+    sym["n"] = normalise(sym["e_D"], sym["E"], sym["slope"])
+    terms = closed_form_terms(config.law, sym, ca)
+    inputs = [sym[n] for n in VARIABLES + GAINS]
+    values = ca.Function("terms", inputs, [c * f for c, _, f in terms])(*[point[n] for n in VARIABLES + GAINS])
+    values = values if isinstance(values, (list, tuple)) else [values]
+    explained = {f"closed form: {name}": float(v) for (_, name, _), v in zip(terms, values)}
+    total = float(vdot_function(config)(*[point[n] for n in VARIABLES + GAINS])[0])
+    explained["remainder (not in the closed form)"] = total - sum(explained.values())
+    return explained
+
+
+def verify_configuration(config: Configuration, box: dict, seed: int = 0) -> Verdict:
+    check_box(box)
+    identity = check_identity(config)
+    certificate = certify(config.law, box) if identity.proved else None
+    proved = certificate is not None and certificate.proved
+    steps = certificate.steps if certificate else ["the identity does not hold: no closed form to certify"]
+    counterexample, terms = None, None
+    if not proved:
+        counterexample = search(vdot_function(config), box, seed)
+        if counterexample is not None:
+            terms = explain_terms(config, counterexample.point)
+    return Verdict(config, "proved" if identity.proved else "remainder",
+                   None if identity.proved else str(identity.remainder),
+                   "proved" if proved else "failed", steps, box, counterexample, terms)
+
+
+def configurations(scenarios: list[Scenario]) -> list[tuple[Configuration, dict]]:
+    """Distinct configurations with their boxes; the nominal unicycle of both laws first."""
+    paper = Scenario()
+    found = {Configuration("bflbc"): default_box(paper), Configuration("bc"): default_box(paper)}
+    for scenario in scenarios:
+        found.setdefault(configuration_of(scenario), default_box(scenario))
+    return list(found.items())
+
+
+def verify(scenarios: list[Scenario], seed: int = 0, box_override: dict | None = None,
+           progress=print) -> list[Verdict]:
+    verdicts = []
+    for config, box in configurations(scenarios):
+        box = {**box, **(box_override or {})}
+        verdicts.append(verify_configuration(config, box, seed))
+        if progress:
+            progress(table_row(verdicts[-1]))
+    return verdicts
+
+
+def table_header() -> str:
+    return f"{'configuration':<32} {'identity':<10} {'certificate':<12} counterexample"
+
+
+def table_row(v: Verdict) -> str:
+    if v.counterexample is not None:
+        p = v.counterexample.point
+        where = ", ".join(f"{k}={p[k]:.3g}" for k in ("e_D", "e_L", "e_theta", "v_r", "w_r", "t"))
+        cell = f"V_dot = {v.counterexample.vdot:.4g} > 0 at {where}"
+    else:
+        cell = "none (proved on box)" if v.certificate == "proved" else "none found"
+    return f"{v.config.label:<32} {v.identity:<10} {v.certificate:<12} {cell}"
+
+
+def write_json(verdicts: list[Verdict], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps([v.as_dict() for v in verdicts], indent=2) + "\n")
+
+
+def observer_identity() -> bool:
+    """d_hat' == L (d - d_hat) exactly, on the sympy translation of the generated ndob_rate graph."""
+    import sympy as sp
+
+    from .graph_algebra import to_sympy
+    from .observer import ndob_rate_function
+    from .plant import input_matrix
+
+    z = sp.symbols("z_x z_y", real=True)
+    xi = sp.symbols("x y", real=True)
+    theta, r, L = sp.symbols("theta r L", real=True)
+    u = sp.symbols("v w", real=True)
+    d = sp.symbols("d_x d_y", real=True)
+    z_dot, d_hat = to_sympy(ndob_rate_function(), [list(z), list(xi), [theta], list(u), [r], [L]])
+    g_graph = ca.Function("g", [th := ca.SX.sym("th"), rr := ca.SX.sym("rr")],
+                          [ca.reshape(input_matrix(th, rr), 4, 1)])
+    (g_flat,) = to_sympy(g_graph, [[theta], [r]])
+    g = sp.Matrix(2, 2, g_flat).T  # column-major nonzeros
+    xi_dot = g * sp.Matrix(u) + sp.Matrix(d)
+    d_hat_m = sp.Matrix(d_hat)
+    rate = d_hat_m.jacobian(z) * sp.Matrix(z_dot) + d_hat_m.jacobian(xi) * xi_dot
+    difference = sp.simplify(rate - L * (sp.Matrix(d) - d_hat_m))
+    return difference == sp.zeros(2, 1)
+
+
+def estimation_error_bound(t: np.ndarray, d: np.ndarray, d_hat: np.ndarray, L: float):
+    """(error, bound) per component: |e(t)| <= exp(-L t) |e(0)| + (1 - exp(-L t)) max|d'| / L,
+    the bound of e' = -L e - d' (e = d_hat - d); d' by central differences."""
+    error = d_hat - d
+    rate = np.gradient(d, t, axis=0)
+    sup_rate = np.maximum.accumulate(np.abs(rate), axis=0)
+    decay = np.exp(-L * t)[:, None]
+    bound = decay * np.abs(error[0]) + (1 - decay) * sup_rate / L
+    return np.abs(error), bound
