@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out
 
-.PHONY: all setup codegen sim verify test clean
+.PHONY: all setup codegen sim verify gallery test clean
 
 all: sim
 
@@ -24,6 +24,10 @@ codegen: $(STAMP)
 sim: codegen
 	$(PY) -m wmrgen verify --out $(OUT) scenarios
 	$(PY) -m wmrgen sim --out $(OUT) scenarios
+
+# README figures (docs/*.png) and claims table, from the last `make sim`
+gallery: sim
+	$(PY) -m wmrgen gallery --out $(OUT)
 
 verify: codegen
 	$(PY) -m wmrgen verify --report --out $(OUT) scenarios

@@ -88,6 +88,19 @@ def _expand(paths: list[str]) -> list[Path]:
     return files
 
 
+def _gallery(args) -> int:
+    from .gallery import update_readme, write_gallery
+
+    out = Path(args.out)
+    try:
+        written = write_gallery(out, Path(args.docs))
+        update_readme(Path(args.readme), out / "report.json")
+    except (ValueError, FileNotFoundError) as exc:
+        raise ScenarioError(f"gallery: {exc}") from None
+    print(f"wrote {len(written)} figures to {args.docs} and the claims table to {args.readme}")
+    return 0
+
+
 def _parse_box(items: list[str]) -> dict:
     box = {}
     for item in items:
@@ -143,6 +156,12 @@ def parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="figures and the claims report from saved runs")
     report.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")
     report.set_defaults(run=_report)
+
+    gallery = commands.add_parser("gallery", help="README figures (docs/) and claims table from out/")
+    gallery.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")
+    gallery.add_argument("--docs", default="docs", help="where the PNGs go (default: docs)")
+    gallery.add_argument("--readme", default="README.md", help="README to update (default: README.md)")
+    gallery.set_defaults(run=_gallery)
 
     check = commands.add_parser("verify", help="check Theorem 1 (V_dot <= 0) per configuration")
     check.add_argument("scenarios", nargs="*", default=["scenarios"],

@@ -1,0 +1,556 @@
+"""The reproduction report, end to end on the real scenarios.
+
+Every file in scenarios/ is simulated on the compiled code and written with
+``write_run``; ``write_reproduction`` then makes the figures and reports. The
+tests recompute every claim's evidence from the saved ``trajectory.csv`` files
+(not through wmrgen.report or wmrgen.metrics), and check each verdict against
+the thresholds report.py exports.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import math
+import re
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import wmrgen.report as report
+from wmrgen import load_scenario, simulate
+from wmrgen.cli import main
+from wmrgen.parameters import SIGNAL_NAMES, TimeGrid
+from wmrgen.plots import CIRCLE, CONVENTIONAL, STRAIGHT
+from wmrgen.report import (ACCURATE_RMS, CLAIMED_PEAK_V, CONVERGED, NORMALISED_MATCH,
+                           TRACKING_FRACTION, ZERO_AT_START, write_reproduction)
+from wmrgen.results import write_run
+from wmrgen.verify import verify, write_json
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+SCENARIO_FILES = sorted(SCENARIO_DIR.glob("*.toml"))
+PAPER_RUNS = (STRAIGHT, CIRCLE, CONVENTIONAL)
+#: Ablations report.py quotes as evidence: they run the full 40 s like the paper's three.
+EVIDENCE_RUNS = ("straight_proposed_no_disturbance", "straight_proposed_c_identity",
+                 "circle_proposed_no_disturbance", "circle_bflbc_r0_no_disturbance")
+FULL_LENGTH = PAPER_RUNS + EVIDENCE_RUNS
+#: Horizon [s] of the other scenarios, where the point is only that they run.
+SHORT_T_END = 1.0
+CLAIM_IDS = [f"C{i}" for i in range(1, 9)]
+VERDICT_KINDS = ("holds only when", "does not hold", "holds", "not yet checked")  # longest first
+
+#: Evidence recomputed here vs report.json: same doubles (CSV written with %.17g
+#: round-trips exactly) through the same arithmetic, so only summation order and
+#: JSON's shortest repr can differ: a few ulp.
+EVIDENCE_RTOL = 1e-12
+#: Absolute floor for evidence that is itself ~0 (errors of 1e-13 m after convergence).
+EVIDENCE_ATOL = 1e-15
+#: Grid times are accumulated sums of dt = 0.01: a window edge such as t = 30 s may be
+#: off by ~1e-12 s; any slack far below dt / 2 selects the same grid points.
+WINDOW_SLACK = 1e-6
+#: Short runs end at SHORT_T_END up to the same accumulated rounding [s].
+TIME_ATOL = 1e-9
+#: The "last 10 s" of SPEC's steady-state metrics, and the observer's settling time [s].
+LAST_WINDOW = 10.0
+OBSERVER_SETTLE = 10.0
+
+
+# ------------------------------------------------------------------ the runs
+
+@pytest.fixture(scope="module")
+def reproduction(library, tmp_path_factory):
+    """(directory, paths written by write_reproduction) after running every scenario."""
+    out = tmp_path_factory.mktemp("reproduction")
+    for path in SCENARIO_FILES:
+        scenario = load_scenario(path)
+        if scenario.name not in FULL_LENGTH:
+            scenario = replace(scenario, time=replace(scenario.time, t_end=SHORT_T_END))
+        write_run(simulate(scenario, library), out / scenario.name)
+    return out, write_reproduction(out)
+
+
+@pytest.fixture(scope="module")
+def out(reproduction) -> Path:
+    return reproduction[0]
+
+
+@pytest.fixture(scope="module")
+def report_json(out) -> dict:
+    return json.loads((out / "report.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def claims(report_json) -> dict[str, dict]:
+    return {c["claim"]: c for c in report_json["claims"]}
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    header = path.read_text().split("\n", 1)[0].split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return dict(zip(header, data.T))
+
+
+@pytest.fixture(scope="module")
+def runs(out) -> dict[str, dict[str, np.ndarray]]:
+    """Every saved run, read back from its trajectory.csv."""
+    return {p.parent.name: read_csv(p) for p in sorted(out.glob("*/trajectory.csv"))}
+
+
+# ------------------------------------------------------------------ every scenario file
+
+def test_full_length_runs_are_exactly_the_scenarios_report_py_quotes():
+    quoted = set(re.findall(r'"([a-z0-9_]+)"', inspect.getsource(report)))
+    shipped = {p.stem for p in SCENARIO_FILES}
+    assert set(FULL_LENGTH) <= shipped
+    # every ablation report.py names runs the full 40 s, and none is run long for nothing
+    assert quoted & shipped == set(EVIDENCE_RUNS)
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.stem)
+def test_scenario_file_loads_runs_and_is_saved(path, out, runs):
+    scenario = load_scenario(path)
+    assert scenario.name == path.stem
+    t_end = scenario.time.t_end if scenario.name in FULL_LENGTH else SHORT_T_END
+    directory = out / scenario.name
+    for name in ("trajectory.csv", "trajectory.npz", "metrics.json"):
+        assert (directory / name).stat().st_size > 0
+    assert (directory / "trajectory.csv").read_text().split("\n", 1)[0] == ",".join(SIGNAL_NAMES)
+    csv = runs[scenario.name]
+    with np.load(directory / "trajectory.npz") as npz:
+        assert set(npz.files) == set(SIGNAL_NAMES)
+        for name in SIGNAL_NAMES:
+            np.testing.assert_array_equal(csv[name], npz[name], err_msg=name)  # %.17g is exact
+    t = csv["t"]
+    assert len(t) == round(t_end / scenario.time.dt) + 1
+    assert t[0] == 0.0 and math.isclose(t[-1], t_end, rel_tol=0, abs_tol=TIME_ATOL)
+    assert all(np.all(np.isfinite(csv[name])) for name in SIGNAL_NAMES)
+    metrics = json.loads((directory / "metrics.json").read_text())
+    assert metrics["peak_abs_v"] == pytest.approx(np.max(np.abs(csv["v"])), rel=EVIDENCE_RTOL)
+    assert metrics["v0"] == csv["v"][0] and metrics["w0"] == csv["w"][0]
+    assert metrics["final_abs_e_D"] == pytest.approx(abs(csv["e_D"][-1]), rel=EVIDENCE_RTOL,
+                                                     abs=EVIDENCE_ATOL)
+
+
+# ------------------------------------------------------------------ report.json structure
+
+def verdict_kind(verdict: str) -> str:
+    return next(kind for kind in VERDICT_KINDS if verdict.startswith(kind))
+
+
+def test_report_json_lists_the_eight_claims_in_order(report_json):
+    assert [c["claim"] for c in report_json["claims"]] == CLAIM_IDS
+    for c in report_json["claims"]:
+        assert {"claim", "verdict", "evidence", "figures"} <= set(c)
+        assert isinstance(c["verdict"], str) and isinstance(c["figures"], list)
+        assert isinstance(c["evidence"], dict)
+
+
+@pytest.mark.parametrize("claim", CLAIM_IDS)
+def test_verdict_vocabulary_and_evidence_are_numbers(claims, claim):
+    c = claims[claim]
+    allowed = VERDICT_KINDS if claim == "C8" else VERDICT_KINDS[:3]
+    assert any(c["verdict"].startswith(kind) for kind in allowed), c["verdict"]
+    for key, value in c["evidence"].items():
+        assert isinstance(key, str) and key
+        # no nulls: a run that never settles has `<run>.settled` = 0.0 and no settling time
+        assert isinstance(value, (int, float)) and not isinstance(value, bool), (key, value)
+        assert math.isfinite(value), (key, value)
+        if key.endswith(".settled"):
+            assert value in (0.0, 1.0), (key, value)
+            run = key[:-len(".settled")]
+            assert (f"{run}.settling_time_s" in c["evidence"]) == (value == 1.0), key
+        if key.endswith(".settling_time_s"):
+            assert c["evidence"][key[:-len(".settling_time_s")] + ".settled"] == 1.0, key
+
+
+def test_thresholds_in_report_json_are_the_exported_ones(report_json):
+    assert report_json["thresholds"] == {
+        "CONVERGED": CONVERGED, "ZERO_AT_START": ZERO_AT_START, "ACCURATE_RMS": ACCURATE_RMS,
+        "CLAIMED_PEAK_V": CLAIMED_PEAK_V,
+        "TRACKING_FRACTION": TRACKING_FRACTION, "NORMALISED_MATCH": NORMALISED_MATCH}
+
+
+def test_report_metrics_are_the_saved_metrics_of_every_run(report_json, out):
+    assert set(report_json["metrics"]) == {p.stem for p in SCENARIO_FILES}
+    for name, metrics in report_json["metrics"].items():
+        assert metrics == json.loads((out / name / "metrics.json").read_text()), name
+
+
+# ------------------------------------------------------------------ evidence, recomputed
+
+def last_window(run):
+    return run["t"] >= run["t"][-1] - LAST_WINDOW - WINDOW_SLACK
+
+
+def after_settling(run):
+    return run["t"] >= OBSERVER_SETTLE - WINDOW_SLACK
+
+
+def worst_error(run):
+    return np.maximum(np.maximum(np.abs(run["e_D"]), np.abs(run["e_L"])), np.abs(run["e_theta"]))
+
+
+def settling_time(run):
+    """First grid time from which all three errors stay below CONVERGED; None if never
+    (report.json then has `<run>.settled` = 0.0 and no settling time)."""
+    inside = worst_error(run) < CONVERGED
+    if not inside[-1]:
+        return None
+    k = len(inside)
+    while k > 0 and inside[k - 1]:
+        k -= 1
+    return float(run["t"][k])
+
+
+def tail_errors(name, run):
+    tail = last_window(run)
+    evidence = {f"{name}.max_abs_{k}_last10s": float(np.max(np.abs(run[k][tail])))
+                for k in ("e_D", "e_L", "e_theta")}
+    settled = settling_time(run)
+    evidence[f"{name}.settled"] = 0.0 if settled is None else 1.0
+    if settled is not None:
+        evidence[f"{name}.settling_time_s"] = settled
+    return evidence
+
+
+def converged(run):
+    return float(np.max(worst_error(run)[last_window(run)])) < CONVERGED
+
+
+def steepest_rate(run, key):
+    """(max |d signal/dt| over the grid steps, the grid time starting that step [s])."""
+    rates = np.abs(np.diff(run[key])) / np.diff(run["t"])
+    peak = np.max(rates)
+    return float(peak), float(run["t"][np.flatnonzero(rates == peak)[0]])
+
+
+def rms_position_error(run):
+    tail = last_window(run)
+    return float(np.sqrt(np.mean(run["e_D"][tail] ** 2 + run["e_L"][tail] ** 2)))
+
+
+def expect_c1(runs):
+    """Continuity and smoothness are by construction; only "zero at the start" decides."""
+    evidence, zero = {}, True
+    for name in (STRAIGHT, CIRCLE):
+        run = runs[name]
+        evidence.update({f"{name}.v0": run["v"][0], f"{name}.w0": run["w"][0],
+                         f"{name}.peak_abs_v": np.max(np.abs(run["v"])),
+                         f"{name}.peak_abs_w": np.max(np.abs(run["w"]))})
+        zero &= abs(run["v"][0]) < ZERO_AT_START and abs(run["w"][0]) < ZERO_AT_START
+        for key in ("v", "w"):
+            rate, t = steepest_rate(run, key)
+            evidence[f"{name}.max_abs_rate_{key}"] = rate
+            evidence[f"{name}.t_of_max_rate_{key}_s"] = t
+    return evidence, "holds" if zero else "does not hold"
+
+
+def expect_c2(runs):
+    names = (STRAIGHT, "straight_proposed_no_disturbance", "straight_proposed_c_identity")
+    evidence = {k: v for name in names for k, v in tail_errors(name, runs[name]).items()}
+    if converged(runs[STRAIGHT]):
+        return tail_errors(STRAIGHT, runs[STRAIGHT]), "holds"
+    if any(converged(runs[name]) for name in names[1:]):
+        return evidence, "holds only when"
+    return evidence, "does not hold"
+
+
+def expect_c3(runs):
+    proposed, conventional = rms_position_error(runs[CIRCLE]), rms_position_error(runs[CONVENTIONAL])
+    evidence = {f"{CIRCLE}.rms_pos_err_last10s": proposed,
+                f"{CONVENTIONAL}.rms_pos_err_last10s": conventional}
+    good = proposed < ACCURATE_RMS and proposed < conventional
+    return evidence, "holds" if good else "does not hold"
+
+
+def expect_c4(runs):
+    v, t = runs[CONVENTIONAL]["v"], runs[CONVENTIONAL]["t"]
+    peak = np.max(np.abs(v))
+    evidence = {f"{CONVENTIONAL}.peak_abs_v": peak, f"{CONVENTIONAL}.v0": v[0],
+                f"{CONVENTIONAL}.t_of_peak_v_s": t[np.flatnonzero(np.abs(v) == peak)[0]]}
+    return evidence, "holds" if peak > CLAIMED_PEAK_V else "does not hold"
+
+
+def expect_c5(runs):
+    run = runs[CIRCLE]
+    tail = last_window(run)
+    gap = np.max(np.abs(run["e_D_norm"] - run["e_D"])[tail])
+    evidence = {f"{CIRCLE}.max_abs_e_D_norm_minus_e_D_last10s": gap,
+                f"{CIRCLE}.max_abs_e_D_last10s": np.max(np.abs(run["e_D"][tail]))}
+    if gap >= NORMALISED_MATCH:
+        return evidence, "does not hold"
+    return evidence, "holds" if converged(run) else "holds only when"
+
+
+def expect_c6(runs):
+    paper = {**tail_errors(CIRCLE, runs[CIRCLE]), **tail_errors(CONVENTIONAL, runs[CONVENTIONAL])}
+    if converged(runs[CIRCLE]) and not converged(runs[CONVENTIONAL]):
+        return paper, "holds"
+    # only a failing verdict quotes the ablations that explain it
+    for name in ("circle_proposed_no_disturbance", "circle_bflbc_r0_no_disturbance"):
+        paper.update(tail_errors(name, runs[name]))
+    return paper, "does not hold"
+
+
+def expect_c7(runs):
+    run = runs[CIRCLE]
+    after = after_settling(run)
+    ex, ey = run["d_hat_x"] - run["d_x"], run["d_hat_y"] - run["d_y"]
+    error = np.sqrt(ex ** 2 + ey ** 2)[after]
+    peak = np.max(np.sqrt(run["d_x"] ** 2 + run["d_y"] ** 2)[after])
+    c, s = np.cos(run["theta"]), np.sin(run["theta"])
+    error_D, error_L = c * ex + s * ey, -s * ex + c * ey  # d_hat - d in the robot's D/L axes
+    evidence = {f"{CIRCLE}.max_dhat_err_after10s": np.max(error),
+                f"{CIRCLE}.peak_abs_d_after10s": peak,
+                f"{CIRCLE}.max_abs_err_D_after10s": np.max(np.abs(error_D[after])),
+                f"{CIRCLE}.max_abs_err_L_after10s": np.max(np.abs(error_L[after]))}
+    return evidence, "holds" if np.max(error) / peak < TRACKING_FRACTION else "does not hold"
+
+
+EXPECTED = {"C1": expect_c1, "C2": expect_c2, "C3": expect_c3, "C4": expect_c4,
+            "C5": expect_c5, "C6": expect_c6, "C7": expect_c7}
+
+
+@pytest.mark.parametrize("claim", sorted(EXPECTED))
+def test_evidence_recomputed_from_saved_trajectories(claims, runs, claim):
+    expected, _ = EXPECTED[claim](runs)
+    reported = claims[claim]["evidence"]
+    assert set(reported) == set(expected)
+    for key, value in expected.items():
+        assert math.isclose(reported[key], float(value), rel_tol=EVIDENCE_RTOL,
+                            abs_tol=EVIDENCE_ATOL), (key, reported[key], float(value))
+
+
+@pytest.mark.parametrize("claim", sorted(EXPECTED))
+def test_verdict_follows_the_exported_thresholds(claims, runs, claim):
+    _, kind = EXPECTED[claim](runs)
+    assert verdict_kind(claims[claim]["verdict"]) == kind, claims[claim]["verdict"]
+
+
+def test_c2_names_the_conditions_under_which_it_holds(claims, runs):
+    verdict = claims["C2"]["verdict"]
+    if verdict_kind(verdict) != "holds only when":
+        pytest.skip(f"C2 verdict is {verdict!r}")
+    for name, words in (("straight_proposed_no_disturbance", "disturbance is off"),
+                        ("straight_proposed_c_identity", "C = I")):
+        assert (words in verdict) == converged(runs[name]), (name, verdict)
+
+
+def test_c1_verdict_quotes_the_recomputed_numbers(claims, runs):
+    verdict, circle = claims["C1"]["verdict"], runs[CIRCLE]
+    rate, t = steepest_rate(circle, "w")
+    for quoted in (f"peak |v| = {np.max(np.abs(circle['v'])):.3g} m/s",
+                   f"peak |w| = {np.max(np.abs(circle['w'])):.3g} rad/s",
+                   f"|dw/dt| = {rate:.3g} rad/s^2 at t = {t:.3g} s"):
+        assert quoted in verdict, (quoted, verdict)
+    if verdict_kind(verdict) == "does not hold":
+        for name in (CIRCLE, STRAIGHT):
+            run = runs[name]
+            assert f"v(0) = {run['v'][0]:.3g} m/s, w(0) = {run['w'][0]:.3g} rad/s" in verdict, name
+
+
+def test_c5_verdict_quotes_the_recomputed_gap(claims, runs):
+    verdict, tail = claims["C5"]["verdict"], last_window(runs[CIRCLE])
+    gap = np.max(np.abs(runs[CIRCLE]["e_D_norm"] - runs[CIRCLE]["e_D"])[tail])
+    kind = verdict_kind(verdict)
+    quoted = {"holds": f"<= {gap:.2g} m", "holds only when": f"<= {gap:.2g} m",
+              "does not hold": f"reaches {gap:.3g} m"}[kind]
+    assert quoted in verdict, (quoted, verdict)
+    if kind == "holds only when":  # names how large e_D itself stays
+        assert f"e_D itself stays up to {np.max(np.abs(runs[CIRCLE]['e_D'][tail])):.3g} m" in verdict
+
+
+def test_c6_explains_the_offset_only_when_the_ablations_show_it(claims, runs):
+    verdict = claims["C6"]["verdict"]
+    if verdict_kind(verdict) != "does not hold":
+        pytest.skip(f"C6 verdict is {verdict!r}")
+    explained = (not converged(runs[CIRCLE])
+                 and not converged(runs["circle_proposed_no_disturbance"])
+                 and converged(runs["circle_bflbc_r0_no_disturbance"]))
+    assert ("-r w e_L" in verdict) == explained, verdict
+
+
+def test_c4_verdict_quotes_the_recomputed_peak(claims, runs):
+    peak = float(np.max(np.abs(runs[CONVENTIONAL]["v"])))
+    assert f"{peak:.4g} m/s" in claims["C4"]["verdict"]
+
+
+def test_c8_is_not_yet_checked_without_verify_json(claims, out):
+    assert not (out / "verify.json").exists()
+    assert verdict_kind(claims["C8"]["verdict"]) == "not yet checked"
+    assert claims["C8"]["figures"] == []
+
+
+#: The keys of one row of out/verify.json (wmrgen.verify.Verdict.as_dict), and of its
+#: config and counterexample; the real-verify test below checks them against the real rows.
+ROW_KEYS = {"config", "identity", "remainder", "certificate", "certificate_steps", "box",
+            "counterexample"}
+CONFIG_KEYS = {"law", "ndob", "r", "disturbance", "label"}
+COUNTEREXAMPLE_KEYS = {"point", "vdot", "vdot_interval", "terms"}
+#: The labels of the configurations the paper's circle scenario makes `wmrgen verify` check.
+NOMINAL_BFLBC, NOMINAL_BC, PAPER_CONFIG = (
+    "bflbc r=0 nominal", "bc r=0 nominal", "bflbc+ndob r=1 disturbed")
+
+
+def _row(label, certificate, counterexample=True):
+    """A verify.json row for ``label`` ("<law>[+ndob] r=<r> nominal|disturbed")."""
+    law_ndob, r, disturbance = label.split()
+    config = {"law": law_ndob.split("+")[0], "ndob": law_ndob.endswith("+ndob"),
+              "r": float(r.removeprefix("r=")),
+              "disturbance": "paper" if disturbance == "disturbed" else "none", "label": label}
+    ce = None
+    if certificate != "proved" and counterexample:
+        point = {"e_D": 20.0, "e_L": -20.0, "e_theta": -3.14, "v_r": 0.0, "w_r": 2.0, "t": 0.0}
+        ce = {"point": point, "vdot": 0.25, "vdot_interval": [0.2499, 0.2501],
+              "terms": {"closed form: e_D term": -0.5, "remainder (not in the closed form)": 0.75}}
+    return {"config": config, "identity": "proved" if not config["ndob"] else "remainder",
+            "remainder": None if not config["ndob"] else "cx*d_hat_x*e_D",
+            "certificate": certificate, "certificate_steps": ["coefficient <= 0 on the box"],
+            "box": {"e_D": [-20.0, 20.0], "e_L": [-20.0, 20.0]}, "counterexample": ce}
+
+
+@pytest.mark.parametrize("rows, kind", [
+    (None, "not yet checked"), ([], "not yet checked"),
+    ([_row(PAPER_CONFIG, "proved"), _row(NOMINAL_BFLBC, "proved")], "holds"),
+    ([_row(PAPER_CONFIG, "failed"), _row(NOMINAL_BFLBC, "proved")], "holds only when"),
+    ([_row(PAPER_CONFIG, "failed", counterexample=False), _row(NOMINAL_BFLBC, "proved")],
+     "holds only when"),
+    ([_row(PAPER_CONFIG, "failed"), _row(NOMINAL_BFLBC, "failed")], "does not hold"),
+], ids=["missing", "empty", "all-proved", "some-proved", "some-proved-no-counterexample",
+        "none-proved"])
+def test_c8_verdict_from_verify_rows(rows, kind):
+    verdict, evidence = report.claim_c8(rows)
+    assert verdict_kind(verdict) == kind, verdict
+    if not rows:
+        assert evidence == {}
+        return
+    proved = [r["config"]["label"] for r in rows if r["certificate"] == "proved"]
+    assert evidence["configurations_checked"] == len(rows)
+    assert evidence["configurations_proved"] == len(proved)
+    # one counterexample value per failed row that has one, and nothing else
+    expected = {f"vdot_counterexample[{r['config']['label']}]": r["counterexample"]["vdot"]
+                for r in rows if r["certificate"] != "proved" and r["counterexample"]}
+    assert {k: v for k, v in evidence.items() if k.startswith("vdot_")} == expected
+    if kind == "holds only when":
+        assert NOMINAL_BFLBC in verdict and PAPER_CONFIG in verdict.split("counterexamples for")[1]
+
+
+def test_c8_from_the_real_verify_of_the_paper_circle(reproduction, tmp_path):
+    """`wmrgen verify` on the paper's circle, written into a copy of the run directory:
+    the nominal unicycle BFLBC (Theorem 1's own setting) is proved, the paper's
+    simulated configuration has certified counterexamples."""
+    out, written = reproduction
+    run_dir = tmp_path / "runs"
+    shutil.copytree(out, run_dir, ignore=shutil.ignore_patterns("figures", "report.*"))
+    verdicts = verify([load_scenario(SCENARIO_DIR / f"{CIRCLE}.toml")], progress=None)
+    write_json(verdicts, run_dir / "verify.json")
+    rows = json.loads((run_dir / "verify.json").read_text())
+    # the synthetic rows above have the real rows' shape
+    for row in rows:
+        assert set(row) == ROW_KEYS and set(row["config"]) == CONFIG_KEYS
+        assert row["counterexample"] is None or set(row["counterexample"]) == COUNTEREXAMPLE_KEYS
+    by_label = {row["config"]["label"]: row for row in rows}
+    assert set(by_label) == {NOMINAL_BFLBC, NOMINAL_BC, PAPER_CONFIG}
+    assert by_label[NOMINAL_BFLBC]["certificate"] == "proved"
+    paper = by_label[PAPER_CONFIG]
+    assert paper["certificate"] != "proved" and paper["counterexample"]["vdot_interval"][0] > 0
+
+    again = write_reproduction(run_dir)
+    assert {p.name for p in again} == {p.name for p in written}
+    c8 = {c["claim"]: c for c in json.loads((run_dir / "report.json").read_text())["claims"]}["C8"]
+    verdict = c8["verdict"]
+    assert verdict.startswith("holds only when"), verdict
+    proved_part, _, failed_part = verdict.partition("certified counterexamples for")
+    assert NOMINAL_BFLBC in proved_part and PAPER_CONFIG not in proved_part, verdict
+    assert PAPER_CONFIG in failed_part, verdict
+    assert c8["evidence"]["configurations_checked"] == len(rows)
+    assert c8["evidence"]["configurations_proved"] == sum(r["certificate"] == "proved" for r in rows)
+    assert c8["evidence"][f"vdot_counterexample[{PAPER_CONFIG}]"] == paper["counterexample"]["vdot"]
+    assert c8["evidence"][f"vdot_counterexample[{PAPER_CONFIG}]"] > 0
+
+
+# ------------------------------------------------------------------ figures and report.md
+
+def test_write_reproduction_writes_every_paper_figure(reproduction):
+    out, written = reproduction
+    stems = {"fig02_straight_control", "fig03_straight_errors", "fig04_circle_proposed_trajectory",
+             "fig05_circle_conventional_trajectory", "fig06_circle_proposed_control",
+             "fig07_circle_conventional_control", "fig08_circle_proposed_errors",
+             "fig09_circle_conventional_errors", "fig10_ndob_D", "fig11_ndob_L",
+             "comparison_circle"}
+    expected = {out / "figures" / (s + x) for s in stems for x in (".png", ".svg")}
+    assert {p.name for p in (out / "figures").iterdir()} == {p.name for p in expected}
+    assert set(written) == expected | {out / "report.md", out / "report.json"}
+    assert all(p.stat().st_size > 0 for p in written)
+
+
+@pytest.mark.parametrize("claim", CLAIM_IDS)
+def test_claim_figures_exist_and_match_its_statement(claims, out, claim):
+    c = claims[claim]
+    for name in c["figures"]:
+        assert (out / "figures" / name).stat().st_size > 0, name
+    # the paper's figure numbers in the statement, e.g. "(figs 2, 6)", each have a file
+    numbers = {int(n) for group in re.findall(r"figs? ([\d, ]+)", c.get("statement", ""))
+               for n in re.findall(r"\d+", group)}
+    listed = {int(m) for name in c["figures"] for m in re.findall(r"^fig(\d\d)_", name)}
+    assert numbers == listed, (c.get("statement"), c["figures"])
+
+
+def test_report_md_has_one_claims_table_row_per_claim(out, claims):
+    lines = (out / "report.md").read_text().splitlines()
+    assert "| claim | verdict | figures |" in lines
+    rows = [line for line in lines if re.match(r"^\| C\d+ \|", line)]
+    assert [re.match(r"^\| (C\d+) \|", row).group(1) for row in rows] == CLAIM_IDS
+    for row in rows:
+        cells = [cell.strip().replace("\\|", "|") for cell in re.split(r"(?<!\\)\|", row)[1:-1]]
+        assert len(cells) == 3, row
+        claim, verdict, figures = cells
+        assert verdict == claims[claim]["verdict"]
+        assert figures == ", ".join(claims[claim]["figures"])
+
+
+# ------------------------------------------------------------------ missing runs
+
+def test_cli_report_without_runs_is_a_clear_error(tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["report", "--out", str(empty)]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.startswith("wmrgen: error:") and "Traceback" not in captured.err
+    assert all(name in captured.err for name in PAPER_RUNS) and "wmrgen sim" in captured.err
+    assert list(empty.iterdir()) == []  # nothing written
+
+
+def test_cli_report_with_a_paper_run_missing_is_a_clear_error(out, tmp_path, capsys):
+    partial = tmp_path / "partial"
+    for name in (STRAIGHT, CIRCLE):
+        (partial / name).mkdir(parents=True)
+        (partial / name / "trajectory.npz").write_bytes((out / name / "trajectory.npz").read_bytes())
+    assert main(["report", "--out", str(partial)]) == 2
+    err = capsys.readouterr().err
+    assert "circle_conventional" in err and "Traceback" not in err
+    assert not (partial / "report.json").exists() and not (partial / "figures").exists()
+
+
+def _contents(directory: Path) -> set[Path]:
+    return {p.relative_to(directory) for p in directory.rglob("*")}
+
+
+def test_write_reproduction_with_a_paper_run_missing_writes_nothing(out, tmp_path):
+    partial = tmp_path / "partial"
+    for name in (STRAIGHT, CIRCLE):
+        (partial / name).mkdir(parents=True)
+        (partial / name / "trajectory.npz").write_bytes((out / name / "trajectory.npz").read_bytes())
+    before = _contents(partial)
+    with pytest.raises(ValueError, match="missing runs: circle_conventional$"):
+        write_reproduction(partial)
+    assert _contents(partial) == before  # no figures, no report: it raised before writing
+
+
+def test_write_reproduction_without_paper_runs_names_them(tmp_path):
+    with pytest.raises(ValueError, match="straight_proposed.*circle_proposed.*circle_conventional"):
+        write_reproduction(tmp_path)
+    assert list(tmp_path.iterdir()) == []
