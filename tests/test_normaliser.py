@@ -168,3 +168,20 @@ def test_compiled_matches_symbolic(library):
     symbolic = on_grid(library.symbolic("normaliser"), grid, 1.0, 4.0)[0]
     compiled = np.array([library.normaliser(e, 1.0, 4.0) for e in grid])
     np.testing.assert_allclose(compiled, symbolic, rtol=CODEGEN, atol=CODEGEN)
+
+
+#: normalise() drops the denominator N + Z + P = 1; the two agree to rounding.
+AVERAGE_ATOL = 1e-15
+
+
+@pytest.mark.parametrize("E, slope", [(1.0, 4.0), (2.5, 3.0), (1.0, 2.0)])
+def test_normalise_is_the_weighted_average(E, slope):
+    import casadi as ca
+
+    from wmrgen.normaliser import normalise, weighted_average
+
+    e = ca.SX.sym("e")
+    both = ca.Function("both", [e], [normalise(e, E, slope), weighted_average(e, E, slope)])
+    grid = np.linspace(-50 * E, 50 * E, 2001)
+    n, average = (np.array(v).ravel() for v in both.map(grid.size)(grid))
+    np.testing.assert_allclose(n, average, rtol=0, atol=AVERAGE_ATOL * E)

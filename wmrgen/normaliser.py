@@ -41,10 +41,18 @@ def memberships(e, E, slope):
     return negative, zero, positive
 
 
-def normalise(e, E, slope):
-    """Normalised error n(e) [m]: weighted average of consequents -E, 0, +E."""
+def weighted_average(e, E, slope):
+    """Defuzzification written out: (-E N + 0 Z + E P) / (N + Z + P)."""
     negative, zero, positive = memberships(e, E, slope)
     return (-E * negative + 0 * zero + E * positive) / (negative + zero + positive)
+
+
+def normalise(e, E, slope):
+    """Normalised error n(e) [m] = E (P - N): the weighted average, whose
+    denominator N + Z + P is 1 identically (sigma(x) + sigma(-x) = 1), so the
+    generated code spends no third tanh and no division on it."""
+    negative, _, positive = memberships(e, E, slope)
+    return E * (positive - negative)
 
 
 def normaliser_function() -> ca.Function:
