@@ -43,9 +43,13 @@ def _interval(lo, hi):
 
 def prove_sign(function: ca.Function, box: Box, sign: str) -> IntervalProof:
     """Prove output 0 of ``function`` (scalar inputs named as in ``box``) is
-    ``"<=0"``, ``">0"`` or ``">=0"`` on the box, by bisection on the widest side."""
+    ``"<=0"``, ``">0"`` or ``">=0"`` on the box, by bisection on the widest side.
+
+    A box that is violated everywhere ends the search; boxes too small to split
+    are set aside, and the search goes on in case another box is violated.
+    """
     names = function.name_in()
-    stack, examined = [dict(box)], 0
+    stack, examined, undecided = [dict(box)], 0, None
     while stack:
         current = stack.pop()
         examined += 1
@@ -53,18 +57,19 @@ def prove_sign(function: ca.Function, box: Box, sign: str) -> IntervalProof:
             return IntervalProof(False, examined, f"undecided after {MAX_BOXES} boxes")
         (value,) = to_interval(function, [[_interval(*current[n])] for n in names])[0]
         lo, hi = value.a, value.b
-        ok = {"<=0": hi <= 0, ">0": lo > 0, ">=0": lo >= 0}[sign]
-        if ok:
+        if {"<=0": hi <= 0, ">0": lo > 0, ">=0": lo >= 0}[sign]:
             continue
-        violated = {"<=0": lo > 0, ">0": hi <= 0, ">=0": hi < 0}[sign]
-        if violated:
+        if {"<=0": lo > 0, ">0": hi <= 0, ">=0": hi < 0}[sign]:
             return IntervalProof(False, examined, f"violated on {current}")
         widest = max(names, key=lambda n: current[n][1] - current[n][0])
         a, b = current[widest]
         if b - a <= 1e-12 * max(1.0, abs(a)):
-            return IntervalProof(False, examined, f"cannot decide at {current}")
+            undecided = undecided or current
+            continue
         middle = 0.5 * (a + b)
         stack += [{**current, widest: (a, middle)}, {**current, widest: (middle, b)}]
+    if undecided is not None:
+        return IntervalProof(False, examined, f"cannot decide at {undecided}")
     return IntervalProof(True, examined)
 
 

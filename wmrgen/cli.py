@@ -106,12 +106,12 @@ def _parse_box(items: list[str]) -> dict:
     for item in items:
         name, _, bounds = item.partition("=")
         lo, sep, hi = bounds.partition(":")
+        if not (name and sep):
+            raise ScenarioError(f"--box {item!r}: expected NAME=LO:HI")
         try:
             box[name] = (float(lo), float(hi))
         except ValueError:
-            raise ScenarioError(f"--box {item!r}: expected NAME=LO:HI with numbers") from None
-        if not sep:
-            raise ScenarioError(f"--box {item!r}: expected NAME=LO:HI")
+            raise ScenarioError(f"--box {item!r}: LO and HI must be numbers") from None
     return box
 
 

@@ -54,7 +54,12 @@ def check_box(box: dict) -> None:
     missing = [n for n in VARIABLES + GAINS if n not in box]
     if missing:
         raise ValueError(f"the box lacks {', '.join(missing)}")
+    unknown = [n for n in box if n not in VARIABLES + GAINS]
+    if unknown:
+        raise ValueError(f"box {unknown[0]}: unknown name (known: {', '.join(VARIABLES + GAINS)})")
     for name, (lo, hi) in box.items():
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ValueError(f"box {name}: bounds must be finite numbers, got {lo}, {hi}")
         if not lo <= hi:
             raise ValueError(f"box {name}: lower bound {lo} above upper bound {hi}")
     for name in ("kL", "T", "E", "slope"):
