@@ -8,12 +8,14 @@ process ever sees a half-written library.
 from __future__ import annotations
 
 import json
+import platform
 import shutil
 import subprocess
 import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from .codegen import SOURCE_NAME, cache_key, generate_sources
 
@@ -24,6 +26,25 @@ DEFAULT_FLAGS = ("-O3", "-fPIC", "-shared")
 COMPILER_CANDIDATES = ("cc", "gcc", "clang")
 LIBRARY_NAME = "lib" + SOURCE_NAME + ".so"
 MANIFEST_NAME = "manifest.json"
+
+
+@dataclass(frozen=True)
+class Generator:
+    """How C is written for a set of functions: ``write(functions, directory) -> source``.
+
+    ``identity`` enters the cache key (it must change whenever the C would).
+    """
+
+    identity: str
+    write: Callable
+    library_name: str
+    #: Compile to an object first, then link it without the compile flags: with
+    #: -ffast-math on the link line GCC 12 adds crtfastmath.o, which switches the
+    #: whole process (numpy included) to flush-to-zero when the library loads.
+    separate_link: bool = False
+
+
+CASADI_GENERATOR = Generator("casadi-codegen", lambda fs, d: generate_sources(fs, d)[0], LIBRARY_NAME)
 
 
 class BuildError(RuntimeError):
@@ -56,37 +77,57 @@ def find_compiler(compiler: str | None = None) -> str:
 
 
 def compiler_identity(compiler: str) -> str:
-    """The compiler's path and the first line of ``--version``."""
+    """The compiler's path, the first line of ``--version`` and the CPU it targets
+    (flags such as -march=native make a library specific to the processor)."""
     try:
         out = subprocess.run([compiler, "--version"], capture_output=True, text=True, check=True)
     except (OSError, subprocess.CalledProcessError) as exc:
         raise CompilerNotFound(f"C compiler {compiler} does not run: {exc}") from exc
-    return f"{compiler} {out.stdout.splitlines()[0] if out.stdout else ''}"
+    return f"{compiler} {out.stdout.splitlines()[0] if out.stdout else ''} {_processor()}"
+
+
+def _processor() -> str:
+    try:
+        cpuinfo = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return platform.machine()
+    lines = [line for line in cpuinfo.splitlines() if line.startswith(("model name", "flags"))]
+    return platform.machine() + " " + " | ".join(sorted(set(lines)))
 
 
 def build_library(functions, root: Path = DEFAULT_BUILD_ROOT, compiler: str | None = None,
-                  flags: tuple[str, ...] = DEFAULT_FLAGS) -> Build:
+                  flags: tuple[str, ...] = DEFAULT_FLAGS,
+                  generator: Generator = CASADI_GENERATOR) -> Build:
     """Generate and compile ``functions`` unless a build with the same key exists."""
     start = time.perf_counter()
     compiler = find_compiler(compiler)
-    key = cache_key(functions, compiler_identity(compiler), list(flags))
+    key = cache_key(functions, compiler_identity(compiler), list(flags), generator.identity)
     directory = root / key
-    library = directory / LIBRARY_NAME
+    library = directory / generator.library_name
     if library.is_file() and (directory / MANIFEST_NAME).is_file():
         return Build(directory, library, key, True, time.perf_counter() - start)
 
     root.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
     try:
-        source, _ = generate_sources(functions, staging)
-        command = [compiler, *flags, "-o", str(staging / LIBRARY_NAME), str(source), "-lm"]
-        result = subprocess.run(command, capture_output=True, text=True)
-        if result.returncode != 0:
-            raise BuildError(f"compiling {source.name} failed ({' '.join(command[:1] + list(flags))}):\n"
-                             f"{result.stderr or result.stdout}")
-        manifest = {"key": key, "compiler": compiler, "flags": list(flags),
+        source = generator.write(functions, staging)
+        output = str(staging / generator.library_name)
+        if generator.separate_link:
+            objects = str(source.with_suffix(".o"))
+            commands = [[compiler, *flags, "-c", "-o", objects, str(source)],
+                        [compiler, "-shared", "-o", output, objects, "-lm"]]
+        else:
+            commands = [[compiler, *flags, "-o", output, str(source), "-lm"]]
+        for command in commands:
+            result = subprocess.run(command, capture_output=True, text=True)
+            if result.returncode != 0:
+                raise BuildError(f"compiling {source.name} failed ({' '.join(command)}):\n"
+                                 f"{result.stderr or result.stdout}")
+        manifest = {"key": key, "generator": generator.identity, "compiler": compiler,
+                    "flags": list(flags),
                     "functions": [f.name() for f in functions]}
         (staging / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2) + "\n")
+        staging.chmod(0o755)
         try:
             staging.rename(directory)
         except OSError:  # another process finished the same build first

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -101,6 +102,25 @@ def _gallery(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from .sweep import PERCENTILES, SUMMARY_METRICS, parse_variation, run_sweep, summary
+
+    scenario = load_scenario(args.scenario)
+    variations = [parse_variation(text) for text in args.vary]
+    if not variations:
+        raise ScenarioError("sweep: give at least one --vary KEY=LO:HI")
+    print(f"sweep {scenario.name}: {args.n} runs, seed {args.seed}, {args.threads} thread(s)")
+    result = run_sweep(scenario, variations, args.n, args.seed, args.threads, Path(args.out))
+    table = summary(result, variations, scenario, args.seed)["percentiles"]
+    print(f"{'metric':<22}" + "".join(f"{'p' + str(q):>12}" for q in PERCENTILES))
+    for name in SUMMARY_METRICS:
+        row = table[name] or {}
+        print(f"{name:<22}" + "".join(f"{row.get('p' + str(q), float('nan')):>12.4g}" for q in PERCENTILES))
+    print(f"{int(result.diverged.sum())} diverged; {result.seconds:.2f} s; wrote {result.directory}/"
+          "runs.csv, summary.json, sweep.png")
+    return 0
+
+
 def _parse_box(items: list[str]) -> dict:
     box = {}
     for item in items:
@@ -156,6 +176,17 @@ def parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="figures and the claims report from saved runs")
     report.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")
     report.set_defaults(run=_report)
+
+    sweep = commands.add_parser("sweep", help="many runs with seeded random parameters")
+    sweep.add_argument("scenario", help="scenario .toml file")
+    sweep.add_argument("--n", type=int, default=100, help="number of runs (default: 100)")
+    sweep.add_argument("--vary", action="append", default=[], metavar="KEY=LO:HI",
+                       help="draw KEY uniformly in [LO, HI], e.g. robot.initial_pose[0]=-2:2 (repeatable)")
+    sweep.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    sweep.add_argument("--threads", type=int, default=os.cpu_count() or 1,
+                       help="threads (default: all cores)")
+    sweep.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
+    sweep.set_defaults(run=_sweep)
 
     gallery = commands.add_parser("gallery", help="README figures (docs/) and claims table from out/")
     gallery.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")

@@ -23,10 +23,10 @@ class CodegenError(RuntimeError):
     """CasADi produced C that cannot be compiled (for example an ``#error`` line)."""
 
 
-def cache_key(functions, compiler_identity: str, flags: list[str]) -> str:
-    """Hex digest over the functions, CasADi version, options, compiler and flags."""
+def cache_key(functions, compiler_identity: str, flags: list[str], generator: str = "casadi") -> str:
+    """Hex digest over the functions, CasADi version, options, generator, compiler and flags."""
     digest = hashlib.sha256()
-    header = {"casadi": ca.__version__, "options": CODEGEN_OPTIONS,
+    header = {"casadi": ca.__version__, "options": CODEGEN_OPTIONS, "generator": generator,
               "compiler": compiler_identity, "flags": flags}
     digest.update(json.dumps(header, sort_keys=True).encode())
     for f in functions:

@@ -21,21 +21,34 @@ METRIC_DEFINITIONS = {
 }
 
 
-def compute_metrics(signals: dict[str, np.ndarray]) -> dict[str, float | None]:
-    """The :data:`METRIC_DEFINITIONS` figures from named signal arrays."""
-    t = signals["t"]
+def metric_arrays(signals: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The :data:`METRIC_DEFINITIONS` figures, reduced over axis 0 (time).
+
+    Signals are arrays of shape (n_points,) for one run or (n_points, n_runs)
+    for many; each figure then has shape () or (n_runs,). A figure with no
+    samples in its window is NaN.
+    """
+    t = signals["t"] if signals["t"].ndim == 1 else signals["t"][:, 0]
     position_error = np.hypot(signals["e_D"], signals["e_L"])
     last = t >= t[-1] - FINAL_WINDOW - 1e-9 * max(1.0, t[-1])
     settled = t >= OBSERVER_SETTLE - 1e-9 * OBSERVER_SETTLE
     dhat_error = np.hypot(signals["d_hat_x"] - signals["d_x"], signals["d_hat_y"] - signals["d_y"])
+    nan = np.full(np.shape(signals["v"][0]), np.nan)
     return {
-        "peak_abs_v": float(np.max(np.abs(signals["v"]))),
-        "peak_abs_w": float(np.max(np.abs(signals["w"]))),
-        "v0": float(signals["v"][0]),
-        "w0": float(signals["w"][0]),
-        "final_abs_e_D": float(abs(signals["e_D"][-1])),
-        "final_abs_e_L": float(abs(signals["e_L"][-1])),
-        "final_abs_e_theta": float(abs(signals["e_theta"][-1])),
-        "rms_pos_err_last10s": float(np.sqrt(np.mean(position_error[last] ** 2))),
-        "max_dhat_err_after10s": float(np.max(dhat_error[settled])) if settled.any() else None,
+        "peak_abs_v": np.max(np.abs(signals["v"]), axis=0),
+        "peak_abs_w": np.max(np.abs(signals["w"]), axis=0),
+        "v0": signals["v"][0],
+        "w0": signals["w"][0],
+        "final_abs_e_D": np.abs(signals["e_D"][-1]),
+        "final_abs_e_L": np.abs(signals["e_L"][-1]),
+        "final_abs_e_theta": np.abs(signals["e_theta"][-1]),
+        "rms_pos_err_last10s": np.sqrt(np.mean(position_error[last] ** 2, axis=0)),
+        "max_dhat_err_after10s": np.max(dhat_error[settled], axis=0) if settled.any() else nan,
     }
+
+
+def compute_metrics(signals: dict[str, np.ndarray]) -> dict[str, float | None]:
+    """The :data:`METRIC_DEFINITIONS` figures of one run (1-D signals), as floats;
+    ``max_dhat_err_after10s`` is None for a run shorter than 10 s."""
+    return {name: (None if np.isnan(value) else float(value))
+            for name, value in metric_arrays(signals).items()}

@@ -150,3 +150,29 @@ def save_figures(figures: dict[str, plt.Figure], directory: Path) -> list[Path]:
             written.append(path)
         plt.close(fig)
     return written
+
+
+def sweep_figure(values: np.ndarray, keys: list[str], metrics: dict[str, np.ndarray],
+                 title: str) -> plt.Figure:
+    """Histograms of final errors and peak velocities, and final position error
+    against each varied key (one scatter per key)."""
+    hist_keys = (("final_abs_e_D", "|e_D(t_end)| [m]"), ("final_abs_e_L", "|e_L(t_end)| [m]"),
+                 ("final_abs_e_theta", "|e_theta(t_end)| [rad]"), ("peak_abs_v", "peak |v| [m/s]"),
+                 ("peak_abs_w", "peak |w| [rad/s]"))
+    columns = max(len(hist_keys), len(keys))
+    fig, axes = plt.subplots(2, columns, figsize=(3.0 * columns, 6.0), layout="constrained",
+                             squeeze=False)
+    for ax, (key, label) in zip(axes[0], hist_keys):
+        data = metrics[key][np.isfinite(metrics[key])]
+        ax.hist(data, bins=30, color="C0")
+        ax.set_xlabel(label)
+        ax.set_ylabel("runs")
+    position = np.hypot(metrics["final_abs_e_D"], metrics["final_abs_e_L"])
+    for ax, (index, key) in zip(axes[1], enumerate(keys)):
+        ax.plot(values[:, index], position, ".", markersize=3, color="C1")
+        ax.set_xlabel(key)
+        ax.set_ylabel("final position error [m]")
+    for ax in list(axes[0][len(hist_keys):]) + list(axes[1][len(keys):]):
+        ax.set_visible(False)
+    fig.suptitle(title)
+    return fig
