@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out
 
-.PHONY: all setup codegen sim verify gallery test clean
+.PHONY: all setup codegen sim verify gallery test bench clean
 
 all: sim
 
@@ -34,6 +34,15 @@ verify: codegen
 
 test: codegen
 	$(PY) -m pytest --benchmark-skip -q
+
+BENCH_STAMP := $(VENV)/.bench-stamp
+$(BENCH_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[test,bench]'
+	touch $(BENCH_STAMP)
+
+# Benchmarks apart from the tests: writes out/bench.json and docs/BENCHMARKS.md
+bench: codegen $(BENCH_STAMP)
+	$(PY) -m pytest benchmarks -q -s --benchmark-columns=min,median,rounds
 
 clean:
 	rm -rf $(OUT) generated/*/ generated/.build-*

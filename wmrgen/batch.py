@@ -166,15 +166,16 @@ class BatchSimulator:
         return y[:, :, :n_runs]
 
 
-def simulate_many(simulator: BatchSimulator, mode: str, X0: np.ndarray, p: np.ndarray,
-                  n_points: int, threads: int = 1):
-    """Signals (n_points, 19, n_runs), the runs split over ``threads`` threads."""
-    if threads <= 1 or len(X0) <= LANES:
-        return simulator.run(mode, X0, p, n_points)
-    bounds = np.linspace(0, len(X0), threads + 1).astype(int) // LANES * LANES
-    bounds[-1] = len(X0)
-    parts = [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-    with ThreadPoolExecutor(len(parts)) as pool:
-        results = pool.map(lambda ab: simulator.run(mode, X0[ab[0]:ab[1]], p[ab[0]:ab[1]], n_points),
-                           parts)
-        return np.concatenate(list(results), axis=2)
+def map_chunks(simulator: BatchSimulator, mode: str, X0: np.ndarray, p: np.ndarray,
+               n_points: int, reduce, threads: int = 1, chunk: int = 64):
+    """Yield ``((a, b), reduce(signals))`` for consecutive chunks of runs a:b, in order.
+
+    ``signals`` has shape (n_points, 19, b - a). The chunks run on ``threads``
+    threads; each call allocates its own buffers.
+    """
+    if chunk % LANES:
+        raise ValueError(f"chunk must be a multiple of {LANES}, got {chunk}")
+    bounds = [(a, min(a + chunk, len(X0))) for a in range(0, len(X0), chunk)]
+    work = lambda ab: reduce(simulator.run(mode, X0[ab[0]:ab[1]], p[ab[0]:ab[1]], n_points))
+    with ThreadPoolExecutor(max(1, threads)) as pool:
+        yield from zip(bounds, pool.map(work, bounds))

@@ -17,10 +17,21 @@ DEFAULT_OUT = Path("out")
 
 
 def _codegen(args) -> int:
+    from .batch import load_batch
+
     build = ensure_build(Path(args.build_root), args.compiler)
-    action = "reused" if build.reused else "built"
-    print(f"{action} {build.library} (key {build.key}) in {build.seconds:.2f} s")
+    batch = load_batch(Path(args.build_root), args.compiler).build
+    for name, b in (("CasADi codegen", build), ("batch (SIMD)", batch)):
+        action = "reused" if b.reused else "built"
+        print(f"{name}: {action} {_relative(b.library)} (key {b.key}) in {b.seconds:.2f} s")
     return 0
+
+
+def _relative(path: Path) -> str:
+    try:
+        return str(path.relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
 
 
 def _describe(scenario) -> str:

@@ -17,13 +17,12 @@ import os
 import re
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields, is_dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from .batch import BatchSimulator, load_batch
+from .batch import BatchSimulator, load_batch, map_chunks
 from .metrics import METRIC_DEFINITIONS, metric_arrays
 from .parameters import SIGNAL_NAMES, Scenario
 from .runtime import load_library
@@ -106,6 +105,15 @@ class SweepResult:
     seconds: float
 
 
+def chunk_metrics(signals: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """(metrics, diverged) of a chunk of runs, signals (n_points, 19, n_runs);
+    a run with any non-finite signal has NaN metrics and diverged = True."""
+    finite = np.all(np.isfinite(signals), axis=(0, 1))
+    with np.errstate(invalid="ignore"):
+        m = metric_arrays({name: signals[:, j, :] for j, name in enumerate(SIGNAL_NAMES)})
+    return {k: np.where(finite, v, np.nan) for k, v in m.items()}, ~finite
+
+
 def _progress(done: int, total: int, start: float, stream=sys.stderr) -> None:
     elapsed = time.perf_counter() - start
     left = elapsed / done * (total - done) if done else 0.0
@@ -147,24 +155,15 @@ def run_sweep(scenario: Scenario, variations: list[Variation], n: int, seed: int
 
     directory = out / f"{scenario.name}-sweep"
     directory.mkdir(parents=True, exist_ok=True)
-    chunks = [(a, min(a + CHUNK_RUNS, n)) for a in range(0, n, CHUNK_RUNS)]
-
-    def work(bounds):
-        a, b = bounds
-        y = simulator.run(mode, X0[a:b], P[a:b], n_points)
-        finite = np.all(np.isfinite(y), axis=(0, 1))
-        with np.errstate(invalid="ignore"):
-            m = metric_arrays({name: y[:, j, :] for j, name in enumerate(SIGNAL_NAMES)})
-        return {k: np.where(finite, v, np.nan) for k, v in m.items()}, ~finite
-
     metrics = {k: np.empty(n) for k in METRIC_DEFINITIONS}
     diverged = np.zeros(n, dtype=bool)
     partial = directory / "runs.csv.partial"
     start = time.perf_counter()
-    with open(partial, "w", newline="") as handle, ThreadPoolExecutor(threads) as pool:
+    with open(partial, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["run", *(v.key for v in variations), *METRIC_DEFINITIONS, "diverged"])
-        for (a, b), (m, bad) in zip(chunks, pool.map(work, chunks)):
+        for (a, b), (m, bad) in map_chunks(simulator, mode, X0, P, n_points, chunk_metrics,
+                                           threads, CHUNK_RUNS):
             for k in metrics:
                 metrics[k][a:b] = m[k]
             diverged[a:b] = bad

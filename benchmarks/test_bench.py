@@ -1,0 +1,208 @@
+"""Benchmarks (``make bench``): the generated simulator against what users would
+pick instead, sweeps, and build cost. Ratios only, all from this one run.
+
+Workload: the circle scenario with the proposed controller, ``continuous``
+mode, RK4 at dt = 0.01 s, 4000 steps. Every baseline's final state is checked
+against the generated one first, so none is fast by being wrong.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import baselines
+import wmrgen
+from numpy_batch import simulate_batch
+from wmrgen.batch import load_batch, map_chunks
+from wmrgen.parameters import Robot
+from wmrgen.sweep import CHUNK_RUNS, chunk_metrics
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "circle_proposed.toml"
+#: Fixed-step baselines integrate the same RK4 steps: only rounding differs.
+FIXED_STEP_ATOL = 1e-9
+#: Adaptive baselines (rtol 1e-8, atol 1e-10) against RK4 at dt = 0.01, whose own
+#: global error is ~2e-8 here (measured by halving dt): 1e-6 covers both.
+ADAPTIVE_ATOL = 1e-6
+#: The batch workload: varied initial poses, as a robustness study would.
+BATCH_RUNS = 2000
+#: SIMD batch against the scalar simulator: -ffast-math reassociation, libmvec ulps.
+BATCH_ATOL = 1e-9
+TARGETS = {"hand_c": 1.3, "scipy_lsoda": 1 / 10, "casadi_vm": 1 / 4}
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return wmrgen.load_scenario(SCENARIO)
+
+
+@pytest.fixture(scope="module")
+def generated_final(scenario):
+    return wmrgen.simulate(scenario).signals[-1, 1:4]
+
+
+def _record(results, name, benchmark):
+    results["per_sim_s"][name] = benchmark.stats.stats.min
+
+
+def test_generated(benchmark, results, scenario):
+    library = wmrgen.load_library()
+    result = benchmark.pedantic(wmrgen.simulate, (scenario, library), rounds=40, warmup_rounds=3)
+    assert result.backend == "compiled"
+    _record(results, "generated", benchmark)
+
+
+def test_hand_c(benchmark, results, scenario, hand_c, generated_final):
+    p = scenario.parameter_vector()
+    X0 = baselines.initial_state(scenario)
+    y = np.empty((scenario.time.n_steps + 1, 19))
+    run = lambda: hand_c.hand_simulate(X0.ctypes.data, p.ctypes.data, len(y), y.ctypes.data)
+    benchmark.pedantic(run, rounds=40, warmup_rounds=3)
+    np.testing.assert_allclose(y[-1, 1:4], generated_final, rtol=0, atol=FIXED_STEP_ATOL)
+    _record(results, "hand_c", benchmark)
+
+
+def test_casadi_vm(benchmark, results, scenario, generated_final):
+    library = wmrgen.load_library("casadi-vm")
+    result = benchmark.pedantic(wmrgen.simulate, (scenario, library), rounds=10, warmup_rounds=1)
+    np.testing.assert_allclose(result.signals[-1, 1:4], generated_final, rtol=0, atol=FIXED_STEP_ATOL)
+    _record(results, "casadi_vm", benchmark)
+
+
+@pytest.mark.parametrize("name, atol", [("python_rk4", FIXED_STEP_ATOL),
+                                        ("scipy_lsoda", ADAPTIVE_ATOL),
+                                        ("python_control", ADAPTIVE_ATOL)])
+def test_python_baselines(benchmark, results, scenario, generated_final, name, atol):
+    final = benchmark.pedantic(getattr(baselines, name), (scenario,), rounds=3)
+    np.testing.assert_allclose(final[:3], generated_final, rtol=0, atol=atol)
+    _record(results, name, benchmark)
+
+
+@pytest.fixture(scope="module")
+def batch_inputs(scenario):
+    rng = np.random.default_rng(2026)
+    poses = np.column_stack([rng.uniform(-2, 2, BATCH_RUNS), rng.uniform(-1, 2, BATCH_RUNS),
+                             rng.uniform(-0.5, 0.5, BATCH_RUNS)])
+    p = scenario.parameter_vector()
+    initial = wmrgen.load_library().function("initial_state_continuous")
+    X0 = np.array([initial(pose, p)[0].ravel() for pose in poses])
+    return poses, X0, np.tile(p, (BATCH_RUNS, 1))
+
+
+def _sweep(scenario, X0, P, threads):
+    simulator = load_batch()
+    n_points = scenario.time.n_steps + 1
+    return [m for _, (m, _) in map_chunks(simulator, "continuous", X0, P, n_points, chunk_metrics,
+                                          threads, CHUNK_RUNS)]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_batch_sweep(benchmark, results, scenario, batch_inputs, threads):
+    poses, X0, P = batch_inputs
+    chunks = benchmark.pedantic(_sweep, (scenario, X0, P, threads), rounds=3, warmup_rounds=1)
+    first = wmrgen.simulate(dataclasses.replace(scenario, robot=Robot(initial_pose=tuple(poses[0]))))
+    assert abs(chunks[0]["final_abs_e_L"][0] - abs(first.e_L[-1])) < BATCH_ATOL
+    results["batch"][f"per_sim_s_{threads}t"] = benchmark.stats.stats.min / BATCH_RUNS
+
+
+def test_numpy_batch(benchmark, results, scenario, batch_inputs):
+    poses, _, _ = batch_inputs
+    out = benchmark.pedantic(simulate_batch, (scenario.parameter_vector(), poses,
+                                              scenario.time.n_steps + 1), rounds=2)
+    first = wmrgen.simulate(dataclasses.replace(scenario, robot=Robot(initial_pose=tuple(poses[0]))))
+    np.testing.assert_allclose(out["X"][:3, 0], first.signals[-1, 1:4], rtol=0, atol=FIXED_STEP_ATOL)
+    results["batch"]["numpy_batch_per_sim_s"] = benchmark.stats.stats.min / BATCH_RUNS
+
+
+def _timed(command) -> tuple[float, int]:
+    """(wall seconds, peak RSS of the child in MB) of a subprocess."""
+    start = time.perf_counter()
+    subprocess.run(command, check=True, capture_output=True, cwd=ROOT)
+    return time.perf_counter() - start, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss // 1024
+
+
+def test_codegen_cost(results, tmp_path):
+    command = [sys.executable, "-m", "wmrgen", "codegen", "--build-root", str(tmp_path)]
+    results["codegen_s"]["cold"] = _timed(command)[0]
+    results["codegen_s"]["warm"] = _timed(command)[0]
+
+
+def test_sweep_memory(results, tmp_path):
+    command = [sys.executable, "-m", "wmrgen", "sweep", str(SCENARIO), "--n", str(BATCH_RUNS),
+               "--vary", "robot.initial_pose[0]=-2:2", "--vary", "robot.initial_pose[1]=-1:2",
+               "--threads", "2", "--out", str(tmp_path)]
+    results["sweep_peak_rss_mb"] = _timed(command)[1]
+
+
+def _machine() -> str:
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+
+
+def test_write_report(results):
+    per_sim = results["per_sim_s"]
+    if "generated" not in per_sim:
+        pytest.skip("the generated benchmark did not run")
+    ratios = {name: value / per_sim["generated"] for name, value in per_sim.items()}
+    batch = dict(results["batch"], n=BATCH_RUNS)
+    if {"per_sim_s_1t", "per_sim_s_2t"} <= set(batch):
+        batch["parallel_efficiency_2t"] = batch["per_sim_s_1t"] / (2 * batch["per_sim_s_2t"])
+    if {"numpy_batch_per_sim_s", "per_sim_s_2t"} <= set(batch):
+        batch["speedup_2t_over_numpy_batch"] = batch["numpy_batch_per_sim_s"] / batch["per_sim_s_2t"]
+    report = {"machine": _machine(), "date": datetime.date.today().isoformat(),
+              "scenario": "circle_proposed (continuous, dt = 0.01 s, 4000 steps)",
+              "per_sim_s": per_sim, "ratios": ratios, "batch": batch,
+              "codegen_s": results["codegen_s"], "sweep_peak_rss_mb": results.get("sweep_peak_rss_mb")}
+    out = ROOT / "out" / "bench.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(report, indent=2) + "\n")
+    (ROOT / "docs" / "BENCHMARKS.md").write_text(markdown(report))
+    print("\n" + markdown(report))
+
+
+def _fmt(value, digits=3):
+    return "n/a" if value is None else f"{value:.{digits}g}"
+
+
+def markdown(report: dict) -> str:
+    per_sim, ratios, batch = report["per_sim_s"], report["ratios"], report["batch"]
+    lines = ["# Benchmarks", "", f"Machine: {report['machine']}. Date: {report['date']}.",
+             f"Workload: {report['scenario']}. Written by `make bench` (out/bench.json); "
+             "times are the minimum over rounds, ratios are against `generated` in the same run.", "",
+             "| implementation | time per simulation [ms] | ratio to generated | target |",
+             "|---|---|---|---|"]
+    targets = {"hand_c": "generated within 1.3x (ratio >= 0.77)",
+               "scipy_lsoda": "generated >= 10x faster", "casadi_vm": "generated >= 4x faster"}
+    for name, seconds in per_sim.items():
+        lines.append(f"| {name} | {seconds * 1e3:.3f} | {ratios[name]:.2f} | {targets.get(name, '')} |")
+    lines += ["", f"Batch of {batch.get('n')} simulations (varied initial poses):", "",
+              "| measure | value | target |", "|---|---|---|",
+              f"| per simulation, 1 thread [ms] | {_fmt(batch.get('per_sim_s_1t', 0) * 1e3)} | |",
+              f"| per simulation, 2 threads [ms] | {_fmt(batch.get('per_sim_s_2t', 0) * 1e3)} | |",
+              f"| numpy RK4 vectorised over the batch, per simulation [ms] | "
+              f"{_fmt(batch.get('numpy_batch_per_sim_s', 0) * 1e3)} | |",
+              f"| speed-up of 2 threads over the numpy batch | {_fmt(batch.get('speedup_2t_over_numpy_batch'))} | >= 2 |",
+              f"| 2-thread parallel efficiency | {_fmt(batch.get('parallel_efficiency_2t'))} | >= 0.85 |",
+              f"| peak RSS of the 2000-run sweep [MB] | {_fmt(report.get('sweep_peak_rss_mb'))} | <= 500 |",
+              f"| cold `wmrgen codegen` [s] | {_fmt(report['codegen_s'].get('cold'))} | <= 20 |",
+              f"| warm `wmrgen codegen` [s] | {_fmt(report['codegen_s'].get('warm'))} | <= 1 |"]
+    return "\n".join(lines) + "\n"
