@@ -213,7 +213,7 @@ def test_continuous_observer_converges_at_rate_L(library, L):
     assert abs(slope + L) < OBSERVER_RATE_RTOL * L, f"fitted rate {slope:.9g}, L = {L}"
 
 
-#: w dt / 2 = 1e-2 (sin branch of sinc) and 5e-4 (series branch, below 1e-3).
+#: w dt / 2 = 1e-2 and 5e-4: a fast and a slow turn.
 @pytest.mark.parametrize("w", [2.0, 0.1])
 def test_discrete_observer_is_unbiased(library, w):
     """Exact motion, held u with w != 0, constant d: e_{k+1} = exp(-L dt) e_k and d_hat -> d."""

@@ -42,9 +42,9 @@ RANGES = {
     "ndob_discrete": {"z": (-2.0, 2.0), "xi": (-5.0, 5.0), "theta": (-3.0, 3.0),
                       "u": (-2.0, 2.0), "r": (0.0, 2.0), "L": (1.0, 30.0), "dt": (1e-3, 0.1)},
 }
-#: The two branches of the sinc ``if_else`` in ndob_discrete: |w dt / 2| below
-#: and above observer.SINC_SERIES_BELOW = 1e-3.
-SINC_BRANCHES = {"series": (-1e-3, 1e-3), "sin-over-a": (0.5, 2.0)}
+#: The two terms of the branch-free sinc in ndob_discrete: w = 0 exactly (the
+#: a == 0 indicator) and w != 0 (sin(a) / a).
+SINC_BRANCHES = {"w-zero": (0.0, 0.0), "w-nonzero": (0.5, 2.0)}
 
 VDOT_RANGES = {"e_D": (-5.0, 5.0), "e_L": (-5.0, 5.0), "e_theta": (-3.0, 3.0), "t": (0.0, 10.0),
                "v_r": (0.0, 3.0), "w_r": (-2.0, 2.0), "theta_d": (-3.0, 3.0),
@@ -86,7 +86,7 @@ def sympy_cases():
              for name in ("normaliser", "plant", "disturbance", "reference", "lyapunov")]
     for branch, w_range in SINC_BRANCHES.items():
         ranges = dict(RANGES["ndob_discrete"], w_range=w_range)
-        cases.append(pytest.param("ndob_discrete", ranges, id=f"ndob_discrete-if_else-{branch}"))
+        cases.append(pytest.param("ndob_discrete", ranges, id=f"ndob_discrete-sinc-{branch}"))
     return cases
 
 

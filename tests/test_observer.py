@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from wmrgen.observer import (SINC_SERIES_BELOW, discrete_gains, discrete_update, estimate,
+from wmrgen.observer import (discrete_gains, discrete_update, estimate,
                              step_input_matrix, z_rate)
 from wmrgen.plant import input_matrix
 
@@ -80,12 +80,10 @@ def test_ndob_rate_function_is_eq8_eq9(library, rng):
                                rtol=CODEGEN, atol=CODEGEN)
 
 
-#: w [rad/s] at which |w dt / 2| crosses to the sinc series branch, for dt = 0.01.
-THRESHOLD_W = 2 * SINC_SERIES_BELOW / 0.01
-
-
-@pytest.mark.parametrize("w", [0.0, 1e-12, -1e-7, 1e-3, 0.999 * THRESHOLD_W, 1.001 * THRESHOLD_W,
-                               -0.999 * THRESHOLD_W, 1.0, -3.0, 30.0, -250.0, 500.0])
+#: w = 0 exactly takes the a == 0 term of the branch-free sinc; 5e-324 is the
+#: smallest subnormal, where sin(a) / a must still be 1.
+@pytest.mark.parametrize("w", [0.0, 5e-324, 1e-300, 1e-12, -1e-7, 1e-3, 0.2, -0.2, 1.0, -3.0,
+                               30.0, -250.0, 500.0])
 @pytest.mark.parametrize("r", [1.0, 0.0, 0.35])
 def test_step_input_matrix_is_the_integral_of_g(w, r):
     theta_s, w_s, r_s, dt_s = ca.SX.sym("theta"), ca.SX.sym("w"), ca.SX.sym("r"), ca.SX.sym("dt")

@@ -52,6 +52,9 @@ _C_OPS = {
 }
 
 
+_OP_NAMES = {getattr(ca, n): n for n in dir(ca) if n.startswith("OP_")}
+
+
 def simulator_symbol(mode: str) -> str:
     return f"simulate_batch_{mode}"
 
@@ -84,7 +87,8 @@ def emit_simulator(step: ca.Function, symbol: str) -> str:
             try:
                 template = _C_OPS[op]
             except KeyError:
-                raise NotImplementedError(f"{step.name()}: opcode {op} has no C template") from None
+                raise NotImplementedError(f"{step.name()}: opcode {op} ({_OP_NAMES.get(op, '?')}) "
+                                          "has no C template") from None
             statement = f"w[{res[0]}][i] = " + template.format(*(f"w[{a}][i]" for a in args)) + ";"
         body.append(f"      _Pragma(\"omp simd\") for (int i = 0; i < LANES; ++i) {statement}")
     lanes = "\n".join(body)

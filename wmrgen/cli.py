@@ -132,6 +132,20 @@ def _sweep(args) -> int:
     return 0
 
 
+def _export(args) -> int:
+    from .export import ExportError, export_c
+
+    scenario = load_scenario(args.scenario)
+    try:
+        files = export_c(scenario, Path(args.out), args.compiler)
+    except (ExportError, OSError) as exc:
+        raise BuildError(f"export-c: {exc}") from None
+    print(f"wrote {len(files)} files to {args.out}/ for {scenario.name} "
+          f"({scenario.controller.law}{'+ndob' if scenario.controller.ndob else ''}, "
+          f"{scenario.path.kind}); `make -C {args.out} run` builds the example")
+    return 0
+
+
 def _parse_box(items: list[str]) -> dict:
     box = {}
     for item in items:
@@ -198,6 +212,12 @@ def parser() -> argparse.ArgumentParser:
                        help="threads (default: all cores)")
     sweep.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
     sweep.set_defaults(run=_sweep)
+
+    export = commands.add_parser("export-c", help="standalone C99 controller + observer folder")
+    export.add_argument("scenario", help="scenario .toml file")
+    export.add_argument("--out", required=True, help="folder to write")
+    export.add_argument("--compiler", default=None, help="C compiler for the size measurement")
+    export.set_defaults(run=_export)
 
     gallery = commands.add_parser("gallery", help="README figures (docs/) and claims table from out/")
     gallery.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")

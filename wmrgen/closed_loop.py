@@ -91,6 +91,17 @@ def signals(t, X, mode: str, prm: dict):
     return y, c["u"]
 
 
+def held_plant_step(pose, u, prm: dict):
+    """Pose after one RK4 step of length dt of the plant with u held (zoh mode)."""
+    plant = lambda tau, s: plant_rhs(s, u, prm["r"], prm["disturbance_scale"])
+    return rk4(plant, 0, pose, prm["dt"])
+
+
+def sampled_observer_update(z, pose, u, prm: dict):
+    """z_{k+1} of the discrete observer from the sample's pose and held input (zoh mode)."""
+    return observer.discrete_update(z, pose[0:2], pose[2], u, prm["r"], prm["L"], prm["dt"])
+
+
 def step(X, k, prm: dict, mode: str):
     """(X_{k+1}, signals at grid point k) for one step of length dt from t = k dt."""
     dt = prm["dt"]
@@ -100,10 +111,7 @@ def step(X, k, prm: dict, mode: str):
         X_next = rk4(lambda tau, x: closed_loop_rhs(tau, x, prm), t, X, dt)
     else:
         pose, z = X[0:3], X[3:5]
-        plant = lambda tau, s: plant_rhs(s, u_k, prm["r"], prm["disturbance_scale"])
-        pose_next = rk4(plant, t, pose, dt)
-        z_next = observer.discrete_update(z, pose[0:2], pose[2], u_k, prm["r"], prm["L"], dt)
-        X_next = ca.vertcat(pose_next, z_next)
+        X_next = ca.vertcat(held_plant_step(pose, u_k, prm), sampled_observer_update(z, pose, u_k, prm))
     return X_next, y
 
 

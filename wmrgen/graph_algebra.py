@@ -32,6 +32,19 @@ def exact_constant(value: float):
     return sp.Float(value, 17)
 
 
+def _indicator(relation):
+    """A relation as the number the graph uses it as: 1 where it holds, else 0."""
+    if relation is sp.true:
+        return sp.Integer(1)
+    if relation is sp.false:
+        return sp.Integer(0)
+    return sp.Piecewise((1, relation), (0, True))
+
+
+def _truth(value):
+    return value if isinstance(value, sp.logic.boolalg.Boolean) else sp.Ne(value, 0)
+
+
 def _if_else_zero_sympy(c, x):
     condition = c if isinstance(c, sp.logic.boolalg.Boolean) else sp.Ne(c, 0)
     if condition is sp.true:
@@ -54,8 +67,11 @@ SYMPY_OPS = {
     ca.OP_ASINH: sp.asinh, ca.OP_ACOSH: sp.acosh, ca.OP_ATANH: sp.atanh,
     ca.OP_FABS: sp.Abs, ca.OP_SIGN: sp.sign,
     ca.OP_FMIN: sp.Min, ca.OP_FMAX: sp.Max,
-    ca.OP_LT: sp.Lt, ca.OP_LE: sp.Le, ca.OP_EQ: sp.Eq, ca.OP_NE: sp.Ne,
-    ca.OP_NOT: sp.Not, ca.OP_AND: sp.And, ca.OP_OR: sp.Or,
+    ca.OP_LT: lambda a, b: _indicator(sp.Lt(a, b)), ca.OP_LE: lambda a, b: _indicator(sp.Le(a, b)),
+    ca.OP_EQ: lambda a, b: _indicator(sp.Eq(a, b)), ca.OP_NE: lambda a, b: _indicator(sp.Ne(a, b)),
+    ca.OP_NOT: lambda a: _indicator(sp.Not(_truth(a))),
+    ca.OP_AND: lambda a, b: _indicator(sp.And(_truth(a), _truth(b))),
+    ca.OP_OR: lambda a, b: _indicator(sp.Or(_truth(a), _truth(b))),
     ca.OP_IF_ELSE_ZERO: _if_else_zero_sympy,
 }
 

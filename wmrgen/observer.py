@@ -29,11 +29,6 @@ import casadi as ca
 
 from .plant import input_matrix
 
-#: Below this |w dt / 2| [rad], sinc is evaluated by its Taylor series
-#: (truncation error < 1e-21, well under double precision).
-SINC_SERIES_BELOW = 1e-3
-
-
 def estimate(z, xi, gain):
     """d_hat = z + gain xi, eq (8) with p(xi) = gain xi."""
     return z + gain * xi
@@ -45,10 +40,17 @@ def z_rate(z, xi, theta, u, r, L):
 
 
 def sinc(a):
-    """sin(a) / a, smooth and finite at a = 0."""
-    small = ca.fabs(a) < SINC_SERIES_BELOW
-    safe = ca.if_else(small, 1, a)
-    return ca.if_else(small, 1 - a**2 / 6 + a**4 / 120, ca.sin(safe) / safe)
+    """sin(a) / a, and 1 at a = 0, without a branch.
+
+    sin(a) / a has no cancellation, so it is accurate to a few ulp for every
+    a != 0 however small; only a = 0 itself needs care. With z = (a == 0),
+    sinc = z + (1 - z) sin(a + z) / (a + z): no 0/0 is ever formed, and no
+    if_else reaches the generated C (whose ``cond ? x : 0`` on a double trips
+    clang's -Wconversion in the exported controller).
+    """
+    at_zero = a == 0
+    safe = a + at_zero
+    return at_zero + (1 - at_zero) * ca.sin(safe) / safe
 
 
 def step_input_matrix(theta, w, r, dt):

@@ -152,6 +152,19 @@ def save_figures(figures: dict[str, plt.Figure], directory: Path) -> list[Path]:
     return written
 
 
+def _histogram_bins(data: np.ndarray, bins: int = 30) -> dict:
+    """Histogram arguments that also work when every run has the same value (to
+    rounding): numpy cannot split a range narrower than the values' spacing."""
+    if data.size == 0:
+        return {"bins": 1, "range": (0.0, 1.0)}
+    lo, hi = float(np.min(data)), float(np.max(data))
+    scale = max(abs(lo), abs(hi), 1e-300)
+    if hi - lo <= 1e-9 * scale:
+        half = 1e-6 * scale
+        return {"bins": 1, "range": (lo - half, hi + half)}
+    return {"bins": bins, "range": (lo, hi)}
+
+
 def sweep_figure(values: np.ndarray, keys: list[str], metrics: dict[str, np.ndarray],
                  title: str) -> plt.Figure:
     """Histograms of final errors and peak velocities, and final position error
@@ -164,7 +177,7 @@ def sweep_figure(values: np.ndarray, keys: list[str], metrics: dict[str, np.ndar
                              squeeze=False)
     for ax, (key, label) in zip(axes[0], hist_keys):
         data = metrics[key][np.isfinite(metrics[key])]
-        ax.hist(data, bins=30, color="C0")
+        ax.hist(data, **_histogram_bins(data), color="C0")
         ax.set_xlabel(label)
         ax.set_ylabel("runs")
     position = np.hypot(metrics["final_abs_e_D"], metrics["final_abs_e_L"])

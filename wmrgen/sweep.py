@@ -109,12 +109,13 @@ def chunk_metrics(signals: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarra
     """(metrics, diverged) of a chunk of runs, signals (n_points, 19, n_runs);
     a run with any non-finite signal has NaN metrics and diverged = True."""
     finite = np.all(np.isfinite(signals), axis=(0, 1))
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         m = metric_arrays({name: signals[:, j, :] for j, name in enumerate(SIGNAL_NAMES)})
     return {k: np.where(finite, v, np.nan) for k, v in m.items()}, ~finite
 
 
-def _progress(done: int, total: int, start: float, stream=sys.stderr) -> None:
+def _progress(done: int, total: int, start: float, stream=None) -> None:
+    stream = stream or sys.stderr  # looked up now: the caller may have redirected it
     elapsed = time.perf_counter() - start
     left = elapsed / done * (total - done) if done else 0.0
     width = 30
@@ -190,6 +191,7 @@ def summary(result: SweepResult, variations, scenario: Scenario, seed: int) -> d
     table = {}
     for name in SUMMARY_METRICS:
         values = result.metrics[name][ok]
+        values = values[np.isfinite(values)]  # a run near divergence may overflow one figure
         table[name] = ({f"p{q}": float(np.percentile(values, q)) for q in PERCENTILES}
                        if values.size else None)
     return {"scenario": scenario.name, "runs": int(len(ok)), "diverged": int(result.diverged.sum()),
