@@ -425,11 +425,19 @@ def measure(directory: Path, compiler: str | None = None) -> dict:
         out = subprocess.run([size, *map(str, objects)], check=True, capture_output=True, text=True)
         rows = [line.split() for line in out.stdout.splitlines()[1:]]
         sizes = {Path(r[5]).name: {"text": int(r[0]), "data": int(r[1]), "bss": int(r[2])} for r in rows}
-    # wmr_step's own frame plus the generated function it calls (and what that calls)
-    generated = {name: v for name, v in stack.items() if name.startswith(("wmr_controller", "casadi_f"))}
+    boilerplate = re.compile(r"_(checkout|release|incref|decref|n_in|n_out|name_in|name_out|"
+                             r"sparsity_in|sparsity_out|default_in|work|work_bytes|"
+                             r"casadi_int_size|casadi_real_size)$")
+    stack = {name: v for name, v in stack.items() if not boilerplate.search(name)}
+    # wmr_step -> run_wmr_controller -> wmr_controller -> its static body (worst case:
+    # the compiler may inline some of these, then the sum over-counts)
+    chain = [name for name in stack if name in ("wmr_step", "run_wmr_controller", "wmr_controller")
+             or (name.startswith(GENERATED + "_f"))]
+    controller_body = max((stack[n][0] for n in chain if n.startswith(GENERATED + "_f")), default=0)
+    step_chain = sum(stack[n][0] for n in ("wmr_step", "run_wmr_controller", "wmr_controller")
+                     if n in stack) + controller_body
     return {"compiler": Path(cc).name, "flags": "-O2 -std=c99", "stack": stack, "sizes": sizes,
-            "wmr_step_stack_bytes": stack.get("wmr_step", (None,))[0],
-            "deepest_generated_frame_bytes": max((v[0] for v in generated.values()), default=None)}
+            "wmr_step_chain_bytes": step_chain}
 
 
 def readme(scenario: Scenario, measured: dict) -> str:
@@ -442,8 +450,9 @@ def readme(scenario: Scenario, measured: dict) -> str:
                               for obj, s in measured["sizes"].items())
         numbers = f"""Measured when this folder was exported ({measured['compiler']} {measured['flags']}):
 
-Stack use per function (`-fstack-usage`, bytes). A call of `wmr_step` uses its own
-frame plus that of the generated function it calls:
+A call of `wmr_step` needs at most **{measured['wmr_step_chain_bytes']} bytes** of stack: the sum
+of the frames on its call chain (wmr_step, run_wmr_controller, wmr_controller and
+the largest generated body), from `-fstack-usage`. Per function (bytes):
 
 | function | bytes | kind |
 |---|---|---|
