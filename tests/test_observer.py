@@ -40,15 +40,21 @@ def random_points(rng, n=N_POINTS):
                 d=rng.uniform(-2, 2, (2, n)))
 
 
-def test_continuous_identity_by_ad(rng):
-    """Along xi' = g u + d, theta' = w, z' = z_rate: d/dt estimate = L (d - d_hat)."""
+def observer_along_plant():
+    """Symbols and (d_hat, d_hat') along xi' = g u + d, theta' = w, z' = z_rate, by AD."""
     z, xi, theta, u = ca.SX.sym("z", 2), ca.SX.sym("xi", 2), ca.SX.sym("theta"), ca.SX.sym("u", 2)
     r, L, d = ca.SX.sym("r"), ca.SX.sym("L"), ca.SX.sym("d", 2)
     state = ca.vertcat(xi, theta, z)
     state_rate = ca.vertcat(ca.mtimes(input_matrix(theta, r), u) + d, u[1],
                             z_rate(z, xi, theta, u, r, L))
     d_hat = estimate(z, xi, L)
-    residual = ca.jtimes(d_hat, state, state_rate) - L * (d - d_hat)
+    return (z, xi, theta, u, r, L, d), d_hat, ca.jtimes(d_hat, state, state_rate)
+
+
+def test_continuous_identity_by_ad(rng):
+    """Along xi' = g u + d, theta' = w, z' = z_rate: d/dt estimate = L (d - d_hat)."""
+    (z, xi, theta, u, r, L, d), d_hat, d_hat_rate = observer_along_plant()
+    residual = d_hat_rate - L * (d - d_hat)
     f = ca.Function("residual", [z, xi, theta, u, r, L, d], [residual])
     p = random_points(rng)
     values = np.asarray(f.map(N_POINTS)(p["z"], p["xi"], p["theta"], p["u"], p["r"], p["L"],
@@ -58,13 +64,7 @@ def test_continuous_identity_by_ad(rng):
 
 def test_continuous_identity_is_symbolic_in_d():
     """The residual does not depend on d at all: d_hat' - L (d - d_hat) has zero d-Jacobian."""
-    z, xi, theta, u = ca.SX.sym("z", 2), ca.SX.sym("xi", 2), ca.SX.sym("theta"), ca.SX.sym("u", 2)
-    r, L, d = ca.SX.sym("r"), ca.SX.sym("L"), ca.SX.sym("d", 2)
-    state = ca.vertcat(xi, theta, z)
-    state_rate = ca.vertcat(ca.mtimes(input_matrix(theta, r), u) + d, u[1],
-                            z_rate(z, xi, theta, u, r, L))
-    d_hat = estimate(z, xi, L)
-    d_hat_rate = ca.jtimes(d_hat, state, state_rate)
+    (_, _, _, _, _, L, d), _, d_hat_rate = observer_along_plant()
     jac = ca.Function("j", [L], [ca.densify(ca.jacobian(d_hat_rate, d))])
     np.testing.assert_allclose(np.asarray(jac(28.0)), 28.0 * np.eye(2), atol=0)
 

@@ -154,15 +154,19 @@ void wmr_disturbance_example(const wmr_params *p, const double pose[3], const do
 
 
 def _runner(f: ca.Function) -> str:
-    """A static C function calling generated ``f`` with stack work arrays."""
+    """A static C function calling generated ``f`` with stack work arrays; its last
+    input, the parameter vector q, is packed from the struct."""
     name = f.name()
-    return f"""static int run_{name}(const double *const *in, double *const *out) {{
+    return f"""static int run_{name}(const wmr_params *p, const double *const *in, double *const *out) {{
+    double q[WMR_N_PARAMS];
     const casadi_real *arg[{f.sz_arg()}];
     casadi_real *res[{f.sz_res()}];
     casadi_int iw[{max(f.sz_iw(), 1)}];
     casadi_real w[{max(f.sz_w(), 1)}];
     int i;
-    for (i = 0; i < {f.n_in()}; ++i) arg[i] = in[i];
+    pack(p, q);
+    for (i = 0; i < {f.n_in() - 1}; ++i) arg[i] = in[i];
+    arg[{f.n_in() - 1}] = q;
     for (i = 0; i < {f.n_out()}; ++i) res[i] = out[i];
     return {name}(arg, res, iw, w, 0);
 }}
@@ -182,46 +186,41 @@ def api_source(scenario: Scenario, functions) -> str:
 
 #define WMR_N_PARAMS {len(fields)}
 
-{runners}
 static void pack(const wmr_params *p, double q[WMR_N_PARAMS]) {{
     const double values[WMR_N_PARAMS] = {{{pack}}};
     int i;
     for (i = 0; i < WMR_N_PARAMS; ++i) q[i] = values[i];
 }}
 
+{runners}
 void wmr_params_default(wmr_params *p) {{
 {assign}
 }}
 
 void wmr_init(wmr_observer *obs, const wmr_params *p, const double pose0[3]) {{
-    double q[WMR_N_PARAMS];
-    const double *in[2];
+    const double *in[1];
     double *out[1];
-    pack(p, q);
     in[0] = pose0;
-    in[1] = q;
     out[0] = obs->z;
-    (void)run_wmr_observer_init(in, out);
+    (void)run_wmr_observer_init(p, in, out);
 }}
 
 int wmr_step(wmr_observer *obs, const wmr_params *p, double t, const double pose[3],
              wmr_output *out) {{
-    double q[WMR_N_PARAMS], u[2], z_next[2];
-    const double *in[4];
+    double u[2], z_next[2];
+    const double *in[3];
     double *res[6];
     int status;
-    pack(p, q);
     in[0] = &t;
     in[1] = pose;
     in[2] = obs->z;
-    in[3] = q;
     res[0] = u;
     res[1] = z_next;
     res[2] = out->d_hat;
     res[3] = out->e;
     res[4] = &out->e_D_norm;
     res[5] = out->ref;
-    status = run_wmr_controller(in, res);
+    status = run_wmr_controller(p, in, res);
     if (status != 0) return status;
     out->v = u[0];
     out->w = u[1];
@@ -231,68 +230,55 @@ int wmr_step(wmr_observer *obs, const wmr_params *p, double t, const double pose
 }}
 
 double wmr_normalise(const wmr_params *p, double e) {{
-    double q[WMR_N_PARAMS], n = 0.0;
-    const double *in[2];
+    double n = 0.0;
+    const double *in[1];
     double *out[1];
-    pack(p, q);
     in[0] = &e;
-    in[1] = q;
     out[0] = &n;
-    (void)run_wmr_normaliser(in, out);
+    (void)run_wmr_normaliser(p, in, out);
     return n;
 }}
 
 void wmr_reference_at(const wmr_params *p, double t, double ref[5]) {{
-    double q[WMR_N_PARAMS];
-    const double *in[2];
+    const double *in[1];
     double *out[1];
-    pack(p, q);
     in[0] = &t;
-    in[1] = q;
     out[0] = ref;
-    (void)run_wmr_reference(in, out);
+    (void)run_wmr_reference(p, in, out);
 }}
 
 void wmr_observer_update_at(const wmr_params *p, wmr_observer *obs, const double pose[3],
                             const double u[2]) {{
-    double q[WMR_N_PARAMS], z_next[2];
-    const double *in[4];
+    double z_next[2];
+    const double *in[3];
     double *out[1];
-    pack(p, q);
     in[0] = obs->z;
     in[1] = pose;
     in[2] = u;
-    in[3] = q;
     out[0] = z_next;
-    (void)run_wmr_observer_update(in, out);
+    (void)run_wmr_observer_update(p, in, out);
     obs->z[0] = z_next[0];
     obs->z[1] = z_next[1];
 }}
 
 void wmr_plant_step_example(const wmr_params *p, const double pose[3], const double u[2],
                             double pose_next[3]) {{
-    double q[WMR_N_PARAMS];
-    const double *in[3];
+    const double *in[2];
     double *out[1];
-    pack(p, q);
     in[0] = pose;
     in[1] = u;
-    in[2] = q;
     out[0] = pose_next;
-    (void)run_wmr_plant_step(in, out);
+    (void)run_wmr_plant_step(p, in, out);
 }}
 
 void wmr_disturbance_example(const wmr_params *p, const double pose[3], const double u[2],
                              double d[2]) {{
-    double q[WMR_N_PARAMS];
-    const double *in[3];
+    const double *in[2];
     double *out[1];
-    pack(p, q);
     in[0] = pose;
     in[1] = u;
-    in[2] = q;
     out[0] = d;
-    (void)run_wmr_disturbance(in, out);
+    (void)run_wmr_disturbance(p, in, out);
 }}
 """
 
