@@ -8,7 +8,7 @@ C in which every instruction is a loop over :data:`LANES` runs, compiled with
 Results agree with the scalar simulator to rounding (libmvec is within 4 ulp;
 fast-math may reassociate), not bit for bit: the tests bound the difference.
 
-``simulate_many`` runs a batch on ``threads`` threads; each call owns its
+``map_chunks`` runs a batch in chunks on ``threads`` threads; each call owns its
 buffers and the C is pure, so nothing is shared between threads.
 """
 

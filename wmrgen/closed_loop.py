@@ -17,7 +17,7 @@ import casadi as ca
 
 from . import laws, observer
 from .normaliser import normalise
-from .parameters import (CONTROL_MODES, N_PARAMETERS, PARAMETER_INDEX, PARAMETER_NAMES,
+from .parameters import (CONTROL_MODES, N_PARAMETERS, PARAMETER_NAMES,
                          PATH_PARAMETER_NAMES, SIGNAL_NAMES, STATE_NAMES)
 from .plant import disturbance, plant_rhs
 from .reference import reference
@@ -182,6 +182,3 @@ def control_function() -> ca.Function:
     return ca.Function("control", [t, pose, d_hat, p], [c["u"], c["e"], c["e_D_norm"]],
                        ["t", "pose", "d_hat", "p"], ["u", "e", "e_D_norm"])
 
-
-def parameter_index(name: str) -> int:
-    return PARAMETER_INDEX[name]
