@@ -186,7 +186,7 @@ def test_load_batch_is_cached_per_root(batch, batch_root):
 def test_unsupported_opcode_is_named(operation, opcode, name):
     X, k, p = ca.SX.sym("X", N_STATES), ca.SX.sym("k"), ca.SX.sym("p", N_PARAMETERS)
     y = ca.vertcat(X, ca.SX.zeros(N_SIGNALS - N_STATES))
-    step_like = ca.Function("step_bad", [X, k, p], [operation(X) + p[0], k + 1, p, y])
+    step_like = ca.Function("step_bad", [X, k, p], [operation(X) + p[0], y])
     with pytest.raises(NotImplementedError, match=rf"step_bad: opcode {opcode} \({name}\) has no C template"):
         emit_simulator(step_like, "simulate_batch_bad")
 

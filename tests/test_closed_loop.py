@@ -167,7 +167,7 @@ def test_zoh_held_step_is_rk4(library):
                            time=TimeGrid(t_end=40.0, dt=h, control="zoh"))
         beta = (1 - math.exp(-scenario.observer.L * h)) / h
         X = np.array([*pose, -beta * pose[0], -beta * pose[1]])  # d_hat = 0
-        X_next, _, _, y = library.step_zoh(X, float(round(t0 / h)), scenario.parameter_vector())
+        X_next, y = library.step_zoh(X, float(round(t0 / h)), scenario.parameter_vector())
         v, w = y[SIGNAL_NAMES.index("v")], y[SIGNAL_NAMES.index("w")]
         errors.append(np.max(np.abs(X_next[:3] - exact_held_motion(pose, v, w, 1.0, h))))
     order = np.polyfit(np.log(steps), np.log(errors), 1)[0]

@@ -61,7 +61,7 @@ def simulator_symbol(mode: str) -> str:
 
 def emit_simulator(step: ca.Function, symbol: str) -> str:
     """C of ``symbol(X0, p, k0, n_points, n_runs, y, X_end)`` for a step function
-    ``(X[5], k, p) -> (X_next, k_next, p_next, y[19])``.
+    ``(X[5], k, p) -> (X_next, y[19])``.
 
     Layout: X0, X_end (n_runs x 5) and p (n_runs x N_PARAMETERS) run-major; y is
     (n_points x 19 x n_runs), so each step writes every signal for LANES
@@ -77,10 +77,8 @@ def emit_simulator(step: ca.Function, symbol: str) -> str:
         elif op == ca.OP_OUTPUT:
             if res[0] == 0:
                 statement = f"Xn[{res[1]}][i] = w[{args[0]}][i];"
-            elif res[0] == 3:
-                statement = f"yk[{res[1]} * n_runs + b0 + i] = w[{args[0]}][i];"
             else:
-                continue  # k_next and p_next: the loop carries them
+                statement = f"yk[{res[1]} * n_runs + b0 + i] = w[{args[0]}][i];"
         elif op == ca.OP_CONST:
             statement = f"w[{res[0]}][i] = {float(step.instruction_constant(k))!r};"
         else:

@@ -123,31 +123,44 @@ def _symbols():
 
 
 def step_function(mode: str) -> ca.Function:
-    """``step_<mode>(X[5], k, p) -> (X_next[5], k_next, p_next, y[19])``.
-
-    X, k and p are passed through so that a ``mapaccum`` of it carries time and
-    parameters along without broadcasting them.
-    """
+    """``step_<mode>(X[5], k, p) -> (X_next[5], y[19])``: one step from t = k dt."""
     if mode not in CONTROL_MODES:
         raise ValueError(f"unknown control mode {mode!r}; expected one of {CONTROL_MODES}")
     X, k, p = _symbols()
     X_next, y = step(X, k, unpack(p), mode)
-    outputs = ca.cse([X_next, k + 1, p, y])
-    return ca.Function(f"step_{mode}", [X, k, p], outputs,
-                       ["X", "k", "p"], ["X_next", "k_next", "p_next", "y"])
+    return ca.Function(f"step_{mode}", [X, k, p], ca.cse([X_next, y]),
+                       ["X", "k", "p"], ["X_next", "y"])
 
 
-def simulator_function(step_fn: ca.Function, n: int) -> ca.Function:
-    """``simulate_<mode>_<n>(X0, k0, p) -> (X[5 x n], k[1 x n], p[.. x n], y[19 x n])``.
+def simulator_function(inner: ca.Function, n: int, m: int, name: str) -> ca.Function:
+    """``name(X0, k0, p) -> (X[5 x n], y[19 x n])`` from ``inner``, the m-step
+    simulator (or the step itself, m = 1), called n / m times.
 
     Column j of y holds the signals at grid point k0 + j; column j of X the
-    state at grid point k0 + j + 1.
+    state at grid point k0 + j + 1. Every call reads the one parameter vector
+    p: no per-step copy or broadcast of it.
     """
-    name = f"{step_fn.name().replace('step', 'simulate')}_{n}"
-    accumulated = step_fn.mapaccum(name, n, 3)  # CasADi renames powers of ten: wrap
-    inputs = accumulated.mx_in()
-    return ca.Function(name, inputs, accumulated(*inputs),
-                       step_fn.name_in(), step_fn.name_out())
+    X0, k0, p = ca.MX.sym("X0", N_STATES), ca.MX.sym("k0"), ca.MX.sym("p", N_PARAMETERS)
+    X, states, outputs = X0, [], []
+    for j in range(n // m):
+        chunk_states, chunk_signals = inner(X, k0 + j * m, p)
+        X = chunk_states[:, -1]
+        states.append(chunk_states)
+        outputs.append(chunk_signals)
+    return ca.Function(name, [X0, k0, p], [ca.horzcat(*states), ca.horzcat(*outputs)],
+                       ["X0", "k0", "p"], ["X", "y"])
+
+
+def simulator_functions(step_fn: ca.Function) -> list[ca.Function]:
+    """The horizon simulators of :data:`CHUNK_LENGTHS`, longest first, each
+    nesting the next shorter one (1, 10, 100, 1000 steps), so the generated code
+    holds each level once."""
+    mode = step_fn.name().removeprefix("step_")
+    simulators, inner, m = {}, step_fn, 1
+    for n in sorted(CHUNK_LENGTHS):
+        inner = simulators[n] = simulator_function(inner, n, m, f"simulate_{mode}_{n}")
+        m = n
+    return [simulators[n] for n in CHUNK_LENGTHS]
 
 
 def initial_state_function(mode: str) -> ca.Function:

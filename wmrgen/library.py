@@ -39,7 +39,7 @@ def library_functions() -> tuple[ca.Function, ...]:
     for mode in CONTROL_MODES:
         step = closed_loop.step_function(mode)
         functions += [step, closed_loop.initial_state_function(mode)]
-        functions += [closed_loop.simulator_function(step, n) for n in closed_loop.CHUNK_LENGTHS]
+        functions += closed_loop.simulator_functions(step)
     names = [f.name() for f in functions]
     assert len(set(names)) == len(names), f"generated function names must be unique: {names}"
     return tuple(functions)

@@ -70,7 +70,7 @@ def simulate(scenario: Scenario, library: Library | None = None) -> SimulationRe
         states = np.empty((length, N_STATES))  # column-major N_STATES x length
         simulator = library.function(simulator_name(mode, length))
         simulator.call_into([X, float(start), p],
-                            [states, None, None, signals[start:start + length]])
+                            [states, signals[start:start + length]])
         X = states[-1]
         start += length
     _check_finite(scenario, signals)
