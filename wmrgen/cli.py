@@ -161,7 +161,7 @@ def _parse_box(items: list[str]) -> dict:
 
 
 def _verify(args) -> int:
-    from .verify import table_header, verify, write_json
+    from .verify import observer_identity, table_header, verify, write_json
 
     scenarios = [load_scenario(path) for path in _expand(args.scenarios)]
     print(table_header())
@@ -169,6 +169,8 @@ def _verify(args) -> int:
         verdicts = verify(scenarios, seed=args.seed, box_override=_parse_box(args.box))
     except ValueError as exc:
         raise ScenarioError(f"verify: {exc}") from None
+    observer = "proved" if observer_identity() else "NOT proved"
+    print(f"observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: {observer}")
     path = Path(args.out) / "verify.json"
     write_json(verdicts, path)
     print(f"wrote {path}")
