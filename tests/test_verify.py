@@ -199,7 +199,8 @@ def test_cli_verify_prints_the_table_and_writes_json(tmp_path, capsys):
     out = capsys.readouterr().out
     lines = out.splitlines()
     assert lines[0].split()[:3] == ["configuration", "identity", "certificate"]
-    rows = {line[:32].strip(): line[32:].split()[:2] for line in lines[1:-1]}
+    assert lines[-2] == "observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: proved"
+    rows = {line[:32].strip(): line[32:].split()[:2] for line in lines[1:-2]}
     assert rows == {"bflbc r=0 nominal": ["proved", "proved"],
                     "bc r=0 nominal": ["proved", "failed"],
                     "bflbc+ndob r=1 disturbed": ["remainder", "failed"]}
