@@ -106,3 +106,20 @@ def test_disabled_compensation_is_finite_zero_for_a_unicycle():
 def test_compiled_matches_symbolic(library, name, args):
     symbolic = np.asarray(library.symbolic(name)(*args)).ravel()
     np.testing.assert_allclose(getattr(library, name)(*args), symbolic, rtol=CODEGEN, atol=CODEGEN)
+
+
+@pytest.mark.parametrize("law", ["bc", "bflbc"])
+def test_laws_take_precomputed_cos_and_sin(law, rng):
+    import casadi as ca
+
+    from wmrgen import laws
+
+    e = rng.uniform(-3, 3, 3)
+    trig = (math.cos(e[2]), math.sin(e[2]))
+    if law == "bc":
+        with_trig = laws.bc_law(ca.DM(e), 2.0, 1.0, 4.0, 2.5, 1.0, trig)
+        without = laws.bc_law(ca.DM(e), 2.0, 1.0, 4.0, 2.5, 1.0)
+    else:
+        with_trig = laws.bflbc_law(1.3, ca.DM(e), 0.4, 2.0, 1.0, 3.0, 1.0, 1.5, 1.0, trig)
+        without = laws.bflbc_law(1.3, ca.DM(e), 0.4, 2.0, 1.0, 3.0, 1.0, 1.5, 1.0)
+    np.testing.assert_array_equal(np.asarray(with_trig), np.asarray(without))

@@ -72,3 +72,26 @@ def test_compiled_matches_symbolic(library, rng):
     symbolic = np.asarray(library.symbolic("posture_error")(pose, desired)).ravel()
     np.testing.assert_allclose(library.posture_error(pose, desired), symbolic,
                                rtol=CODEGEN, atol=CODEGEN)
+
+
+#: posture_error_along against posture_error: same quantities by other formulas
+#: (atan2 of the rotated heading vs wrap of a difference), a few ulp apart.
+ALONG_ATOL = 1e-12
+
+
+def test_posture_error_along_the_heading_equals_posture_error(rng):
+    import casadi as ca
+
+    from wmrgen.tracking import posture_error, posture_error_along
+
+    state, pos, heading = ca.SX.sym("s", 3), ca.SX.sym("p", 2), ca.SX.sym("h", 2)
+    e, cos_e, sin_e = posture_error_along(state, pos, heading)
+    theta_d = ca.atan2(heading[1], heading[0])
+    reference_e = posture_error(state, ca.vertcat(pos, theta_d))
+    f = ca.Function("both", [state, pos, heading],
+                    [e - reference_e, cos_e - ca.cos(reference_e[2]), sin_e - ca.sin(reference_e[2])])
+    for _ in range(200):
+        args = (rng.uniform(-20, 20, 3) * [1, 1, 0.5], rng.uniform(-20, 20, 2),
+                rng.uniform(-3, 3, 2) * rng.choice([1e-3, 1.0, 50.0]))
+        for difference in f(*args):
+            np.testing.assert_allclose(np.asarray(difference, dtype=float), 0.0, atol=ALONG_ATOL)

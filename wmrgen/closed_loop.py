@@ -20,8 +20,8 @@ from .normaliser import normalise
 from .parameters import (CONTROL_MODES, N_PARAMETERS, PARAMETER_NAMES,
                          PATH_PARAMETER_NAMES, SIGNAL_NAMES, STATE_NAMES)
 from .plant import disturbance, plant_rhs
-from .reference import reference
-from .tracking import posture_error
+from .reference import path_velocity, reference
+from .tracking import posture_error_along
 
 N_STATES = len(STATE_NAMES)
 N_SIGNALS = len(SIGNAL_NAMES)
@@ -45,12 +45,15 @@ def control(t, pose, d_hat, prm: dict) -> dict:
     with ``u`` (2), ``ref`` (x_d, y_d, theta_d, v_r, w_r), ``e`` (3), ``e_D_norm``.
     """
     t_sym = ca.SX.sym("t_ref")  # AD needs a symbol; substitute the stage time after
-    ref = ca.substitute(reference(t_sym, path_vector(prm)), t_sym, t)
+    path = path_vector(prm)
+    ref = ca.substitute(reference(t_sym, path), t_sym, t)
+    velocity = ca.substitute(path_velocity(t_sym, path)[1], t_sym, t)
     v_r, w_r = ref[3], ref[4]
-    e = posture_error(pose, ref[0:3])
+    e, cos_e, sin_e = posture_error_along(pose, ref[0:2], velocity)  # = posture_error(pose, ref[0:3])
     n = normalise(e[0], prm["E"], prm["slope"])
-    eta_bflbc = laws.bflbc_law(t, e, n, v_r, w_r, prm["kD"], prm["kL"], prm["ktheta"], prm["T"])
-    eta_bc = laws.bc_law(e, v_r, w_r, prm["k1"], prm["k2"], prm["k3"])
+    eta_bflbc = laws.bflbc_law(t, e, n, v_r, w_r, prm["kD"], prm["kL"], prm["ktheta"], prm["T"],
+                               (cos_e, sin_e))
+    eta_bc = laws.bc_law(e, v_r, w_r, prm["k1"], prm["k2"], prm["k3"], (cos_e, sin_e))
     eta = prm["use_bflbc"] * eta_bflbc + (1 - prm["use_bflbc"]) * eta_bc
     u = eta + laws.compensation(pose[2], d_hat, prm["r"], prm["cx"], prm["cy"], prm["compensate"])
     return {"u": u, "ref": ref, "e": e, "e_D_norm": n}

@@ -5,19 +5,24 @@ from __future__ import annotations
 import casadi as ca
 
 
-def bc_law(e, v_r, w_r, k1, k2, k3):
-    """Conventional backstepping (v [m/s], w [rad/s]) of eq (5) for errors e = (e_D, e_L, e_theta)."""
-    e_D, e_L, e_theta = e[0], e[1], e[2]
-    return ca.vertcat(k1 * e_D + v_r * ca.cos(e_theta),
-                      w_r + k2 * v_r * e_L + k3 * v_r * ca.sin(e_theta))
+def _trig(e, cos_sin):
+    return cos_sin if cos_sin is not None else (ca.cos(e[2]), ca.sin(e[2]))
 
 
-def bflbc_law(t, e, e_D_norm, v_r, w_r, kD, kL, ktheta, T):
+def bc_law(e, v_r, w_r, k1, k2, k3, cos_sin=None):
+    """Conventional backstepping (v [m/s], w [rad/s]) of eq (5) for errors e = (e_D, e_L, e_theta).
+
+    ``cos_sin`` = (cos e_theta, sin e_theta) when the caller has them already.
+    """
+    cos_e, sin_e = _trig(e, cos_sin)
+    return ca.vertcat(k1 * e[0] + v_r * cos_e, w_r + k2 * v_r * e[1] + k3 * v_r * sin_e)
+
+
+def bflbc_law(t, e, e_D_norm, v_r, w_r, kD, kL, ktheta, T, cos_sin=None):
     """Bounded fuzzy backstepping (v, w) of eq (6); ``e_D_norm`` = n(e_D), t [s]."""
-    e_L, e_theta = e[1], e[2]
+    cos_e, sin_e = _trig(e, cos_sin)
     ramp = 1 - ca.exp(-t / T)
-    return ca.vertcat(kD * ramp * e_D_norm + v_r * ca.cos(e_theta),
-                      w_r + kL * v_r * e_L + ktheta * ca.sin(e_theta))
+    return ca.vertcat(kD * ramp * e_D_norm + v_r * cos_e, w_r + kL * v_r * e[1] + ktheta * sin_e)
 
 
 def compensation(theta, d_hat, r, cx, cy, enabled=1):

@@ -50,7 +50,11 @@ def weighted_average(e, E, slope):
 def normalise(e, E, slope):
     """Normalised error n(e) [m] = E (P - N): the weighted average, whose
     denominator N + Z + P is 1 identically (sigma(x) + sigma(-x) = 1), so the
-    generated code spends no third tanh and no division on it."""
+    generated code spends no third tanh and no division on it.
+
+    (The tanh addition theorem would give a one-tanh closed form,
+    (2/a) tanh(a e/2) / (1 - (1 - 2/(E a)) tanh^2(a e/2)), but it can round to
+    1 ulp beyond E in saturation; P, N in [0, 1] keep |n| <= E exactly.)"""
     negative, _, positive = memberships(e, E, slope)
     return E * (positive - negative)
 

@@ -27,15 +27,21 @@ def path_position(t, path):
                       y0 + vy * t - radius * ca.sin(angle))
 
 
+def path_velocity(t, path):
+    """Position (x_d, y_d) [m], velocity (x_d', y_d') [m/s] and acceleration
+    [m/s^2] at time t, the derivatives by AD. ``t`` must be a symbol."""
+    position = path_position(t, path)
+    velocity = ca.jacobian(position, t)
+    return position, velocity, ca.jacobian(velocity, t)
+
+
 def reference(t, path):
     """(x_d, y_d, theta_d, v_r, w_r) at time t, derived by AD of the path.
 
     theta_d = atan2(y_d', x_d') [rad], v_r = |(x_d', y_d')| [m/s],
     w_r = (x_d' y_d'' - y_d' x_d'') / v_r^2 [rad/s]. ``t`` must be a symbol.
     """
-    position = path_position(t, path)
-    velocity = ca.jacobian(position, t)
-    acceleration = ca.jacobian(velocity, t)
+    position, velocity, acceleration = path_velocity(t, path)
     dx, dy = velocity[0], velocity[1]
     ddx, ddy = acceleration[0], acceleration[1]
     speed_sq = dx**2 + dy**2
