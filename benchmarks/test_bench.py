@@ -111,7 +111,7 @@ def _sweep(scenario, X0, P, threads):
 @pytest.mark.parametrize("threads", [1, 2])
 def test_batch_sweep(benchmark, results, scenario, batch_inputs, threads):
     poses, X0, P = batch_inputs
-    chunks = benchmark.pedantic(_sweep, (scenario, X0, P, threads), rounds=3, warmup_rounds=1)
+    chunks = benchmark.pedantic(_sweep, (scenario, X0, P, threads), rounds=5, warmup_rounds=1)
     first = wmrgen.simulate(dataclasses.replace(scenario, robot=Robot(initial_pose=tuple(poses[0]))))
     assert abs(chunks[0]["final_abs_e_L"][0] - abs(first.e_L[-1])) < BATCH_ATOL
     results["batch"][f"per_sim_s_{threads}t"] = benchmark.stats.stats.min / BATCH_RUNS
