@@ -66,3 +66,10 @@ def test_module_entry_point_runs(library, tmp_path):
                                capture_output=True, text=True, check=False)
     assert completed.returncode == 0, completed.stderr
     assert "straight_proposed" in completed.stdout
+
+
+def test_codegen_without_a_compiler_warns_and_succeeds(tmp_path, capsys):
+    assert main(["codegen", "--compiler", "no-such-compiler-wmrgen", "--build-root", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    assert "no C compiler found" in err and "virtual machine" in err
+    assert list(tmp_path.iterdir()) == []

@@ -7,7 +7,7 @@ import os
 import sys
 from pathlib import Path
 
-from .build import DEFAULT_BUILD_ROOT, BuildError
+from .build import DEFAULT_BUILD_ROOT, BuildError, CompilerNotFound
 from .codegen import CodegenError
 from .runtime import BACKENDS, ensure_build, load_library
 from .scenario import ScenarioError, load_scenario
@@ -19,7 +19,13 @@ DEFAULT_OUT = Path("out")
 def _codegen(args) -> int:
     from .batch import load_batch
 
-    build = ensure_build(Path(args.build_root), args.compiler)
+    try:
+        build = ensure_build(Path(args.build_root), args.compiler)
+    except CompilerNotFound as exc:
+        print(f"wmrgen: warning: {exc}; nothing compiled: sim and verify will run the same "
+              "functions on CasADi's virtual machine (sweep and export-c need a compiler)",
+              file=sys.stderr)
+        return 0
     batch = load_batch(Path(args.build_root), args.compiler).build
     for name, b in (("CasADi codegen", build), ("batch (SIMD)", batch)):
         action = "reused" if b.reused else "built"
