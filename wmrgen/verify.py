@@ -26,10 +26,11 @@ from .parameters import Scenario
 #: Each gain of the box spans its scenario value times [1 - GAIN_SPREAD, 1 + GAIN_SPREAD].
 GAIN_SPREAD = 0.2
 #: Default ranges of the non-gain variables: errors up to the paper's initial
-#: errors and beyond, headings all round, t >= 0, reference speeds of both paths.
+#: errors and beyond, headings all round, t >= 0, reference speeds around both
+#: paths' (v_r = 1 and 2 m/s; a moving reference, as the scenarios require).
 DEFAULT_RANGES = {
     "e_D": (-20.0, 20.0), "e_L": (-20.0, 20.0), "e_theta": (-math.pi, math.pi),
-    "t": (0.0, 100.0), "v_r": (0.0, 3.0), "w_r": (-2.0, 2.0), "theta_d": (-math.pi, math.pi),
+    "t": (0.0, 100.0), "v_r": (0.5, 3.0), "w_r": (-2.0, 2.0), "theta_d": (-math.pi, math.pi),
     "d_hat_x": (-2.0, 2.0), "d_hat_y": (-2.0, 2.0),
 }
 
