@@ -1,13 +1,13 @@
 """Independent plain-numpy model of the wmrgen closed loop, for cross-checks.
 
-Written from the equations of SPEC section 1 and readings R1-R8 (equation
+Written from the equations of the paper and readings R1-R8 (equation
 numbers are the paper's), not from the CasADi graphs: the reference
 derivatives are differentiated by hand, the normaliser centre is re-derived
 from its defining property n'(0) = 1, and the compensation solves g x = C d_hat
 instead of writing out g^-1. It imports no CasADi and no wmrgen module; it reads
 a :class:`wmrgen.parameters.Scenario` by its attributes only.
 
-:func:`simulate_numpy` follows the conventions of ``wmrgen.simulate.simulate``:
+:func:`simulate_numpy` follows the conventions of ``wmrgen.simulate``:
 grid t_k = k dt, row k = state at grid point k plus the control evaluated
 there (in ``zoh`` the value held over the step that starts there), the
 disturbance at (theta_k, u_k) and the estimate d_hat_k.
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Columns of :func:`simulate_numpy`, the CSV order of SPEC / wmrgen.
+#: Columns of :func:`simulate_numpy`, the CSV order of wmrgen.
 COLUMNS: tuple[str, ...] = (
     "t", "x", "y", "theta", "v", "w",
     "x_d", "y_d", "theta_d", "v_r", "w_r",
@@ -46,7 +46,7 @@ class Path:
 
 @dataclass(frozen=True)
 class Model:
-    """Every number of one run, read from a Scenario (SPEC section 4)."""
+    """Every number of one run, read from a Scenario."""
 
     path: Path
     r: float
@@ -105,7 +105,7 @@ def path_position(t: float, path: Path) -> tuple[float, float]:
 
 
 def reference(t: float, path: Path) -> tuple[float, float, float, float, float]:
-    """(x_d, y_d, theta_d, v_r, w_r) at time t (SPEC section 1, reading R4).
+    """(x_d, y_d, theta_d, v_r, w_r) at time t (reading R4).
 
     Hand-differentiated path: x_d' = vx + R w sin(a), y_d' = vy - R w cos(a),
     x_d'' = R w^2 cos(a), y_d'' = R w^2 sin(a) with a = w t + phi; then
@@ -129,7 +129,7 @@ def wrap(angle: float) -> float:
 
 
 def posture_error(pose, x_d: float, y_d: float, theta_d: float) -> tuple[float, float, float]:
-    """Kanayama error (e_D, e_L, e_theta) in the robot frame (SPEC section 1)."""
+    """Kanayama error (e_D, e_L, e_theta) in the robot frame."""
     x, y, theta = pose
     c, s = math.cos(theta), math.sin(theta)
     ex, ey = x_d - x, y_d - y
@@ -144,7 +144,7 @@ def logistic(x: float) -> float:
 
 
 def normaliser_centre(E: float, slope: float) -> float:
-    """Centre c [m] of the N and P memberships (SPEC R5).
+    """Centre c [m] of the N and P memberships (reading R5).
 
     n(e) = E (P - N) gives n'(0) = 2 E a sigma'(a c), and sigma'(x) =
     1 / (4 cosh^2(x / 2)); n'(0) = 1 is cosh^2(a c / 2) = E a / 2, hence

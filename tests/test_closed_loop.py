@@ -1,6 +1,6 @@
 """The generated, compiled closed loop against an independent numpy model.
 
-``tests/reference_model.py`` re-implements SPEC section 1 in plain numpy; here
+``tests/reference_model.py`` re-implements the model in plain numpy; here
 whole runs of the compiled simulator are compared with it column by column,
 and the integrator and the two observers are checked for the properties they
 claim: RK4 order 4, time that advances, d_hat -> d at rate L (continuous) and

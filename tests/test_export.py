@@ -160,3 +160,33 @@ def test_cli_writes_the_folder_and_rejects_a_bad_scenario(tmp_path, capsys):
     assert main(["export-c", str(bad), "--out", str(tmp_path / "bad")]) == 2
     assert "controller.ndob" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_wmr_step_refuses_r_zero_for_the_composite_law(circle_export, tmp_path):
+    """A runtime p.r = 0 would divide by det g = r: wmr_step returns 2 instead of inf."""
+    folder = tmp_path / "r0"
+    shutil.copytree(circle_export, folder)
+    (folder / "r0.c").write_text(
+        '#include "wmr.h"\n'
+        "int main(void) {\n"
+        "    wmr_params p; wmr_observer obs; wmr_output out; const double pose[3] = {0, 0.6, 0};\n"
+        "    wmr_params_default(&p); wmr_init(&obs, &p, pose);\n"
+        "    if (wmr_step(&obs, &p, 0.0, pose, &out) != 0) return 1;\n"
+        "    p.r = 0.0;\n"
+        "    return wmr_step(&obs, &p, 0.01, pose, &out) == 2 ? 0 : 1;\n"
+        "}\n")
+    cc = _tool("cc")
+    subprocess.run([cc, "-std=c99", *STRICT_FLAGS[1:], "-o", "r0", "r0.c", "wmr.c",
+                    "wmr_generated_unit.c", "-lm"], cwd=folder, check=True)
+    assert subprocess.run(["./r0"], cwd=folder).returncode == 0
+
+
+def test_failed_measurement_is_an_error_and_leaves_the_folder_alone(tmp_path, capsys):
+    target = tmp_path / "out"
+    target.mkdir()
+    (target / "keep.txt").write_text("mine")
+    code = main(["export-c", str(SCENARIOS / "circle_proposed.toml"), "--out", str(target),
+                 "--compiler", "/bin/false"])
+    assert code == 2
+    assert "measuring wmr.c with /bin/false failed" in capsys.readouterr().err
+    assert sorted(p.name for p in target.iterdir()) == ["keep.txt"]

@@ -86,7 +86,7 @@ def test_compensation_at_theta_zero(library):
 
 
 def test_compensation_needs_r_nonzero(library):
-    """SPEC R3: det g = r; at r = 0 the term is not finite, hence the scenario check."""
+    """reading R3: det g = r; at r = 0 the term is not finite, hence the scenario check."""
     assert not np.all(np.isfinite(library.compensation(0.3, [0.2, -0.1], 0.0, 1.3, 1.3)))
 
 

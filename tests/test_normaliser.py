@@ -1,4 +1,4 @@
-"""Fuzzy normaliser of SPEC R5: odd, strictly increasing, |n| < E, n'(0) = 1,
+"""Fuzzy normaliser of reading R5: odd, strictly increasing, |n| < E, n'(0) = 1,
 smooth, memberships a partition of unity; for several (E, slope)."""
 
 from __future__ import annotations

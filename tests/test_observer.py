@@ -1,5 +1,5 @@
 """NDOB eq (7)-(10) at the symbolic level: the continuous identity
-d_hat' = L (d - d_hat) by AD, and the discrete observer's ingredients (SPEC R6).
+d_hat' = L (d - d_hat) by AD, and the discrete observer's ingredients (reading R6).
 Convergence on a simulated run is tested elsewhere."""
 
 from __future__ import annotations

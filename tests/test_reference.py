@@ -1,4 +1,4 @@
-"""Reference generator (SPEC section 1, R4): paths and the heading and
+"""Reference generator (reading R4): paths and the heading and
 velocities derived from them by AD, at points computed by hand."""
 
 from __future__ import annotations

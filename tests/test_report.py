@@ -53,7 +53,7 @@ EVIDENCE_ATOL = 1e-15
 WINDOW_SLACK = 1e-6
 #: Short runs end at SHORT_T_END up to the same accumulated rounding [s].
 TIME_ATOL = 1e-9
-#: The "last 10 s" of SPEC's steady-state metrics, and the observer's settling time [s].
+#: The "last 10 s" of the steady-state metrics, and the observer's settling time [s].
 LAST_WINDOW = 10.0
 OBSERVER_SETTLE = 10.0
 

@@ -1,4 +1,4 @@
-"""Scenario files (SPEC section 4): valid files load to the expected dataclasses,
+"""Scenario files (the contract in the README): valid files load to the expected dataclasses,
 the defaults are the paper's (section 3), and every user-facing error is a
 ScenarioError naming the file and the key."""
 
@@ -15,7 +15,7 @@ from wmrgen.parameters import (CirclePath, Controller, Disturbance, Gains, LineP
                                Observer, Robot, Scenario, TimeGrid)
 from wmrgen.scenario import ScenarioError, check_runnable, load_scenario, parse_scenario
 
-#: The example of SPEC section 4, verbatim.
+#: The example scenario of the product specification, verbatim.
 SPEC_EXAMPLE = """\
 name = "circle_proposed"
 description = "Section 4.2, proposed controller"
@@ -148,7 +148,7 @@ def test_defaults_are_the_papers_parameters(tmp_path):
     assert scenario.robot.initial_pose == (0.0, 0.6, 0.0)
     assert (scenario.controller.law, scenario.controller.ndob) == ("bflbc", True)
     assert (scenario.disturbance.model, scenario.disturbance.scale) == ("paper", 1.0)
-    assert (scenario.normaliser.E, scenario.normaliser.slope) == (1.0, 4.0)  # SPEC R5: E = 1
+    assert (scenario.normaliser.E, scenario.normaliser.slope) == (1.0, 4.0)  # reading R5: E = 1
 
 
 def test_name_defaults_to_file_stem_and_file_name_wins_otherwise(tmp_path):
@@ -159,7 +159,7 @@ def test_name_defaults_to_file_stem_and_file_name_wins_otherwise(tmp_path):
 
 @pytest.mark.parametrize("law", ["bflbc", "bc"])
 def test_unicycle_without_compensation_is_accepted(tmp_path, law):
-    """SPEC R3: r = 0 is fine as long as the composite law is not asked for."""
+    """reading R3: r = 0 is fine as long as the composite law is not asked for."""
     text = f'[robot]\nr = 0.0\n[controller]\nlaw = "{law}"\nndob = false\n'
     scenario = load_scenario(write(tmp_path, text))
     assert scenario.robot.r == 0.0 and scenario.controller.ndob is False
@@ -270,7 +270,7 @@ ERRORS = [
     pytest.param('name = "my scenario"\n', r"name: must be non-empty letters",
                  id="name-with-space"),
     pytest.param('name = ""\n', r"name: must be non-empty letters", id="name-empty"),
-    # the composite law needs r != 0 (SPEC R3)
+    # the composite law needs r != 0 (reading R3)
     pytest.param("[robot]\nr = 0.0\n[controller]\nndob = true\n",
                  r"controller\.ndob: .*needs robot\.r != 0.*set ndob = false or r > 0",
                  id="composite-law-with-r-zero"),

@@ -1,10 +1,13 @@
-"""The ``wmrgen`` command: ``codegen``, ``sim``, ``report`` and ``verify``."""
+"""The wmrgen command: generate and compile (codegen), simulate scenarios (sim), figures and
+the claims report (report, gallery), check Theorem 1 (verify), parameter sweeps (sweep) and
+standalone C for a robot (export-c)."""
 
 from __future__ import annotations
 
 import argparse
 import os
 import sys
+import warnings
 from pathlib import Path
 
 from .build import DEFAULT_BUILD_ROOT, BuildError, CompilerNotFound
@@ -246,10 +249,19 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    return f"wmrgen: warning: {message}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    warnings.formatwarning = _one_line_warning  # the command speaks in one-line messages
     try:
         return args.run(args)
     except (ScenarioError, SimulationDiverged, BuildError, CodegenError) as exc:
         print(f"wmrgen: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # an output folder that cannot be created or written
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"wmrgen: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2

@@ -1,4 +1,4 @@
-"""Closed loop and its fixed-step RK4 integrator in the two modes of SPEC R6.
+"""Closed loop and its fixed-step RK4 integrator in the two modes of reading R6.
 
 The closed-loop state is X = (x, y, theta, z_x, z_y) (:data:`STATE_NAMES`); the
 parameters are the runtime vector p (:data:`PARAMETER_NAMES`). Time is

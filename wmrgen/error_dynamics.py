@@ -1,4 +1,4 @@
-"""Lyapunov derivative of Theorem 1 from the graphs (SPEC R9: derived, not copied).
+"""Lyapunov derivative of Theorem 1 from the graphs (reading R9: derived, not copied).
 
 The posture error e = posture_error(s, s_d) is differentiated along the plant
 s' = f(s, u) (eq 1-4, any r, disturbance on or off) and along the reference
@@ -56,7 +56,7 @@ def vdot_function(config: Configuration, free_normaliser: bool = False) -> ca.Fu
     -> (vdot, term_D, term_L, term_theta)`` with vdot = term_D + term_L + term_theta,
     term_D = e_D e_D', term_L = e_L e_L', term_theta = sin(e_theta) e_theta' / kL."""
     if config.ndob and config.r == 0:
-        raise ValueError("the composite law needs r != 0 (det g = r, SPEC R3)")
+        raise ValueError("the composite law needs r != 0 (det g = r, reading R3)")
     sym = {name: ca.SX.sym(name) for name in VARIABLES + GAINS}
     n_sym = ca.SX.sym("n")
     e = ca.vertcat(sym["e_D"], sym["e_L"], sym["e_theta"])

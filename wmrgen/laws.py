@@ -28,7 +28,7 @@ def bflbc_law(t, e, e_D_norm, v_r, w_r, kD, kL, ktheta, T, cos_sin=None):
 def compensation(theta, d_hat, r, cx, cy, enabled=1):
     """Disturbance compensation mu(x) d_hat = -g(theta)^-1 C d_hat of eq (13).
 
-    g^-1 = [[cos, sin], [-sin/r, cos/r]] needs r != 0 (SPEC R3). ``enabled`` in
+    g^-1 = [[cos, sin], [-sin/r, cos/r]] needs r != 0 (reading R3). ``enabled`` in
     {0, 1} scales the term; when it is 0 the division is by 1, so a unicycle
     (r = 0) without compensation never forms 0/0.
     """

@@ -1,4 +1,4 @@
-"""Fuzzy error normaliser e_Dnorm = n(e_D) of eq (6), built as SPEC R5 reads it.
+"""Fuzzy error normaliser e_Dnorm = n(e_D) of eq (6), built as reading R5 reads it.
 
 A zero-order Takagi-Sugeno system on e_D with three smooth rules,
 Negative / Zero / Positive, consequents -E, 0, +E and weighted-average
@@ -60,7 +60,7 @@ def normalise(e, E, slope):
 
 
 def normaliser_function() -> ca.Function:
-    """``normaliser(e, E, slope) -> n``, SPEC R5."""
+    """``normaliser(e, E, slope) -> n``, reading R5."""
     e, E, slope = ca.SX.sym("e"), ca.SX.sym("E"), ca.SX.sym("slope")
     return ca.Function("normaliser", [e, E, slope], [normalise(e, E, slope)],
                        ["e", "E", "slope"], ["n"])

@@ -1,5 +1,5 @@
-"""Nonlinear disturbance observer, eq (7)-(10), read as SPEC R1-R2, and its
-discrete-time form for a sampled controller (SPEC R6).
+"""Nonlinear disturbance observer, eq (7)-(10), read as reading R1-R2, and its
+discrete-time form for a sampled controller (reading R6).
 
 Continuous (R1, R2): xi = (x, y), p(xi) = L xi, l = L::
 

@@ -17,7 +17,7 @@ PARAMETER_NAMES: tuple[str, ...] = (
     "r",  # distance configuration centre - wheel centre [m], eq (1)
     "k1", "k2", "k3",  # conventional backstepping gains, eq (5)
     "kD", "kL", "ktheta", "T",  # BFLBC gains and ramp time constant [s], eq (6)
-    "E", "slope",  # normaliser bound [m] and membership slope [1/m] (SPEC R5)
+    "E", "slope",  # normaliser bound [m] and membership slope [1/m] (reading R5)
     "L",  # observer gain [1/s], eq (10), (20)
     "cx", "cy",  # compensation gains, eq (13)
     "disturbance_scale",  # 0 switches the slip model of eq (2)-(4) off
@@ -54,7 +54,7 @@ DISTURBANCE_MODELS = ("paper", "none")
 
 @dataclass(frozen=True)
 class TimeGrid:
-    """Simulation horizon [s], step [s] and how the controller is run (SPEC R6)."""
+    """Simulation horizon [s], step [s] and how the controller is run (reading R6)."""
 
     t_end: float = 40.0
     dt: float = 0.01

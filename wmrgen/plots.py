@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 
 Run = dict[str, np.ndarray]
 
-#: The paper's experiments as scenario names (SPEC section 3).
+#: The paper's experiments (sections 4.1, 4.2) as scenario names.
 STRAIGHT, CIRCLE, CONVENTIONAL = "straight_proposed", "circle_proposed", "circle_conventional"
 FIGURE_SIZE = (7.0, 4.2)
 

@@ -1,4 +1,4 @@
-"""Reference path and the reference generator (SPEC section 1, reading R4).
+"""Reference path and the reference generator (reading R4, README).
 
 The path family covers both paper paths with runtime parameters
 ``(x0, y0, vx, vy, R, omega, phi)``::

@@ -1,4 +1,4 @@
-"""The reproduction report: claims C1-C8 of SPEC section 3 with verdicts
+"""The reproduction report: the paper's claims C1-C8 with verdicts
 computed from the saved runs, and the paper's inconsistencies with evidence.
 
 Numpy only (no CasADi). Every verdict is computed here from data; each
@@ -346,7 +346,7 @@ def report_markdown(report: dict) -> str:
     for c in report["claims"]:
         out += [f"### {c['claim']}: {c['statement']}", "", f"Verdict: **{c['verdict']}**", ""]
         out += [f"- `{k}` = {_number(v)}" for k, v in c["evidence"].items()] + [""]
-    out += ["## Readings of the paper (SPEC section 2)", "",
+    out += ["## Readings of the paper (README, \"How the paper is read\")", "",
             "R1 xi = (x, y); R2 p(xi) = L xi, z(0) = -L xi(0); R3 the composite law needs r != 0; "
             "R4 reference velocities from the path by AD; R5 Takagi-Sugeno normaliser with logistic "
             "memberships and n'(0) = 1; R6 `continuous` and `zoh` (exact discrete observer); R7 the "

@@ -1,6 +1,6 @@
 """Scenario files: TOML in, a validated :class:`~wmrgen.parameters.Scenario` out.
 
-The contract is SPEC section 4. Missing keys take the paper's defaults;
+The contract is the README's "Scenarios" section. Missing keys take the paper's defaults;
 unknown keys, wrong types and out-of-range values raise :class:`ScenarioError`
 naming the file and the key.
 """
@@ -167,7 +167,7 @@ def check_runnable(scenario: Scenario, source: str | None = None) -> None:
                                         f"got {scenario.controller.law!r}")
     if scenario.controller.ndob and scenario.robot.r == 0:
         _fail(source, "controller.ndob", "the composite law eq (11)-(13) needs robot.r != 0: "
-                                         "mu = -g^-1 C and det g = r (SPEC R3); set ndob = false "
+                                         "mu = -g^-1 C and det g = r (reading R3); set ndob = false "
                                          "or r > 0")
     gains = scenario.gains
     for key in ("k1", "k2", "k3", "kD", "ktheta"):

@@ -1,4 +1,4 @@
-"""Posture error in the robot frame (Kanayama), SPEC section 1."""
+"""Posture error in the robot frame (Kanayama)."""
 
 from __future__ import annotations
 

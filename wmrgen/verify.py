@@ -69,7 +69,7 @@ def check_box(box: dict) -> None:
     if box["t"][0] < 0:
         raise ValueError(f"box t: must stay >= 0, got {box['t']}")
     if box["E"][0] * box["slope"][0] < 2:
-        raise ValueError("box E, slope: E * slope must stay >= 2 (normaliser, SPEC R5)")
+        raise ValueError("box E, slope: E * slope must stay >= 2 (normaliser, reading R5)")
 
 
 @dataclass
