@@ -209,7 +209,7 @@ def test_continuous_observer_converges_at_rate_L(library, L):
         k4 = rate(X + dt * k3)
         X = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     slope = np.polyfit(dt * np.arange(n + 1), np.log(errors), 1)[0]
-    assert errors[0] == pytest.approx(np.linalg.norm(CONSTANT_D))
+    assert errors[0] == pytest.approx(np.linalg.norm(CONSTANT_D), rel=OBSERVER_RATE_RTOL)  # d_hat(0) = 0
     assert abs(slope + L) < OBSERVER_RATE_RTOL * L, f"fitted rate {slope:.9g}, L = {L}"
 
 

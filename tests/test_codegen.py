@@ -103,7 +103,8 @@ def test_flags_and_functions_shape_the_key(tmp_path):
 
 
 def test_compiler_error_is_reported_with_its_output(tmp_path):
-    with pytest.raises(BuildError, match="(?i)unrecognized|unknown|error"):
+    # gcc and clang's own words; neither occurs in the command echoed in the message
+    with pytest.raises(BuildError, match="unrecognized command-line option|unknown argument"):
         build_library(library_functions()[:1], root=tmp_path,
                       flags=("-fPIC", "-shared", "-fno-such-option-wmrgen"))
     assert list(tmp_path.iterdir()) == []  # no half-written build left behind

@@ -113,6 +113,10 @@ def test_positive_derivative_by_ad(E, slope):
     assert np.all(np.isfinite(dn_wide)) and np.all(dn_wide >= 0)
 
 
+#: At |e| = 1e6 the logistic memberships are 0 or 1 in double precision: n = +-E to rounding.
+SATURATED = 1e-15
+
+
 @pairs
 def test_bounded_by_E(E, slope):
     """|n| < E strictly before saturation; in double precision n rounds to +-E beyond it."""
@@ -120,7 +124,7 @@ def test_bounded_by_E(E, slope):
     assert np.all(np.abs(n) < E)
     n_wide = on_grid(derivatives(), wide_grid(), E, slope)[0]
     assert np.all(np.isfinite(n_wide)) and np.all(np.abs(n_wide) <= E)
-    assert n_wide[-1] == pytest.approx(E) and n_wide[0] == pytest.approx(-E)
+    assert n_wide[-1] == pytest.approx(E, rel=SATURATED) and n_wide[0] == pytest.approx(-E, rel=SATURATED)
 
 
 @pytest.mark.parametrize("order", range(ORDER + 1))

@@ -102,7 +102,7 @@ def test_step_input_matrix_for_other_steps(dt):
 
 def test_step_input_matrix_derivative_in_w_at_zero():
     """d G / d w at w = 0 is the integral of tau g'(theta) = dt^2 / 2 g'(theta): finite
-    through the series branch."""
+    at w = 0 exactly, where the branch-free sinc takes its a == 0 term."""
     w = ca.SX.sym("w")
     theta, r, dt = 0.8, 1.0, 0.01
     jac = ca.Function("dG", [w], [ca.jacobian(ca.vec(step_input_matrix(theta, w, r, dt)), w)])

@@ -18,6 +18,12 @@ from wmrgen.simulation import chunk_plan
 #: The compiled library against CasADi's VM on a whole run: same operations,
 #: double precision, 4000 steps of a contracting loop.
 BACKEND_ATOL = 1e-10
+#: t = 4000 * 0.01 computed as k * dt: one rounding of a product.
+GRID_ATOL = 1e-12
+#: The RMS recomputed with numpy: same sums, possibly another summation order.
+SUM_RTOL = 1e-14
+#: Window edges as metrics.py takes them (grid times carry rounding).
+EDGE = 1e-9
 CSV_HEADER = ("t,x,y,theta,v,w,x_d,y_d,theta_d,v_r,w_r,e_D,e_L,e_theta,e_D_norm,"
               "d_x,d_y,d_hat_x,d_hat_y")
 
@@ -36,7 +42,7 @@ def test_chunk_plan_covers_the_horizon(n_points, plan):
 def test_result_has_every_grid_point_named_like_the_csv(paper_run):
     assert paper_run.signals.shape == (4001, len(SIGNAL_NAMES))
     assert ",".join(SIGNAL_NAMES) == CSV_HEADER
-    assert paper_run.t[0] == 0.0 and paper_run.t[-1] == pytest.approx(40.0, abs=1e-12)
+    assert paper_run.t[0] == 0.0 and paper_run.t[-1] == pytest.approx(40.0, abs=GRID_ATOL)
     np.testing.assert_array_equal(paper_run.x, paper_run.signals[:, 1])
     assert paper_run.backend == "compiled"
     with pytest.raises(AttributeError, match="no signal 'nope'"):
@@ -64,11 +70,11 @@ def test_metrics_follow_their_definitions(paper_run):
     assert m["peak_abs_v"] == np.max(np.abs(paper_run.v))
     assert m["v0"] == paper_run.v[0] and m["w0"] == paper_run.w[0]
     assert m["final_abs_e_theta"] == abs(paper_run.e_theta[-1])
-    last = paper_run.t >= 30.0 - 1e-9
+    last = paper_run.t >= 30.0 - EDGE
     assert last.sum() == 1001
     assert m["rms_pos_err_last10s"] == pytest.approx(
-        np.sqrt(np.mean(paper_run.e_D[last] ** 2 + paper_run.e_L[last] ** 2)), rel=1e-14)
-    after = paper_run.t >= 10.0 - 1e-9
+        np.sqrt(np.mean(paper_run.e_D[last] ** 2 + paper_run.e_L[last] ** 2)), rel=SUM_RTOL)
+    after = paper_run.t >= 10.0 - EDGE
     err = np.hypot(paper_run.d_hat_x - paper_run.d_x, paper_run.d_hat_y - paper_run.d_y)
     assert m["max_dhat_err_after10s"] == np.max(err[after])
 

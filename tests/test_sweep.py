@@ -241,11 +241,15 @@ def test_bad_counts(tmp_path, n, threads, message):
         _sweep(tmp_path, n=n, threads=threads)
 
 
+#: peak |w| = 25.8 rad/s in every run to within a few ulp (1 ulp is 3.6e-15 here).
+CONSTANT_TO_ROUNDING = 1e-12
+
+
 def test_metric_equal_in_every_run_up_to_rounding_does_not_break_the_figure(tmp_path):
     # Varying C[1] alone leaves peak |w| = 25.8 (the initial turn) in every run, up to
     # one ulp: a histogram of it must not fail once runs.csv is already written.
     result = _sweep(tmp_path, n=24, varied=["observer.C[1]=0.5:2"])
-    assert np.ptp(result.metrics["peak_abs_w"]) < 1e-12
+    assert np.ptp(result.metrics["peak_abs_w"]) < CONSTANT_TO_ROUNDING
     assert (result.directory / "sweep.png").stat().st_size > 0
 
 

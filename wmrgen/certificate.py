@@ -23,6 +23,9 @@ from .normaliser import normalise
 
 #: Boxes examined per interval proof before it gives up (undecided = not proved).
 MAX_BOXES = 20000
+#: A box side this small relative to its position is not split further: below
+#: it, bisection only chases rounding of the interval evaluation itself.
+MIN_RELATIVE_WIDTH = 1e-12
 #: Below this |e_D| [m] the sector proof uses n' > 0 (n itself is 0 at 0, so an
 #: interval of n cannot be bounded away from 0 there); above it, n > 0 directly.
 SECTOR_SPLIT = 0.5
@@ -63,7 +66,7 @@ def prove_sign(function: ca.Function, box: Box, sign: str) -> IntervalProof:
             return IntervalProof(False, examined, f"violated on {current}")
         widest = max(names, key=lambda n: current[n][1] - current[n][0])
         a, b = current[widest]
-        if b - a <= 1e-12 * max(1.0, abs(a)):
+        if b - a <= MIN_RELATIVE_WIDTH * max(1.0, abs(a)):
             undecided = undecided or current
             continue
         middle = 0.5 * (a + b)

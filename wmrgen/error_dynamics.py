@@ -52,7 +52,7 @@ class Configuration:
 
 
 def vdot_function(config: Configuration, free_normaliser: bool = False) -> ca.Function:
-    """``vdot_<...>(e_D, e_L, e_theta, t, v_r, w_r, theta_d, d_hat_x, d_hat_y, gains..., [n])
+    """``vdot(e_D, e_L, e_theta, t, v_r, w_r, theta_d, d_hat_x, d_hat_y, gains..., [n])
     -> (vdot, term_D, term_L, term_theta)`` with vdot = term_D + term_L + term_theta,
     term_D = e_D e_D', term_L = e_L e_L', term_theta = sin(e_theta) e_theta' / kL."""
     if config.ndob and config.r == 0:

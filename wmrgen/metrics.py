@@ -7,6 +7,9 @@ import numpy as np
 #: Window lengths [s] of the steady-state metrics.
 FINAL_WINDOW = 10.0
 OBSERVER_SETTLE = 10.0
+#: Relative slack on window edges: grid times k dt carry rounding, so t = 30 s
+#: may be stored as 29.999999999999996; 1e-9 of the time is far below one step.
+TIME_SLACK = 1e-9
 
 METRIC_DEFINITIONS = {
     "peak_abs_v": "max |v| over the run [m/s]",
@@ -30,8 +33,8 @@ def metric_arrays(signals: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """
     t = signals["t"] if signals["t"].ndim == 1 else signals["t"][:, 0]
     position_error = np.hypot(signals["e_D"], signals["e_L"])
-    last = t >= t[-1] - FINAL_WINDOW - 1e-9 * max(1.0, t[-1])
-    settled = t >= OBSERVER_SETTLE - 1e-9 * OBSERVER_SETTLE
+    last = t >= t[-1] - FINAL_WINDOW - TIME_SLACK * max(1.0, t[-1])
+    settled = t >= OBSERVER_SETTLE - TIME_SLACK * OBSERVER_SETTLE
     dhat_error = np.hypot(signals["d_hat_x"] - signals["d_x"], signals["d_hat_y"] - signals["d_y"])
     nan = np.full(np.shape(signals["v"][0]), np.nan)
     return {

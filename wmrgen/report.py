@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import METRIC_DEFINITIONS, compute_metrics
+from .metrics import METRIC_DEFINITIONS, TIME_SLACK, compute_metrics
 from .plots import CIRCLE, CONVENTIONAL, STRAIGHT, robot_frame
 
 Run = dict[str, np.ndarray]
@@ -53,7 +53,7 @@ CLAIM_TEXT = {
 
 
 def _last(run: Run, seconds: float = 10.0) -> np.ndarray:
-    return run["t"] >= run["t"][-1] - seconds - 1e-9
+    return run["t"] >= run["t"][-1] - seconds - TIME_SLACK * max(1.0, run["t"][-1])
 
 
 def max_tail_errors(run: Run) -> dict[str, float]:
@@ -205,7 +205,7 @@ def claim_c6(runs):
 
 def claim_c7(runs):
     run = runs[CIRCLE]
-    after = run["t"] >= 10.0 - 1e-9
+    after = run["t"] >= 10.0 * (1 - TIME_SLACK)
     error = np.hypot(run["d_hat_x"] - run["d_x"], run["d_hat_y"] - run["d_y"])[after]
     size = float(np.max(np.hypot(run["d_x"], run["d_y"])[after]))
     d_D, d_L = robot_frame(run, "d_x", "d_y")
