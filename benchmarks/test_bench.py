@@ -13,7 +13,6 @@ import datetime
 import json
 import os
 import platform
-import resource
 import subprocess
 import sys
 import time
@@ -126,24 +125,36 @@ def test_numpy_batch(benchmark, results, scenario, batch_inputs):
     results["batch"]["numpy_batch_per_sim_s"] = benchmark.stats.stats.min / BATCH_RUNS
 
 
-def _timed(command) -> tuple[float, int]:
-    """(wall seconds, peak RSS of the child in MB) of a subprocess."""
+#: Runs a command as its only child and prints that child's peak RSS [kB]:
+#: RUSAGE_CHILDREN of this process would be the peak over every earlier child.
+_PEAK_RSS = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
+             "capture_output=True); print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+
+
+def _timed(command) -> float:
+    """Wall seconds of a subprocess."""
     start = time.perf_counter()
     subprocess.run(command, check=True, capture_output=True, cwd=ROOT)
-    return time.perf_counter() - start, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss // 1024
+    return time.perf_counter() - start
+
+
+def _peak_rss_mb(command) -> float:
+    out = subprocess.run([sys.executable, "-c", _PEAK_RSS, *command], check=True,
+                         capture_output=True, text=True, cwd=ROOT)
+    return int(out.stdout.split()[-1]) / 1024
 
 
 def test_codegen_cost(results, tmp_path):
     command = [sys.executable, "-m", "wmrgen", "codegen", "--build-root", str(tmp_path)]
-    results["codegen_s"]["cold"] = _timed(command)[0]
-    results["codegen_s"]["warm"] = _timed(command)[0]
+    results["codegen_s"]["cold"] = _timed(command)
+    results["codegen_s"]["warm"] = _timed(command)
 
 
 def test_sweep_memory(results, tmp_path):
     command = [sys.executable, "-m", "wmrgen", "sweep", str(SCENARIO), "--n", str(BATCH_RUNS),
                "--vary", "robot.initial_pose[0]=-2:2", "--vary", "robot.initial_pose[1]=-1:2",
                "--threads", "2", "--out", str(tmp_path)]
-    results["sweep_peak_rss_mb"] = _timed(command)[1]
+    results["sweep_peak_rss_mb"] = _peak_rss_mb(command)
 
 
 def _machine() -> str:

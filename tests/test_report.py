@@ -35,7 +35,8 @@ SCENARIO_FILES = sorted(SCENARIO_DIR.glob("*.toml"))
 PAPER_RUNS = (STRAIGHT, CIRCLE, CONVENTIONAL)
 #: Ablations report.py quotes as evidence: they run the full 40 s like the paper's three.
 EVIDENCE_RUNS = ("straight_proposed_no_disturbance", "straight_proposed_c_identity",
-                 "circle_proposed_no_disturbance", "circle_bflbc_r0_no_disturbance")
+                 "circle_proposed_no_disturbance", "circle_bflbc_r0_no_disturbance",
+                 "circle_bflbc_no_ndob_no_disturbance")
 FULL_LENGTH = PAPER_RUNS + EVIDENCE_RUNS
 #: Horizon [s] of the other scenarios, where the point is only that they run.
 SHORT_T_END = 1.0
@@ -290,7 +291,8 @@ def expect_c6(runs):
     if converged(runs[CIRCLE]) and not converged(runs[CONVENTIONAL]):
         return paper, "holds"
     # only a failing verdict quotes the ablations that explain it
-    for name in ("circle_proposed_no_disturbance", "circle_bflbc_r0_no_disturbance"):
+    for name in ("circle_proposed_no_disturbance", "circle_bflbc_no_ndob_no_disturbance",
+                 "circle_bflbc_r0_no_disturbance"):
         paper.update(tail_errors(name, runs[name]))
     return paper, "does not hold"
 
@@ -368,7 +370,7 @@ def test_c6_explains_the_offset_only_when_the_ablations_show_it(claims, runs):
     if verdict_kind(verdict) != "does not hold":
         pytest.skip(f"C6 verdict is {verdict!r}")
     explained = (not converged(runs[CIRCLE])
-                 and not converged(runs["circle_proposed_no_disturbance"])
+                 and not converged(runs["circle_bflbc_no_ndob_no_disturbance"])
                  and converged(runs["circle_bflbc_r0_no_disturbance"]))
     assert ("-r w e_L" in verdict) == explained, verdict
 

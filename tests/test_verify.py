@@ -199,8 +199,12 @@ def test_cli_verify_prints_the_table_and_writes_json(tmp_path, capsys):
     out = capsys.readouterr().out
     lines = out.splitlines()
     assert lines[0].split()[:3] == ["configuration", "identity", "certificate"]
-    assert lines[-2] == "observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: proved"
-    rows = {line[:32].strip(): line[32:].split()[:2] for line in lines[1:-2]}
+    assert lines[-3] == "observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: proved"
+    assert lines[-2].startswith("observer on a run of circle_proposed:") and " holds " in lines[-2]
+    rows = {line[:32].strip(): line[32:].split()[:2] for line in lines[1:-3]
+            if not line.startswith(" ")}
+    remainders = [line for line in lines if line.startswith("    V_dot - closed form = ")]
+    assert len(remainders) == 1 and "see verify.json" in remainders[0]  # the composite law's
     assert rows == {"bflbc r=0 nominal": ["proved", "proved"],
                     "bc r=0 nominal": ["proved", "failed"],
                     "bflbc+ndob r=1 disturbed": ["remainder", "failed"]}

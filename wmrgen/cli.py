@@ -170,7 +170,8 @@ def _parse_box(items: list[str]) -> dict:
 
 
 def _verify(args) -> int:
-    from .verify import observer_identity, table_header, verify, write_json
+    from .verify import (OBSERVER_BOUND_SLACK, observer_bound_excess, observer_identity,
+                         table_header, verify, write_json)
 
     scenarios = [load_scenario(path) for path in _expand(args.scenarios)]
     print(table_header())
@@ -180,6 +181,13 @@ def _verify(args) -> int:
         raise ScenarioError(f"verify: {exc}") from None
     observer = "proved" if observer_identity() else "NOT proved"
     print(f"observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: {observer}")
+    runs = [s for s in scenarios if s.time.control == "continuous" and s.disturbance.effective_scale]
+    if runs:
+        excess = observer_bound_excess(simulate(runs[0], load_library()))
+        verdict = "holds" if excess <= OBSERVER_BOUND_SLACK else "VIOLATED"
+        print(f"observer on a run of {runs[0].name}: |d_hat - d| <= exp(-L t)|e(0)| + "
+              f"(1 - exp(-L t)) max|d'|/L {verdict} (worst excess {excess:.2e} m/s, "
+              f"slack {OBSERVER_BOUND_SLACK:g})")
     path = Path(args.out) / "verify.json"
     write_json(verdicts, path)
     print(f"wrote {path}")

@@ -132,11 +132,23 @@ def paper_figures(runs: dict[str, Run]) -> dict[str, plt.Figure]:
     figures = {}
     for scenario, entries in makers.items():
         if scenario in runs:
-            figures.update({stem: make(runs[scenario]) for stem, make in entries})
+            for stem, make in entries:
+                figures[stem] = make(runs[scenario])
+                _name_scenario(figures[stem], scenario)
     if CIRCLE in runs and CONVENTIONAL in runs:
         figures["comparison_circle"] = comparison_figure(
-            runs[CIRCLE], runs[CONVENTIONAL], "Circle: proposed against conventional backstepping")
+            runs[CIRCLE], runs[CONVENTIONAL],
+            f"Circle: proposed against conventional backstepping [{CIRCLE}, {CONVENTIONAL}]")
     return dict(sorted(figures.items()))
+
+
+def _name_scenario(fig: plt.Figure, scenario: str) -> None:
+    """Append the scenario's name to the figure's title (suptitle or axes title)."""
+    if fig.get_suptitle():
+        fig.suptitle(f"{fig.get_suptitle()} [{scenario}]")
+    else:
+        ax = fig.axes[0]
+        ax.set_title(f"{ax.get_title()} [{scenario}]")
 
 
 def save_figures(figures: dict[str, plt.Figure], directory: Path) -> list[Path]:

@@ -190,17 +190,25 @@ def claim_c6(runs):
             f"{tail[CIRCLE + '.max_abs_e_D_last10s']:.3g} m, |e_L| "
             f"{tail[CIRCLE + '.max_abs_e_L_last10s']:.3g} m, |e_theta| "
             f"{tail[CIRCLE + '.max_abs_e_theta_last10s']:.3g} rad")
-    for name in ("circle_proposed_no_disturbance", "circle_bflbc_r0_no_disturbance"):
+    for name in ("circle_proposed_no_disturbance", *R_TWINS):
         if name in runs:
             evidence.update(_errors_evidence(name, runs[name]))
-    if (not proposed and "circle_proposed_no_disturbance" in runs
-            and not converged(runs["circle_proposed_no_disturbance"])
-            and "circle_bflbc_r0_no_disturbance" in runs
-            and converged(runs["circle_bflbc_r0_no_disturbance"])):
-        text += ("; the offset stays without disturbance and vanishes for the unicycle r = 0 "
-                 "(circle_bflbc_r0_no_disturbance converges): with the paper's r = 1 the error "
-                 "dynamics gain the term -r w e_L that eq (16) omits")
+    if not proposed and r_explains_offset(runs):
+        text += (f"; the same law without slip or compensation stays off the circle for r = 1 "
+                 f"({R_TWINS[0]}) and converges for the unicycle r = 0 ({R_TWINS[1]}): with the "
+                 "paper's r = 1 the error dynamics gain the term -r w e_L that eq (16) omits")
     return text, evidence
+
+
+#: The same law (BFLBC, no compensation, no slip) on the circle for r = 1 and r = 0:
+#: the pair isolates the effect of r.
+R_TWINS = ("circle_bflbc_no_ndob_no_disturbance", "circle_bflbc_r0_no_disturbance")
+
+
+def r_explains_offset(runs) -> bool:
+    """True when the r = 1 twin stays off the circle and the r = 0 twin converges."""
+    return (all(name in runs for name in R_TWINS)
+            and not converged(runs[R_TWINS[0]]) and converged(runs[R_TWINS[1]]))
 
 
 def claim_c7(runs):
@@ -289,7 +297,7 @@ def inconsistencies(runs: dict[str, Run]) -> list[dict]:
         run = runs[STRAIGHT]
         by_where["section 3"]["evidence"].update({"line.v_r": float(np.mean(run["v_r"])),
                                                   "line.w_r": float(np.mean(run["w_r"]))})
-    for name in ("circle_proposed_no_disturbance", "circle_bflbc_r0_no_disturbance"):
+    for name in R_TWINS:
         if name in runs:
             by_where["eq (16)"]["evidence"][f"{name}.rms_pos_err_last10s"] = \
                 compute_metrics(runs[name])["rms_pos_err_last10s"]

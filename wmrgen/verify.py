@@ -148,14 +148,24 @@ def table_header() -> str:
     return f"{'configuration':<32} {'identity':<10} {'certificate':<12} counterexample"
 
 
+#: Longest remainder printed in the table; verify.json always has the whole one.
+REMAINDER_SHOWN = 160
+
+
 def table_row(v: Verdict) -> str:
+    """One table line, and the exact remainder under it when the identity fails."""
     if v.counterexample is not None:
         p = v.counterexample.point
         where = ", ".join(f"{k}={p[k]:.3g}" for k in ("e_D", "e_L", "e_theta", "v_r", "w_r", "t"))
         cell = f"V_dot = {v.counterexample.vdot:.4g} > 0 at {where}"
     else:
         cell = "none (proved on box)" if v.certificate == "proved" else "none found"
-    return f"{v.config.label:<32} {v.identity:<10} {v.certificate:<12} {cell}"
+    row = f"{v.config.label:<32} {v.identity:<10} {v.certificate:<12} {cell}"
+    if v.remainder:
+        shown = v.remainder if len(v.remainder) <= REMAINDER_SHOWN else (
+            v.remainder[:REMAINDER_SHOWN] + f" ... ({len(v.remainder)} characters, see verify.json)")
+        row += f"\n{'':<4}V_dot - closed form = {shown}"
+    return row
 
 
 def write_json(verdicts: list[Verdict], path: Path) -> None:
@@ -186,6 +196,21 @@ def observer_identity() -> bool:
     rate = d_hat_m.jacobian(z) * sp.Matrix(z_dot) + d_hat_m.jacobian(xi) * xi_dot
     difference = sp.simplify(rate - L * (sp.Matrix(d) - d_hat_m))
     return difference == sp.zeros(2, 1)
+
+
+#: Slack of the run check of the observer bound [m/s]: d' is taken by central
+#: differences at dt = 0.01 s and the run itself is RK4 (errors ~1e-7 measured).
+OBSERVER_BOUND_SLACK = 1e-5
+
+
+def observer_bound_excess(result) -> float:
+    """max over the run of (|d_hat - d| - bound), per component; <= slack means it holds.
+
+    Only for a ``continuous`` run: the bound is that of the continuous observer."""
+    d = np.c_[result.d_x, result.d_y]
+    d_hat = np.c_[result.d_hat_x, result.d_hat_y]
+    error, bound = estimation_error_bound(result.t, d, d_hat, result.scenario.observer.L)
+    return float(np.max(error - bound))
 
 
 def estimation_error_bound(t: np.ndarray, d: np.ndarray, d_hat: np.ndarray, L: float):
