@@ -134,3 +134,13 @@ def test_unknown_function_name_is_a_clear_error(library):
 def test_wrong_input_size_is_a_clear_error(library):
     with pytest.raises(ValueError, match="plant: input 0 needs 3x1 values"):
         library.plant([0, 0], [1, 0], 1.0, 0.0)
+
+
+def test_compiler_identity_and_generator_shape_the_key():
+    from wmrgen.codegen import cache_key
+
+    functions = library_functions()[:2]
+    base = cache_key(functions, "cc 12.2 x86_64", ["-O3"])
+    assert cache_key(functions, "cc 12.2 x86_64", ["-O3"]) == base  # deterministic
+    assert cache_key(functions, "clang 14 x86_64", ["-O3"]) != base
+    assert cache_key(functions, "cc 12.2 x86_64", ["-O3"], generator="other") != base
