@@ -389,7 +389,7 @@ def test_c8_is_not_yet_checked_without_verify_json(claims, out):
 #: The keys of one row of out/verify.json (wmrgen.verify.Verdict.as_dict), and of its
 #: config and counterexample; the real-verify test below checks them against the real rows.
 ROW_KEYS = {"config", "identity", "remainder", "certificate", "certificate_steps", "box",
-            "counterexample"}
+            "counterexample", "counterexample_near_equilibrium"}
 CONFIG_KEYS = {"law", "ndob", "r", "disturbance", "label"}
 COUNTEREXAMPLE_KEYS = {"point", "vdot", "vdot_interval", "terms"}
 #: The labels of the configurations the paper's circle scenario makes `wmrgen verify` check.
@@ -411,7 +411,10 @@ def _row(label, certificate, counterexample=True):
     return {"config": config, "identity": "proved" if not config["ndob"] else "remainder",
             "remainder": None if not config["ndob"] else "cx*d_hat_x*e_D",
             "certificate": certificate, "certificate_steps": ["coefficient <= 0 on the box"],
-            "box": {"e_D": [-20.0, 20.0], "e_L": [-20.0, 20.0]}, "counterexample": ce}
+            "box": {"e_D": [-20.0, 20.0], "e_L": [-20.0, 20.0]}, "counterexample": ce,
+            "counterexample_near_equilibrium": None if ce is None else {
+                "point": {**ce["point"], "e_D": 0.1, "e_L": -0.1, "e_theta": 0.1},
+                "vdot": 0.05, "vdot_interval": [0.0499, 0.0501]}}
 
 
 @pytest.mark.parametrize("rows, kind", [

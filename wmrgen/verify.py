@@ -72,6 +72,17 @@ def check_box(box: dict) -> None:
         raise ValueError("box E, slope: E * slope must stay >= 2 (normaliser, reading R5)")
 
 
+#: Half-width of the errors' ranges in the near-equilibrium search [m, m, rad]:
+#: a counterexample there shows V_dot > 0 arbitrarily close to E = 0, not only
+#: at the far corners of the box.
+NEAR_EQUILIBRIUM = 0.1
+
+
+def near_equilibrium(box: dict) -> dict:
+    """``box`` with e_D, e_L, e_theta narrowed to [-NEAR_EQUILIBRIUM, NEAR_EQUILIBRIUM]."""
+    return {**box, **{k: (-NEAR_EQUILIBRIUM, NEAR_EQUILIBRIUM) for k in ("e_D", "e_L", "e_theta")}}
+
+
 @dataclass
 class Verdict:
     config: Configuration
@@ -82,16 +93,20 @@ class Verdict:
     box: dict
     counterexample: Counterexample | None
     terms: dict | None
+    near: Counterexample | None = None  # the same search with errors within NEAR_EQUILIBRIUM
 
     def as_dict(self) -> dict:
-        ce = None
-        if self.counterexample is not None:
-            ce = {"point": self.counterexample.point, "vdot": self.counterexample.vdot,
-                  "vdot_interval": list(self.counterexample.vdot_interval), "terms": self.terms}
+        def point(ce, terms=None):
+            if ce is None:
+                return None
+            out = {"point": ce.point, "vdot": ce.vdot, "vdot_interval": list(ce.vdot_interval)}
+            return out | ({"terms": terms} if terms is not None else {})
         return {"config": self.config.as_dict(), "identity": self.identity,
                 "remainder": self.remainder, "certificate": self.certificate,
                 "certificate_steps": self.certificate_steps,
-                "box": {k: list(v) for k, v in self.box.items()}, "counterexample": ce}
+                "box": {k: list(v) for k, v in self.box.items()},
+                "counterexample": point(self.counterexample, self.terms),
+                "counterexample_near_equilibrium": point(self.near)}
 
 
 def explain_terms(config: Configuration, point: dict[str, float]) -> dict[str, float]:
@@ -114,14 +129,16 @@ def verify_configuration(config: Configuration, box: dict, seed: int = 0) -> Ver
     certificate = certify(config.law, box) if identity.proved else None
     proved = certificate is not None and certificate.proved
     steps = certificate.steps if certificate else ["the identity does not hold: no closed form to certify"]
-    counterexample, terms = None, None
+    counterexample, terms, near = None, None, None
     if not proved:
-        counterexample = search(vdot_function(config), box, seed)
+        vdot = vdot_function(config)
+        counterexample = search(vdot, box, seed)
         if counterexample is not None:
             terms = explain_terms(config, counterexample.point)
+            near = search(vdot, near_equilibrium(box), seed)
     return Verdict(config, "proved" if identity.proved else "remainder",
                    None if identity.proved else str(identity.remainder),
-                   "proved" if proved else "failed", steps, box, counterexample, terms)
+                   "proved" if proved else "failed", steps, box, counterexample, terms, near)
 
 
 def configurations(scenarios: list[Scenario]) -> list[tuple[Configuration, dict]]:
@@ -161,6 +178,10 @@ def table_row(v: Verdict) -> str:
     else:
         cell = "none (proved on box)" if v.certificate == "proved" else "none found"
     row = f"{v.config.label:<32} {v.identity:<10} {v.certificate:<12} {cell}"
+    if v.near is not None:
+        p = v.near.point
+        where = ", ".join(f"{k}={p[k]:.3g}" for k in ("e_D", "e_L", "e_theta"))
+        row += f"\n{'':<4}near E = 0 (|e| <= {NEAR_EQUILIBRIUM:g}): V_dot = {v.near.vdot:.3g} > 0 at {where}"
     if v.remainder:
         shown = v.remainder if len(v.remainder) <= REMAINDER_SHOWN else (
             v.remainder[:REMAINDER_SHOWN] + f" ... ({len(v.remainder)} characters, see verify.json)")
