@@ -435,9 +435,12 @@ def test_c8_verdict_from_verify_rows(rows, kind):
     proved = [r["config"]["label"] for r in rows if r["certificate"] == "proved"]
     assert evidence["configurations_checked"] == len(rows)
     assert evidence["configurations_proved"] == len(proved)
-    # one counterexample value per failed row that has one, and nothing else
+    # one value per counterexample of a failed row (far and near E = 0), and nothing else
     expected = {f"vdot_counterexample[{r['config']['label']}]": r["counterexample"]["vdot"]
                 for r in rows if r["certificate"] != "proved" and r["counterexample"]}
+    expected |= {f"vdot_near_equilibrium[{r['config']['label']}]":
+                 r["counterexample_near_equilibrium"]["vdot"]
+                 for r in rows if r["certificate"] != "proved" and r.get("counterexample_near_equilibrium")}
     assert {k: v for k, v in evidence.items() if k.startswith("vdot_")} == expected
     if kind == "holds only when":
         assert NOMINAL_BFLBC in verdict and PAPER_CONFIG in verdict.split("counterexamples for")[1]

@@ -236,6 +236,9 @@ def claim_c8(verify: list | None):
     for row in failed:
         if row.get("counterexample"):
             evidence[f"vdot_counterexample[{row['config']['label']}]"] = row["counterexample"]["vdot"]
+        if row.get("counterexample_near_equilibrium"):
+            evidence[f"vdot_near_equilibrium[{row['config']['label']}]"] = \
+                row["counterexample_near_equilibrium"]["vdot"]
     if not failed:
         return "holds", evidence
     proved = [row["config"]["label"] for row in verify if row["certificate"] == "proved"]
