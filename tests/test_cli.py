@@ -8,7 +8,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 
 from wmrgen.cli import main
 from wmrgen.metrics import METRIC_DEFINITIONS

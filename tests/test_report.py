@@ -23,7 +23,7 @@ import pytest
 import wmrgen.report as report
 from wmrgen import load_scenario, simulate
 from wmrgen.cli import main
-from wmrgen.parameters import SIGNAL_NAMES, TimeGrid
+from wmrgen.parameters import SIGNAL_NAMES
 from wmrgen.plots import CIRCLE, CONVENTIONAL, STRAIGHT
 from wmrgen.report import (ACCURATE_RMS, CLAIMED_PEAK_V, CONVERGED, NORMALISED_MATCH,
                            TRACKING_FRACTION, ZERO_AT_START, write_reproduction)

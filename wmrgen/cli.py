@@ -123,7 +123,7 @@ def _gallery(args) -> int:
 
 
 def _sweep(args) -> int:
-    from .sweep import PERCENTILES, SUMMARY_METRICS, parse_variation, run_sweep, summary
+    from .sweep import PERCENTILES, SUMMARY_METRICS, parse_variation, run_sweep
 
     scenario = load_scenario(args.scenario)
     variations = [parse_variation(text) for text in args.vary]
@@ -131,7 +131,7 @@ def _sweep(args) -> int:
         raise ScenarioError("sweep: give at least one --vary KEY=LO:HI")
     print(f"sweep {scenario.name}: {args.n} runs, seed {args.seed}, {args.threads} thread(s)")
     result = run_sweep(scenario, variations, args.n, args.seed, args.threads, Path(args.out))
-    table = summary(result, variations, scenario, args.seed)["percentiles"]
+    table = result.summary["percentiles"]
     print(f"{'metric':<22}" + "".join(f"{'p' + str(q):>12}" for q in PERCENTILES))
     for name in SUMMARY_METRICS:
         row = table[name] or {}

@@ -20,7 +20,7 @@ from .normaliser import normalise
 from .parameters import (CONTROL_MODES, N_PARAMETERS, PARAMETER_NAMES,
                          PATH_PARAMETER_NAMES, SIGNAL_NAMES, STATE_NAMES)
 from .plant import disturbance, plant_rhs
-from .reference import path_velocity, reference
+from .reference import path_velocity, reference_from
 from .tracking import posture_error_along
 
 N_STATES = len(STATE_NAMES)
@@ -45,9 +45,9 @@ def control(t, pose, d_hat, prm: dict) -> dict:
     with ``u`` (2), ``ref`` (x_d, y_d, theta_d, v_r, w_r), ``e`` (3), ``e_D_norm``.
     """
     t_sym = ca.SX.sym("t_ref")  # AD needs a symbol; substitute the stage time after
-    path = path_vector(prm)
-    ref = ca.substitute(reference(t_sym, path), t_sym, t)
-    velocity = ca.substitute(path_velocity(t_sym, path)[1], t_sym, t)
+    position, velocity, acceleration = (ca.substitute(x, t_sym, t)
+                                        for x in path_velocity(t_sym, path_vector(prm)))
+    ref = reference_from(position, velocity, acceleration)
     v_r, w_r = ref[3], ref[4]
     e, cos_e, sin_e = posture_error_along(pose, ref[0:2], velocity)  # = posture_error(pose, ref[0:3])
     n = normalise(e[0], prm["E"], prm["slope"])

@@ -20,23 +20,18 @@ UNITS = {
     "path_omega": "rad/s", "path_phase": "rad", "dt": "s, sample time",
 }
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion")
-
-
-
 #: Return code of wmr_step for a parameter set the composite law cannot use (r = 0).
 INVALID_PARAMETERS = 2
+#: Parameters that are structural in an export: fixed by the scenario, not in the struct.
+FLAGS = ("use_bflbc", "compensate")
+UNUSED_PATH = {"line": ("path_radius", "path_omega", "path_phase"),
+               "circle": ("path_vx", "path_vy")}
 
 
 def struct_fields(scenario: Scenario) -> list[str]:
     """Parameter names that stay runtime fields of the exported struct."""
     fixed = set(FLAGS) | set(UNUSED_PATH[scenario.path.kind])
     return [name for name in PARAMETER_NAMES if name not in fixed]
-
-
-#: Parameters that are structural in an export: fixed by the scenario, not in the struct.
-FLAGS = ("use_bflbc", "compensate")
-UNUSED_PATH = {"line": ("path_radius", "path_omega", "path_phase"),
-               "circle": ("path_vx", "path_vy")}
 
 
 def _c_number(value: float) -> str:

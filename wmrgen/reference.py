@@ -41,7 +41,11 @@ def reference(t, path):
     theta_d = atan2(y_d', x_d') [rad], v_r = |(x_d', y_d')| [m/s],
     w_r = (x_d' y_d'' - y_d' x_d'') / v_r^2 [rad/s]. ``t`` must be a symbol.
     """
-    position, velocity, acceleration = path_velocity(t, path)
+    return reference_from(*path_velocity(t, path))
+
+
+def reference_from(position, velocity, acceleration):
+    """(x_d, y_d, theta_d, v_r, w_r) from the path's position and first two derivatives."""
     dx, dy = velocity[0], velocity[1]
     ddx, ddy = acceleration[0], acceleration[1]
     speed_sq = dx**2 + dy**2

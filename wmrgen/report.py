@@ -184,12 +184,11 @@ def claim_c6(runs):
     proposed, conventional = converged(runs[CIRCLE]), converged(runs[CONVENTIONAL])
     if proposed and not conventional:
         return "holds", evidence
-    tail = evidence
     text = ("does not hold: the conventional BC converges too" if proposed else
             f"does not hold: over the last 10 s the proposed controller's |e_D| reaches "
-            f"{tail[CIRCLE + '.max_abs_e_D_last10s']:.3g} m, |e_L| "
-            f"{tail[CIRCLE + '.max_abs_e_L_last10s']:.3g} m, |e_theta| "
-            f"{tail[CIRCLE + '.max_abs_e_theta_last10s']:.3g} rad")
+            f"{evidence[CIRCLE + '.max_abs_e_D_last10s']:.3g} m, |e_L| "
+            f"{evidence[CIRCLE + '.max_abs_e_L_last10s']:.3g} m, |e_theta| "
+            f"{evidence[CIRCLE + '.max_abs_e_theta_last10s']:.3g} rad")
     for name in ("circle_proposed_no_disturbance", *R_TWINS):
         if name in runs:
             evidence.update(_errors_evidence(name, runs[name]))

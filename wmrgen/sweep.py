@@ -103,6 +103,7 @@ class SweepResult:
     metrics: dict[str, np.ndarray]  # name -> (n,)
     diverged: np.ndarray  # (n,) bool
     seconds: float
+    summary: dict | None = None  # as written to summary.json
 
 
 def chunk_metrics(signals: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -177,8 +178,8 @@ def run_sweep(scenario: Scenario, variations: list[Variation], n: int, seed: int
                 _progress(b, n, start)
     os.replace(partial, directory / "runs.csv")
     result = SweepResult(directory, values, metrics, diverged, time.perf_counter() - start)
-    (directory / "summary.json").write_text(json.dumps(summary(result, variations, scenario, seed),
-                                                       indent=2) + "\n")
+    result.summary = summary(result, variations, scenario, seed)
+    (directory / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
     from .plots import save_figures, sweep_figure
     save_figures({"sweep": sweep_figure(values, [v.key for v in variations], metrics,
                                         f"Sweep of {scenario.name}: {n} runs, seed {seed}")},

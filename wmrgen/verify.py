@@ -109,17 +109,17 @@ class Verdict:
                 "counterexample_near_equilibrium": point(self.near)}
 
 
-def explain_terms(config: Configuration, point: dict[str, float]) -> dict[str, float]:
-    """V_dot at ``point`` split into the closed form's terms and the remainder."""
+def explain_terms(config: Configuration, vdot: ca.Function, point: dict[str, float]) -> dict[str, float]:
+    """V_dot (the function ``vdot`` of ``config``) at ``point`` split into the closed
+    form's terms and the remainder."""
     sym = {n: ca.SX.sym(n) for n in VARIABLES + GAINS}
     sym["n"] = normalise(sym["e_D"], sym["E"], sym["slope"])
     terms = closed_form_terms(config.law, sym, ca)
-    inputs = [sym[n] for n in VARIABLES + GAINS]
-    values = ca.Function("terms", inputs, [c * f for c, _, f in terms])(*[point[n] for n in VARIABLES + GAINS])
-    values = values if isinstance(values, (list, tuple)) else [values]
-    explained = {f"closed form: {name}": float(v) for (_, name, _), v in zip(terms, values)}
-    total = float(vdot_function(config)(*[point[n] for n in VARIABLES + GAINS])[0])
-    explained["remainder (not in the closed form)"] = total - sum(explained.values())
+    values = [point[n] for n in VARIABLES + GAINS]
+    evaluate = ca.Function("terms", [sym[n] for n in VARIABLES + GAINS], [c * f for c, _, f in terms])
+    explained = {f"closed form: {name}": float(v)
+                 for (_, name, _), v in zip(terms, evaluate.call(values))}
+    explained["remainder (not in the closed form)"] = float(vdot(*values)[0]) - sum(explained.values())
     return explained
 
 
@@ -134,7 +134,7 @@ def verify_configuration(config: Configuration, box: dict, seed: int = 0) -> Ver
         vdot = vdot_function(config)
         counterexample = search(vdot, box, seed)
         if counterexample is not None:
-            terms = explain_terms(config, counterexample.point)
+            terms = explain_terms(config, vdot, counterexample.point)
             near = search(vdot, near_equilibrium(box), seed)
     return Verdict(config, "proved" if identity.proved else "remainder",
                    None if identity.proved else str(identity.remainder),
