@@ -21,6 +21,18 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ..spec import POSITIVE, Constraint, Parameter
+
+BOUND = Parameter("normaliser.E", 1.0, "m", "bound of the normalised error, |n| < E",
+                  "reading R5", POSITIVE)
+SLOPE = Parameter("normaliser.slope", 4.0, "1/m", "slope of the logistic memberships",
+                  "reading R5", POSITIVE)
+#: n'(0) = 1 needs E slope >= 2 (the membership centre below is real only then).
+REACHABLE = Constraint((BOUND.key, SLOPE.key), lambda E, slope: E * slope >= 2,
+                       lambda E, slope: f"must be >= 2 / E = {2 / E:g} so that n'(0) = 1 is "
+                                        f"reachable, got {slope!r}", "E * slope >= 2")
+PARAMETERS = (BOUND, SLOPE)
+
 
 def logistic(x):
     """sigma(x) = 1 / (1 + exp(-x)), written with tanh so no branch overflows."""
@@ -57,6 +69,11 @@ def normalise(e, E, slope):
     1 ulp beyond E in saturation; P, N in [0, 1] keep |n| <= E exactly.)"""
     negative, _, positive = memberships(e, E, slope)
     return E * (positive - negative)
+
+
+def normalised(e, p):
+    """n(e) [m] with E and slope read from the graph's parameter values ``p``."""
+    return normalise(e, p[BOUND], p[SLOPE])
 
 
 def normaliser_function() -> ca.Function:

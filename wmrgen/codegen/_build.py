@@ -1,12 +1,16 @@
-"""Compile the generated C into a shared library under ``generated/<key>/``.
+"""Compile generated C into a shared library under ``<root>/<key>/``.
 
-A build whose key matches an existing directory does nothing. A new build is
-written into a temporary directory beside it and renamed into place, so no
-process ever sees a half-written library.
+The key is a hash of everything that shapes the library: the serialized
+functions, the CasADi version, the code generation options, the generator,
+the compiler's identity and its flags. A build whose key matches an existing
+directory does nothing. A new build is written into a temporary directory
+beside it and renamed into place, so no process ever sees a half-written
+library.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import platform
 import shutil
@@ -17,9 +21,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from .codegen import SOURCE_NAME, cache_key, generate_sources
+import casadi as ca
 
-DEFAULT_BUILD_ROOT = Path(__file__).resolve().parents[1] / "generated"
+from ._generate import CODEGEN_OPTIONS, generate_sources
+
+SOURCE_NAME = "wmrgen_generated"
 #: Optimisation flags; -O3 without -ffast-math keeps results bit-comparable
 #: with CasADi's own evaluation to about 1e-15.
 DEFAULT_FLAGS = ("-O3", "-fPIC", "-shared")
@@ -44,7 +50,8 @@ class Generator:
     separate_link: bool = False
 
 
-CASADI_GENERATOR = Generator("casadi-codegen", lambda fs, d: generate_sources(fs, d)[0], LIBRARY_NAME)
+CASADI_GENERATOR = Generator("casadi-codegen",
+                             lambda fs, d: generate_sources(fs, d, SOURCE_NAME)[0], LIBRARY_NAME)
 
 
 class BuildError(RuntimeError):
@@ -64,6 +71,18 @@ class Build:
     key: str
     reused: bool
     seconds: float
+
+
+def cache_key(functions, compiler_identity: str, flags: list[str], generator: str) -> str:
+    """Hex digest over the functions, CasADi version, options, generator, compiler and flags."""
+    digest = hashlib.sha256()
+    header = {"casadi": ca.__version__, "options": CODEGEN_OPTIONS, "generator": generator,
+              "compiler": compiler_identity, "flags": flags}
+    digest.update(json.dumps(header, sort_keys=True).encode())
+    for f in functions:
+        digest.update(f.name().encode())
+        digest.update(f.serialize().encode())
+    return digest.hexdigest()[:16]
 
 
 def find_compiler(compiler: str | None = None) -> str:
@@ -95,10 +114,11 @@ def _processor() -> str:
     return platform.machine() + " " + " | ".join(sorted(set(lines)))
 
 
-def build_library(functions, root: Path = DEFAULT_BUILD_ROOT, compiler: str | None = None,
+def build_library(functions, root: Path, compiler: str | None = None,
                   flags: tuple[str, ...] = DEFAULT_FLAGS,
-                  generator: Generator = CASADI_GENERATOR) -> Build:
-    """Generate and compile ``functions`` unless a build with the same key exists."""
+                  generator: Generator = CASADI_GENERATOR, label: str = "") -> Build:
+    """Generate and compile ``functions`` unless a build with the same key exists;
+    ``label`` (e.g. the structure) is recorded in the manifest for people."""
     start = time.perf_counter()
     compiler = find_compiler(compiler)
     key = cache_key(functions, compiler_identity(compiler), list(flags), generator.identity)
@@ -124,9 +144,9 @@ def build_library(functions, root: Path = DEFAULT_BUILD_ROOT, compiler: str | No
                 raise BuildError(f"compiling {source.name} failed ({' '.join(command)}):\n"
                                  f"{result.stderr or result.stdout}")
         manifest = {"key": key, "generator": generator.identity, "compiler": compiler,
-                    "flags": list(flags),
-                    "functions": [f.name() for f in functions]}
-        (staging / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2) + "\n")
+                    "flags": list(flags), "functions": [f.name() for f in functions],
+                    **({"label": label} if label else {})}
+        (staging / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2, allow_nan=False) + "\n")
         staging.chmod(0o755)
         try:
             staging.rename(directory)

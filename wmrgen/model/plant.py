@@ -4,6 +4,17 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ..spec import NONNEGATIVE, Parameter, choice
+
+R = Parameter("robot.r", 1.0, "m", "distance from the configuration centre to the wheel centre "
+              "(0: the ordinary unicycle)", "eq (1)", NONNEGATIVE)
+DISTURBANCE_MODEL = choice("disturbance.model", "paper", ("paper", "none"),
+                           "slip model of the plant: eq (2)-(4), or none", "eq (2)-(4)")
+DISTURBANCE_SCALE = Parameter("disturbance.scale", 1.0, "-", "factor on the slip of eq (2)-(4)",
+                              "eq (2)-(4)", NONNEGATIVE)
+INITIAL_POSE = Parameter("robot.initial_pose", (0.0, 0.6, 0.0), "m, m, rad",
+                         "pose (x, y, theta) at t = 0", "section 4, reading R8", role="setting")
+
 
 def input_matrix(theta, r):
     """g(theta) of eq (1)/(7), shape (2, 2): xi' = g u + d; det g = r."""
@@ -24,10 +35,13 @@ def disturbance(theta, u, scale):
     return ca.vertcat(delta_v * c + delta_w * s, delta_v * s - delta_w * c)
 
 
-def plant_rhs(state, u, r, scale):
-    """Pose rate (x', y', theta') of eq (1) for pose ``state`` and input u = (v, w)."""
+def plant_rhs(state, u, r, scale, slip: bool = True):
+    """Pose rate (x', y', theta') of eq (1) for pose ``state`` and input u = (v, w);
+    without ``slip`` the disturbance of eq (2)-(4) is left out of the graph."""
     theta = state[2]
-    xi_rate = ca.mtimes(input_matrix(theta, r), u) + disturbance(theta, u, scale)
+    xi_rate = ca.mtimes(input_matrix(theta, r), u)
+    if slip:
+        xi_rate = xi_rate + disturbance(theta, u, scale)
     return ca.vertcat(xi_rate, u[1])
 
 

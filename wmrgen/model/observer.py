@@ -27,7 +27,13 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .plant import input_matrix
+from ..spec import POSITIVE, Parameter
+from ._component import Component, Values
+from .plant import R, input_matrix
+
+GAIN = Parameter("observer.L", 28.0, "1/s", "observer gain, l = diag(L, L)", "eq (10), (20)",
+                 POSITIVE)
+
 
 def estimate(z, xi, gain):
     """d_hat = z + gain xi, eq (8) with p(xi) = gain xi."""
@@ -92,3 +98,36 @@ def ndob_discrete_function() -> ca.Function:
     return ca.Function("ndob_discrete", [z, xi, theta, u, r, L, dt],
                        [discrete_update(z, xi, theta, u, r, L, dt), estimate(z, xi, beta)],
                        ["z", "xi", "theta", "u", "r", "L", "dt"], ["z_next", "d_hat"])
+
+
+class NDOB(Component):
+    """The nonlinear disturbance observer as a component of the closed loop.
+
+    Its state z (2) is appended to the pose; ``mode`` is the closed loop's
+    control mode: ``continuous`` integrates eq (9), ``zoh`` runs the discrete
+    update above at each sample.
+    """
+
+    name = "ndob"
+    description = "nonlinear disturbance observer, eq (7)-(10)"
+    parameters = (GAIN,)
+    n_states = 2
+
+    def gain(self, p: Values, mode: str, dt):
+        """p(xi) = gain xi: L in continuous mode, beta = (1 - exp(-L dt)) / dt in zoh."""
+        return p[GAIN] if mode == "continuous" else discrete_gains(p[GAIN], dt)[1]
+
+    def initial_state(self, xi0, p: Values, mode: str, dt):
+        """z0 = -gain xi0, so that d_hat(0) = 0 (reading R2)."""
+        return -self.gain(p, mode, dt) * xi0
+
+    def estimate(self, z, xi, p: Values, mode: str, dt):
+        return estimate(z, xi, self.gain(p, mode, dt))
+
+    def rate(self, z, pose, u, p: Values):
+        """z' of eq (9) (continuous mode)."""
+        return z_rate(z, pose[0:2], pose[2], u, p[R], p[GAIN])
+
+    def update(self, z, pose, u, p: Values, dt):
+        """z_{k+1} from the sample's pose and the input held over the step (zoh mode)."""
+        return discrete_update(z, pose[0:2], pose[2], u, p[R], p[GAIN], dt)

@@ -1,9 +1,9 @@
-"""The generated library as Python callables: build (or reuse), load, call.
+"""The generated library of one structure as Python callables: build (or reuse), load, call.
 
-``load_library()`` compiles the generated C on first use and reuses it after;
-without a C compiler it falls back to CasADi's virtual machine with a one-line
-warning. ``library.plant(s, u, r, scale)`` and friends then run the compiled
-code.
+``load_library(scenario)`` compiles the generated C of the scenario's
+structure on first use and reuses it after; without a C compiler it falls
+back to CasADi's virtual machine with a one-line warning.
+``library.plant(s, u, r, scale)`` and friends then run the compiled code.
 """
 
 from __future__ import annotations
@@ -13,26 +13,28 @@ import warnings
 from functools import lru_cache
 from pathlib import Path
 
-from .build import DEFAULT_BUILD_ROOT, Build, CompilerNotFound, build_library
-from .compiled import CompiledFunction, VirtualFunction, load_compiled
-from .library import library_functions
+from .._locations import default_build_root
+from ..model import Structure, library_functions
+from ._build import Build, CompilerNotFound, build_library
+from ._compiled import CompiledFunction, VirtualFunction, load_compiled
 
 BACKENDS = ("compiled", "casadi-vm")
 
 
 class Library:
-    """Named access to every generated function on one backend.
+    """Named access to every generated function of one structure, on one backend.
 
     Each thread gets its own function instances (own work arrays), so threads
     can call the compiled code concurrently without sharing state.
     """
 
-    def __init__(self, backend: str, build: Build | None = None):
+    def __init__(self, structure: Structure, backend: str, build: Build | None = None):
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+        self.structure = structure
         self.backend = backend
         self.build = build
-        self._symbolic = {f.name(): f for f in library_functions()}
+        self._symbolic = {f.name(): f for f in library_functions(structure)}
         self._cdll = load_compiled(build.library) if backend == "compiled" else None
         self._local = threading.local()
 
@@ -79,21 +81,40 @@ def _unwrap(outputs):
     return values[0] if len(values) == 1 else tuple(values)
 
 
-def ensure_build(root: Path = DEFAULT_BUILD_ROOT, compiler: str | None = None) -> Build:
-    """Generate and compile the library into ``root`` unless an identical build exists."""
-    return build_library(library_functions(), root=root, compiler=compiler)
+def structure_of(what) -> Structure:
+    """The structure of a Scenario, a Structure itself, or the paper's default for None."""
+    if what is None:
+        return Structure()
+    if isinstance(what, Structure):
+        return what
+    structure = getattr(what, "structure", None)
+    if not isinstance(structure, Structure):
+        raise TypeError(f"expected a Scenario or a Structure, got {type(what).__name__}")
+    return structure
+
+
+def ensure_build(structure: Structure, root: Path | None = None,
+                 compiler: str | None = None) -> Build:
+    """Generate and compile ``structure``'s library unless an identical build exists."""
+    return build_library(library_functions(structure), root=Path(root or default_build_root()),
+                         compiler=compiler, label=structure.label)
+
+
+def load_library(scenario=None, backend: str = "compiled", root: Path | None = None,
+                 compiler: str | None = None) -> Library:
+    """The generated library of ``scenario``'s structure (default: the paper's circle,
+    proposed controller), compiled on first use; ``backend="casadi-vm"`` skips C."""
+    return _load(structure_of(scenario), backend, Path(root) if root else None, compiler)
 
 
 @lru_cache(maxsize=None)
-def load_library(backend: str = "compiled", root: Path = DEFAULT_BUILD_ROOT,
-                 compiler: str | None = None) -> Library:
-    """The generated library, compiled on first use; ``backend="casadi-vm"`` skips C."""
+def _load(structure: Structure, backend: str, root: Path | None, compiler: str | None) -> Library:
     if backend == "casadi-vm":
-        return Library("casadi-vm")
+        return Library(structure, "casadi-vm")
     try:
-        build = ensure_build(Path(root), compiler)
+        build = ensure_build(structure, root, compiler)
     except CompilerNotFound as exc:
         warnings.warn(f"{exc}; running the generated functions on CasADi's virtual machine "
-                      f"(slower, same results)", RuntimeWarning, stacklevel=2)
-        return Library("casadi-vm")
-    return Library("compiled", build)
+                      f"(slower, same results)", RuntimeWarning, stacklevel=3)
+        return Library(structure, "casadi-vm")
+    return Library(structure, "compiled", build)
