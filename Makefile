@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out
 
-.PHONY: all setup codegen sim verify gallery test bench clean
+.PHONY: all setup codegen sim verify report gallery docs test bench clean
 
 all: sim
 
@@ -20,17 +20,26 @@ setup: $(STAMP)
 codegen: $(STAMP)
 	$(PY) -m wmrgen codegen
 
-# verify first: the report that sim writes takes claim C8 from out/verify.json
+# The paper's scenarios, the check of the laws' Lyapunov claims (out/verify.json,
+# which the report's claim C8 reads), then figures and the reproduction report.
 sim: codegen
 	$(PY) -m wmrgen verify --out $(OUT) scenarios
 	$(PY) -m wmrgen sim --out $(OUT) scenarios
+	$(PY) -m wmrgen report --out $(OUT)
 
 # README figures (docs/*.png) and claims table, from the last `make sim`
 gallery: sim
 	$(PY) -m wmrgen gallery --out $(OUT)
 
 verify: codegen
-	$(PY) -m wmrgen verify --report --out $(OUT) scenarios
+	$(PY) -m wmrgen verify --out $(OUT) scenarios
+
+report: $(STAMP)
+	$(PY) -m wmrgen report --out $(OUT)
+
+# docs/SCENARIOS.md from the parameters the built-in components declare
+docs: $(STAMP)
+	$(PY) -c "from wmrgen.scenario import scenario_reference; print(scenario_reference(), end='')" > docs/SCENARIOS.md
 
 test: codegen
 	$(PY) -m pytest --benchmark-skip -q

@@ -4,10 +4,17 @@ CasADi graphs, generated as C, simulated, and checked.
 Public surface::
 
     scenario = wmrgen.load_scenario("scenarios/circle_proposed.toml")
-    result = wmrgen.simulate(scenario)          # compiled code
+    result = wmrgen.simulate(scenario)          # compiled code of its structure
     result.t, result.e_D, ...                   # arrays named like the CSV columns
-    lib = wmrgen.load_library()
+    lib = wmrgen.load_library(scenario)
     lib.plant([0, 0, 0], [1, 0], 1.0, 1.0)      # any generated function
+
+Sub-packages, in the order they build on each other: ``spec`` (parameters as
+data), ``model`` (components and the closed loop as CasADi graphs),
+``scenario`` (files and validation), ``codegen`` (C, builds, ctypes, export),
+``sim`` (runs, files, sweeps), ``verify`` (Lyapunov claims), ``plots`` and
+``paper`` (figures and the reproduction report; no CasADi), ``cli``.
+Extension authors import from :mod:`wmrgen.components`.
 
 Names are imported on first use, so that the plotting and report modules can
 be used without loading CasADi.
@@ -16,12 +23,12 @@ be used without loading CasADi.
 from importlib import import_module
 
 _EXPORTS = {
-    "BuildError": "build", "CompilerNotFound": "build",
-    "compute_metrics": "metrics",
-    "Scenario": "parameters",
-    "Library": "runtime", "load_library": "runtime",
-    "ScenarioError": "scenario", "load_scenario": "scenario",
-    "SimulationDiverged": "simulation", "SimulationResult": "simulation", "simulate": "simulation",
+    "BuildError": "codegen", "CompilerNotFound": "codegen", "Library": "codegen",
+    "load_library": "codegen",
+    "compute_metrics": "_metrics",
+    "Structure": "model",
+    "Scenario": "scenario", "ScenarioError": "scenario", "load_scenario": "scenario",
+    "SimulationDiverged": "sim", "SimulationResult": "sim", "simulate": "sim",
 }
 __all__ = sorted(_EXPORTS)
 

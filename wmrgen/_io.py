@@ -12,6 +12,7 @@ import io
 import json
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -25,21 +26,28 @@ def _umask() -> int:
 FILE_MODE = 0o666 & ~_umask()
 
 
-def atomic_write(path: Path, data: bytes | str) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and one rename."""
+@contextmanager
+def atomic_writer(path: Path, mode: str = "w"):
+    """A file handle on a temporary file beside ``path``, renamed over ``path`` when
+    the block ends without an error (and removed when it raises)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    payload = data.encode() if isinstance(data, str) else data
     descriptor, staging = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(descriptor, "wb") as handle:
-            handle.write(payload)
+        with os.fdopen(descriptor, mode, **({} if "b" in mode else {"newline": ""})) as handle:
+            yield handle
         os.chmod(staging, FILE_MODE)
         os.replace(staging, path)
     except BaseException:
         Path(staging).unlink(missing_ok=True)
         raise
-    return path
+
+
+def atomic_write(path: Path, data: bytes | str) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and one rename."""
+    with atomic_writer(path, "wb") as handle:
+        handle.write(data.encode() if isinstance(data, str) else data)
+    return Path(path)
 
 
 def json_text(value) -> str:

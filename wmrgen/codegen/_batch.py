@@ -1,15 +1,13 @@
-"""Many runs at once: a SIMD-vectorised C simulator emitted from the same step graph.
+"""Many runs at once: a SIMD-vectorised C simulator emitted from a structure's step graph.
 
 CasADi's CodeGenerator writes scalar C, one run at a time; its libm calls do
-not vectorise. For sweeps this module walks the SX instructions of
-``step_<mode>`` (the graph the scalar simulator is generated from) and emits
-C in which every instruction is a loop over :data:`LANES` runs, compiled with
-``-ffast-math -fopenmp-simd`` so that GCC calls glibc's vector math library.
-Results agree with the scalar simulator to rounding (libmvec is within 4 ulp;
-fast-math may reassociate), not bit for bit: the tests bound the difference.
-
-``map_chunks`` runs a batch in chunks on ``threads`` threads; each call owns its
-buffers and the C is pure, so nothing is shared between threads.
+not vectorise. For sweeps this module walks the SX instructions of the
+structure's ``step`` function (the graph the scalar simulator is generated
+from) and emits C in which every instruction is a loop over :data:`LANES`
+runs, compiled with ``-ffast-math -fopenmp-simd`` so that GCC calls glibc's
+vector math library. Results agree with the scalar simulator to rounding
+(libmvec is within 4 ulp; fast-math may reassociate), not bit for bit: the
+tests bound the difference.
 """
 
 from __future__ import annotations
@@ -17,24 +15,26 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import inspect
-from concurrent.futures import ThreadPoolExecutor
+import sys
 from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from .build import DEFAULT_BUILD_ROOT, Build, Generator, build_library
-from .closed_loop import N_SIGNALS, N_STATES, step_function
-from .parameters import CONTROL_MODES, N_PARAMETERS
+from .._locations import default_build_root
+from ..model import Structure, library_functions
+from . import _walk
+from ._build import Build, Generator, build_library
 
 #: Runs per SIMD block: 8 doubles fill an AVX-512 register (two AVX2 ones).
 LANES = 8
 #: -ffast-math lets GCC use libmvec for sin, cos, exp, tanh, atan2 (glibc >= 2.35).
 BATCH_FLAGS = ("-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-fPIC")
 SOURCE_NAME = "wmrgen_batch"
+SYMBOL = "simulate_batch"
 
-_C_OPS = {
+C_OPS = {
     ca.OP_ADD: "({0} + {1})", ca.OP_SUB: "({0} - {1})", ca.OP_MUL: "({0} * {1})",
     ca.OP_DIV: "({0} / {1})", ca.OP_NEG: "(-{0})", ca.OP_SQ: "({0} * {0})",
     ca.OP_TWICE: "(2.0 * {0})", ca.OP_INV: "(1.0 / {0})", ca.OP_ASSIGN: "{0}",
@@ -49,52 +49,46 @@ _C_OPS = {
     ca.OP_EQ: "(double)({0} == {1})", ca.OP_NE: "(double)({0} != {1})",
     ca.OP_NOT: "(double)(!{0})", ca.OP_AND: "(double)({0} && {1})",
     ca.OP_OR: "(double)({0} || {1})", ca.OP_IF_ELSE_ZERO: "({0} ? {1} : 0.0)",
+    ca.OP_FLOOR: "floor({0})", ca.OP_CEIL: "ceil({0})", ca.OP_FMOD: "fmod({0}, {1})",
+    ca.OP_SIGN: "(double)(({0} > 0) - ({0} < 0))",
 }
 
 
-_OP_NAMES = {getattr(ca, n): n for n in dir(ca) if n.startswith("OP_")}
+def _statement(function: ca.Function, ins: _walk.Instruction) -> str:
+    if ins.op == ca.OP_INPUT:
+        source = ("X", "K", "P")[ins.args[0]]
+        index = "" if source == "K" else f"[{ins.args[1]}]"
+        return f"w[{ins.res[0]}][i] = {source}{index}[i];"
+    if ins.op == ca.OP_OUTPUT:
+        if ins.res[0] == 0:
+            return f"Xn[{ins.res[1]}][i] = w[{ins.args[0]}][i];"
+        return f"yk[{ins.res[1]} * n_runs + b0 + i] = w[{ins.args[0]}][i];"
+    if ins.op == ca.OP_CONST:
+        return f"w[{ins.res[0]}][i] = {ins.constant!r};"
+    try:
+        template = C_OPS[ins.op]
+    except KeyError:
+        raise NotImplementedError(f"{function.name()}: opcode {ins.op_name} has no C "
+                                  "template") from None
+    return f"w[{ins.res[0]}][i] = " + template.format(*(f"w[{a}][i]" for a in ins.args)) + ";"
 
 
-def simulator_symbol(mode: str) -> str:
-    return f"simulate_batch_{mode}"
-
-
-def emit_simulator(step: ca.Function, symbol: str) -> str:
+def emit_simulator(step: ca.Function, symbol: str = SYMBOL) -> str:
     """C of ``symbol(X0, p, k0, n_points, n_runs, y, X_end)`` for a step function
-    ``(X[5], k, p) -> (X_next, y[19])``.
+    ``(X[nx], k, p[np]) -> (X_next[nx], y[ny])``.
 
-    Layout: X0, X_end (n_runs x 5) and p (n_runs x N_PARAMETERS) run-major; y is
-    (n_points x 19 x n_runs), so each step writes every signal for LANES
+    Layout: X0, X_end (n_runs x nx) and p (n_runs x np) run-major; y is
+    (n_points x ny x n_runs), so each step writes every signal for LANES
     neighbouring runs contiguously. ``n_runs`` must be a multiple of LANES.
     """
-    body = []
-    for k in range(step.n_instructions()):
-        op, args, res = step.instruction_id(k), step.instruction_input(k), step.instruction_output(k)
-        if op == ca.OP_INPUT:
-            source = ("X", "K", "P")[args[0]]
-            index = "" if source == "K" else f"[{args[1]}]"
-            statement = f"w[{res[0]}][i] = {source}{index}[i];"
-        elif op == ca.OP_OUTPUT:
-            if res[0] == 0:
-                statement = f"Xn[{res[1]}][i] = w[{args[0]}][i];"
-            else:
-                statement = f"yk[{res[1]} * n_runs + b0 + i] = w[{args[0]}][i];"
-        elif op == ca.OP_CONST:
-            statement = f"w[{res[0]}][i] = {float(step.instruction_constant(k))!r};"
-        else:
-            try:
-                template = _C_OPS[op]
-            except KeyError:
-                raise NotImplementedError(f"{step.name()}: opcode {op} ({_OP_NAMES.get(op, '?')}) "
-                                          "has no C template") from None
-            statement = f"w[{res[0]}][i] = " + template.format(*(f"w[{a}][i]" for a in args)) + ";"
-        body.append(f"      _Pragma(\"omp simd\") for (int i = 0; i < LANES; ++i) {statement}")
-    lanes = "\n".join(body)
-    return f"""/* {symbol}: {step.name()} for many runs, LANES at a time (emitted by wmrgen.batch). */
+    nx, n_p, ny = step.size1_in(0), step.size1_in(2), step.size1_out(1)
+    lanes = "\n".join(f'      _Pragma("omp simd") for (int i = 0; i < LANES; ++i) '
+                      f"{_statement(step, ins)}" for ins in _walk.instructions(step))
+    return f"""/* {symbol}: {step.name()} for many runs, LANES at a time (emitted by wmrgen). */
 #include <math.h>
 #define LANES {LANES}
-#define NX {N_STATES}
-#define NP {N_PARAMETERS}
+#define NX {nx}
+#define NP {n_p}
 
 int {symbol}(const double* X0, const double* p, long long k0, long long n_points,
              long long n_runs, double* y, double* X_end) {{
@@ -106,7 +100,7 @@ int {symbol}(const double* X0, const double* p, long long k0, long long n_points
       for (int j = 0; j < NP; ++j) P[j][i] = p[(b0 + i) * NP + j];
     }}
     for (long long k = 0; k < n_points; ++k) {{
-      double* yk = y + k * {N_SIGNALS} * n_runs;
+      double* yk = y + k * {ny} * n_runs;
       for (int i = 0; i < LANES; ++i) K[i] = (double)(k0 + k);
 {lanes}
       for (int j = 0; j < NX; ++j) for (int i = 0; i < LANES; ++i) X[j][i] = Xn[j][i];
@@ -119,65 +113,63 @@ int {symbol}(const double* X0, const double* p, long long k0, long long n_points
 """
 
 
-def _write_sources(functions, directory: Path) -> Path:
+def _write_source(functions, directory: Path) -> Path:
+    (step,) = functions
     source = directory / (SOURCE_NAME + ".c")
-    source.write_text("\n".join(emit_simulator(f, simulator_symbol(f.name().removeprefix("step_")))
-                                for f in functions))
+    source.write_text(emit_simulator(step))
     return source
 
 
-#: The emitter's own source shapes the C, so it is part of the cache key.
-BATCH_GENERATOR = Generator(
-    "wmrgen-batch " + hashlib.sha256(inspect.getsource(emit_simulator).encode()).hexdigest()[:16]
-    + f" lanes={LANES}", _write_sources, "lib" + SOURCE_NAME + ".so", separate_link=True)
+def _emitter_digest() -> str:
+    """Hash of this module and the walker: everything that shapes the emitted C."""
+    text = inspect.getsource(sys.modules[__name__]) + inspect.getsource(_walk)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+BATCH_GENERATOR = Generator(f"wmrgen-batch {_emitter_digest()} lanes={LANES}", _write_source,
+                            "lib" + SOURCE_NAME + ".so", separate_link=True)
+
+
+def step_of(structure: Structure) -> ca.Function:
+    return next(f for f in library_functions(structure) if f.name() == "step")
+
+
+def load_batch(structure: Structure, root: Path | None = None,
+               compiler: str | None = None) -> "BatchSimulator":
+    """The batch simulator of ``structure``, built (or reused) under ``root``."""
+    return _load(structure, Path(root) if root else None, compiler)
 
 
 @lru_cache(maxsize=None)
-def load_batch(root: Path = DEFAULT_BUILD_ROOT, compiler: str | None = None) -> "BatchSimulator":
-    """The batch simulators of both modes, built (or reused) under ``root``."""
-    steps = tuple(step_function(mode) for mode in CONTROL_MODES)
-    return BatchSimulator(build_library(steps, Path(root), compiler, BATCH_FLAGS, BATCH_GENERATOR))
+def _load(structure: Structure, root: Path | None, compiler: str | None) -> "BatchSimulator":
+    step = step_of(structure)
+    build = build_library([step], Path(root or default_build_root()), compiler, BATCH_FLAGS,
+                          BATCH_GENERATOR, label=f"batch {structure.label}")
+    return BatchSimulator(build, step.size1_in(0), step.size1_out(1))
 
 
 class BatchSimulator:
-    """ctypes access to the emitted batch simulators."""
+    """ctypes access to one structure's emitted batch simulator."""
 
-    def __init__(self, build: Build):
-        self.build = build
-        library = ctypes.CDLL(str(build.library))
-        self._functions = {}
-        for mode in CONTROL_MODES:
-            fn = getattr(library, simulator_symbol(mode))
-            fn.restype = ctypes.c_int
-            fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_longlong, ctypes.c_longlong,
-                           ctypes.c_longlong, ctypes.c_void_p, ctypes.c_void_p]
-            self._functions[mode] = fn
+    def __init__(self, build: Build, n_states: int, n_signals: int):
+        self.build, self.n_states, self.n_signals = build, n_states, n_signals
+        self._function = getattr(ctypes.CDLL(str(build.library)), SYMBOL)
+        self._function.restype = ctypes.c_int
+        self._function.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_longlong,
+                                   ctypes.c_longlong, ctypes.c_longlong, ctypes.c_void_p,
+                                   ctypes.c_void_p]
 
-    def run(self, mode: str, X0: np.ndarray, p: np.ndarray, n_points: int) -> np.ndarray:
-        """Signals (n_points, 19, n_runs) of runs from X0 (n_runs, 5) with parameters p (n_runs, 24)."""
+    def run(self, X0: np.ndarray, p: np.ndarray, n_points: int) -> np.ndarray:
+        """Signals (n_points, n_signals, n_runs) of runs from X0 (n_runs, n_states) with
+        parameters p (n_runs, n_p)."""
         n_runs = len(X0)
         padded = -(-n_runs // LANES) * LANES
         X0 = np.ascontiguousarray(np.concatenate([X0, np.repeat(X0[-1:], padded - n_runs, 0)]))
         p = np.ascontiguousarray(np.concatenate([p, np.repeat(p[-1:], padded - n_runs, 0)]))
-        y = np.empty((n_points, N_SIGNALS, padded))
-        X_end = np.empty((padded, N_STATES))
-        status = self._functions[mode](X0.ctypes.data, p.ctypes.data, 0, n_points, padded,
-                                       y.ctypes.data, X_end.ctypes.data)
+        y = np.empty((n_points, self.n_signals, padded))
+        X_end = np.empty((padded, self.n_states))
+        status = self._function(X0.ctypes.data, p.ctypes.data, 0, n_points, padded,
+                                y.ctypes.data, X_end.ctypes.data)
         if status != 0:
-            raise RuntimeError(f"batch simulator {mode} reported error {status}")
+            raise RuntimeError(f"batch simulator reported error {status}")
         return y[:, :, :n_runs]
-
-
-def map_chunks(simulator: BatchSimulator, mode: str, X0: np.ndarray, p: np.ndarray,
-               n_points: int, reduce, threads: int = 1, chunk: int = 64):
-    """Yield ``((a, b), reduce(signals))`` for consecutive chunks of runs a:b, in order.
-
-    ``signals`` has shape (n_points, 19, b - a). The chunks run on ``threads``
-    threads; each call allocates its own buffers.
-    """
-    if chunk % LANES:
-        raise ValueError(f"chunk must be a multiple of {LANES}, got {chunk}")
-    bounds = [(a, min(a + chunk, len(X0))) for a in range(0, len(X0), chunk)]
-    work = lambda ab: reduce(simulator.run(mode, X0[ab[0]:ab[1]], p[ab[0]:ab[1]], n_points))
-    with ThreadPoolExecutor(max(1, threads)) as pool:
-        yield from zip(bounds, pool.map(work, bounds))

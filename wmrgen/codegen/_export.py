@@ -1,18 +1,20 @@
 """``wmrgen export-c``: the sampled controller and observer as a standalone C99 folder.
 
-For one scenario's law, compensation choice and path family, CasADi generates
-the controller sample (the same graph as the simulator's ``zoh`` mode: fuzzy
-normaliser, law, compensation, reference, discrete observer update) and, for
-the example, the held-input RK4 plant step. A small API (``wmr.h``/``wmr.c``,
-written from templates here) wraps them with a parameter struct whose
-defaults are the scenario's numbers, an observer state struct, ``wmr_init``
-and ``wmr_step``. Work arrays are sized at export time: no malloc, no global
-mutable state, no CasADi runtime.
+For one scenario's structure (its law, compensation, path and slip model, run
+as the ``zoh`` controller), CasADi generates the controller sample (the same
+graph as the simulator's ``zoh`` mode: reference, errors, law, compensation,
+discrete observer update), the parameter check and, for the example, the
+held-input RK4 plant step, through the same :func:`generate_sources` as the
+library builds. The API (``wmr.h``/``wmr.c``), the example, Makefile, CMake
+file and README are rendered from ``templates/``; the parameter struct's
+fields, units and ranges come from the parameter specification. Work arrays
+are sized at export time: no malloc, no global mutable state, no CasADi
+runtime.
 """
 
 from __future__ import annotations
 
-import os
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -21,74 +23,215 @@ from pathlib import Path
 
 import casadi as ca
 
-from . import closed_loop, observer
-from .export_templates import (CMAKELISTS, GENERATED, MAKEFILE, STRICT_FLAGS, UNIT, api_header,
-                               api_source, example_main, readme, struct_fields)
-from .normaliser import normalise
-from .parameters import PARAMETER_NAMES, Scenario
-from .plant import disturbance
-from .reference import reference
+from ..model import DT, Structure
+from ..model import _closed_loop as loop
+from ..model.plant import DISTURBANCE_SCALE, disturbance
+from ..scenario import Scenario
+from ._build import CompilerNotFound, find_compiler
+from ._generate import generate_sources
+from ._templates import render
 
-__all__ = ["ExportError", "STRICT_FLAGS", "export_c", "export_functions", "measure", "struct_fields"]
+GENERATED = "wmr_generated"
+STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion")
+#: Largest finite double: the exported check refuses NaN and infinities with it.
+DBL_MAX = 1.7976931348623157e308
 
 
 class ExportError(RuntimeError):
-    """The export cannot be written (bad scenario, unwritable folder)."""
+    """The export cannot be written (bad scenario, unwritable folder, failed measurement)."""
 
 
-def _parameters(scenario: Scenario):
-    """(q symbols, full parameter dict) with the structural entries as constants."""
-    names = struct_fields(scenario)
-    q = ca.SX.sym("q", len(names))
-    defaults = dict(zip(PARAMETER_NAMES, scenario.parameter_vector()))
-    values = {name: q[names.index(name)] if name in names else float(defaults[name])
-              for name in PARAMETER_NAMES}
-    return q, values
+def export_structure(scenario: Scenario) -> Structure:
+    """The scenario's structure run as a sampled controller."""
+    return dataclasses.replace(scenario.structure, control="zoh")
+
+
+def struct_fields(scenario: Scenario) -> list[str]:
+    """C names of the exported parameter struct's fields, in the order of q."""
+    return [entry.c_name for entry in export_structure(scenario).assemble().entries]
+
+
+def _valid(a, q, prm) -> ca.SX:
+    """1 when every parameter is finite and within its rule and the runtime constraints hold."""
+    checks = []
+    for i, entry in enumerate(a.entries):
+        checks += [ca.fabs(q[i]) <= DBL_MAX, entry.parameter.rule.test(q[i])]
+    runtime = {p.key for p in a.parameters}
+    for constraint in a.constraints:
+        if all(key in runtime for key in constraint.keys):
+            checks.append(constraint.test(*(prm[key] for key in constraint.keys)))
+    valid = ca.SX(1)
+    for check in checks:
+        valid = valid * ca.SX(check)
+    return valid
 
 
 def export_functions(scenario: Scenario) -> list[ca.Function]:
     """The exported CasADi functions (names are the C symbols, all prefixed wmr_)."""
-    q, prm = _parameters(scenario)
-    t, pose, z = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("z", 2)
-    u, e = ca.SX.sym("u", 2), ca.SX.sym("e")
-    beta = observer.discrete_gains(prm["L"], prm["dt"])[1]
-    d_hat = observer.estimate(z, pose[0:2], beta)
-    c = closed_loop.control(t, pose, d_hat, prm)
-    z_next = closed_loop.sampled_observer_update(z, pose, c["u"], prm)
-    t_ref = ca.SX.sym("t_ref")
-    path = ca.vertcat(*(prm[n] for n in PARAMETER_NAMES if n.startswith("path_")))
+    a = export_structure(scenario).assemble()
+    q = ca.SX.sym("q", len(a.entries))
+    prm = a.values(q)
+    n_obs = a.observer.n_states
+    t, pose, z, u = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("z", n_obs), ca.SX.sym("u", 2)
+    dt = prm[DT]
+    d_hat = a.observer.estimate(z, pose[0:2], prm, "zoh", dt)
+    c = loop.control(a, t, pose, d_hat, prm)
+    extra = [s.name for s in a.law.signals]
+    scale = prm[DISTURBANCE_SCALE] if a.structure.slip else 0.0
+    dense = lambda xs: [ca.densify(x) for x in xs]
     return [
         ca.Function("wmr_controller", [t, pose, z, q],
-                    [c["u"], z_next, d_hat, c["e"], c["e_D_norm"], c["ref"]],
-                    ["t", "pose", "z", "q"], ["u", "z_next", "d_hat", "e", "e_D_norm", "ref"]),
-        ca.Function("wmr_observer_init", [pose, q], [-beta * pose[0:2]], ["pose0", "q"], ["z0"]),
+                    dense([c["u"], a.observer.update(z, pose, c["u"], prm, dt), d_hat, c["e"],
+                           *(c["recorded"][n] for n in extra), c["ref"].vector()]),
+                    ["t", "pose", "z", "q"], ["u", "z_next", "d_hat", "e", *extra, "ref"]),
+        ca.Function("wmr_observer_init", [pose, q],
+                    dense([a.observer.initial_state(pose[0:2], prm, "zoh", dt)]), ["pose0", "q"],
+                    ["z0"]),
         ca.Function("wmr_observer_update", [z, pose, u, q],
-                    [closed_loop.sampled_observer_update(z, pose, u, prm)],
-                    ["z", "pose", "u", "q"], ["z_next"]),
-        ca.Function("wmr_normaliser", [e, q], [normalise(e, prm["E"], prm["slope"])], ["e", "q"], ["n"]),
-        ca.Function("wmr_reference", [t_ref, q], [reference(t_ref, path)], ["t", "q"], ["ref"]),
-        ca.Function("wmr_plant_step", [pose, u, q], [closed_loop.held_plant_step(pose, u, prm)],
+                    dense([a.observer.update(z, pose, u, prm, dt)]), ["z", "pose", "u", "q"],
+                    ["z_next"]),
+        ca.Function("wmr_reference", [t, q], dense([loop.reference(a.path, t, prm).vector()]),
+                    ["t", "q"], ["ref"]),
+        ca.Function("wmr_plant_step", [pose, u, q], dense([loop.held_plant_step(a, pose, u, prm)]),
                     ["pose", "u", "q"], ["pose_next"]),
-        ca.Function("wmr_disturbance", [pose, u, q],
-                    [disturbance(pose[2], u, prm["disturbance_scale"])], ["pose", "u", "q"], ["d"]),
+        ca.Function("wmr_disturbance", [pose, u, q], dense([disturbance(pose[2], u, scale)]),
+                    ["pose", "u", "q"], ["d"]),
+        ca.Function("wmr_params_valid", [q], [_valid(a, q, prm)], ["q"], ["valid"]),
     ]
+
+
+def _c_number(value: float) -> str:
+    text = repr(float(value))
+    return text if ("." in text or "e" in text) else text + ".0"
+
+
+def _runner(f: ca.Function) -> str:
+    """A static C function calling generated ``f`` with stack work arrays; its last
+    input, the parameter vector q, is packed from the struct."""
+    others = f.n_in() - 1
+    copy = (f"    for (i = 0; i < {others}; ++i) arg[i] = in[i];\n" if others
+            else "    (void)in;\n")
+    return render("runner.c.in", name=f.name(), sz_arg=f.sz_arg(), sz_res=f.sz_res(),
+                  sz_iw=max(f.sz_iw(), 1), sz_w=max(f.sz_w(), 1), copy_inputs=copy,
+                  q_index=others, n_out=f.n_out())
+
+
+def _signal_expressions(a) -> list[str]:
+    """The C expression of each CSV column in main.c, in signal order."""
+    fixed = {"t": "t", "x": "pose[0]", "y": "pose[1]", "theta": "pose[2]", "v": "u[0]",
+             "w": "u[1]", "x_d": "out.ref[0]", "y_d": "out.ref[1]", "theta_d": "out.ref[2]",
+             "v_r": "out.ref[3]", "w_r": "out.ref[4]", "e_D": "out.e[0]", "e_L": "out.e[1]",
+             "e_theta": "out.e[2]", "d_x": "d[0]", "d_y": "d[1]", "d_hat_x": "out.d_hat[0]",
+             "d_hat_y": "out.d_hat[1]"}
+    return [fixed.get(name, f"out.{name}") for name in a.signal_names]
+
+
+def _rows(expressions: list[str]) -> str:
+    """fprintf lines writing the expressions, five to a line."""
+    lines = []
+    for start in range(0, len(expressions), 5):
+        chunk = expressions[start:start + 5]
+        last = start + 5 >= len(expressions)
+        formats = ",".join(["%.17g"] * len(chunk)) + ("\\n" if last else ",")
+        lines.append(f'        fprintf(file, "{formats}", {", ".join(chunk)});\n')
+    return "".join(lines)
+
+
+def _files(scenario: Scenario, functions, measured: dict) -> dict[str, str]:
+    a = export_structure(scenario).assemble()
+    entries = a.entries
+    defaults = a.vector(scenario.__getitem__)
+    law_members = "".join(f"    double {s.name};  /* {s.meaning} [{s.unit}] */\n"
+                          for s in a.law.signals)
+    controller = next(f for f in functions if f.name() == "wmr_controller")
+    law_results = "".join(f"    res[{4 + i}] = &out->{s.name};\n"
+                          for i, s in enumerate(a.law.signals))
+    structure = (f"law {a.law.name}{' + NDOB compensation' if a.composite else ''}, path "
+                 f"{a.path.name}, slip model {a.structure.disturbance}")
+    common = {"scenario": scenario.name, "generated": GENERATED,
+              "strict_flags": " ".join(STRICT_FLAGS), "n_observer": a.observer.n_states}
+    members = "\n".join(f"    double {e.c_name};  /* {e.name} [{e.parameter.unit}]: "
+                        f"{e.parameter.meaning}, {e.parameter.equation} */" for e in entries)
+    files = {
+        "wmr.h": render("wmr.h.in", **common, structure=structure, param_members=members,
+                        law_members=law_members),
+        "wmr.c": render("wmr.c.in", **common, n_params=len(entries),
+                        pack=", ".join(f"p->{e.c_name}" for e in entries),
+                        runners="\n".join(_runner(f) for f in functions),
+                        assign="\n".join(f"    p->{e.c_name} = {_c_number(v)};"
+                                         for e, v in zip(entries, defaults)),
+                        n_results=controller.n_out(), law_results=law_results,
+                        ref_result=controller.n_out() - 1),
+        "main.c": render("main.c.in", n_steps=scenario.n_steps,
+                         pose0=", ".join(_c_number(v) for v in scenario.initial_pose),
+                         header=",".join(a.signal_names), rows=_rows(_signal_expressions(a))),
+        f"{GENERATED}_unit.c": render("unit.c.in", **common),
+        "Makefile": render("Makefile.in", **common),
+        "CMakeLists.txt": render("CMakeLists.txt.in", **common),
+    }
+    files["README.md"] = _readme(scenario, a, entries, measured, common)
+    return files
+
+
+def _readme(scenario: Scenario, a, entries, measured: dict, common: dict) -> str:
+    param_table = "\n".join(
+        f"| `{e.c_name}` | `{e.name}` | {e.parameter.unit} | {e.parameter.meaning} "
+        f"({e.parameter.equation}) | {e.parameter.rule.text} |" for e in entries)
+    runtime = {p.key for p in a.parameters}
+    constraints = ", ".join(f"`{k.text}`" for k in a.constraints
+                            if all(key in runtime for key in k.keys)) or "none"
+    outputs = [("v", "m/s", "forward velocity command, eq (11)"),
+               ("w", "rad/s", "angular velocity command, eq (11)"),
+               ("d_hat[2]", "m/s", "disturbance estimate (world x, y), eq (8)"),
+               ("e[3]", "m, m, rad", "posture error e_D, e_L, e_theta"),
+               *((s.name, s.unit, s.meaning) for s in a.law.signals),
+               ("ref[5]", "m, m, rad, m/s, rad/s", "x_d, y_d, theta_d, v_r, w_r")]
+    if measured:
+        stack_rows = "\n".join(f"| `{name}` | {amount} | {kind} |"
+                               for name, (amount, kind) in sorted(measured["stack"].items()))
+        size_rows = "\n".join(f"| `{obj}` | {s['text']} | {s['data']} | {s['bss']} |"
+                              for obj, s in measured["sizes"].items())
+        size = render("size.md.in", compiler=measured["compiler"], flags=measured["flags"],
+                      chain_bytes=measured["wmr_step_chain_bytes"], stack_rows=stack_rows,
+                      size_rows=size_rows)
+    else:
+        size = "Stack use and code size were not measured: no C compiler or `size` was found.\n"
+    return render("README.md.in", **common, description=scenario.description,
+                  law=a.law.name, law_description=a.law.description,
+                  compensation_text=" with NDOB compensation" if a.composite else "",
+                  compensation_row="compensation u = eta - g^-1 C d_hat, eq (11)-(13); "
+                  if a.composite else "", path=a.path.name, path_description=a.path.description,
+                  columns=", ".join(f"`{n}`" for n in a.signal_names), param_table=param_table,
+                  constraints=constraints,
+                  output_table="\n".join(f"| `{n}` | {u} | {m} |" for n, u, m in outputs),
+                  size_section=size)
+
+
+_BOILERPLATE = re.compile(r"_(checkout|release|incref|decref|n_in|n_out|name_in|name_out|"
+                          r"sparsity_in|sparsity_out|default_in|work|work_bytes|"
+                          r"casadi_int_size|casadi_real_size)$")
 
 
 def measure(directory: Path, compiler: str | None = None) -> dict:
     """Stack use (-fstack-usage) and code size (size) of the controller objects."""
-    cc = compiler or shutil.which("cc") or shutil.which("gcc")
+    try:
+        cc = find_compiler(compiler)
+    except CompilerNotFound:
+        return {}
     size = shutil.which("size")
-    if not cc or not size:
+    if not size:
         return {}
     with tempfile.TemporaryDirectory() as scratch:
         scratch = Path(scratch)
         objects = []
         for source in ("wmr.c", f"{GENERATED}_unit.c"):
             obj = scratch / source.replace(".c", ".o")
-            command = [cc, "-O2", "-std=c99", "-fstack-usage", "-c", "-o", str(obj), str(directory / source)]
+            command = [cc, "-O2", "-std=c99", "-fstack-usage", "-c", "-o", str(obj),
+                       str(directory / source)]
             result = subprocess.run(command, capture_output=True, text=True, cwd=scratch)
             if result.returncode != 0:
-                raise ExportError(f"measuring {source} with {cc} failed:\n{result.stderr or result.stdout}")
+                raise ExportError(f"measuring {source} with {cc} failed:\n"
+                                  f"{result.stderr or result.stdout}")
             objects.append(obj)
         stack = {}
         for su in scratch.glob("*.su"):
@@ -97,20 +240,19 @@ def measure(directory: Path, compiler: str | None = None) -> dict:
                 stack[location.rsplit(":", 1)[-1]] = (int(amount), kind)
         out = subprocess.run([size, *map(str, objects)], check=True, capture_output=True, text=True)
         rows = [line.split() for line in out.stdout.splitlines()[1:]]
-        sizes = {Path(r[5]).name: {"text": int(r[0]), "data": int(r[1]), "bss": int(r[2])} for r in rows}
-    boilerplate = re.compile(r"_(checkout|release|incref|decref|n_in|n_out|name_in|name_out|"
-                             r"sparsity_in|sparsity_out|default_in|work|work_bytes|"
-                             r"casadi_int_size|casadi_real_size)$")
-    stack = {name: v for name, v in stack.items() if not boilerplate.search(name)}
-    # wmr_step -> run_wmr_controller -> wmr_controller -> its static body (worst case:
-    # the compiler may inline some of these, then the sum over-counts)
-    chain = [name for name in stack if name in ("wmr_step", "run_wmr_controller", "wmr_controller")
-             or (name.startswith(GENERATED + "_f"))]
-    controller_body = max((stack[n][0] for n in chain if n.startswith(GENERATED + "_f")), default=0)
-    step_chain = sum(stack[n][0] for n in ("wmr_step", "run_wmr_controller", "wmr_controller")
-                     if n in stack) + controller_body
+        sizes = {Path(r[5]).name: {"text": int(r[0]), "data": int(r[1]), "bss": int(r[2])}
+                 for r in rows}
+    stack = {name: v for name, v in stack.items() if not _BOILERPLATE.search(name)}
+    frame = lambda *names: sum(stack[n][0] for n in names if n in stack)
+    # wmr_step calls the check chain, then the controller chain; the largest generated
+    # body is added to the deeper one (the compiler may inline some frames: the sum
+    # then over-counts, never under-counts)
+    body = max((v[0] for n, v in stack.items() if n.startswith(GENERATED + "_f")), default=0)
+    chain = frame("wmr_step") + max(frame("run_wmr_controller", "wmr_controller"),
+                                    frame("wmr_params_check", "run_wmr_params_valid",
+                                          "wmr_params_valid")) + body
     return {"compiler": Path(cc).name, "flags": "-O2 -std=c99", "stack": stack, "sizes": sizes,
-            "wmr_step_chain_bytes": step_chain}
+            "wmr_step_chain_bytes": chain}
 
 
 def export_c(scenario: Scenario, directory: Path, compiler: str | None = None) -> list[Path]:
@@ -119,24 +261,17 @@ def export_c(scenario: Scenario, directory: Path, compiler: str | None = None) -
     Everything is written and measured in a staging folder first and moved in
     file by file at the end, so a failure leaves ``directory`` as it was.
     """
-    if scenario.controller.ndob and scenario.robot.r == 0:
-        raise ExportError("the composite law needs r != 0")  # check_runnable says so too
     functions = export_functions(scenario)
     with tempfile.TemporaryDirectory(prefix="wmrgen-export-") as staging:
         staging = Path(staging)
-        generator = ca.CodeGenerator(GENERATED + ".c", {"with_header": True, "casadi_real": "double"})
-        for f in functions:
-            generator.add(f)
-        generator.generate(str(staging) + "/")
-        if "#error" in (staging / (GENERATED + ".c")).read_text():
-            raise ExportError(f"CasADi wrote an #error directive into {GENERATED}.c")
-        files = {"wmr.h": api_header(scenario), "wmr.c": api_source(scenario, functions),
-                 "main.c": example_main(scenario), f"{GENERATED}_unit.c": UNIT,
-                 "Makefile": MAKEFILE, "CMakeLists.txt": CMAKELISTS}
-        for name, content in files.items():
+        generate_sources(functions, staging, GENERATED)
+        for name, content in _files(scenario, functions, {}).items():
             (staging / name).write_text(content)
-        (staging / "README.md").write_text(readme(scenario, measure(staging, compiler)))
+        measured = measure(staging, compiler)
+        (staging / "README.md").write_text(_files(scenario, functions, measured)["README.md"])
         directory.mkdir(parents=True, exist_ok=True)
+        written = []
         for path in sorted(staging.iterdir()):
             shutil.copyfile(path, directory / path.name)
-    return sorted(directory / name for name in os.listdir(directory))
+            written.append(directory / path.name)
+    return written

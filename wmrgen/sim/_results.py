@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write, json_text
-from ._metrics import compute_metrics
+from .._metrics import compute_metrics
 from ._simulate import SimulationResult
 
 

@@ -1,32 +1,33 @@
 """Parameter sweeps: many runs of one scenario with seeded random variations.
 
 ``wmrgen sweep SCENARIO --n N --vary KEY=LO:HI ...`` draws each varied key
-uniformly in [LO, HI] (any numeric scenario key, e.g. ``gains.kD`` or
-``robot.initial_pose[0]``), runs the batch on the SIMD simulator of
-:mod:`wmrgen.batch` across threads, and streams one row of metrics per run to
-``out/<name>-sweep/runs.csv``. The same seed gives the same CSV, whatever the
-number of threads.
+uniformly in [LO, HI] (a runtime number of the scenario's structure, e.g.
+``gains.kD`` or ``observer.C[1]``, or an element of ``robot.initial_pose``),
+checks every drawn value against its declaration before the first run, runs
+the batch on the SIMD simulator of the structure across threads, and streams
+one row of metrics per run to ``out/<name>-sweep/runs.csv``. The same seed
+gives the same CSV, whatever the number of threads.
 """
 
 from __future__ import annotations
 
 import csv
-import json
 import math
-import os
 import re
 import sys
 import time
-from dataclasses import dataclass, fields, is_dataclass, replace
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .batch import BatchSimulator, load_batch, map_chunks
-from .metrics import METRIC_DEFINITIONS, metric_arrays
-from .parameters import SIGNAL_NAMES, Scenario
-from .runtime import load_library
-from .scenario import ScenarioError, check_runnable
+from .._io import atomic_writer, save_figure, write_json
+from ..codegen import load_library
+from ..codegen._batch import LANES, BatchSimulator, load_batch
+from ..model.plant import INITIAL_POSE
+from ..scenario import Scenario, ScenarioError
+from .._metrics import METRIC_DEFINITIONS, metric_arrays
 
 #: Runs per call of the batch simulator: a multiple of the SIMD width whose
 #: signals (CHUNK_RUNS x 4001 x 19 doubles = 39 MB) stay small per thread.
@@ -35,7 +36,7 @@ CHUNK_RUNS = 64
 PERCENTILES = (5, 50, 95)
 SUMMARY_METRICS = ("final_abs_e_D", "final_abs_e_L", "final_abs_e_theta",
                    "rms_pos_err_last10s", "peak_abs_v", "peak_abs_w")
-_KEY = re.compile(r"^(\w+)\.(\w+)(?:\[(\d+)\])?$")
+_ELEMENT = re.compile(r"^(\w+\.\w+)\[(\d+)\]$")
 
 
 @dataclass(frozen=True)
@@ -48,44 +49,35 @@ class Variation:
 
 
 def parse_variation(text: str) -> Variation:
-    """``KEY=LO:HI`` -> Variation; raises ScenarioError naming the argument."""
+    """``KEY=LO:HI`` -> Variation; raises ValueError naming the argument."""
     key, eq, bounds = text.partition("=")
     low, colon, high = bounds.partition(":")
     if not (eq and colon and key):
-        raise ScenarioError(f"--vary {text!r}: expected KEY=LO:HI, e.g. gains.kD=2:4")
+        raise ValueError(f"--vary {text!r}: expected KEY=LO:HI, e.g. gains.kD=2:4")
     try:
         lo, hi = float(low), float(high)
     except ValueError:
-        raise ScenarioError(f"--vary {text!r}: LO and HI must be numbers") from None
+        raise ValueError(f"--vary {text!r}: LO and HI must be numbers") from None
     if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-        raise ScenarioError(f"--vary {text!r}: need finite LO <= HI")
+        raise ValueError(f"--vary {text!r}: need finite LO <= HI")
     return Variation(key, lo, hi)
 
 
-def set_value(scenario: Scenario, key: str, value: float) -> Scenario:
-    """A copy of ``scenario`` with numeric ``key`` (``section.field[index]``) set."""
-    match = _KEY.match(key)
-    if not match:
-        raise ScenarioError(f"--vary {key}: not of the form section.field or section.field[i]")
-    section_name, field_name, index = match.group(1), match.group(2), match.group(3)
-    if section_name == "time":
-        raise ScenarioError(f"--vary {key}: the time grid cannot vary within a sweep")
-    section = getattr(scenario, section_name, None)
-    if not is_dataclass(section) or field_name not in {f.name for f in fields(section)}:
-        raise ScenarioError(f"--vary {key}: no such scenario key")
-    current = getattr(section, field_name)
-    if index is not None:
-        if not isinstance(current, tuple) or int(index) >= len(current):
-            raise ScenarioError(f"--vary {key}: {section_name}.{field_name} has no element {index}")
-        items = list(current)
-        items[int(index)] = float(value)
-        new = tuple(items)
-    elif isinstance(current, float):
-        new = float(value)
-    else:
-        raise ScenarioError(f"--vary {key}: not a number (it is {current!r}); "
-                            "vary one element of a list as key[i]")
-    return replace(scenario, **{section_name: replace(section, **{field_name: new})})
+def varied_columns(scenario: Scenario, variations: list[Variation]) -> list[tuple[str, int]]:
+    """Where each varied key goes: (``"p"``, entry index) or (``"pose"``, element index)."""
+    names = [e.name for e in scenario.assembly.entries]
+    places = []
+    for v in variations:
+        if v.key in names:
+            places.append(("p", names.index(v.key)))
+            continue
+        element = _ELEMENT.match(v.key)
+        if element and element.group(1) == INITIAL_POSE.key and int(element.group(2)) < 3:
+            places.append(("pose", int(element.group(2))))
+            continue
+        raise ScenarioError(f"--vary {v.key}: not a number of this scenario's graph (its runtime "
+                            f"keys: {', '.join(names)}; and robot.initial_pose[0..2])")
+    return places
 
 
 def draw(variations: list[Variation], n: int, seed: int) -> np.ndarray:
@@ -96,6 +88,63 @@ def draw(variations: list[Variation], n: int, seed: int) -> np.ndarray:
     return rng.uniform(lows, highs, size=(n, len(variations)))
 
 
+def sweep_inputs(scenario: Scenario, variations: list[Variation], values: np.ndarray):
+    """(poses (n, 3), P (n, n_p)) of every run, each drawn value checked by its
+    declaration's rule and the structure's constraints (all runs at once)."""
+    places = varied_columns(scenario, variations)
+    n = len(values)
+    P = np.tile(scenario.parameter_vector(), (n, 1))
+    poses = np.tile(np.array(scenario.initial_pose, dtype=float), (n, 1))
+    entries = scenario.assembly.entries
+    for (target, index), column in zip(places, values.T):
+        if target == "p":
+            P[:, index] = column
+        else:
+            poses[:, index] = column
+    for (target, index), v in zip(places, variations):
+        if target == "p":
+            rule = entries[index].parameter.rule
+            _first_failure(variations, values, ~np.asarray(rule.test(P[:, index]), dtype=bool),
+                           v.key, f"must be {rule.text}")
+    by_key = _columns_by_key(scenario, P)
+    value_of = lambda key: by_key.get(key, scenario[key])
+    for constraint in scenario.assembly.constraints:
+        if not any(key in by_key for key in constraint.keys):
+            continue
+        args = [value_of(k) for k in constraint.keys]
+        bad = ~np.broadcast_to(np.asarray(constraint.test(*args), dtype=bool), (n,))
+        if bad.any():
+            i = int(np.argmax(bad))
+            message = constraint.message(*(_row(a, i) for a in args))
+            _first_failure(variations, values, bad, constraint.reported, message)
+    return poses, P
+
+
+def _columns_by_key(scenario: Scenario, P: np.ndarray) -> dict:
+    """Each runtime parameter's values over the runs: a column, or a tuple of columns."""
+    table, start = {}, 0
+    for parameter in scenario.assembly.parameters:
+        size = len(parameter.entries())
+        columns = P[:, start:start + size]
+        table[parameter.key] = tuple(columns.T) if parameter.kind == "list" else columns[:, 0]
+        start += size
+    return table
+
+
+def _row(value, i):
+    if isinstance(value, tuple):
+        return tuple(_row(v, i) for v in value)
+    return float(value[i]) if np.ndim(value) else value
+
+
+def _first_failure(variations, values, bad: np.ndarray, key: str, message: str) -> None:
+    if not bad.any():
+        return
+    i = int(np.argmax(bad))
+    drawn = ", ".join(f"{v.key}={x:g}" for v, x in zip(variations, values[i]))
+    raise ScenarioError(f"sweep run {i} ({drawn}): {key}: {message}; narrow the --vary range")
+
+
 @dataclass
 class SweepResult:
     directory: Path
@@ -103,16 +152,32 @@ class SweepResult:
     metrics: dict[str, np.ndarray]  # name -> (n,)
     diverged: np.ndarray  # (n,) bool
     seconds: float
-    summary: dict | None = None  # as written to summary.json
+    summary: dict = field(default_factory=dict)  # as written to summary.json
 
 
-def chunk_metrics(signals: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """(metrics, diverged) of a chunk of runs, signals (n_points, 19, n_runs);
+def chunk_metrics(signals: np.ndarray, names) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """(metrics, diverged) of a chunk of runs, signals (n_points, n_signals, n_runs);
     a run with any non-finite signal has NaN metrics and diverged = True."""
     finite = np.all(np.isfinite(signals), axis=(0, 1))
     with np.errstate(invalid="ignore", over="ignore"):
-        m = metric_arrays({name: signals[:, j, :] for j, name in enumerate(SIGNAL_NAMES)})
+        m = metric_arrays({name: signals[:, j, :] for j, name in enumerate(names)})
     return {k: np.where(finite, v, np.nan) for k, v in m.items()}, ~finite
+
+
+def map_chunks(simulator: BatchSimulator, X0: np.ndarray, p: np.ndarray, n_points: int, reduce,
+               threads: int = 1, chunk: int = CHUNK_RUNS):
+    """Yield ``((a, b), reduce(signals))`` for consecutive chunks of runs a:b, in order.
+
+    ``signals`` has shape (n_points, n_signals, b - a). The chunks run on
+    ``threads`` threads (ctypes releases the GIL); each call allocates its own
+    buffers, and the C is pure, so nothing is shared between threads.
+    """
+    if chunk % LANES:
+        raise ValueError(f"chunk must be a multiple of {LANES}, got {chunk}")
+    bounds = [(a, min(a + chunk, len(X0))) for a in range(0, len(X0), chunk)]
+    work = lambda ab: reduce(simulator.run(X0[ab[0]:ab[1]], p[ab[0]:ab[1]], n_points))
+    with ThreadPoolExecutor(max(1, threads)) as pool:
+        yield from zip(bounds, pool.map(work, bounds))
 
 
 def _progress(done: int, total: int, start: float, stream=None) -> None:
@@ -137,35 +202,23 @@ def run_sweep(scenario: Scenario, variations: list[Variation], n: int, seed: int
     if threads < 1:
         raise ScenarioError("--threads must be at least 1")
     values = draw(variations, n, seed)
-    runs = []
-    for i, row in enumerate(values):
-        varied = scenario
-        for variation, value in zip(variations, row):
-            varied = set_value(varied, variation.key, value)
-        try:
-            check_runnable(varied, f"sweep run {i} ({', '.join(f'{v.key}={x:g}' for v, x in zip(variations, row))})")
-        except ScenarioError as exc:
-            raise ScenarioError(f"{exc}; narrow the --vary range") from None
-        runs.append(varied)
+    poses, P = sweep_inputs(scenario, variations, values)
 
-    simulator = simulator or load_batch()
-    mode = scenario.time.control
-    n_points = scenario.time.n_steps + 1
-    initial = load_library().function(f"initial_state_{mode}")
-    P = np.array([r.parameter_vector() for r in runs])
-    X0 = np.array([initial(np.array(r.robot.initial_pose), p)[0].ravel() for r, p in zip(runs, P)])
+    simulator = simulator or load_batch(scenario.structure)
+    n_points = scenario.n_steps + 1
+    initial = load_library(scenario).function("initial_state")
+    X0 = np.array([initial(pose, p)[0].ravel() for pose, p in zip(poses, P)])
+    names = scenario.assembly.signal_names
 
     directory = out / f"{scenario.name}-sweep"
-    directory.mkdir(parents=True, exist_ok=True)
     metrics = {k: np.empty(n) for k in METRIC_DEFINITIONS}
     diverged = np.zeros(n, dtype=bool)
-    partial = directory / "runs.csv.partial"
     start = time.perf_counter()
-    with open(partial, "w", newline="") as handle:
-        writer = csv.writer(handle)
+    with atomic_writer(directory / "runs.csv") as handle:  # streamed, renamed when complete
+        writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(["run", *(v.key for v in variations), *METRIC_DEFINITIONS, "diverged"])
-        for (a, b), (m, bad) in map_chunks(simulator, mode, X0, P, n_points, chunk_metrics,
-                                           threads, CHUNK_RUNS):
+        for (a, b), (m, bad) in map_chunks(simulator, X0, P, n_points,
+                                           lambda y: chunk_metrics(y, names), threads):
             for k in metrics:
                 metrics[k][a:b] = m[k]
             diverged[a:b] = bad
@@ -173,17 +226,15 @@ def run_sweep(scenario: Scenario, variations: list[Variation], n: int, seed: int
                 writer.writerow([i, *(repr(float(x)) for x in values[i]),
                                  *(repr(float(metrics[k][i])) for k in METRIC_DEFINITIONS),
                                  int(diverged[i])])
-            handle.flush()
             if progress:
                 _progress(b, n, start)
-    os.replace(partial, directory / "runs.csv")
     result = SweepResult(directory, values, metrics, diverged, time.perf_counter() - start)
     result.summary = summary(result, variations, scenario, seed)
-    (directory / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
-    from .plots import save_figures, sweep_figure
-    save_figures({"sweep": sweep_figure(values, [v.key for v in variations], metrics,
-                                        f"Sweep of {scenario.name}: {n} runs, seed {seed}")},
-                 directory)
+    write_json(directory / "summary.json", result.summary)
+    from ..plots import sweep_figure
+    figure = sweep_figure(values, [v.key for v in variations], metrics,
+                          f"Sweep of {scenario.name}: {n} runs, seed {seed}")
+    save_figure(figure, directory / "sweep.png", dpi=110)
     return result
 
 

@@ -1,0 +1,44 @@
+"""wmrgen: a wheeled-robot tracking controller (BFLBC + NDOB) written once as
+CasADi graphs, generated as C, simulated, and checked.
+
+Public surface::
+
+    scenario = wmrgen.load_scenario("scenarios/circle_proposed.toml")
+    result = wmrgen.simulate(scenario)          # compiled code of its structure
+    result.t, result.e_D, ...                   # arrays named like the CSV columns
+    lib = wmrgen.load_library(scenario)
+    lib.plant([0, 0, 0], [1, 0], 1.0, 1.0)      # any generated function
+
+Sub-packages, in the order they build on each other: ``spec`` (parameters as
+data), ``model`` (components and the closed loop as CasADi graphs),
+``scenario`` (files and validation), ``codegen`` (C, builds, ctypes, export),
+``sim`` (runs, files, sweeps), ``verify`` (Lyapunov claims), ``plots`` and
+``paper`` (figures and the reproduction report; no CasADi), ``cli``.
+Extension authors import from :mod:`wmrgen.components`.
+
+Names are imported on first use, so that the plotting and report modules can
+be used without loading CasADi.
+"""
+
+from importlib import import_module
+
+_EXPORTS = {
+    "BuildError": "codegen", "CompilerNotFound": "codegen", "Library": "codegen",
+    "load_library": "codegen",
+    "compute_metrics": "_metrics",
+    "Structure": "model",
+    "Scenario": "scenario", "ScenarioError": "scenario", "load_scenario": "scenario",
+    "SimulationDiverged": "sim", "SimulationResult": "sim", "simulate": "sim",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'wmrgen' has no attribute {name!r}")
+    return getattr(import_module(f".{module}", __name__), name)
+
+
+def __dir__():
+    return __all__

@@ -1,0 +1,330 @@
+"""The wmrgen command: generate and compile (codegen), simulate scenarios (sim), the
+reproduction report (report, gallery), check the laws' Lyapunov claims (verify),
+parameter sweeps (sweep), standalone C for a robot (export-c), and the scenario
+keys (keys).
+
+Exit status: 0 on success, 1 when a scenario, a build or a run fails (one line
+``wmrgen: error: ...``), 2 for a command-line mistake (with the usage).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from .._locations import bundled_scenarios, default_build_root
+from ..codegen import (BACKENDS, BuildError, CodegenError, CompilerNotFound, ensure_build,
+                       load_library)
+from ..scenario import ScenarioError, load_scenario
+from ..sim import SimulationDiverged
+
+DEFAULT_OUT = Path("out")
+
+
+class UsageError(Exception):
+    """A command-line mistake: printed with the command's usage, exit status 2."""
+
+
+def _expand(paths: list[str]) -> list[Path]:
+    """Scenario files; a directory stands for the ``*.toml`` files in it."""
+    files = []
+    for name in paths:
+        path = Path(name)
+        if path.is_dir():
+            found = sorted(path.glob("*.toml"))
+            if not found:
+                raise ScenarioError(f"{path}: no *.toml scenario files in this directory")
+            files += found
+        else:
+            files.append(path)
+    return files
+
+
+def _scenarios(args) -> list:
+    """The scenarios named on the command line (``--paper``: the bundled ones too), validated."""
+    paths = list(args.scenarios)
+    if getattr(args, "paper", False):
+        paths.append(str(bundled_scenarios()))
+    if not paths:
+        raise UsageError("give scenario files or directories, or --paper for the paper's")
+    scenarios = [load_scenario(path) for path in _expand(paths)]
+    names = [s.name for s in scenarios]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise ScenarioError(f"two scenario files share the name {duplicates[0]!r}; "
+                            "their outputs would overwrite each other")
+    return scenarios
+
+
+def _relative(path: Path) -> str:
+    try:
+        return str(path.relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+def _codegen(args) -> int:
+    from ..codegen._batch import load_batch
+
+    structures = list(dict.fromkeys(s.structure for s in _scenarios(args)))
+    root = Path(args.build_root)
+    work = lambda structure: ensure_build(structure, root, args.compiler)
+    try:
+        with ThreadPoolExecutor(os.cpu_count() or 1) as pool:  # the compilers run in parallel
+            builds = list(pool.map(work, structures))
+            batches = list(pool.map(lambda s: load_batch(s, root, args.compiler).build,
+                                    structures)) if args.batch else []
+    except CompilerNotFound as exc:
+        print(f"wmrgen: warning: {exc}; nothing compiled: sim and verify will run the same "
+              "functions on CasADi's virtual machine (sweep and export-c need a compiler)",
+              file=sys.stderr)
+        return 0
+    for kind, found in (("library", builds), ("batch", batches)):
+        for structure, b in zip(structures, found):
+            action = "reused" if b.reused else "built"
+            print(f"{kind:<8} {structure.label:<36} {action:<6} {_relative(b.directory)} "
+                  f"in {b.seconds:.2f} s")
+    return 0
+
+
+def _describe(scenario) -> str:
+    return f"{scenario.structure.label:<34}"
+
+
+def _sim(args) -> int:
+    from ..sim import simulate, write_run
+
+    scenarios = _scenarios(args)
+    width = max(len(s.name) for s in scenarios)
+    for scenario in scenarios:
+        library = load_library(scenario, args.backend, Path(args.build_root), args.compiler)
+        result = simulate(scenario, library)
+        directory = Path(args.out) / scenario.name
+        m = write_run(result, directory)
+        print(f"{scenario.name:<{width}}  {_describe(scenario)}  "
+              f"peak|v|={m['peak_abs_v']:7.3f} m/s  v0={m['v0']:6.3f}  "
+              f"final |e_D|={m['final_abs_e_D']:.2e} |e_L|={m['final_abs_e_L']:.2e} "
+              f"|e_th|={m['final_abs_e_theta']:.2e}  rms10={m['rms_pos_err_last10s']:.3e} m"
+              f"  -> {directory}")
+    return 0
+
+
+def _report(args) -> int:
+    from ..paper import write_reproduction
+
+    out = Path(args.out)
+    try:
+        written = write_reproduction(out)
+    except ValueError as exc:
+        raise ScenarioError(f"{out}: {exc}; run `wmrgen sim --paper --out {out}` first") from None
+    figures = sum(p.suffix == ".png" for p in written)
+    print(f"wrote {figures} figures to {out / 'figures'} and {out / 'report.md'}, "
+          f"{out / 'report.json'}")
+    return 0
+
+
+def _gallery(args) -> int:
+    from ..paper import update_readme, write_gallery
+
+    out = Path(args.out)
+    try:
+        written = write_gallery(out, Path(args.docs))
+        update_readme(Path(args.readme), out / "report.json")
+    except (ValueError, FileNotFoundError) as exc:
+        raise ScenarioError(f"gallery: {exc}") from None
+    print(f"wrote {len(written)} figures to {args.docs} and the claims table to {args.readme}")
+    return 0
+
+
+def _sweep(args) -> int:
+    from ..sim._sweep import PERCENTILES, SUMMARY_METRICS, parse_variation, run_sweep
+
+    if not args.vary:
+        raise UsageError("give at least one --vary KEY=LO:HI")
+    if args.n < 1:
+        raise UsageError(f"--n must be at least 1, got {args.n}")
+    if args.threads < 1:
+        raise UsageError(f"--threads must be at least 1, got {args.threads}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    try:
+        variations = [parse_variation(text) for text in args.vary]
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    scenario = load_scenario(args.scenario)
+    print(f"sweep {scenario.name}: {args.n} runs, seed {args.seed}, {args.threads} thread(s)")
+    result = run_sweep(scenario, variations, args.n, args.seed, args.threads, Path(args.out))
+    table = result.summary["percentiles"]
+    print(f"{'metric':<22}" + "".join(f"{'p' + str(q):>12}" for q in PERCENTILES))
+    for name in SUMMARY_METRICS:
+        row = table[name] or {}
+        print(f"{name:<22}" + "".join(f"{row.get('p' + str(q), float('nan')):>12.4g}"
+                                      for q in PERCENTILES))
+    print(f"{int(result.diverged.sum())} diverged; {result.seconds:.2f} s; wrote "
+          f"{result.directory}/runs.csv, summary.json, sweep.png")
+    return 0
+
+
+def _export(args) -> int:
+    from ..codegen._export import ExportError, export_c
+
+    scenario = load_scenario(args.scenario)
+    try:
+        files = export_c(scenario, Path(args.out), args.compiler)
+    except (ExportError, OSError) as exc:
+        raise BuildError(f"export-c: {exc}") from None
+    print(f"wrote {len(files)} files to {args.out}/ for {scenario.name} "
+          f"({scenario.structure.label}); `make -C {args.out} run` builds the example")
+    return 0
+
+
+def _parse_box(items: list[str]) -> dict:
+    box = {}
+    for item in items:
+        name, _, bounds = item.partition("=")
+        lo, sep, hi = bounds.partition(":")
+        if not (name and sep):
+            raise UsageError(f"--box {item!r}: expected NAME=LO:HI, e.g. e_D=-5:5")
+        try:
+            box[name] = (float(lo), float(hi))
+        except ValueError:
+            raise UsageError(f"--box {item!r}: LO and HI must be numbers") from None
+    return box
+
+
+def _verify(args) -> int:
+    from ..sim import simulate
+    from ..verify import (OBSERVER_BOUND_SLACK, observer_bound_excess, observer_identity,
+                          table_header, verify, write_verdicts)
+
+    box = _parse_box(args.box)
+    scenarios = _scenarios(args)
+    print(table_header())
+    try:
+        verdicts = verify(scenarios, seed=args.seed, box_override=box)
+    except ValueError as exc:
+        raise ScenarioError(f"verify: {exc}") from None
+    observer = "proved" if observer_identity() else "NOT proved"
+    print(f"observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: {observer}")
+    runs = [s for s in scenarios if s.structure.control == "continuous" and s.structure.slip]
+    if runs:
+        excess = observer_bound_excess(simulate(runs[0]))
+        verdict = "holds" if excess <= OBSERVER_BOUND_SLACK else "VIOLATED"
+        print(f"observer on a run of {runs[0].name}: |d_hat - d| <= exp(-L t)|e(0)| + "
+              f"(1 - exp(-L t)) max|d'|/L {verdict} (worst excess {excess:.2e} m/s, "
+              f"slack {OBSERVER_BOUND_SLACK:g})")
+    path = write_verdicts(verdicts, Path(args.out) / "verify.json")
+    print(f"wrote {path}")
+    return 0
+
+
+def _keys(args) -> int:
+    from ..scenario import scenario_reference
+
+    print(scenario_reference(builtin_only=False), end="")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(prog="wmrgen", description=__doc__,
+                                  formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = top.add_subparsers(dest="command", required=True)
+
+    def build_options(sub):
+        sub.add_argument("--build-root", default=str(default_build_root()),
+                         help="directory of cached builds (default: the checkout's generated/, "
+                              "or the user cache directory of an installed package)")
+        sub.add_argument("--compiler", default=None, help="C compiler (default: cc, gcc or clang)")
+
+    def scenario_arguments(sub, default_paper: bool):
+        sub.add_argument("scenarios", nargs="*", default=[],
+                         help="scenario .toml files or directories of them")
+        if not default_paper:
+            sub.add_argument("--paper", action="store_true",
+                             help="also the paper's scenarios that ship with wmrgen")
+
+    codegen = commands.add_parser("codegen", help="generate the C of each scenario's structure "
+                                                  "and compile it (cached)")
+    scenario_arguments(codegen, default_paper=True)
+    codegen.add_argument("--batch", action="store_true",
+                         help="also build the SIMD batch simulators that sweeps use")
+    build_options(codegen)
+    codegen.set_defaults(run=_codegen, paper=True, usage=codegen.format_usage)
+
+    sim = commands.add_parser("sim", help="simulate scenario files and write out/<name>/")
+    scenario_arguments(sim, default_paper=False)
+    sim.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
+    sim.add_argument("--backend", choices=BACKENDS, default="compiled",
+                     help="compiled C (default) or CasADi's virtual machine")
+    build_options(sim)
+    sim.set_defaults(run=_sim, usage=sim.format_usage)
+
+    report = commands.add_parser("report", help="figures and the claims report from saved runs "
+                                                "of the paper's scenarios")
+    report.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")
+    report.set_defaults(run=_report, usage=report.format_usage)
+
+    sweep = commands.add_parser("sweep", help="many runs with seeded random parameters")
+    sweep.add_argument("scenario", help="scenario .toml file")
+    sweep.add_argument("--n", type=int, default=100, help="number of runs (default: 100)")
+    sweep.add_argument("--vary", action="append", default=[], metavar="KEY=LO:HI",
+                       help="draw KEY uniformly in [LO, HI], e.g. robot.initial_pose[0]=-2:2 "
+                            "(repeatable)")
+    sweep.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    sweep.add_argument("--threads", type=int, default=os.cpu_count() or 1,
+                       help="threads (default: all cores)")
+    sweep.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
+    sweep.set_defaults(run=_sweep, usage=sweep.format_usage)
+
+    export = commands.add_parser("export-c", help="standalone C99 controller + observer folder")
+    export.add_argument("scenario", help="scenario .toml file")
+    export.add_argument("--out", required=True, help="folder to write")
+    export.add_argument("--compiler", default=None, help="C compiler for the size measurement")
+    export.set_defaults(run=_export, usage=export.format_usage)
+
+    gallery = commands.add_parser("gallery", help="README figures (docs/) and claims table from out/")
+    gallery.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")
+    gallery.add_argument("--docs", default="docs", help="where the PNGs go (default: docs)")
+    gallery.add_argument("--readme", default="README.md", help="README to update (default: README.md)")
+    gallery.set_defaults(run=_gallery, usage=gallery.format_usage)
+
+    check = commands.add_parser("verify", help="check each law's Lyapunov claim per configuration")
+    scenario_arguments(check, default_paper=True)
+    check.add_argument("--out", default=str(DEFAULT_OUT), help="where verify.json goes (default: out)")
+    check.add_argument("--seed", type=int, default=0, help="seed of the counterexample search")
+    check.add_argument("--box", action="append", default=[], metavar="NAME=LO:HI",
+                       help="override one range of the box, e.g. --box e_D=-5:5 or "
+                            "--box gains.kD=2:4 (repeatable)")
+    check.set_defaults(run=_verify, paper=True, usage=check.format_usage)
+
+    keys = commands.add_parser("keys", help="every scenario key with its unit, default and range "
+                                            "(installed plug-ins included)")
+    keys.set_defaults(run=_keys, usage=keys.format_usage)
+    return top
+
+
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    return f"wmrgen: warning: {message}\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    if args.command in ("codegen", "verify") and args.scenarios:
+        args.paper = False  # named scenarios replace the default set
+    warnings.formatwarning = _one_line_warning  # the command speaks in one-line messages
+    try:
+        return args.run(args)
+    except UsageError as exc:
+        print(f"{args.usage()}wmrgen {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except (ScenarioError, SimulationDiverged, BuildError, CodegenError) as exc:
+        print(f"wmrgen: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # an output folder that cannot be created or written
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"wmrgen: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 1

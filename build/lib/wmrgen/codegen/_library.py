@@ -1,0 +1,120 @@
+"""The generated library of one structure as Python callables: build (or reuse), load, call.
+
+``load_library(scenario)`` compiles the generated C of the scenario's
+structure on first use and reuses it after; without a C compiler it falls
+back to CasADi's virtual machine with a one-line warning.
+``library.plant(s, u, r, scale)`` and friends then run the compiled code.
+"""
+
+from __future__ import annotations
+
+import threading
+import warnings
+from functools import lru_cache
+from pathlib import Path
+
+from .._locations import default_build_root
+from ..model import Structure, library_functions
+from ._build import Build, CompilerNotFound, build_library
+from ._compiled import CompiledFunction, VirtualFunction, load_compiled
+
+BACKENDS = ("compiled", "casadi-vm")
+
+
+class Library:
+    """Named access to every generated function of one structure, on one backend.
+
+    Each thread gets its own function instances (own work arrays), so threads
+    can call the compiled code concurrently without sharing state.
+    """
+
+    def __init__(self, structure: Structure, backend: str, build: Build | None = None):
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+        self.structure = structure
+        self.backend = backend
+        self.build = build
+        self._symbolic = {f.name(): f for f in library_functions(structure)}
+        self._cdll = load_compiled(build.library) if backend == "compiled" else None
+        self._local = threading.local()
+
+    @property
+    def names(self) -> list[str]:
+        return list(self._symbolic)
+
+    def function(self, name: str):
+        """The callable for generated function ``name`` (this thread's instance)."""
+        cache = self._local.__dict__.setdefault("functions", {})
+        if name not in cache:
+            if name not in self._symbolic:
+                raise KeyError(f"no generated function named {name!r}; "
+                               f"available: {', '.join(self.names)}")
+            cache[name] = (CompiledFunction(self._cdll, name) if self._cdll is not None
+                           else VirtualFunction(self._symbolic[name]))
+        return cache[name]
+
+    def symbolic(self, name: str):
+        """The CasADi Function the C of ``name`` was generated from."""
+        return self._symbolic[name]
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        try:
+            function = self.function(name)
+        except KeyError as exc:
+            raise AttributeError(str(exc)) from None
+        outputs = lambda *inputs: _unwrap(function(*inputs))
+        outputs.__doc__ = f"Generated function {name} ({self.backend})."
+        return outputs
+
+
+def _friendly(array):
+    """1x1 -> float, column -> 1-D array, matrix unchanged."""
+    if array.shape == (1, 1):
+        return float(array[0, 0])
+    return array[:, 0] if array.shape[1] == 1 else array
+
+
+def _unwrap(outputs):
+    values = [_friendly(a) for a in outputs]
+    return values[0] if len(values) == 1 else tuple(values)
+
+
+def structure_of(what) -> Structure:
+    """The structure of a Scenario, a Structure itself, or the paper's default for None."""
+    if what is None:
+        return Structure()
+    if isinstance(what, Structure):
+        return what
+    structure = getattr(what, "structure", None)
+    if not isinstance(structure, Structure):
+        raise TypeError(f"expected a Scenario or a Structure, got {type(what).__name__}")
+    return structure
+
+
+def ensure_build(structure: Structure, root: Path | None = None,
+                 compiler: str | None = None) -> Build:
+    """Generate and compile ``structure``'s library unless an identical build exists."""
+    return build_library(library_functions(structure), root=Path(root or default_build_root()),
+                         compiler=compiler, label=structure.label)
+
+
+def load_library(scenario=None, backend: str = "compiled", root: Path | None = None,
+                 compiler: str | None = None) -> Library:
+    """The generated library of ``scenario``'s structure (default: the paper's circle,
+    proposed controller), compiled on first use; ``backend="casadi-vm"`` skips C."""
+    return _load(structure_of(scenario), backend, Path(root) if root else None, compiler)
+
+
+@lru_cache(maxsize=None)
+def _load(structure: Structure, backend: str, root: Path | None, compiler: str | None) -> Library:
+    if backend == "casadi-vm":
+        return Library(structure, "casadi-vm")
+    try:
+        build = ensure_build(structure, root, compiler)
+    except CompilerNotFound as exc:
+        warnings.warn(f"{exc}; running the generated functions on CasADi's virtual machine "
+                      f"(slower, same results)", RuntimeWarning, stacklevel=3)
+        return Library(structure, "casadi-vm")
+    return Library(structure, "compiled", build)

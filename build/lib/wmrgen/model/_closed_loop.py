@@ -1,0 +1,193 @@
+"""The closed loop of one structure and its fixed-step RK4 integrator (reading R6).
+
+The state is X = (x, y, theta, z) with z the observer's state; the parameters
+are the structure's runtime vector p. Time is t = k dt with the step counter
+k carried through the integrator, so the grid is exact and time cannot stand
+still inside a horizon.
+
+``continuous``: control and observer are re-evaluated at every RK4 stage (RK4
+of the whole closed-loop ODE). ``zoh``: at each sample the controller reads the
+pose, computes u from the current estimate and holds it while RK4 integrates
+the plant; the observer takes its discrete update at the same samples.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from . import _time
+from ._component import LawContext, Values
+from ._structure import Assembly
+from .plant import DISTURBANCE_SCALE, R, disturbance, plant_rhs
+from .reference import reference
+from .tracking import posture_error_along
+
+#: Horizon chunk lengths generated per structure; a run of any length is a sum of these.
+CHUNK_LENGTHS = (1000, 100, 10, 1)
+
+
+def _scale(a: Assembly, prm: Values):
+    return prm[DISTURBANCE_SCALE] if a.structure.slip else 0.0
+
+
+def control(a: Assembly, t, pose, d_hat, prm: Values) -> dict:
+    """Control u = eta (+ mu d_hat, eq 11) and the signals it uses.
+
+    Returns a dict with ``u`` (2), ``ref`` (a Reference), ``e`` (3) and
+    ``recorded`` (the law's own signals by name).
+    """
+    ref = reference(a.path, t, prm)
+    e, cos_e, sin_e = posture_error_along(pose, ref.position, ref.velocity)
+    context = LawContext(t, pose, ref, e, cos_e, sin_e, d_hat, a.structure.compensate, prm)
+    u = a.law.control(context)
+    if a.composite is not None and not a.law.own_compensation:
+        u = u + a.composite.compensation(pose[2], d_hat, prm)
+    declared = [s.name for s in a.law.signals]
+    if sorted(context.recorded) != sorted(declared):
+        raise ValueError(f"law {a.law.name}: recorded signals {sorted(context.recorded)} differ "
+                         f"from its declared signals {declared}")
+    return {"u": u, "ref": ref, "e": e, "recorded": context.recorded}
+
+
+def closed_loop_rhs(a: Assembly, t, X, prm: Values):
+    """X' of the continuous closed loop: plant eq (1) and observer eq (9)."""
+    pose, z = X[0:3], X[3:]
+    d_hat = a.observer.estimate(z, pose[0:2], prm, "continuous", prm[_time.DT])
+    u = control(a, t, pose, d_hat, prm)["u"]
+    return ca.vertcat(plant_rhs(pose, u, prm[R], _scale(a, prm), a.structure.slip),
+                      a.observer.rate(z, pose, u, prm))
+
+
+def rk4(f, t, x, dt):
+    """One classical RK4 step of x' = f(t, x)."""
+    k1 = f(t, x)
+    k2 = f(t + dt / 2, x + dt / 2 * k1)
+    k3 = f(t + dt / 2, x + dt / 2 * k2)
+    k4 = f(t + dt, x + dt * k3)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def signals(a: Assembly, t, X, prm: Values):
+    """Signals at one grid point, in ``a.signals`` order, and the control u."""
+    pose, z = X[0:3], X[3:]
+    d_hat = a.observer.estimate(z, pose[0:2], prm, a.structure.control, prm[_time.DT])
+    c = control(a, t, pose, d_hat, prm)
+    d = (disturbance(pose[2], c["u"], prm[DISTURBANCE_SCALE]) if a.structure.slip
+         else ca.SX.zeros(2))
+    ref = c["ref"].vector()
+    named = {"t": t, "x": pose[0], "y": pose[1], "theta": pose[2], "v": c["u"][0],
+             "w": c["u"][1], "x_d": ref[0], "y_d": ref[1], "theta_d": ref[2], "v_r": ref[3],
+             "w_r": ref[4], "e_D": c["e"][0], "e_L": c["e"][1], "e_theta": c["e"][2],
+             "d_x": d[0], "d_y": d[1], "d_hat_x": d_hat[0], "d_hat_y": d_hat[1], **c["recorded"]}
+    return ca.vertcat(*(named[name] for name in a.signal_names)), c["u"]
+
+
+def held_plant_step(a: Assembly, pose, u, prm: Values):
+    """Pose after one RK4 step of length dt of the plant with u held (zoh mode)."""
+    plant = lambda tau, s: plant_rhs(s, u, prm[R], _scale(a, prm), a.structure.slip)
+    return rk4(plant, 0, pose, prm[_time.DT])
+
+
+def step(a: Assembly, X, k, prm: Values):
+    """(X_{k+1}, signals at grid point k) for one step of length dt from t = k dt."""
+    dt = prm[_time.DT]
+    t = k * dt
+    y, u_k = signals(a, t, X, prm)
+    if a.structure.control == "continuous":
+        X_next = rk4(lambda tau, x: closed_loop_rhs(a, tau, x, prm), t, X, dt)
+    else:
+        pose, z = X[0:3], X[3:]
+        X_next = ca.vertcat(held_plant_step(a, pose, u_k, prm),
+                            a.observer.update(z, pose, u_k, prm, dt))
+    return X_next, y
+
+
+def step_function(a: Assembly) -> ca.Function:
+    """``step(X, k, p) -> (X_next, y)``: one step from t = k dt."""
+    X, k = ca.SX.sym("X", a.n_states), ca.SX.sym("k")
+    p, prm = a.symbols()
+    X_next, y = step(a, X, k, prm)
+    outputs = ca.cse([ca.densify(X_next), ca.densify(y)])  # a line's w_r is a structural 0
+    return ca.Function("step", [X, k, p], outputs, ["X", "k", "p"], ["X_next", "y"])
+
+
+def simulator_function(inner: ca.Function, n: int, m: int, name: str) -> ca.Function:
+    """``name(X0, k0, p) -> (X[n_states x n], y[n_signals x n])`` from ``inner``,
+    the m-step simulator (or the step itself, m = 1), called n / m times.
+
+    Column j of y holds the signals at grid point k0 + j; column j of X the
+    state at grid point k0 + j + 1. Every call reads the one parameter vector
+    p: no per-step copy or broadcast of it.
+    """
+    X0 = ca.MX.sym("X0", inner.size1_in(0))
+    k0, p = ca.MX.sym("k0"), ca.MX.sym("p", inner.size1_in(2))
+    X, states, outputs = X0, [], []
+    for j in range(n // m):
+        chunk_states, chunk_signals = inner(X, k0 + j * m, p)
+        X = chunk_states[:, -1]
+        states.append(chunk_states)
+        outputs.append(chunk_signals)
+    return ca.Function(name, [X0, k0, p], [ca.horzcat(*states), ca.horzcat(*outputs)],
+                       ["X0", "k0", "p"], ["X", "y"])
+
+
+def simulator_name(n: int) -> str:
+    """Name (C symbol) of the ``n``-step horizon simulator."""
+    return f"simulate_{n}"
+
+
+def simulator_functions(step_fn: ca.Function) -> list[ca.Function]:
+    """The horizon simulators of :data:`CHUNK_LENGTHS`, longest first, each
+    nesting the next shorter one (1, 10, 100, 1000 steps), so the generated code
+    holds each level once."""
+    simulators, inner, m = {}, step_fn, 1
+    for n in sorted(CHUNK_LENGTHS):
+        inner = simulators[n] = simulator_function(inner, n, m, simulator_name(n))
+        m = n
+    return [simulators[n] for n in CHUNK_LENGTHS]
+
+
+def initial_state_function(a: Assembly) -> ca.Function:
+    """``initial_state(pose0[3], p) -> X0`` with the observer started so that d_hat(0) = 0 (R2)."""
+    pose = ca.SX.sym("pose0", 3)
+    p, prm = a.symbols()
+    z0 = a.observer.initial_state(pose[0:2], prm, a.structure.control, prm[_time.DT])
+    return ca.Function("initial_state", [pose, p], [ca.densify(ca.vertcat(pose, z0))],
+                       ["pose0", "p"], ["X0"])
+
+
+def closed_loop_function(a: Assembly) -> ca.Function:
+    """``closed_loop(t, X, p) -> X_dot``, the continuous closed-loop ODE."""
+    t, X = ca.SX.sym("t"), ca.SX.sym("X", a.n_states)
+    p, prm = a.symbols()
+    return ca.Function("closed_loop", [t, X, p], [ca.densify(closed_loop_rhs(a, t, X, prm))],
+                       ["t", "X", "p"], ["X_dot"])
+
+
+def closed_loop_jacobian_function(a: Assembly) -> ca.Function:
+    """``closed_loop_jacobian(t, X, p) -> A_cl`` = d X_dot / d X (continuous loop)."""
+    t, X = ca.SX.sym("t"), ca.SX.sym("X", a.n_states)
+    p, prm = a.symbols()
+    jacobian = ca.densify(ca.jacobian(closed_loop_rhs(a, t, X, prm), X))
+    return ca.Function("closed_loop_jacobian", [t, X, p], [jacobian], ["t", "X", "p"], ["A_cl"])
+
+
+def control_function(a: Assembly) -> ca.Function:
+    """``control(t, pose[3], d_hat[2], p) -> (u[2], e[3], ...)``: the law (+ eq 11) and
+    its recorded signals."""
+    t, pose, d_hat = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("d_hat", 2)
+    p, prm = a.symbols()
+    c = control(a, t, pose, d_hat, prm)
+    extra = [s.name for s in a.law.signals]
+    outputs = [c["u"], c["e"], *(c["recorded"][n] for n in extra)]
+    return ca.Function("control", [t, pose, d_hat, p], [ca.densify(x) for x in outputs],
+                       ["t", "pose", "d_hat", "p"], ["u", "e", *extra])
+
+
+def reference_function(a: Assembly) -> ca.Function:
+    """``reference(t, p) -> (x_d, y_d, theta_d, v_r, w_r)`` of the structure's path."""
+    t = ca.SX.sym("t")
+    p, prm = a.symbols()
+    ref = ca.densify(reference(a.path, t, prm).vector())
+    names = ["x_d", "y_d", "theta_d", "v_r", "w_r"]
+    return ca.Function("reference", [t, p], [ref[i] for i in range(5)], ["t", "p"], names)

@@ -1,0 +1,165 @@
+"""What a component is: a path, a control law, the observer, a compensation.
+
+A component declares its parameters (:class:`~wmrgen.spec.Parameter`) and
+builds CasADi expressions from them; the closed loop is assembled from the
+components a scenario chooses (:mod:`wmrgen.model._structure`). Third-party
+laws and paths follow the same protocol (``docs/EXTENDING.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Mapping
+
+import casadi as ca
+
+from ..spec import Constraint, Parameter, Signal
+
+
+class Values(Mapping):
+    """Parameter values inside a graph: ``p[KD]`` or ``p["gains.kD"]`` -> SX
+    (a scalar, or a column for a list parameter)."""
+
+    def __init__(self, table: dict[str, object]):
+        self._table = dict(table)
+
+    def __getitem__(self, key):
+        name = key.key if isinstance(key, Parameter) else key
+        try:
+            return self._table[name]
+        except KeyError:
+            raise KeyError(f"parameter {name!r} is not declared by the components of this "
+                           f"graph (declared: {', '.join(self._table)})") from None
+
+    def __iter__(self):
+        return iter(self._table)
+
+    def __len__(self):
+        return len(self._table)
+
+
+class Component:
+    """Base of every component: a name, a description, its parameters and constraints."""
+
+    name: str = ""
+    description: str = ""
+    parameters: tuple[Parameter, ...] = ()
+    constraints: tuple[Constraint, ...] = ()
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The reference at one time: position [m], its first two derivatives, and
+    theta_d [rad], v_r [m/s], w_r [rad/s] derived from them (reading R4)."""
+
+    position: ca.SX
+    velocity: ca.SX
+    acceleration: ca.SX
+    theta_d: ca.SX
+    v_r: ca.SX
+    w_r: ca.SX
+
+    def vector(self) -> ca.SX:
+        """(x_d, y_d, theta_d, v_r, w_r)."""
+        return ca.vertcat(self.position, self.theta_d, self.v_r, self.w_r)
+
+
+@dataclass
+class LawContext:
+    """Everything a control law may read at one evaluation.
+
+    ``e`` = (e_D, e_L, e_theta) are the Kanayama errors, with ``cos_e``,
+    ``sin_e`` their heading error's cosine and sine (computed once, shared
+    with the rest of the graph). ``d_hat`` is the observer's estimate; a law
+    reads it only when it handles compensation itself and ``compensate`` is
+    set. ``p`` holds the parameter values of the graph.
+    """
+
+    t: ca.SX
+    pose: ca.SX
+    ref: Reference
+    e: ca.SX
+    cos_e: ca.SX
+    sin_e: ca.SX
+    d_hat: ca.SX
+    compensate: bool
+    p: Values
+    recorded: dict = field(default_factory=dict)
+
+    def record(self, name: str, value) -> None:
+        """Record a law signal declared in the law's ``signals`` (e.g. ``e_D_norm``)."""
+        self.recorded[name] = value
+
+
+SQUARE = "square"
+INDEFINITE = "indefinite"
+
+
+@dataclass(frozen=True)
+class Sector:
+    """A factor x f(x) >= 0: f odd and increasing through 0 (certified by intervals).
+
+    ``variable`` names the verification variable x (e.g. ``e_D``); ``function``
+    maps an SX x to f(x), with the law's parameters already bound.
+    """
+
+    variable: str
+    function: Callable[[ca.SX], ca.SX]
+
+
+@dataclass(frozen=True)
+class Term:
+    """coefficient x factor, one term of a claimed closed form of V_dot.
+
+    ``sign`` says why the factor is >= 0: :data:`SQUARE`, a :class:`Sector`,
+    or :data:`INDEFINITE` (no sign, so the claim cannot be certified).
+    """
+
+    name: str
+    coefficient: ca.SX
+    factor: ca.SX
+    sign: object = SQUARE
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A Lyapunov candidate V(e) of a law and, optionally, the closed form it
+    claims for V_dot in the nominal unicycle setting (r = 0, no slip).
+
+    ``lyapunov(c)`` and ``claim(c)`` read the errors and parameters from a
+    :class:`LawContext`; ``claim`` returns the list of :class:`Term` whose sum
+    is the closed form, or is None when the law makes no claim.
+    """
+
+    name: str
+    lyapunov: Callable[[LawContext], ca.SX]
+    claim: Callable[[LawContext], list[Term]] | None = None
+
+
+class Law(Component):
+    """A tracking law u = (v [m/s], w [rad/s]).
+
+    ``control(c)`` returns u as a 2x1 SX from a :class:`LawContext`.
+    ``signals`` declares extra signals the law records with ``c.record``.
+    ``candidates`` lists its Lyapunov candidates, the first its own.
+    With ``controller.ndob = true`` the loop adds the composite compensation
+    of eq (13) to u, unless ``own_compensation`` is set: then the law uses
+    ``c.d_hat`` itself when ``c.compensate`` is true.
+    """
+
+    signals: tuple[Signal, ...] = ()
+    candidates: tuple[Candidate, ...] = ()
+    own_compensation: bool = False
+
+    def control(self, c: LawContext) -> ca.SX:
+        raise NotImplementedError
+
+
+class Path(Component):
+    """A reference path p_d(t) = (x_d, y_d) [m]; heading and speeds follow by AD.
+
+    Parameters are keys of the ``[path]`` table and belong to this kind only.
+    """
+
+    def position(self, t: ca.SX, p: Values) -> ca.SX:
+        raise NotImplementedError

@@ -1,0 +1,37 @@
+"""The named functions of one structure's library: the closed loop and its
+simulators, plus the model's building blocks. One list, used by code
+generation, the Python API and the tests alike."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+
+from . import _closed_loop as loop
+from .laws import compensation_function
+from .lyapunov import lyapunov_function
+from .normaliser import normaliser_function
+from .observer import ndob_discrete_function, ndob_rate_function
+from .plant import disturbance_function, plant_function, plant_jacobian_function
+from .tracking import posture_error_function
+from ._structure import Structure
+
+#: Structure-independent building blocks (explicit scalar inputs, no p).
+BLOCKS = (plant_function, disturbance_function, plant_jacobian_function, posture_error_function,
+          normaliser_function, compensation_function, ndob_rate_function, ndob_discrete_function,
+          lyapunov_function)
+
+
+@lru_cache(maxsize=None)
+def library_functions(structure: Structure) -> tuple[ca.Function, ...]:
+    """Every function of ``structure``'s library, each with a stable name (its C symbol)."""
+    a = structure.assemble()
+    step = loop.step_function(a)
+    functions = [block() for block in BLOCKS]
+    functions += [loop.reference_function(a), loop.control_function(a),
+                  loop.closed_loop_function(a), loop.closed_loop_jacobian_function(a),
+                  step, loop.initial_state_function(a), *loop.simulator_functions(step)]
+    names = [f.name() for f in functions]
+    assert len(set(names)) == len(names), f"generated function names must be unique: {names}"
+    return tuple(functions)

@@ -1,0 +1,149 @@
+"""The structure of a closed loop and the components it is assembled from.
+
+A :class:`Structure` is the set of structural choices of a scenario (law,
+compensation on or off, path kind, control mode, slip model): each gives one
+graph and one build. Its :class:`Assembly` holds the chosen components, the
+runtime parameters in vector order (the layout of ``p``), the constraints
+and the recorded signals. Numbers never enter a structure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
+
+import casadi as ca
+import numpy as np
+
+from ..spec import CORE_SIGNALS, Constraint, Entry, Parameter, Signal, choice, entries_of
+from . import _time
+from ._component import Law, Path, Values
+from ._registry import LAWS, PATHS, ComponentError
+from .laws import Composite
+from .observer import NDOB
+from .plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, R
+
+LAW = choice("controller.law", "bflbc", LAWS.names, "the control law eta", "eq (5), (6)")
+COMPENSATE = Parameter("controller.ndob", True, meaning="NDOB compensation u = eta + mu d_hat "
+                       "(the observer runs either way, reading R7)", equation="eq (11)-(13)",
+                       role="structural")
+PATH_KIND = choice("path.kind", "circle", PATHS.names, "shape of the reference path")
+#: Structural parameters, each a field of :class:`Structure`.
+STRUCTURAL = {"law": LAW, "compensate": COMPENSATE, "path": PATH_KIND, "control": _time.CONTROL,
+              "disturbance": DISTURBANCE_MODEL}
+
+
+@dataclass(frozen=True)
+class Structure:
+    """The structural choices of a scenario; one graph and one build each."""
+
+    law: str = LAW.default
+    compensate: bool = COMPENSATE.default
+    path: str = PATH_KIND.default
+    control: str = _time.CONTROL.default
+    disturbance: str = DISTURBANCE_MODEL.default
+
+    @classmethod
+    def from_values(cls, value_of) -> "Structure":
+        """The structure of a scenario; ``value_of(key)`` gives a key's value."""
+        return cls(**{name: value_of(p.key) for name, p in STRUCTURAL.items()})
+
+    @property
+    def slip(self) -> bool:
+        return self.disturbance != "none"
+
+    @property
+    def label(self) -> str:
+        """Short text, e.g. ``bflbc+ndob circle continuous``."""
+        law = self.law + ("+ndob" if self.compensate else "")
+        return f"{law} {self.path} {self.control}" + ("" if self.slip else " no-slip")
+
+    def as_dict(self) -> dict:
+        return {p.key: getattr(self, name) for name, p in STRUCTURAL.items()}
+
+    def assemble(self) -> "Assembly":
+        return _assemble(self)
+
+
+@lru_cache(maxsize=None)
+def _assemble(structure: Structure) -> "Assembly":
+    return Assembly(structure, LAWS.get(structure.law), PATHS.get(structure.path),
+                    Composite() if structure.compensate else None, NDOB())
+
+
+def _unique(parameters) -> tuple[Parameter, ...]:
+    """Parameters in order, each key once; two different declarations of a key clash."""
+    seen: dict[str, Parameter] = {}
+    for p in parameters:
+        if p.key in seen and seen[p.key] != p:
+            raise ComponentError(f"two components declare {p.key} differently: "
+                                 f"{seen[p.key]} and {p}")
+        seen.setdefault(p.key, p)
+    return tuple(seen.values())
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """The components of one structure and what derives from them."""
+
+    structure: Structure
+    law: Law
+    path: Path
+    composite: Composite | None
+    observer: NDOB
+
+    @property
+    def components(self) -> tuple:
+        return tuple(c for c in (self.path, self.law, self.composite, self.observer) if c)
+
+    @cached_property
+    def parameters(self) -> tuple[Parameter, ...]:
+        """Runtime parameters in the order of the vector p."""
+        plant = (R, DISTURBANCE_SCALE) if self.structure.slip else (R,)
+        own = [p for c in self.components for p in c.parameters]
+        return _unique([*plant, _time.DT, *own])
+
+    @cached_property
+    def entries(self) -> tuple[Entry, ...]:
+        """The scalars of p, in order: ``robot.r``, ..., ``observer.C[0]``, ..."""
+        return tuple(entries_of(self.parameters))
+
+    @cached_property
+    def constraints(self) -> tuple[Constraint, ...]:
+        return (*_time.CONSTRAINTS, *(k for c in self.components for k in c.constraints))
+
+    @cached_property
+    def signals(self) -> tuple[Signal, ...]:
+        """Recorded signals in CSV column order: the core ones, the law's after the errors."""
+        before, after = CORE_SIGNALS
+        return (*before, *self.law.signals, *after)
+
+    @property
+    def signal_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.signals)
+
+    @property
+    def n_states(self) -> int:
+        """Closed-loop state: pose (x, y, theta) and the observer's state."""
+        return 3 + self.observer.n_states
+
+    def values(self, p) -> Values:
+        """The named view of a parameter vector symbol ``p`` (length ``len(entries)``)."""
+        table, start = {}, 0
+        for parameter in self.parameters:
+            size = len(parameter.entries())
+            table[parameter.key] = p[start] if parameter.kind != "list" else p[start:start + size]
+            start += size
+        return Values(table)
+
+    def symbols(self) -> tuple[ca.SX, Values]:
+        p = ca.SX.sym("p", len(self.entries))
+        return p, self.values(p)
+
+    def vector(self, value_of) -> np.ndarray:
+        """The runtime vector p from ``value_of(key)``; shape (len(entries),)."""
+        values = []
+        for parameter in self.parameters:
+            value = value_of(parameter.key)
+            values += list(value) if parameter.kind == "list" else [value]
+        return np.array(values, dtype=float)

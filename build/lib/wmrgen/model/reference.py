@@ -1,0 +1,42 @@
+"""The reference generator (reading R4): heading and velocities of a path by AD.
+
+A path component gives the desired position p_d(t) = (x_d, y_d); its first
+two time derivatives come from automatic differentiation, and from them::
+
+    theta_d = atan2(y_d', x_d'),  v_r = |p_d'|,  w_r = (x_d' y_d'' - y_d' x_d'') / v_r^2
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ._component import Path, Reference, Values
+
+REFERENCE_NAMES = ("x_d", "y_d", "theta_d", "v_r", "w_r")
+
+
+def path_derivatives(path: Path, t, p: Values):
+    """Position [m], velocity [m/s] and acceleration [m/s^2] of ``path`` at time t.
+
+    The derivatives are taken by AD with respect to a fresh symbol, then the
+    symbol is replaced by ``t`` (which may be any expression, e.g. k dt).
+    """
+    tau = ca.SX.sym("tau")
+    position = path.position(tau, p)
+    velocity = ca.jacobian(position, tau)
+    acceleration = ca.jacobian(velocity, tau)
+    return tuple(ca.substitute(x, tau, t) for x in (position, velocity, acceleration))
+
+
+def reference_from(position, velocity, acceleration) -> Reference:
+    """theta_d, v_r and w_r from the path's position and first two derivatives."""
+    dx, dy = velocity[0], velocity[1]
+    ddx, ddy = acceleration[0], acceleration[1]
+    speed_sq = dx**2 + dy**2
+    return Reference(position, velocity, acceleration, ca.atan2(dy, dx), ca.sqrt(speed_sq),
+                     (dx * ddy - dy * ddx) / speed_sq)
+
+
+def reference(path: Path, t, p: Values) -> Reference:
+    """The reference of ``path`` at time t (seconds)."""
+    return reference_from(*path_derivatives(path, t, p))

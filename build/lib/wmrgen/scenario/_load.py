@@ -1,0 +1,60 @@
+"""Scenario files: TOML in, a validated :class:`Scenario` out.
+
+A file has ``name`` and ``description`` at the top and one table per section
+(``[time]``, ``[path]``, ``[gains]`` ...); ``docs/SCENARIOS.md`` lists every
+key. Errors name the file and the key.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from ..model import PATH_KIND
+from ._scenario import (Scenario, ScenarioError, accepted_parameters, fail, unknown_key_message,
+                        valid_name)
+
+TOP_LEVEL = ("name", "description")
+
+
+def parse_scenario(document: dict, source: str = "<scenario>") -> Scenario:
+    """A validated Scenario from a parsed TOML document; ``source`` names it in errors."""
+    table = accepted_parameters(PATH_KIND.default)  # every kind keeps its keys in [path]
+    sections = {p.section for p in table.values()}
+    values = {}
+    for key, content in document.items():
+        if key in TOP_LEVEL:
+            continue
+        if key not in sections:
+            fail(source, key, unknown_key_message(key, table))
+        if not isinstance(content, dict):
+            fail(source, key, f"must be a table, got {content!r:.60}")
+        values.update({f"{key}.{name}": value for name, value in content.items()})
+    name = document.get("name", "")
+    if not isinstance(name, str):
+        fail(source, "name", f"must be a string, got {name!r:.60}")
+    return Scenario(name, document.get("description", ""), values, source)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate one scenario file; its name defaults to the file's stem."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start}): scenario files are "
+                            "TOML, which is UTF-8") from None
+    try:
+        document = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: not valid TOML: nested too deeply") from None
+    if "name" not in document:
+        if not valid_name(path.stem):
+            fail(str(path), "name", f"missing, and the file name {path.stem!r} is not a valid "
+                                    "scenario name (letters, digits, '-', '_', '.'): add name = ...")
+        document["name"] = path.stem
+    return parse_scenario(document, str(path))

@@ -1,0 +1,189 @@
+"""A scenario: one experiment's values, validated against the declared parameters.
+
+Which keys a scenario may hold follows from the components: the loop's own
+keys (time, robot, disturbance, controller), the keys of the chosen path kind
+(the ``[path]`` table belongs to its kind), and the gains of every registered
+law (a file may keep the gains of the law it does not use; only the chosen
+law's reach the graph). Every value is checked by its declaration, then every
+constraint of the chosen components; the first failure raises
+:class:`ScenarioError` naming the source and the key.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, STRUCTURAL, T_END,
+                     Assembly, Structure, n_steps)
+from ..model.laws import Composite
+from ..model.observer import NDOB
+from ..model.plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
+from ..spec import Parameter, Rejected, shown
+
+#: Keys of the loop itself, whatever the components.
+CORE = (T_END, DT, CONTROL, R, INITIAL_POSE, DISTURBANCE_MODEL, DISTURBANCE_SCALE, LAW, COMPENSATE,
+        PATH_KIND)
+_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
+_ELEMENT = re.compile(r"^(\w+\.\w+)\[(\d+)\]$")
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; the message names the file (or source) and the key."""
+
+
+def fail(source: str, key: str, message: str):
+    raise ScenarioError(f"{source}: {key}: {message}")
+
+
+def accepted_parameters(path_kind: str) -> dict[str, Parameter]:
+    """Every key a scenario with this path kind may hold, by key."""
+    table: dict[str, Parameter] = {p.key: p for p in CORE}
+    others = [*PATHS.get(path_kind).parameters, *Composite.parameters, *NDOB.parameters]
+    for law in LAWS.all().values():
+        others += law.parameters
+    for p in others:
+        table.setdefault(p.key, p)
+    return table
+
+
+def valid_name(name: str) -> bool:
+    """A scenario name is one safe path component: letters, digits, '_', '-', '.', not
+    starting with '.' or '-'."""
+    return isinstance(name, str) and bool(_NAME.match(name))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One experiment. ``values`` holds the keys given (a file's, or a dict's);
+    every other key takes its declared default (the paper's, section 3).
+
+    ``scenario["gains.kD"]`` reads a value; :meth:`with_values` returns a
+    validated copy with some changed. Construction validates, like a file.
+    """
+
+    name: str = "circle_proposed"
+    description: str = ""
+    values: Mapping[str, Any] = field(default_factory=dict)
+    source: str = field(default="", compare=False)
+
+    def __post_init__(self):
+        source = self.source or f"scenario {self.name!r}"
+        object.__setattr__(self, "source", source)
+        if not valid_name(self.name):
+            fail(source, "name", "must be letters, digits, '-', '_' or '.', not starting with "
+                                 f"'.' or '-', got {shown(self.name)}")
+        if not isinstance(self.description, str):
+            fail(source, "description", f"must be a string, got {shown(self.description)}")
+        if not isinstance(self.values, Mapping):
+            raise TypeError(f"Scenario values must be a mapping of keys to values, "
+                            f"got {type(self.values).__name__}")
+        object.__setattr__(self, "values", _validated(dict(self.values), source))
+
+    # -- reading -----------------------------------------------------------
+    def __getitem__(self, key):
+        if isinstance(key, Parameter):
+            key = key.key
+        if key in self.values:
+            return self.values[key]
+        parameter = accepted_parameters(self.values.get(PATH_KIND.key, PATH_KIND.default)).get(key)
+        if parameter is None:
+            raise KeyError(f"{self.source}: no key {key!r}")
+        return parameter.default
+
+    @cached_property
+    def structure(self) -> Structure:
+        return Structure.from_values(self.__getitem__)
+
+    @property
+    def assembly(self) -> Assembly:
+        return self.structure.assemble()
+
+    def parameter_vector(self) -> np.ndarray:
+        """The runtime vector p of this scenario's structure, shape (len(assembly.entries),)."""
+        return self.assembly.vector(self.__getitem__)
+
+    @property
+    def dt(self) -> float:
+        return self[DT]
+
+    @property
+    def n_steps(self) -> int:
+        """Steps of the grid; it has n_steps + 1 points, t = 0 included."""
+        return n_steps(self[T_END], self[DT])
+
+    @property
+    def initial_pose(self) -> tuple[float, float, float]:
+        return self[INITIAL_POSE]
+
+    def effective_values(self) -> dict[str, Any]:
+        """Every key that shapes this scenario's runs, with its value (given or default)."""
+        keys = [p.key for p in (*STRUCTURAL.values(), T_END, INITIAL_POSE, *self.assembly.parameters)]
+        return {key: self[key] for key in dict.fromkeys(keys)}
+
+    # -- changing ------------------------------------------------------------
+    def with_values(self, updates: Mapping[str, Any], name: str | None = None) -> "Scenario":
+        """A validated copy with ``updates`` applied; ``key[i]`` sets one list element."""
+        values = dict(self.values)
+        for key, value in updates.items():
+            element = _ELEMENT.match(key)
+            if element:
+                base, index = element.group(1), int(element.group(2))
+                current = list(self[base]) if _is_list(self, base) else None
+                if current is None or index >= len(current):
+                    fail(self.source, key, f"{base} has no element {index}")
+                current[index] = value
+                values[base] = tuple(current)
+            else:
+                values[key] = value
+        return Scenario(name or self.name, self.description, values, self.source)
+
+
+def _is_list(scenario: Scenario, key: str) -> bool:
+    try:
+        return isinstance(scenario[key], tuple)
+    except KeyError:
+        return False
+
+
+def _validated(values: dict, source: str) -> dict:
+    """``values`` converted by their declarations, then the constraints checked."""
+    converted = {}
+    for parameter in (LAW, PATH_KIND):  # these decide which other keys exist
+        if parameter.key in values:
+            converted[parameter.key] = _convert(parameter, values[parameter.key], source)
+    table = accepted_parameters(converted.get(PATH_KIND.key, PATH_KIND.default))
+    for key, value in values.items():
+        parameter = table.get(key)
+        if parameter is None:
+            fail(source, key, unknown_key_message(key, table))
+        converted[key] = _convert(parameter, value, source)
+    scenario_value = lambda key: converted[key] if key in converted else table[key].default
+    structure = Structure.from_values(scenario_value)
+    assembly = structure.assemble()
+    for constraint in assembly.constraints:
+        args = [scenario_value(k) for k in constraint.keys]
+        if not bool(constraint.test(*args)):
+            fail(source, constraint.reported, constraint.message(*args))
+    return converted
+
+
+def _convert(parameter: Parameter, value, source: str):
+    try:
+        return parameter.convert(value)
+    except Rejected as exc:
+        key = parameter.key if exc.index is None else f"{parameter.key}[{exc.index}]"
+        fail(source, key, exc.reason)
+
+
+def unknown_key_message(key: str, table: Mapping[str, Parameter]) -> str:
+    section = key.partition(".")[0]
+    names = sorted(p.name for p in table.values() if p.section == section)
+    if names:
+        return f"unknown key (allowed: {', '.join(names)})"
+    sections = sorted({p.section for p in table.values()} | {"name", "description"})
+    return f"unknown key (allowed: {', '.join(sections)})"

@@ -1,0 +1,213 @@
+"""The declaration of one scenario parameter, its range rule, and cross-key constraints.
+
+A rule or constraint is a plain Python expression over its values (``x > 0``,
+``E * slope >= 2``), so the same test runs on a float (a scenario file), a
+numpy array (every run of a sweep at once) and a CasADi symbol (the check
+compiled into exported C).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+#: What a parameter is to the generated code.
+#: ``runtime``: a number in the parameter vector p (changing it never rebuilds);
+#: ``structural``: a choice that shapes the graph (one build per combination);
+#: ``setting``: used outside the graph (horizon, initial pose, labels).
+ROLES = ("runtime", "structural", "setting")
+
+
+@dataclass(frozen=True)
+class Rule:
+    """A range rule of a number (applied to each element of a list)."""
+
+    text: str  # as the documentation shows it, e.g. "> 0"
+    test: Callable[[Any], Any]  # x -> truth; works on floats, numpy arrays and SX
+
+    def holds(self, value) -> bool:
+        return bool(self.test(value))
+
+
+FINITE = Rule("finite", lambda x: x == x)  # every number is finite by its type check
+POSITIVE = Rule("> 0", lambda x: x > 0)
+NONNEGATIVE = Rule(">= 0", lambda x: x >= 0)
+NONZERO = Rule("!= 0", lambda x: x != 0)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One scalar of the runtime vector: a number, or element ``index`` of a list."""
+
+    parameter: "Parameter"
+    index: int | None = None
+
+    @property
+    def name(self) -> str:
+        """The key as a scenario, a sweep or a box names it: ``gains.kD``, ``observer.C[1]``."""
+        key = self.parameter.key
+        return key if self.index is None else f"{key}[{self.index}]"
+
+    @property
+    def symbol(self) -> str:
+        """Short mathematical name (generated code, printed formulas): ``kD``, ``C_1``."""
+        base = self.parameter.symbol
+        return base if self.index is None else f"{base}_{self.index}"
+
+    @property
+    def c_name(self) -> str:
+        """Identifier in exported C: ``gains_kD``, ``observer_C_1``."""
+        return self.name.replace(".", "_").replace("[", "_").replace("]", "")
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One scenario key, declared by the component that uses it.
+
+    The type follows the default: a float is a number, a tuple of floats a list
+    of that many numbers, a bool true/false, a str one of ``choices``.
+    """
+
+    key: str  # "section.name" in the TOML file
+    default: Any
+    unit: str = "-"
+    meaning: str = ""
+    equation: str = ""  # the paper's equation or reading, e.g. "eq (6)"
+    rule: Rule = FINITE
+    role: str = "runtime"
+    symbol: str = ""  # defaults to the key's last part
+    choices: tuple[str, ...] | Callable[[], tuple[str, ...]] = ()
+
+    def __post_init__(self):
+        section, dot, name = self.key.partition(".")
+        if not (dot and section.isidentifier() and name.isidentifier()):
+            raise ValueError(f"parameter key {self.key!r} must be 'section.name'")
+        if self.role not in ROLES:
+            raise ValueError(f"{self.key}: role must be one of {ROLES}, got {self.role!r}")
+        if not self.symbol:
+            object.__setattr__(self, "symbol", name)
+        self.convert(self.default)  # a declaration's own default must be valid
+
+    @property
+    def section(self) -> str:
+        return self.key.partition(".")[0]
+
+    @property
+    def name(self) -> str:
+        return self.key.partition(".")[2]
+
+    @property
+    def kind(self) -> str:
+        """``number``, ``list``, ``flag`` or ``choice``."""
+        if isinstance(self.default, bool):
+            return "flag"
+        if isinstance(self.default, float):
+            return "number"
+        if isinstance(self.default, tuple):
+            return "list"
+        if isinstance(self.default, str):
+            return "choice" if self.choices else "text"
+        raise TypeError(f"{self.key}: unsupported default {self.default!r}")
+
+    def allowed(self) -> tuple[str, ...]:
+        return self.choices() if callable(self.choices) else self.choices
+
+    def entries(self) -> list[Entry]:
+        """Scalars this parameter contributes to the runtime vector (none unless runtime)."""
+        if self.role != "runtime":
+            return []
+        if self.kind == "list":
+            return [Entry(self, i) for i in range(len(self.default))]
+        return [Entry(self)]
+
+    def type_text(self) -> str:
+        """The value's type as the documentation states it."""
+        kind = self.kind
+        if kind == "list":
+            return f"list of {len(self.default)} numbers"
+        if kind == "choice":
+            return "one of " + ", ".join(f'"{c}"' for c in self.allowed())
+        return {"number": "number", "flag": "true or false", "text": "text"}[kind]
+
+    def convert(self, value):
+        """``value`` checked against the type and rule; raises :class:`Rejected`."""
+        kind = self.kind
+        if kind == "flag":
+            if not isinstance(value, bool):
+                raise Rejected(f"must be true or false, got {shown(value)}")
+            return value
+        if kind in ("choice", "text"):
+            if not isinstance(value, str):
+                raise Rejected(f"must be a string, got {shown(value)}")
+            allowed = self.allowed()
+            if allowed and value not in allowed:
+                raise Rejected(f"must be one of {', '.join(allowed)}, got {shown(value)}")
+            return value
+        if kind == "list":
+            if not isinstance(value, (list, tuple)) or len(value) != len(self.default):
+                raise Rejected(f"must be a list of {len(self.default)} numbers, got {shown(value)}")
+            return tuple(self._number(v, i) for i, v in enumerate(value))
+        return self._number(value, None)
+
+    def _number(self, value, index: int | None) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise Rejected(f"must be a number, got {shown(value)}", index)
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number):
+            raise Rejected(f"must be a finite double-precision number, got {shown(value)}", index)
+        if not self.rule.holds(number):
+            raise Rejected(f"must be {self.rule.text}, got {shown(value)}", index)
+        return number
+
+
+class Rejected(ValueError):
+    """A value a parameter does not accept: ``reason``, and the list ``index`` it concerns."""
+
+    def __init__(self, reason: str, index: int | None = None):
+        super().__init__(reason)
+        self.reason, self.index = reason, index
+
+
+def choice(key: str, default: str, choices, meaning: str, equation: str = "") -> Parameter:
+    """A structural choice among named alternatives (``choices`` may be a callable)."""
+    return Parameter(key, default, meaning=meaning, equation=equation, role="structural",
+                     choices=choices)
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """A rule over several keys, e.g. ``E * slope >= 2``.
+
+    ``test(*values)`` takes the values of ``keys`` in order; ``message(*values)``
+    says what is wrong, for the key ``reported`` (the last of ``keys`` unless
+    given) in the error.
+    """
+
+    keys: tuple[str, ...]
+    test: Callable[..., Any]
+    message: Callable[..., str]
+    text: str  # as the documentation shows it
+    reported: str = ""
+
+    def __post_init__(self):
+        if not self.reported:
+            object.__setattr__(self, "reported", self.keys[-1])
+
+
+def entries_of(parameters) -> list[Entry]:
+    """The runtime entries of ``parameters``, in order."""
+    return [entry for p in parameters for entry in p.entries()]
+
+
+#: Longest value echoed in an error message.
+SHOWN = 60
+
+
+def shown(value) -> str:
+    text = repr(value)
+    return text if len(text) <= SHOWN else text[:SHOWN] + f"... ({len(text)} characters)"
+

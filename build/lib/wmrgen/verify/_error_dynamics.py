@@ -1,0 +1,168 @@
+"""Lyapunov derivative of a law from the graphs (reading R9: derived, not copied).
+
+The posture error e = posture_error(s, s_d) is differentiated along the plant
+s' = f(s, u) (eq 1-4, any r, slip on or off) and along the reference motion
+s_d' = (v_r cos theta_d, v_r sin theta_d, w_r)::
+
+    e' = de/ds f(s, u) + de/ds_d s_d'
+    V' = dV/de . e'                          (V has no explicit t)
+
+with u the configuration's law (any law component, with or without the
+compensation of eq 11-13) evaluated at the errors, and V the law's Lyapunov
+candidate. The pose is rebuilt from the errors, theta = theta_d - e_theta,
+(x, y) = -R(theta) (e_D, e_L) (the reference at the origin: the errors depend
+on differences only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+
+from ..model import LAWS, Candidate, Law, LawContext, Reference, Values
+from ..model.laws import Composite
+from ..model.plant import DISTURBANCE_SCALE, R, plant_rhs
+from ..model.tracking import posture_error
+from ..spec import Entry, entries_of
+
+#: The state-like inputs of every V-dot function, in order (all scalars).
+VARIABLES = ("e_D", "e_L", "e_theta", "t", "v_r", "w_r", "theta_d", "d_hat_x", "d_hat_y")
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """A controller configuration as the scenarios use it."""
+
+    law: str = "bflbc"  # a registered law
+    ndob: bool = False  # the composite law eq (11): u = eta + mu d_hat
+    r: float = 0.0
+    disturbance: bool = False  # the slip model eq (2)-(4) on
+
+    @property
+    def label(self) -> str:
+        return (f"{self.law}{'+ndob' if self.ndob else ''} r={self.r:g} "
+                f"{'disturbed' if self.disturbance else 'nominal'}")
+
+    def as_dict(self) -> dict:
+        return {"law": self.law, "ndob": self.ndob, "r": self.r,
+                "disturbance": "paper" if self.disturbance else "none", "label": self.label}
+
+    @property
+    def component(self) -> Law:
+        return LAWS.get(self.law)
+
+    @property
+    def composite(self) -> Composite | None:
+        """The eq (13) compensation, when the loop adds it to the law's output."""
+        return Composite() if self.ndob and not self.component.own_compensation else None
+
+    def parameters(self):
+        """The runtime parameters V-dot depends on: the law's and the compensation's."""
+        extra = self.composite.parameters if self.composite else ()
+        return tuple(dict.fromkeys((*self.component.parameters, *extra)))
+
+    def entries(self) -> tuple[Entry, ...]:
+        return tuple(entries_of(self.parameters()))
+
+
+class Setting:
+    """The symbols of one configuration and the law's context built on them."""
+
+    def __init__(self, config: Configuration):
+        if config.ndob and config.r == 0:
+            raise ValueError("the composite law needs r != 0 (det g = r, reading R3)")
+        self.config = config
+        self.variables = {name: ca.SX.sym(name) for name in VARIABLES}
+        self.entries = config.entries()
+        self.entry_symbols = [ca.SX.sym(e.symbol) for e in self.entries]
+        table, i = {}, 0
+        for parameter in config.parameters():
+            size = len(parameter.entries())
+            parts = self.entry_symbols[i:i + size]
+            table[parameter.key] = parts[0] if parameter.kind != "list" else ca.vertcat(*parts)
+            i += size
+        table[R.key] = config.r
+        table[DISTURBANCE_SCALE.key] = 1.0 if config.disturbance else 0.0
+        self.p = Values(table)
+
+    @property
+    def names(self) -> list[str]:
+        """Input names of the V-dot functions: the variables, then the entries' keys."""
+        return [*VARIABLES, *(e.name for e in self.entries)]
+
+    @property
+    def inputs(self) -> list[ca.SX]:
+        return [*self.variables.values(), *self.entry_symbols]
+
+    @cached_property
+    def e(self) -> ca.SX:
+        v = self.variables
+        return ca.vertcat(v["e_D"], v["e_L"], v["e_theta"])
+
+    @cached_property
+    def pose(self) -> ca.SX:
+        v = self.variables
+        theta = v["theta_d"] - v["e_theta"]
+        c, s = ca.cos(theta), ca.sin(theta)
+        position = -ca.vertcat(c * v["e_D"] - s * v["e_L"], s * v["e_D"] + c * v["e_L"])
+        return ca.vertcat(position, theta)
+
+    def context(self) -> LawContext:
+        """The law's view: reference at the origin with heading theta_d, constant speed v_r."""
+        v = self.variables
+        c, s = ca.cos(v["theta_d"]), ca.sin(v["theta_d"])
+        velocity = v["v_r"] * ca.vertcat(c, s)
+        acceleration = v["v_r"] * v["w_r"] * ca.vertcat(-s, c)
+        ref = Reference(ca.vertcat(0, 0), velocity, acceleration, v["theta_d"], v["v_r"], v["w_r"])
+        d_hat = ca.vertcat(v["d_hat_x"], v["d_hat_y"])
+        return LawContext(v["t"], self.pose, ref, self.e, ca.cos(v["e_theta"]),
+                          ca.sin(v["e_theta"]), d_hat, self.config.ndob, self.p)
+
+    def control(self) -> ca.SX:
+        """u of the configuration at the errors (law, plus eq (13) when the loop adds it)."""
+        c = self.context()
+        u = self.config.component.control(c)
+        if self.config.composite is not None:
+            u = u + self.config.composite.compensation(self.pose[2], c.d_hat, self.p)
+        return u
+
+    def error_rate(self) -> ca.SX:
+        """e' along the plant and the reference motion."""
+        v = self.variables
+        s_sym, d_sym = ca.SX.sym("s", 3), ca.SX.sym("s_d", 3)
+        error = posture_error(s_sym, d_sym)
+        error_of = ca.Function("error_of", [s_sym, d_sym],
+                               [ca.jacobian(error, s_sym), ca.jacobian(error, d_sym)])
+        de_ds, de_dsd = error_of(self.pose, ca.vertcat(0, 0, v["theta_d"]))
+        reference_rate = ca.vertcat(v["v_r"] * ca.cos(v["theta_d"]),
+                                    v["v_r"] * ca.sin(v["theta_d"]), v["w_r"])
+        plant = plant_rhs(self.pose, self.control(), self.config.r, self.p[DISTURBANCE_SCALE],
+                          self.config.disturbance)
+        return ca.mtimes(de_ds, plant) + ca.mtimes(de_dsd, reference_rate)
+
+    def vdot_terms(self, candidate: Candidate) -> ca.SX:
+        """(e_D V_eD e_D', V_eL e_L', V_etheta e_theta') for the candidate's V."""
+        gradient = ca.gradient(candidate.lyapunov(self.context()), self.e)
+        return gradient * self.error_rate()
+
+    def function(self, name: str, outputs: list, output_names: list[str]) -> ca.Function:
+        return ca.Function(name, self.inputs, outputs, self.names, output_names)
+
+
+def vdot_function(config: Configuration, candidate: Candidate | None = None) -> ca.Function:
+    """``vdot(e_D, ..., d_hat_y, <entries>) -> (vdot, term_D, term_L, term_theta)`` for the
+    law's own candidate (its first) unless ``candidate`` is given."""
+    setting = Setting(config)
+    candidate = candidate or own_candidate(config)
+    terms = setting.vdot_terms(candidate)
+    return setting.function("vdot", [ca.sum1(terms), terms[0], terms[1], terms[2]],
+                            ["vdot", "term_D", "term_L", "term_theta"])
+
+
+def own_candidate(config: Configuration) -> Candidate:
+    candidates = config.component.candidates
+    if not candidates:
+        raise ValueError(f"law {config.law!r} declares no Lyapunov candidate")
+    return candidates[0]

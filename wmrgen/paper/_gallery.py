@@ -1,0 +1,38 @@
+"""The README gallery: small PNGs of the main figures under ``docs/`` and the
+claims table of the last report, both regenerated from ``out/``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .._io import atomic_write, save_figure
+from ._figures import paper_figures
+from ._report import claims_table, load_runs
+
+#: Figures shown in the README, by file stem.
+GALLERY = ("fig04_circle_proposed_trajectory", "fig05_circle_conventional_trajectory",
+           "comparison_circle", "fig08_circle_proposed_errors", "fig10_ndob_D")
+#: Resolution of the committed PNGs (small files, still legible).
+GALLERY_DPI = 60
+START, END = "<!-- claims-table:start -->", "<!-- claims-table:end -->"
+
+
+def write_gallery(out: Path, docs: Path) -> list[Path]:
+    """Render the GALLERY figures from the runs in ``out`` into ``docs``."""
+    figures = paper_figures(load_runs(out))
+    missing = [stem for stem in GALLERY if stem not in figures]
+    if missing:
+        raise ValueError(f"{out}: no runs for {', '.join(missing)}; run `make sim` first")
+    return [save_figure(figures[stem], docs / f"{stem}.png", dpi=GALLERY_DPI) for stem in GALLERY]
+
+
+def update_readme(readme: Path, report_json: Path) -> None:
+    """Replace the text between the claims-table markers of ``readme`` with the table."""
+    text = readme.read_text()
+    if START not in text or END not in text:
+        raise ValueError(f"{readme}: markers {START} ... {END} not found")
+    table = claims_table(json.loads(report_json.read_text()))
+    head, rest = text.split(START, 1)
+    _, tail = rest.split(END, 1)
+    atomic_write(readme, f"{head}{START}\n{table}\n{END}{tail}")

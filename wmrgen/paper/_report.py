@@ -1,0 +1,409 @@
+"""The reproduction report: the paper's claims C1-C8 with verdicts
+computed from the saved runs, and the paper's inconsistencies with evidence.
+
+Numpy only (no CasADi). Every verdict is computed here from data; each
+threshold below is named and says why it is what it is.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write, write_json
+from .._metrics import METRIC_DEFINITIONS, TIME_SLACK, compute_metrics
+from ..plots import robot_frame
+from ._figures import CIRCLE, CONVENTIONAL, STRAIGHT
+
+Run = dict[str, np.ndarray]
+
+#: An error "goes to zero" when |e_D|, |e_L| [m] and |e_theta| [rad] all stay below
+#: this over the last 10 s of the 40 s run: 1 mm / 1 mrad is far below the
+#: metre-scale errors of the figures and far above integration error (~1e-9).
+CONVERGED = 1e-3
+#: A velocity "is zero at the start" when |v(0)|, |w(0)| are below this [m/s, rad/s]
+#: (double-precision evaluation of the law; any physical value is far larger).
+ZERO_AT_START = 1e-9
+#: "Tracks accurately": RMS position error over the last 10 s below this [m],
+#: 2.5 % of the circle's 2 m radius.
+ACCURATE_RMS = 0.05
+#: The conventional BC's forward velocity jump claimed in section 4.2 [m/s].
+CLAIMED_PEAK_V = 70.0
+#: "The NDOB estimates track the disturbance": max estimation error after 10 s below
+#: this fraction of the disturbance's peak magnitude over the same window.
+TRACKING_FRACTION = 0.1
+#: The normalised error "converges to the natural error": max |e_D_norm - e_D| [m]
+#: over the last 10 s below this (same scale as CONVERGED).
+NORMALISED_MATCH = 1e-3
+
+CLAIM_TEXT = {
+    "C1": "The proposed controller's velocity signals are continuous, bounded and smooth, "
+          "with zero value at the starting time (figs 2, 6)",
+    "C2": "Straight path: the posture error goes to zero (fig 3)",
+    "C3": "Circle: the proposed controller tracks accurately under disturbance (fig 4), "
+          "better than the conventional BC (fig 5)",
+    "C4": "The conventional BC's forward velocity exceeds 70 m/s at the start (fig 7)",
+    "C5": "The normalised error converges to the natural error (fig 8)",
+    "C6": "The proposed controller drives the errors to zero, the conventional one does not "
+          "(figs 8, 9)",
+    "C7": "The NDOB estimates track the true disturbances (figs 10, 11)",
+    "C8": "Theorem 1: V_dot <= 0",
+}
+
+
+def _last(run: Run, seconds: float = 10.0) -> np.ndarray:
+    return run["t"] >= run["t"][-1] - seconds - TIME_SLACK * max(1.0, run["t"][-1])
+
+
+def max_tail_errors(run: Run) -> dict[str, float]:
+    """max |e_D|, |e_L|, |e_theta| over the last 10 s."""
+    tail = _last(run)
+    return {f"max_abs_{k}_last10s": float(np.max(np.abs(run[k][tail])))
+            for k in ("e_D", "e_L", "e_theta")}
+
+
+def converged(run: Run) -> bool:
+    return max(max_tail_errors(run).values()) < CONVERGED
+
+
+def settling_time(run: Run) -> float | None:
+    """First time [s] after which |e_D|, |e_L|, |e_theta| all stay below CONVERGED; None if never."""
+    inside = np.maximum.reduce([np.abs(run[k]) for k in ("e_D", "e_L", "e_theta")]) < CONVERGED
+    if not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    return float(run["t"][outside[-1] + 1]) if outside.size else 0.0
+
+
+def max_rate(run: Run, key: str) -> tuple[float, float]:
+    """(max |d signal / dt| by finite differences, time [s] where it occurs)."""
+    rates = np.abs(np.diff(run[key]) / np.diff(run["t"]))
+    i = int(np.argmax(rates))
+    return float(rates[i]), float(run["t"][i])
+
+
+def _errors_evidence(name: str, run: Run) -> dict[str, float]:
+    evidence = {f"{name}.{k}": v for k, v in max_tail_errors(run).items()}
+    settled = settling_time(run)
+    evidence[f"{name}.settled"] = float(settled is not None)
+    if settled is not None:
+        evidence[f"{name}.settling_time_s"] = settled
+    return evidence
+
+
+def claim_c1(runs):
+    """Continuity and smoothness hold by construction (u is a smooth function of t
+    and the continuous state); the data show the size of the signals and how
+    steep they are; "zero at the start" is checked against ZERO_AT_START."""
+    evidence, zero = {}, True
+    for name in (STRAIGHT, CIRCLE):
+        run = runs[name]
+        m = compute_metrics(run)
+        evidence.update({f"{name}.v0": m["v0"], f"{name}.w0": m["w0"],
+                         f"{name}.peak_abs_v": m["peak_abs_v"], f"{name}.peak_abs_w": m["peak_abs_w"]})
+        for key in ("v", "w"):
+            rate, t = max_rate(run, key)
+            evidence[f"{name}.max_abs_rate_{key}"] = rate
+            evidence[f"{name}.t_of_max_rate_{key}_s"] = t
+        zero &= abs(m["v0"]) < ZERO_AT_START and abs(m["w0"]) < ZERO_AT_START
+    sizes = (f"peak |v| = {evidence[CIRCLE + '.peak_abs_v']:.3g} m/s and peak |w| = "
+             f"{evidence[CIRCLE + '.peak_abs_w']:.3g} rad/s on the circle; the steepest change is "
+             f"|dw/dt| = {evidence[CIRCLE + '.max_abs_rate_w']:.3g} rad/s^2 at t = "
+             f"{evidence[CIRCLE + '.t_of_max_rate_w_s']:.3g} s")
+    if zero:
+        return f"holds: {sizes}", evidence
+    return ("does not hold: the signals are continuous and smooth, but not zero at the start: "
+            f"v(0) = {evidence[CIRCLE + '.v0']:.3g} m/s, w(0) = {evidence[CIRCLE + '.w0']:.3g} rad/s "
+            f"on the circle (v(0) = {evidence[STRAIGHT + '.v0']:.3g} m/s, w(0) = "
+            f"{evidence[STRAIGHT + '.w0']:.3g} rad/s on the line), since eq (6) gives "
+            "v(0) = v_r cos e_theta(0) and w(0) = w_r + kL v_r e_L(0) + ktheta sin e_theta(0); "
+            "only the feedback term kD (1 - exp(-t/T)) e_Dnorm starts at zero. The normaliser bounds "
+            f"v, not w, which grows with e_L(0); {sizes}"), evidence
+
+
+def claim_c2(runs):
+    evidence = _errors_evidence(STRAIGHT, runs[STRAIGHT])
+    if converged(runs[STRAIGHT]):
+        return "holds", evidence
+    conditions = []
+    for name, condition in (("straight_proposed_no_disturbance", "the slip disturbance is off"),
+                            ("straight_proposed_c_identity", "C = I in eq (13)")):
+        if name in runs:
+            evidence.update(_errors_evidence(name, runs[name]))
+            if converged(runs[name]):
+                conditions.append(condition)
+    residual = evidence[f"{STRAIGHT}.max_abs_e_D_last10s"]
+    if conditions:
+        return (f"holds only when {' or '.join(conditions)}: with the paper's C = 1.3 I and "
+                f"the disturbance on, e_D settles at {residual:.3g} m"), evidence
+    return f"does not hold: e_D stays at {residual:.3g} m", evidence
+
+
+def claim_c3(runs):
+    m_p, m_c = compute_metrics(runs[CIRCLE]), compute_metrics(runs[CONVENTIONAL])
+    evidence = {f"{CIRCLE}.rms_pos_err_last10s": m_p["rms_pos_err_last10s"],
+                f"{CONVENTIONAL}.rms_pos_err_last10s": m_c["rms_pos_err_last10s"]}
+    accurate = m_p["rms_pos_err_last10s"] < ACCURATE_RMS
+    better = m_p["rms_pos_err_last10s"] < m_c["rms_pos_err_last10s"]
+    if accurate and better:
+        return "holds", evidence
+    return (f"does not hold: the proposed controller's RMS position error over the last 10 s "
+            f"is {m_p['rms_pos_err_last10s']:.3g} m ({'above' if not accurate else 'below'} "
+            f"{ACCURATE_RMS} m), the conventional BC's {m_c['rms_pos_err_last10s']:.3g} m"), evidence
+
+
+def claim_c4(runs):
+    run = runs[CONVENTIONAL]
+    peak = float(np.max(np.abs(run["v"])))
+    evidence = {f"{CONVENTIONAL}.peak_abs_v": peak, f"{CONVENTIONAL}.v0": float(run["v"][0]),
+                f"{CONVENTIONAL}.t_of_peak_v_s": float(run["t"][np.argmax(np.abs(run["v"]))])}
+    if peak > CLAIMED_PEAK_V:
+        return f"holds: peak |v| = {peak:.4g} m/s at t = {evidence[CONVENTIONAL + '.t_of_peak_v_s']:.3g} s", evidence
+    return f"does not hold: peak |v| = {peak:.4g} m/s", evidence
+
+
+def claim_c5(runs):
+    run = runs[CIRCLE]
+    tail = _last(run)
+    gap = float(np.max(np.abs(run["e_D_norm"][tail] - run["e_D"][tail])))
+    evidence = {f"{CIRCLE}.max_abs_e_D_norm_minus_e_D_last10s": gap,
+                f"{CIRCLE}.max_abs_e_D_last10s": float(np.max(np.abs(run["e_D"][tail])))}
+    if gap < NORMALISED_MATCH and converged(run):
+        return f"holds: |e_D_norm - e_D| <= {gap:.2g} m over the last 10 s", evidence
+    if gap < NORMALISED_MATCH:
+        return (f"holds only when |e_D| is small: |e_D_norm - e_D| <= {gap:.2g} m over the last "
+                f"10 s because n(e) = e + O(e^3) (n'(0) = 1), while e_D itself stays up to "
+                f"{evidence[CIRCLE + '.max_abs_e_D_last10s']:.3g} m"), evidence
+    return f"does not hold: |e_D_norm - e_D| reaches {gap:.3g} m over the last 10 s", evidence
+
+
+def claim_c6(runs):
+    evidence = {**_errors_evidence(CIRCLE, runs[CIRCLE]),
+                **_errors_evidence(CONVENTIONAL, runs[CONVENTIONAL])}
+    proposed, conventional = converged(runs[CIRCLE]), converged(runs[CONVENTIONAL])
+    if proposed and not conventional:
+        return "holds", evidence
+    text = ("does not hold: the conventional BC converges too" if proposed else
+            f"does not hold: over the last 10 s the proposed controller's |e_D| reaches "
+            f"{evidence[CIRCLE + '.max_abs_e_D_last10s']:.3g} m, |e_L| "
+            f"{evidence[CIRCLE + '.max_abs_e_L_last10s']:.3g} m, |e_theta| "
+            f"{evidence[CIRCLE + '.max_abs_e_theta_last10s']:.3g} rad")
+    for name in ("circle_proposed_no_disturbance", *R_TWINS):
+        if name in runs:
+            evidence.update(_errors_evidence(name, runs[name]))
+    if not proposed and r_explains_offset(runs):
+        text += (f"; the same law without slip or compensation stays off the circle for r = 1 "
+                 f"({R_TWINS[0]}) and converges for the unicycle r = 0 ({R_TWINS[1]}): with the "
+                 "paper's r = 1 the error dynamics gain the term -r w e_L that eq (16) omits")
+    return text, evidence
+
+
+#: The same law (BFLBC, no compensation, no slip) on the circle for r = 1 and r = 0:
+#: the pair isolates the effect of r.
+R_TWINS = ("circle_bflbc_no_ndob_no_disturbance", "circle_bflbc_r0_no_disturbance")
+
+
+def r_explains_offset(runs) -> bool:
+    """True when the r = 1 twin stays off the circle and the r = 0 twin converges."""
+    return (all(name in runs for name in R_TWINS)
+            and not converged(runs[R_TWINS[0]]) and converged(runs[R_TWINS[1]]))
+
+
+def claim_c7(runs):
+    run = runs[CIRCLE]
+    after = run["t"] >= 10.0 * (1 - TIME_SLACK)
+    error = np.hypot(run["d_hat_x"] - run["d_x"], run["d_hat_y"] - run["d_y"])[after]
+    size = float(np.max(np.hypot(run["d_x"], run["d_y"])[after]))
+    d_D, d_L = robot_frame(run, "d_x", "d_y")
+    h_D, h_L = robot_frame(run, "d_hat_x", "d_hat_y")
+    evidence = {f"{CIRCLE}.max_dhat_err_after10s": float(np.max(error)),
+                f"{CIRCLE}.peak_abs_d_after10s": size,
+                f"{CIRCLE}.max_abs_err_D_after10s": float(np.max(np.abs(h_D - d_D)[after])),
+                f"{CIRCLE}.max_abs_err_L_after10s": float(np.max(np.abs(h_L - d_L)[after]))}
+    ratio = float(np.max(error)) / size if size > 0 else math.inf
+    if ratio < TRACKING_FRACTION:
+        return f"holds: the estimation error after 10 s is at most {ratio:.1%} of |d|", evidence
+    return f"does not hold: the estimation error after 10 s reaches {ratio:.1%} of |d|", evidence
+
+
+def claim_c8(verify: list | None):
+    if not verify:
+        return "not yet checked: run `wmrgen verify` (out/verify.json is missing)", {}
+    failed = [row for row in verify if row["certificate"] != "proved"]
+    evidence = {"configurations_checked": len(verify), "configurations_proved": len(verify) - len(failed)}
+    for row in failed:
+        if row.get("counterexample"):
+            evidence[f"vdot_counterexample[{row['config']['label']}]"] = row["counterexample"]["vdot"]
+        if row.get("counterexample_near_equilibrium"):
+            evidence[f"vdot_near_equilibrium[{row['config']['label']}]"] = \
+                row["counterexample_near_equilibrium"]["vdot"]
+    if not failed:
+        return "holds", evidence
+    proved = [row["config"]["label"] for row in verify if row["certificate"] == "proved"]
+    if proved:
+        return (f"holds only when the configuration is one of: {', '.join(proved)}; certified "
+                f"counterexamples for {', '.join(r['config']['label'] for r in failed)}"), evidence
+    return "does not hold", evidence
+
+
+CLAIMS = {"C1": (claim_c1, ["fig02_straight_control", "fig06_circle_proposed_control"]),
+          "C2": (claim_c2, ["fig03_straight_errors"]),
+          "C3": (claim_c3, ["fig04_circle_proposed_trajectory", "fig05_circle_conventional_trajectory",
+                            "comparison_circle"]),
+          "C4": (claim_c4, ["fig07_circle_conventional_control"]),
+          "C5": (claim_c5, ["fig08_circle_proposed_errors"]),
+          "C6": (claim_c6, ["fig08_circle_proposed_errors", "fig09_circle_conventional_errors"]),
+          "C7": (claim_c7, ["fig10_ndob_D", "fig11_ndob_L"])}
+
+
+
+def inconsistencies(runs: dict[str, Run]) -> list[dict]:
+    """Places where the paper contradicts itself or its own data, with evidence."""
+    items = [{"where": "section 3", "issue": "v_d = w_d = 1 fits neither path (reading R4)",
+              "evidence": {}},
+             {"where": "header", "issue": "'Accepted Jan 16, 2015' is before 'Received Sep 27, 2015'",
+              "evidence": {}},
+             {"where": "eq (7)", "issue": "xi is written as the velocities (x_c', y_c'); the "
+              "observer only makes sense with xi = (x, y) (reading R1)", "evidence": {}},
+             {"where": "eq (17)-(19)", "issue": "the proof replaces e_Dnorm = n(e_D) of eq (6) by "
+              "e_D: with the law as stated, V_dot's first term is -kD (1 - exp(-t/T)) e_D n(e_D)",
+              "evidence": {}},
+             {"where": "eq (16)", "issue": "the error dynamics are those of the unicycle r = 0; with "
+              "the paper's r = 1 they gain terms in r w, so Theorem 1 does not cover the simulated robot",
+              "evidence": {}},
+             {"where": "Theorem 1", "issue": "asymptotic stability is concluded from a negative "
+              "semi-definite V_dot that does not involve e_L (needs an invariance/Barbalat argument "
+              "and persistent v_r); the theorem is for eq (6) without disturbance, the experiments "
+              "use the composite law with disturbance", "evidence": {}},
+             {"where": "eq (11)-(13)", "issue": "u = eta - g^-1 C d_hat gives xi' = g eta + d - C d_hat: "
+              "with C = 1.3 I a perfect estimate leaves -0.3 d uncompensated", "evidence": {}},
+             {"where": "section 4, figs 2 and 6", "issue": "'zero value at the starting time' is not "
+              "possible for eq (6): v(0) = v_r cos e_theta(0), w(0) = w_r + kL v_r e_L(0) + ktheta sin "
+              "e_theta(0)", "evidence": {}},
+             {"where": "section 4.2", "issue": "the stated initial error (15, 13, 0) is rounded "
+              "(reading R8)", "evidence": {}}]
+    by_where = {item["where"]: item for item in items}
+    if CIRCLE in runs:
+        run = runs[CIRCLE]
+        by_where["section 3"]["evidence"].update({"circle.v_r": float(np.mean(run["v_r"])),
+                                                  "circle.w_r": float(np.mean(run["w_r"]))})
+        by_where["section 4.2"]["evidence"].update({
+            "circle.initial_error_x": float(run["x_d"][0] - run["x"][0]),
+            "circle.initial_error_y": float(run["y_d"][0] - run["y"][0])})
+        by_where["eq (17)-(19)"]["evidence"].update({"circle.e_D(0)": float(run["e_D"][0]),
+                                                     "circle.e_Dnorm(0)": float(run["e_D_norm"][0])})
+        by_where["section 4, figs 2 and 6"]["evidence"].update({"circle.v0": float(run["v"][0]),
+                                                                "circle.w0": float(run["w"][0])})
+    if STRAIGHT in runs:
+        run = runs[STRAIGHT]
+        by_where["section 3"]["evidence"].update({"line.v_r": float(np.mean(run["v_r"])),
+                                                  "line.w_r": float(np.mean(run["w_r"]))})
+    for name in R_TWINS:
+        if name in runs:
+            by_where["eq (16)"]["evidence"][f"{name}.rms_pos_err_last10s"] = \
+                compute_metrics(runs[name])["rms_pos_err_last10s"]
+    for name in (STRAIGHT, "straight_proposed_c_identity"):
+        if name in runs:
+            by_where["eq (11)-(13)"]["evidence"][f"{name}.final_abs_e_D"] = \
+                compute_metrics(runs[name])["final_abs_e_D"]
+    return items
+
+
+def build_report(runs: dict[str, Run], verify: list | None = None) -> dict:
+    """Claims and inconsistencies as a JSON-ready dict; needs the paper's three runs."""
+    missing = [name for name in (STRAIGHT, CIRCLE, CONVENTIONAL) if name not in runs]
+    if missing:
+        raise ValueError(f"the report needs the paper's scenarios; missing runs: {', '.join(missing)}")
+    claims = []
+    for claim, (check, figures) in CLAIMS.items():
+        verdict, evidence = check(runs)
+        claims.append({"claim": claim, "statement": CLAIM_TEXT[claim], "verdict": verdict,
+                       "evidence": evidence, "figures": [f + ".png" for f in figures]})
+    verdict, evidence = claim_c8(verify)
+    claims.append({"claim": "C8", "statement": CLAIM_TEXT["C8"], "verdict": verdict,
+                   "evidence": evidence, "figures": []})
+    return {"claims": claims, "inconsistencies": inconsistencies(runs),
+            "metrics": {name: compute_metrics(run) for name, run in sorted(runs.items())},
+            "metric_definitions": METRIC_DEFINITIONS,
+            "thresholds": {"CONVERGED": CONVERGED, "ZERO_AT_START": ZERO_AT_START,
+                           "ACCURATE_RMS": ACCURATE_RMS,
+                           "CLAIMED_PEAK_V": CLAIMED_PEAK_V, "TRACKING_FRACTION": TRACKING_FRACTION,
+                           "NORMALISED_MATCH": NORMALISED_MATCH}}
+
+
+def _number(value) -> str:
+    if value is None:
+        return "n/a"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def claims_table(report: dict) -> str:
+    """The claims as a Markdown table: claim, verdict, figures."""
+    lines = ["| claim | verdict | figures |", "|---|---|---|"]
+    for c in report["claims"]:
+        verdict = c["verdict"].replace("|", "\\|")  # a bare | would split the cell
+        lines.append(f"| {c['claim']} | {verdict} | {', '.join(c['figures'])} |")
+    return "\n".join(lines)
+
+
+def report_markdown(report: dict) -> str:
+    out = ["# Reproduction report", "",
+           "Verdicts are computed from the saved runs by `wmrgen/report.py`; thresholds are listed "
+           "at the end.", "", "## Claims", "", claims_table(report), ""]
+    for c in report["claims"]:
+        out += [f"### {c['claim']}: {c['statement']}", "", f"Verdict: **{c['verdict']}**", ""]
+        out += [f"- `{k}` = {_number(v)}" for k, v in c["evidence"].items()] + [""]
+    out += ["## Readings of the paper (README, \"How the paper is read\")", "",
+            "R1 xi = (x, y); R2 p(xi) = L xi, z(0) = -L xi(0); R3 the composite law needs r != 0; "
+            "R4 reference velocities from the path by AD; R5 Takagi-Sugeno normaliser with logistic "
+            "memberships and n'(0) = 1; R6 `continuous` and `zoh` (exact discrete observer); R7 the "
+            "observer always runs; R8 initial errors (10, 10, 0) and (15, 12.4, 0); R9 error "
+            "dynamics derived from the plant, never copied.", "",
+            "## Inconsistencies in the paper", ""]
+    for item in report["inconsistencies"]:
+        evidence = ", ".join(f"{k} = {_number(v)}" for k, v in item["evidence"].items())
+        out.append(f"- **{item['where']}**: {item['issue']}" + (f" (evidence: {evidence})" if evidence else ""))
+    out += ["", "## Metrics", "", "| scenario | " + " | ".join(METRIC_DEFINITIONS) + " |",
+            "|---" * (len(METRIC_DEFINITIONS) + 1) + "|"]
+    for name, m in report["metrics"].items():
+        out.append(f"| {name} | " + " | ".join(_number(m[k]) for k in METRIC_DEFINITIONS) + " |")
+    out += ["", "Definitions: " + "; ".join(f"`{k}`: {v}" for k, v in METRIC_DEFINITIONS.items()),
+            "", "## Thresholds", ""]
+    out += [f"- `{k}` = {v:g}" for k, v in report["thresholds"].items()]
+    return "\n".join(out) + "\n"
+
+
+def write_report(report: dict, directory: Path) -> tuple[Path, Path]:
+    """Write ``report.md`` and ``report.json`` into ``directory``."""
+    js = write_json(directory / "report.json", report)
+    return atomic_write(directory / "report.md", report_markdown(report)), js
+
+
+def load_runs(directory: Path) -> dict[str, Run]:
+    """Every run saved under ``directory`` (subdirectories with a trajectory.npz)."""
+    runs = {}
+    for npz in sorted(directory.glob("*/trajectory.npz")):
+        with np.load(npz) as data:
+            runs[npz.parent.name] = {k: data[k] for k in data.files}
+    return runs
+
+
+def load_verify(directory: Path) -> list | None:
+    path = directory / "verify.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def write_reproduction(directory: Path) -> list[Path]:
+    """Figures (``figures/``) and both reports from the runs saved under ``directory``."""
+    from ..plots import save_figures
+    from ._figures import paper_figures
+
+    runs = load_runs(directory)
+    report = build_report(runs, load_verify(directory))  # raises before anything is written
+    written = save_figures(paper_figures(runs), directory / "figures")
+    return written + list(write_report(report, directory))
