@@ -1,16 +1,17 @@
-"""Shared fixtures: the compiled library (built once per session) and a seeded RNG."""
+"""Shared fixtures: the compiled library of the paper's circle (built once per
+session), the same functions on CasADi's VM, and a seeded RNG."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from wmrgen.runtime import load_library
+from wmrgen.codegen import load_library
 
 
 @pytest.fixture(scope="session")
 def library():
-    """The compiled generated library (compiled backend; fails if no compiler)."""
+    """The compiled library of the default structure (bflbc+ndob, circle, continuous)."""
     lib = load_library()
     assert lib.backend == "compiled", "the test machine needs a C compiler"
     return lib
@@ -19,7 +20,7 @@ def library():
 @pytest.fixture(scope="session")
 def vm_library():
     """The same functions on CasADi's virtual machine."""
-    return load_library("casadi-vm")
+    return load_library(backend="casadi-vm")
 
 
 @pytest.fixture
