@@ -4,8 +4,12 @@ Written from the equations of the paper and readings R1-R8 (equation
 numbers are the paper's), not from the CasADi graphs: the reference
 derivatives are differentiated by hand, the normaliser centre is re-derived
 from its defining property n'(0) = 1, and the compensation solves g x = C d_hat
-instead of writing out g^-1. It imports no CasADi and no wmrgen module; it reads
-a :class:`wmrgen.parameters.Scenario` by its attributes only.
+instead of writing out g^-1. It imports no CasADi and no wmrgen module; it
+reads a ``wmrgen.Scenario`` through ``scenario[key]`` and the five fields of
+``scenario.structure`` (law, compensate, path, control, disturbance) only, and
+reads only the keys the chosen structure uses (the other law's gains, C
+without compensation and the slip scale without slip stay NaN, so a model
+that used one would show it at once).
 
 :func:`simulate_numpy` follows the conventions of ``wmrgen.simulate``:
 grid t_k = k dt, row k = state at grid point k plus the control evaluated
@@ -20,13 +24,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Columns of :func:`simulate_numpy`, the CSV order of wmrgen.
-COLUMNS: tuple[str, ...] = (
+NAN = float("nan")
+
+#: Columns every run records, before and after the law's own (CSV order of wmrgen).
+CORE_BEFORE: tuple[str, ...] = (
     "t", "x", "y", "theta", "v", "w",
     "x_d", "y_d", "theta_d", "v_r", "w_r",
-    "e_D", "e_L", "e_theta", "e_D_norm",
-    "d_x", "d_y", "d_hat_x", "d_hat_y",
+    "e_D", "e_L", "e_theta",
 )
+CORE_AFTER: tuple[str, ...] = ("d_x", "d_y", "d_hat_x", "d_hat_y")
+#: The law's own recorded signals: BFLBC records n(e_D), BC nothing.
+LAW_COLUMNS: dict[str, tuple[str, ...]] = {"bflbc": ("e_D_norm",), "bc": ()}
+
+
+def columns(law: str) -> tuple[str, ...]:
+    """Columns of :func:`simulate_numpy` for a run of ``law``."""
+    return (*CORE_BEFORE, *LAW_COLUMNS[law], *CORE_AFTER)
 
 
 # --------------------------------------------------------------------------- parameters
@@ -46,52 +59,77 @@ class Path:
 
 @dataclass(frozen=True)
 class Model:
-    """Every number of one run, read from a Scenario."""
+    """Every number of one run, read from a Scenario; NaN where the structure has none."""
 
     path: Path
     r: float
-    k1: float
-    k2: float
-    k3: float
-    kD: float
-    kL: float
-    ktheta: float
-    T: float
-    E: float
-    slope: float
-    L: float
-    cx: float
-    cy: float
-    scale: float  # disturbance scale, 0 when the model is "none"
-    bflbc: bool
+    law: str  # "bflbc" or "bc"
     compensate: bool
+    slip: bool  # False for disturbance.model = "none"
+    control: str  # "continuous" or "zoh"
     dt: float
     n_steps: int
-    control: str  # "continuous" or "zoh"
     initial_pose: tuple[float, float, float]
+    L: float
+    scale: float = NAN
+    k1: float = NAN
+    k2: float = NAN
+    k3: float = NAN
+    kD: float = NAN
+    kL: float = NAN
+    ktheta: float = NAN
+    T: float = NAN
+    E: float = NAN
+    slope: float = NAN
+    cx: float = NAN
+    cy: float = NAN
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return columns(self.law)
+
+
+def path_from_scenario(scenario, kind: str) -> Path:
+    """The :class:`Path` of a scenario whose structure has path kind ``kind``."""
+    if kind == "circle":
+        cx, cy = scenario["path.center"]
+        return Path(cx, cy, 0.0, 0.0, scenario["path.radius"], scenario["path.omega"],
+                    scenario["path.phase"])
+    if kind == "line":
+        (x0, y0), (vx, vy) = scenario["path.start"], scenario["path.velocity"]
+        return Path(x0, y0, vx, vy, 0.0, 0.0, 0.0)
+    raise ValueError(f"unknown path kind {kind!r}")
 
 
 def model_from_scenario(scenario) -> Model:
-    """The :class:`Model` of a ``wmrgen.parameters.Scenario`` (attributes only)."""
-    path = scenario.path
-    if path.kind == "circle":
-        ref = Path(path.center[0], path.center[1], 0.0, 0.0,
-                   path.radius, path.omega, path.phase)
-    elif path.kind == "line":
-        ref = Path(path.start[0], path.start[1], path.velocity[0], path.velocity[1],
-                   0.0, 0.0, 0.0)
+    """The :class:`Model` of a ``wmrgen.Scenario`` (``scenario[key]`` and ``scenario.structure``)."""
+    structure = scenario.structure
+    if structure.control not in ("continuous", "zoh"):
+        raise ValueError(f"unknown control mode {structure.control!r}")
+    if structure.disturbance not in ("paper", "none"):
+        raise ValueError(f"unknown disturbance model {structure.disturbance!r}")
+    slip = structure.disturbance == "paper"
+    numbers: dict[str, float] = {}
+    if structure.law == "bflbc":
+        for key in ("kD", "kL", "ktheta", "T"):
+            numbers[key] = scenario[f"gains.{key}"]
+        numbers["E"], numbers["slope"] = scenario["normaliser.E"], scenario["normaliser.slope"]
+    elif structure.law == "bc":
+        for key in ("k1", "k2", "k3"):
+            numbers[key] = scenario[f"gains.{key}"]
     else:
-        raise ValueError(f"unknown path kind {path.kind!r}")
-    g, time = scenario.gains, scenario.time
+        raise ValueError(f"unknown law {structure.law!r}")
+    if structure.compensate:
+        numbers["cx"], numbers["cy"] = scenario["observer.C"]
+    if slip:
+        numbers["scale"] = scenario["disturbance.scale"]
+    dt = scenario["time.dt"]
     return Model(
-        path=ref, r=scenario.robot.r,
-        k1=g.k1, k2=g.k2, k3=g.k3, kD=g.kD, kL=g.kL, ktheta=g.ktheta, T=g.T,
-        E=scenario.normaliser.E, slope=scenario.normaliser.slope,
-        L=scenario.observer.L, cx=scenario.observer.C[0], cy=scenario.observer.C[1],
-        scale=scenario.disturbance.scale if scenario.disturbance.model == "paper" else 0.0,
-        bflbc=scenario.controller.law == "bflbc", compensate=scenario.controller.ndob,
-        dt=time.dt, n_steps=int(round(time.t_end / time.dt)), control=time.control,
-        initial_pose=tuple(float(q) for q in scenario.robot.initial_pose),
+        path=path_from_scenario(scenario, structure.path), r=scenario["robot.r"],
+        law=structure.law, compensate=structure.compensate, slip=slip,
+        control=structure.control, dt=dt, n_steps=int(round(scenario["time.t_end"] / dt)),
+        initial_pose=tuple(float(q) for q in scenario["robot.initial_pose"]),
+        L=scenario["observer.L"], **numbers,
     )
 
 
@@ -190,22 +228,23 @@ def compensation(theta: float, d_hat: np.ndarray, r: float, cx: float, cy: float
 
 
 def control(t: float, pose, d_hat: np.ndarray, m: Model):
-    """u = eta + mu d_hat, eq (11); eta is eq (6) or eq (5).
+    """u = eta + mu d_hat, eq (11) (eta alone without compensation); eta is eq (6) or eq (5).
 
-    Returns (u[2], reference (x_d, y_d, theta_d, v_r, w_r), e[3], n(e_D)).
+    Returns (u[2], reference (x_d, y_d, theta_d, v_r, w_r), e[3], the law's own
+    signals as a tuple in :data:`LAW_COLUMNS` order).
     """
     ref = reference(t, m.path)
     x_d, y_d, theta_d, v_r, w_r = ref
     e = posture_error(pose, x_d, y_d, theta_d)
-    n = normalise(e[0], m.E, m.slope)
-    if m.bflbc:
-        eta = bflbc_law(t, e, n, v_r, w_r, m.kD, m.kL, m.ktheta, m.T)
+    if m.law == "bflbc":
+        n = normalise(e[0], m.E, m.slope)
+        eta, own = bflbc_law(t, e, n, v_r, w_r, m.kD, m.kL, m.ktheta, m.T), (n,)
     else:
-        eta = bc_law(e, v_r, w_r, m.k1, m.k2, m.k3)
+        eta, own = bc_law(e, v_r, w_r, m.k1, m.k2, m.k3), ()
     u = np.array(eta)
     if m.compensate:
         u = u + compensation(pose[2], d_hat, m.r, m.cx, m.cy)
-    return u, ref, e, n
+    return u, ref, e, own
 
 
 # --------------------------------------------------------------------------- plant
@@ -218,10 +257,15 @@ def disturbance(theta: float, u: np.ndarray, scale: float) -> np.ndarray:
     return np.array([delta_v * c + delta_w * s, delta_v * s - delta_w * c])
 
 
-def plant_rate(pose: np.ndarray, u: np.ndarray, r: float, scale: float) -> np.ndarray:
+def model_disturbance(theta: float, u: np.ndarray, m: Model) -> np.ndarray:
+    """The run's slip: eq (2)-(4) with the model "paper", zero with "none"."""
+    return disturbance(theta, u, m.scale) if m.slip else np.zeros(2)
+
+
+def plant_rate(pose: np.ndarray, u: np.ndarray, m: Model) -> np.ndarray:
     """(x', y', theta') of eq (1): xi' = g(theta) u + d, theta' = w."""
     theta = pose[2]
-    xi_rate = input_matrix(theta, r) @ u + disturbance(theta, u, scale)
+    xi_rate = input_matrix(theta, m.r) @ u + model_disturbance(theta, u, m)
     return np.array([xi_rate[0], xi_rate[1], u[1]])
 
 
@@ -266,7 +310,7 @@ def closed_loop_rate(t: float, X: np.ndarray, m: Model) -> np.ndarray:
     pose, z = X[:3], X[3:]
     d_hat = z + m.L * pose[:2]
     u = control(t, pose, d_hat, m)[0]
-    return np.concatenate([plant_rate(pose, u, m.r, m.scale),
+    return np.concatenate([plant_rate(pose, u, m),
                            observer_rate(z, pose[:2], pose[2], u, m.r, m.L)])
 
 
@@ -280,27 +324,26 @@ def rk4_step(f, t: float, x: np.ndarray, dt: float) -> np.ndarray:
 
 
 def signal_row(t: float, X: np.ndarray, m: Model):
-    """(row of :data:`COLUMNS`, u) at one grid point of state X."""
+    """(row of ``m.columns``, u) at one grid point of state X."""
     pose, z = X[:3], X[3:]
     d_hat = z + observer_gain(m) * pose[:2]
-    u, ref, e, n = control(t, pose, d_hat, m)
-    d = disturbance(pose[2], u, m.scale)
-    return np.array([t, *pose, *u, *ref, *e, n, *d, *d_hat]), u
+    u, ref, e, own = control(t, pose, d_hat, m)
+    d = model_disturbance(pose[2], u, m)
+    return np.array([t, *pose, *u, *ref, *e, *own, *d, *d_hat]), u
 
 
 def simulate_numpy(scenario) -> np.ndarray:
-    """Closed-loop run of ``scenario``: array (n_steps + 1, 19) in :data:`COLUMNS` order.
+    """Closed-loop run of ``scenario``: array (n_steps + 1, len(columns)) in
+    ``model_from_scenario(scenario).columns`` order.
 
     ``continuous``: RK4 of the whole closed-loop ODE. ``zoh``: per sample, u from
     the pose and the current estimate, RK4 of the plant with u held, then the
     discrete observer update. z(0) = -gain xi(0), so d_hat(0) = 0 (R2).
     """
     m = model_from_scenario(scenario)
-    if m.control not in ("continuous", "zoh"):
-        raise ValueError(f"unknown control mode {m.control!r}")
     pose0 = np.array(m.initial_pose)
     X = np.concatenate([pose0, -observer_gain(m) * pose0[:2]])
-    out = np.empty((m.n_steps + 1, len(COLUMNS)))
+    out = np.empty((m.n_steps + 1, len(m.columns)))
     for k in range(m.n_steps + 1):
         t = k * m.dt
         out[k], u = signal_row(t, X, m)
@@ -310,7 +353,7 @@ def simulate_numpy(scenario) -> np.ndarray:
             X = rk4_step(lambda tau, x: closed_loop_rate(tau, x, m), t, X, m.dt)
         else:
             pose, z = X[:3], X[3:]
-            pose_next = rk4_step(lambda tau, s: plant_rate(s, u, m.r, m.scale), t, pose, m.dt)
+            pose_next = rk4_step(lambda tau, s: plant_rate(s, u, m), t, pose, m.dt)
             z_next = discrete_observer_update(z, pose[:2], pose[2], u, m.r, m.L, m.dt)
             X = np.concatenate([pose_next, z_next])
     return out

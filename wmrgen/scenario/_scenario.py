@@ -153,9 +153,14 @@ def _is_list(scenario: Scenario, key: str) -> bool:
 def _validated(values: dict, source: str) -> dict:
     """``values`` converted by their declarations, then the constraints checked."""
     converted = {}
+    hints = {LAW.key: LAWS.group, PATH_KIND.key: PATHS.group}
     for parameter in (LAW, PATH_KIND):  # these decide which other keys exist
         if parameter.key in values:
-            converted[parameter.key] = _convert(parameter, values[parameter.key], source)
+            try:
+                converted[parameter.key] = parameter.convert(values[parameter.key])
+            except Rejected as exc:
+                fail(source, parameter.key, f"{exc.reason} (plug-ins add more through the "
+                                            f"entry-point group {hints[parameter.key]})")
     table = accepted_parameters(converted.get(PATH_KIND.key, PATH_KIND.default))
     for key, value in values.items():
         parameter = table.get(key)

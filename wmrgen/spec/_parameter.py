@@ -87,7 +87,8 @@ class Parameter:
             raise ValueError(f"{self.key}: role must be one of {ROLES}, got {self.role!r}")
         if not self.symbol:
             object.__setattr__(self, "symbol", name)
-        self.convert(self.default)  # a declaration's own default must be valid
+        if not callable(self.choices):  # choices given late (registries) are checked when used
+            self.convert(self.default)  # a declaration's own default must be valid
 
     @property
     def section(self) -> str:

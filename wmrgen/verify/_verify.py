@@ -177,12 +177,15 @@ def verify_configuration(config: Configuration, box: dict, seed: int = 0) -> Ver
 
 
 def configurations(scenarios: list[Scenario]) -> list[tuple[Configuration, dict]]:
-    """Distinct configurations with their boxes; the nominal unicycle of the paper's laws first."""
+    """Distinct configurations with their boxes: first the nominal unicycle (r = 0, no
+    slip, no compensation; the setting of Theorem 1) of the paper's laws and of every
+    law the scenarios use, then each scenario's own configuration."""
     paper = Scenario()
     found = {}
-    for law in PAPER_LAWS:
+    for law in dict.fromkeys([*PAPER_LAWS, *(s.structure.law for s in scenarios)]):
         config = Configuration(law)
-        found[config] = default_box(paper, config)
+        source = next((s for s in scenarios if s.structure.law == law), paper)
+        found[config] = default_box(source, config)
     for scenario in scenarios:
         config = configuration_of(scenario)
         if config not in found:
