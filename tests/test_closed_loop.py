@@ -1,24 +1,28 @@
 """The generated, compiled closed loop against an independent numpy model.
 
 ``tests/reference_model.py`` re-implements the model in plain numpy; here
-whole runs of the compiled simulator are compared with it column by column,
-and the integrator and the two observers are checked for the properties they
-claim: RK4 order 4, time that advances, d_hat -> d at rate L (continuous) and
-by a factor exp(-L dt) per sample (discrete, unbiased).
+whole runs of the compiled simulator of each structure are compared with it
+column by column, and the integrator and the two observers are checked for
+the properties they claim: RK4 order 4, time that advances, d_hat -> d at
+rate L (continuous) and by a factor exp(-L dt) per sample (discrete,
+unbiased). The per-structure graphs are checked to hold only what their
+structure chose: the chosen law's gains, no slip terms without slip.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from collections import Counter
 
+import casadi as ca
 import numpy as np
 import pytest
 
-from reference_model import COLUMNS, model_from_scenario, path_position, simulate_numpy
-from wmrgen.parameters import (SIGNAL_NAMES, Controller, Disturbance, LinePath, Robot, Scenario,
-                               TimeGrid)
-from wmrgen.simulation import simulate
+from reference_model import model_from_scenario, path_position, simulate_numpy
+from wmrgen.codegen import instructions, load_library
+from wmrgen.model import Structure, library_functions
+from wmrgen.scenario import Scenario
+from wmrgen.sim import simulate
 
 # ----------------------------------------------------------------------------- tolerances
 
@@ -51,25 +55,38 @@ DISCRETE_OBSERVER_TOLERANCE = 1e-12
 # ----------------------------------------------------------------------------- scenarios
 
 PAPER = Scenario()
-LINE = replace(PAPER, name="straight", path=LinePath(start=(10.0, 10.0), velocity=(1.0, 0.0)),
-               robot=Robot(initial_pose=(0.0, 0.0, 0.0)))
-BC = Controller(law="bc", ndob=False)
-NO_DISTURBANCE = Disturbance(model="none")
-UNICYCLE = Robot(r=0.0, initial_pose=PAPER.robot.initial_pose)
-ZOH = TimeGrid(control="zoh")
+LINE = Scenario("straight", values={"path.kind": "line", "path.start": (10.0, 10.0),
+                                    "path.velocity": (1.0, 0.0),
+                                    "robot.initial_pose": (0.0, 0.0, 0.0)})
+BC = {"controller.law": "bc", "controller.ndob": False}
+BC_NDOB = {"controller.law": "bc", "controller.ndob": True}
+NO_DISTURBANCE = {"disturbance.model": "none"}
+UNICYCLE = {"robot.r": 0.0, "controller.ndob": False}  # the composite law needs r != 0
+ZOH = {"time.control": "zoh"}
+
+
+def variant(base: Scenario, *updates: dict) -> Scenario:
+    """``base`` with the merged ``updates`` (validated like a file)."""
+    merged: dict = {}
+    for update in updates:
+        merged.update(update)
+    return base.with_values(merged)
+
 
 RUNS = {
     "circle_bflbc_ndob": PAPER,
-    "circle_bc": replace(PAPER, controller=BC),
+    "circle_bc": variant(PAPER, BC),
+    "circle_bc_ndob": variant(PAPER, BC_NDOB),
     "line_bflbc_ndob": LINE,
-    "circle_bflbc_ndob_zoh": replace(PAPER, time=ZOH),
-    "circle_bc_zoh": replace(PAPER, controller=BC, time=ZOH),
-    "line_bflbc_ndob_zoh": replace(LINE, time=ZOH),
-    "circle_bflbc_ndob_no_disturbance": replace(PAPER, disturbance=NO_DISTURBANCE),
-    "circle_bc_no_disturbance_zoh": replace(PAPER, controller=BC, disturbance=NO_DISTURBANCE,
-                                            time=ZOH),
-    "circle_bflbc_r0": replace(PAPER, robot=UNICYCLE, controller=Controller(ndob=False)),
-    "circle_bc_r0_zoh": replace(PAPER, robot=UNICYCLE, controller=BC, time=ZOH),
+    "line_bc": variant(LINE, BC),
+    "circle_bflbc_ndob_zoh": variant(PAPER, ZOH),
+    "circle_bc_zoh": variant(PAPER, BC, ZOH),
+    "line_bflbc_ndob_zoh": variant(LINE, ZOH),
+    "circle_bflbc_ndob_no_disturbance": variant(PAPER, NO_DISTURBANCE),
+    "circle_bc_no_disturbance_zoh": variant(PAPER, BC, NO_DISTURBANCE, ZOH),
+    "line_bc_ndob_no_disturbance": variant(LINE, BC_NDOB, NO_DISTURBANCE),
+    "circle_bflbc_r0": variant(PAPER, UNICYCLE),
+    "circle_bc_r0_zoh": variant(PAPER, BC, UNICYCLE, ZOH),
 }
 
 
@@ -79,25 +96,128 @@ def column_errors(compiled: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return np.abs(compiled - reference).max(axis=0) / scale
 
 
-def test_reference_model_columns_are_the_signal_order():
-    assert COLUMNS == SIGNAL_NAMES
+@pytest.mark.parametrize("scenario", RUNS.values(), ids=RUNS.keys())
+def test_reference_model_columns_are_the_signal_order(scenario):
+    columns = model_from_scenario(scenario).columns
+    assert columns == scenario.assembly.signal_names
+    # the law's own signal: BFLBC records n(e_D), BC runs have no such column
+    assert ("e_D_norm" in columns) == (scenario.structure.law == "bflbc")
 
 
 @pytest.mark.parametrize("scenario", RUNS.values(), ids=RUNS.keys())
-def test_compiled_run_matches_numpy_model(library, scenario):
-    compiled = simulate(scenario, library).signals
-    reference = simulate_numpy(scenario)
-    assert compiled.shape == reference.shape == (scenario.time.n_steps + 1, len(SIGNAL_NAMES))
+def test_compiled_run_matches_numpy_model(scenario):
+    result = simulate(scenario)  # the compiled library of the scenario's own structure
+    assert result.backend == "compiled"
+    compiled, reference = result.signals, simulate_numpy(scenario)
+    names = scenario.assembly.signal_names
+    assert compiled.shape == reference.shape == (scenario.n_steps + 1, len(names))
     errors = column_errors(compiled, reference)
-    worst = {name: f"{e:.2e}" for name, e in zip(SIGNAL_NAMES, errors) if e > RUN_TOLERANCE}
+    worst = {name: f"{e:.2e}" for name, e in zip(names, errors) if e > RUN_TOLERANCE}
     assert not worst, f"columns differing beyond {RUN_TOLERANCE:g}: {worst}"
 
 
 def test_run_tolerance_separates_control_modes(library):
     """The comparison is not vacuous: zoh and continuous differ far beyond it."""
     continuous = simulate(PAPER, library).signals
-    sampled = simulate(replace(PAPER, time=ZOH), library).signals
+    sampled = simulate(variant(PAPER, ZOH)).signals
     assert column_errors(sampled, continuous).max() > 1e4 * RUN_TOLERANCE
+
+
+# ----------------------------------------------------------------------------- structures
+
+#: Keys of each law's own parameters (gains, and BFLBC's normaliser).
+LAW_KEYS = {"bflbc": {"gains.kD", "gains.kL", "gains.ktheta", "gains.T", "normaliser.E",
+                      "normaliser.slope"},
+            "bc": {"gains.k1", "gains.k2", "gains.k3"}}
+STRUCTURES = {
+    "bflbc+ndob": Structure(),
+    "bc": Structure(law="bc", compensate=False),
+    "bc+ndob": Structure(law="bc"),
+    "bflbc no-slip": Structure(disturbance="none"),
+    "bc no-slip zoh": Structure(law="bc", compensate=False, disturbance="none", control="zoh"),
+    "bflbc+ndob line zoh": Structure(path="line", control="zoh"),
+}
+
+
+def step_of(structure: Structure) -> ca.Function:
+    return {f.name(): f for f in library_functions(structure)}["step"]
+
+
+def op_counts(function: ca.Function) -> Counter:
+    return Counter(ins.op_name for ins in instructions(function))
+
+
+def dependence(function: ca.Function, output: int, input_: int) -> np.ndarray:
+    """0/1 array (nnz_out x nnz_in): which output entries depend on which input entries."""
+    return np.array(ca.DM(function.jac_sparsity(output, input_), 1))
+
+
+@pytest.mark.parametrize("structure", STRUCTURES.values(), ids=STRUCTURES.keys())
+def test_parameter_vector_holds_only_the_chosen_components(structure):
+    a = structure.assemble()
+    keys = {p.key for p in a.parameters}
+    other = "bc" if structure.law == "bflbc" else "bflbc"
+    assert LAW_KEYS[structure.law] <= keys and not LAW_KEYS[other] & keys
+    assert ("observer.C" in keys) == structure.compensate
+    assert ("disturbance.scale" in keys) == structure.slip
+    assert step_of(structure).size_in(2) == (len(a.entries), 1)
+
+
+def test_laws_give_different_vector_layouts():
+    bflbc, bc = (Structure(law=law, compensate=False).assemble() for law in ("bflbc", "bc"))
+    assert [e.name for e in bflbc.entries] != [e.name for e in bc.entries]
+    assert "gains.k1" not in [e.name for e in bflbc.entries]
+    assert "gains.kD" not in [e.name for e in bc.entries]
+
+
+@pytest.mark.parametrize("structure", STRUCTURES.values(), ids=STRUCTURES.keys())
+def test_every_parameter_entry_reaches_the_step(structure):
+    """No dead entry in p: each scalar shapes X_next or a recorded signal."""
+    step = step_of(structure)
+    used = dependence(step, 0, 2).sum(axis=0) + dependence(step, 1, 2).sum(axis=0)
+    unused = [e.name for e, n in zip(structure.assemble().entries, used) if n == 0]
+    assert not unused, f"{structure.label}: entries the step never reads: {unused}"
+
+
+@pytest.mark.parametrize("control", ["continuous", "zoh"])
+def test_unused_law_is_not_in_the_step_graph(control):
+    """BC's step has no normaliser (its centre is the graph's only atanh) and, in
+    continuous mode, no ramp 1 - exp(-t/T) of eq (6) (the graph's only exp there);
+    it is the smaller graph."""
+    bflbc = step_of(Structure(compensate=False, control=control))
+    bc = step_of(Structure(law="bc", compensate=False, control=control))
+    assert op_counts(bflbc)["OP_ATANH"] > 0 and op_counts(bc)["OP_ATANH"] == 0
+    if control == "continuous":
+        assert op_counts(bflbc)["OP_EXP"] > 0 and op_counts(bc)["OP_EXP"] == 0
+    assert bc.n_instructions() < bflbc.n_instructions()
+
+
+@pytest.mark.parametrize("law", ["bflbc", "bc"])
+def test_no_slip_structure_has_no_slip_terms(law):
+    """With disturbance.model = "none", d_x and d_y are constant zeros of the graph and
+    the slip's tanh of eq (2)-(4) is gone (BC without slip has no tanh at all)."""
+    structure = Structure(law=law, compensate=False, disturbance="none")
+    step, names = step_of(structure), structure.assemble().signal_names
+    rows = [names.index("d_x"), names.index("d_y")]
+    for input_ in (0, 1, 2):  # X, k, p
+        assert dependence(step, 1, input_)[rows].sum() == 0
+    slip = step_of(Structure(law=law, compensate=False))
+    assert op_counts(step)["OP_TANH"] < op_counts(slip)["OP_TANH"]
+    if law == "bc":
+        assert op_counts(step)["OP_TANH"] == 0
+
+
+@pytest.mark.parametrize("base, unused", [(PAPER, {"gains.k1": 9.0, "gains.k3": 0.1}),
+                                          (variant(PAPER, BC), {"gains.kD": 9.0,
+                                                                "normaliser.E": 3.0})],
+                         ids=["bflbc_with_bc_gains", "bc_with_bflbc_gains"])
+def test_unused_law_gains_do_not_reach_the_run(base, unused):
+    changed = base.with_values(unused)
+    assert changed.structure == base.structure
+    np.testing.assert_array_equal(changed.parameter_vector(), base.parameter_vector())
+    t_end = {"time.t_end": 2.0}
+    np.testing.assert_array_equal(simulate(changed.with_values(t_end)).signals,
+                                  simulate(base.with_values(t_end)).signals)
 
 
 # ----------------------------------------------------------------------------- time grid
@@ -105,28 +225,28 @@ def test_run_tolerance_separates_control_modes(library):
 #: 11.12 s at dt = 0.01 is 1113 points: every chunk length 1000, 100, 10, 1 is used.
 @pytest.mark.parametrize("control", ["continuous", "zoh"])
 @pytest.mark.parametrize("base", [PAPER, LINE], ids=["circle", "line"])
-def test_time_advances_and_reference_follows_path(library, base, control):
-    scenario = replace(base, time=TimeGrid(t_end=11.12, dt=0.01, control=control))
-    result = simulate(scenario, library)
-    k = np.arange(scenario.time.n_steps + 1, dtype=float)
-    np.testing.assert_allclose(result.t, k * scenario.time.dt, rtol=0, atol=TIME_TOLERANCE)
+def test_time_advances_and_reference_follows_path(base, control):
+    scenario = base.with_values({"time.t_end": 11.12, "time.dt": 0.01, "time.control": control})
+    result = simulate(scenario)
+    k = np.arange(scenario.n_steps + 1, dtype=float)
+    np.testing.assert_allclose(result.t, k * scenario.dt, rtol=0, atol=TIME_TOLERANCE)
     path = model_from_scenario(scenario).path
     expected = np.array([path_position(t, path) for t in result.t])
     np.testing.assert_allclose(result.x_d, expected[:, 0], rtol=0, atol=PATH_TOLERANCE)
     np.testing.assert_allclose(result.y_d, expected[:, 1], rtol=0, atol=PATH_TOLERANCE)
     # the reference moves: consecutive desired positions differ at every step
-    assert np.all(np.hypot(np.diff(result.x_d), np.diff(result.y_d)) > 0.5 * scenario.time.dt)
+    assert np.all(np.hypot(np.diff(result.x_d), np.diff(result.y_d)) > 0.5 * scenario.dt)
 
 
 # ----------------------------------------------------------------------------- RK4 order
 
-NEAR_PATH = Robot(initial_pose=(14.0, 12.5, 0.3))  # 1 m off the circle's start (15, 13, 0)
+NEAR_PATH = {"robot.initial_pose": (14.0, 12.5, 0.3)}  # 1 m off the circle's start (15, 13, 0)
 SMOOTH = {
-    "near_no_disturbance": replace(PAPER, robot=NEAR_PATH, disturbance=NO_DISTURBANCE),
-    "near_disturbance_ndob": replace(PAPER, robot=NEAR_PATH),
+    "near_no_disturbance": variant(PAPER, NEAR_PATH, NO_DISTURBANCE),
+    "near_disturbance_ndob": variant(PAPER, NEAR_PATH),
 }
 ORDER_STEPS = (0.02, 0.01, 0.005)
-FINAL_STATE = [SIGNAL_NAMES.index(n) for n in ("x", "y", "theta", "d_hat_x", "d_hat_y")]
+FINAL_STATE = ("x", "y", "theta", "d_hat_x", "d_hat_y")
 
 
 def fitted_order(values_by_step: list[np.ndarray]) -> float:
@@ -136,9 +256,10 @@ def fitted_order(values_by_step: list[np.ndarray]) -> float:
 
 
 @pytest.mark.parametrize("scenario", SMOOTH.values(), ids=SMOOTH.keys())
-def test_continuous_mode_is_fourth_order(library, scenario):
-    finals = [simulate(replace(scenario, time=TimeGrid(t_end=2.0, dt=dt)), library)
-              .signals[-1, FINAL_STATE] for dt in ORDER_STEPS]
+def test_continuous_mode_is_fourth_order(scenario):
+    columns = [scenario.assembly.signal_names.index(n) for n in FINAL_STATE]
+    finals = [simulate(scenario.with_values({"time.t_end": 2.0, "time.dt": dt}))
+              .signals[-1, columns] for dt in ORDER_STEPS]
     order = fitted_order(finals)
     assert RK4_ORDER_BAND[0] < order < RK4_ORDER_BAND[1], f"fitted order {order:.3f}"
 
@@ -152,8 +273,9 @@ def exact_held_motion(pose, v: float, w: float, r: float, h: float) -> np.ndarra
                      y - v / w * cos_gain + r * sin_gain, end])
 
 
-def test_zoh_held_step_is_rk4(library):
-    """One step of step_zoh against the exact held-input solution: local error O(h^5).
+def test_zoh_held_step_is_rk4():
+    """One step of the zoh structure's step against the exact held-input solution:
+    local error O(h^5).
 
     The sampled controller itself changes with dt, so a global order is not defined
     for zoh; what must be fourth order is the plant integration over one held step.
@@ -163,13 +285,15 @@ def test_zoh_held_step_is_rk4(library):
     pose, t0, steps = (14.0, 12.5, 0.3), 2.0, (0.04, 0.02, 0.01)
     errors = []
     for h in steps:
-        scenario = replace(PAPER, disturbance=NO_DISTURBANCE,
-                           time=TimeGrid(t_end=40.0, dt=h, control="zoh"))
-        beta = (1 - math.exp(-scenario.observer.L * h)) / h
+        scenario = variant(PAPER, NO_DISTURBANCE, ZOH, {"time.dt": h})
+        library = load_library(scenario)
+        names = scenario.assembly.signal_names
+        beta = (1 - math.exp(-scenario["observer.L"] * h)) / h
         X = np.array([*pose, -beta * pose[0], -beta * pose[1]])  # d_hat = 0
-        X_next, y = library.step_zoh(X, float(round(t0 / h)), scenario.parameter_vector())
-        v, w = y[SIGNAL_NAMES.index("v")], y[SIGNAL_NAMES.index("w")]
-        errors.append(np.max(np.abs(X_next[:3] - exact_held_motion(pose, v, w, 1.0, h))))
+        X_next, y = library.step(X, float(round(t0 / h)), scenario.parameter_vector())
+        v, w = y[names.index("v")], y[names.index("w")]
+        exact = exact_held_motion(pose, v, w, scenario["robot.r"], h)
+        errors.append(np.max(np.abs(X_next[:3] - exact)))
     order = np.polyfit(np.log(steps), np.log(errors), 1)[0]
     assert LOCAL_ORDER_BAND[0] < order < LOCAL_ORDER_BAND[1], f"local order {order:.3f}"
 

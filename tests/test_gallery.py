@@ -3,29 +3,52 @@
 from __future__ import annotations
 
 import json
+import re
+import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from wmrgen.gallery import END, GALLERY, START, update_readme, write_gallery
-from wmrgen.parameters import SIGNAL_NAMES
-from wmrgen.plots import CIRCLE, CONVENTIONAL, STRAIGHT
+from wmrgen.paper import (CIRCLE, CONVENTIONAL, GALLERY, STRAIGHT, claims_table, paper_figures,
+                          update_readme, write_gallery)
+from wmrgen.paper._gallery import END, GALLERY_DPI, START
+from wmrgen.scenario import Scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The columns each paper run writes: the BFLBC runs have e_D_norm, the BC run has not.
+COLUMNS = {STRAIGHT: Scenario().assembly.signal_names, CIRCLE: Scenario().assembly.signal_names,
+           CONVENTIONAL: Scenario(values={"controller.law": "bc"}).assembly.signal_names}
+REPORT = {"claims": [{"claim": "C4", "verdict": "holds: peak |v| = 73", "figures": ["fig07.png"]},
+                     {"claim": "C8", "verdict": "not yet checked", "figures": []}]}
 
 
 def _save_run(directory, name, rng):
     t = np.linspace(0, 2, 21)
-    run = {key: rng.normal(size=t.size) for key in SIGNAL_NAMES}
+    run = {key: rng.normal(size=t.size) for key in COLUMNS[name]}
     run["t"] = t
     (directory / name).mkdir(parents=True)
     np.savez(directory / name / "trajectory.npz", **run)
+    return run
+
+
+def png_size(data: bytes) -> tuple[int, int]:
+    """(width, height) in pixels from a PNG's IHDR chunk."""
+    return struct.unpack(">II", data[16:24])
 
 
 def test_gallery_renders_the_chosen_figures(tmp_path, rng):
-    for name in (STRAIGHT, CIRCLE, CONVENTIONAL):
-        _save_run(tmp_path / "out", name, rng)
+    runs = {name: _save_run(tmp_path / "out", name, rng) for name in (STRAIGHT, CIRCLE, CONVENTIONAL)}
     written = write_gallery(tmp_path / "out", tmp_path / "docs")
-    assert sorted(p.stem for p in written) == sorted(GALLERY)
-    assert all(p.stat().st_size > 0 and p.read_bytes()[:4] == b"\x89PNG" for p in written)
+    assert written == [tmp_path / "docs" / f"{stem}.png" for stem in GALLERY]
+    assert sorted(p.name for p in (tmp_path / "docs").iterdir()) == sorted(p.name for p in written)
+    figures = paper_figures(runs)
+    for path in written:
+        data = path.read_bytes()
+        assert data[:4] == b"\x89PNG"
+        # small files: the paper figure at the gallery's resolution
+        width, height = figures[path.stem].get_size_inches() * GALLERY_DPI
+        assert png_size(data) == (round(width), round(height)), path.name
 
 
 def test_gallery_needs_the_paper_runs(tmp_path, rng):
@@ -39,20 +62,32 @@ def test_readme_table_is_replaced_between_the_markers(tmp_path):
     readme = tmp_path / "README.md"
     readme.write_text(f"intro\n{START}\nold table\n{END}\noutro\n")
     report = tmp_path / "report.json"
-    report.write_text(json.dumps({"claims": [{"claim": "C4", "verdict": "holds: peak |v| = 73",
-                                              "figures": ["fig07.png"]}]}))
+    report.write_text(json.dumps(REPORT))
     update_readme(readme, report)
     text = readme.read_text()
     assert text.startswith("intro\n") and text.endswith("\noutro\n") and "old table" not in text
     assert "| C4 | holds: peak \\|v\\| = 73 | fig07.png |" in text
+    assert text == f"intro\n{START}\n{claims_table(REPORT)}\n{END}\noutro\n"
     update_readme(readme, report)
     assert readme.read_text() == text  # idempotent
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no staging file
 
 
-def test_readme_without_markers_is_an_error(tmp_path):
+@pytest.mark.parametrize("text", ["no markers here\n", f"only the start {START}\n",
+                                  f"only the end {END}\n"], ids=["none", "start", "end"])
+def test_readme_without_markers_is_an_error(tmp_path, text):
     readme = tmp_path / "README.md"
-    readme.write_text("no markers here\n")
+    readme.write_text(text)
     (tmp_path / "report.json").write_text(json.dumps({"claims": []}))
     with pytest.raises(ValueError, match="markers"):
         update_readme(readme, tmp_path / "report.json")
-    assert readme.read_text() == "no markers here\n"
+    assert readme.read_text() == text
+
+
+def test_the_repository_readme_has_the_markers_and_shows_the_gallery():
+    """`wmrgen gallery` can update the real README: one pair of markers, and every
+    docs/ image it shows is a GALLERY figure."""
+    text = (ROOT / "README.md").read_text()
+    assert text.count(START) == 1 and text.count(END) == 1 and text.index(START) < text.index(END)
+    shown = set(re.findall(r"\]\(docs/([\w.-]+)\.png\)", text))
+    assert shown == set(GALLERY)

@@ -352,8 +352,8 @@ def test_plots_and_paper_do_not_import_casadi_or_pyplot(module):
 #: Before/after an import; MPLBACKEND is set to a non-default backend that works
 #: without a display, so a module that forces "Agg" would be seen (headless, an
 #: unset backend resolves to agg and the switch would go unnoticed).
-BACKEND_PROBE = ("import matplotlib; before = matplotlib.get_backend(); {statement}; "
-                 "after = matplotlib.get_backend(); "
+BACKEND_PROBE = ("import matplotlib; before = matplotlib.get_backend().lower(); {statement}; "
+                 "after = matplotlib.get_backend().lower(); "
                  "assert before == after, f'backend {{before}} -> {{after}}'")
 
 
