@@ -11,20 +11,20 @@ import reference_model as rm
 
 
 def initial_state(scenario) -> np.ndarray:
-    pose = np.array(scenario.robot.initial_pose, dtype=float)
-    return np.concatenate([pose, -scenario.observer.L * pose[:2]])
+    pose = np.array(scenario.initial_pose, dtype=float)
+    return np.concatenate([pose, -scenario["observer.L"] * pose[:2]])
 
 
 def grid(scenario) -> np.ndarray:
-    return np.arange(scenario.time.n_steps + 1) * scenario.time.dt
+    return np.arange(scenario.n_steps + 1) * scenario.dt
 
 
 def python_rk4(scenario) -> np.ndarray:
     """Idiomatic Python RK4 at the scenario's dt; returns the final state."""
     model = rm.model_from_scenario(scenario)
-    x, dt = initial_state(scenario), scenario.time.dt
+    x, dt = initial_state(scenario), scenario.dt
     f = lambda t, X: rm.closed_loop_rate(t, X, model)
-    for k in range(scenario.time.n_steps):
+    for k in range(scenario.n_steps):
         x = rm.rk4_step(f, k * dt, x, dt)
     return x
 

@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-P = ("r", "k1", "k2", "k3", "kD", "kL", "ktheta", "T", "E", "slope", "L", "cx", "cy",
-     "disturbance_scale", "use_bflbc", "compensate", "path_x0", "path_y0", "path_vx",
-     "path_vy", "path_radius", "path_omega", "path_phase", "dt")
+from layout import NAMES as P
 
 
 def _reference(t, q):
@@ -59,7 +57,7 @@ def _rate(t, X, q):
 
 
 def simulate_batch(p: np.ndarray, poses: np.ndarray, n_points: int) -> dict[str, np.ndarray]:
-    """RK4 of ``len(poses)`` runs sharing parameters ``p`` (wmrgen layout), poses (B, 3)."""
+    """RK4 of ``len(poses)`` runs sharing parameters ``p`` (layout.NAMES), poses (B, 3)."""
     q = dict(zip(P, p))
     dt = q["dt"]
     X = np.vstack([poses.T, -q["L"] * poses[:, 0], -q["L"] * poses[:, 1]])

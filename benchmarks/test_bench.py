@@ -8,7 +8,6 @@ against the generated one first, so none is fast by being wrong.
 
 from __future__ import annotations
 
-import dataclasses
 import datetime
 import json
 import os
@@ -23,10 +22,10 @@ import pytest
 
 import baselines
 import wmrgen
+from layout import hand_vector
 from numpy_batch import simulate_batch
-from wmrgen.batch import load_batch, map_chunks
-from wmrgen.parameters import Robot
-from wmrgen.sweep import CHUNK_RUNS, chunk_metrics
+from wmrgen.codegen._batch import load_batch
+from wmrgen.sim._sweep import CHUNK_RUNS, chunk_metrics, map_chunks
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "circle_proposed.toml"
@@ -57,16 +56,16 @@ def _record(results, name, benchmark):
 
 
 def test_generated(benchmark, results, scenario):
-    library = wmrgen.load_library()
+    library = wmrgen.load_library(scenario)
     result = benchmark.pedantic(wmrgen.simulate, (scenario, library), rounds=40, warmup_rounds=3)
     assert result.backend == "compiled"
     _record(results, "generated", benchmark)
 
 
 def test_hand_c(benchmark, results, scenario, hand_c, generated_final):
-    p = scenario.parameter_vector()
+    p = hand_vector(scenario)
     X0 = baselines.initial_state(scenario)
-    y = np.empty((scenario.time.n_steps + 1, 19))
+    y = np.empty((scenario.n_steps + 1, 19))
     run = lambda: hand_c.hand_simulate(X0.ctypes.data, p.ctypes.data, len(y), y.ctypes.data)
     benchmark.pedantic(run, rounds=40, warmup_rounds=3)
     np.testing.assert_allclose(y[-1, 1:4], generated_final, rtol=0, atol=FIXED_STEP_ATOL)
@@ -74,7 +73,7 @@ def test_hand_c(benchmark, results, scenario, hand_c, generated_final):
 
 
 def test_casadi_vm(benchmark, results, scenario, generated_final):
-    library = wmrgen.load_library("casadi-vm")
+    library = wmrgen.load_library(scenario, "casadi-vm")
     result = benchmark.pedantic(wmrgen.simulate, (scenario, library), rounds=10, warmup_rounds=1)
     np.testing.assert_allclose(result.signals[-1, 1:4], generated_final, rtol=0, atol=FIXED_STEP_ATOL)
     _record(results, "casadi_vm", benchmark)
@@ -95,32 +94,33 @@ def batch_inputs(scenario):
     poses = np.column_stack([rng.uniform(-2, 2, BATCH_RUNS), rng.uniform(-1, 2, BATCH_RUNS),
                              rng.uniform(-0.5, 0.5, BATCH_RUNS)])
     p = scenario.parameter_vector()
-    initial = wmrgen.load_library().function("initial_state_continuous")
+    initial = wmrgen.load_library(scenario).function("initial_state")
     X0 = np.array([initial(pose, p)[0].ravel() for pose in poses])
     return poses, X0, np.tile(p, (BATCH_RUNS, 1))
 
 
 def _sweep(scenario, X0, P, threads):
-    simulator = load_batch()
-    n_points = scenario.time.n_steps + 1
-    return [m for _, (m, _) in map_chunks(simulator, "continuous", X0, P, n_points, chunk_metrics,
-                                          threads, CHUNK_RUNS)]
+    simulator = load_batch(scenario.structure)
+    n_points = scenario.n_steps + 1
+    names = scenario.assembly.signal_names
+    return [m for _, (m, _) in map_chunks(simulator, X0, P, n_points,
+                                          lambda y: chunk_metrics(y, names), threads, CHUNK_RUNS)]
 
 
 @pytest.mark.parametrize("threads", [1, 2])
 def test_batch_sweep(benchmark, results, scenario, batch_inputs, threads):
     poses, X0, P = batch_inputs
     chunks = benchmark.pedantic(_sweep, (scenario, X0, P, threads), rounds=5, warmup_rounds=1)
-    first = wmrgen.simulate(dataclasses.replace(scenario, robot=Robot(initial_pose=tuple(poses[0]))))
+    first = wmrgen.simulate(scenario.with_values({"robot.initial_pose": tuple(poses[0])}))
     assert abs(chunks[0]["final_abs_e_L"][0] - abs(first.e_L[-1])) < BATCH_ATOL
     results["batch"][f"per_sim_s_{threads}t"] = benchmark.stats.stats.min / BATCH_RUNS
 
 
 def test_numpy_batch(benchmark, results, scenario, batch_inputs):
     poses, _, _ = batch_inputs
-    out = benchmark.pedantic(simulate_batch, (scenario.parameter_vector(), poses,
-                                              scenario.time.n_steps + 1), rounds=2)
-    first = wmrgen.simulate(dataclasses.replace(scenario, robot=Robot(initial_pose=tuple(poses[0]))))
+    out = benchmark.pedantic(simulate_batch, (hand_vector(scenario), poses, scenario.n_steps + 1),
+                             rounds=2)
+    first = wmrgen.simulate(scenario.with_values({"robot.initial_pose": tuple(poses[0])}))
     np.testing.assert_allclose(out["X"][:3, 0], first.signals[-1, 1:4], rtol=0, atol=FIXED_STEP_ATOL)
     results["batch"]["numpy_batch_per_sim_s"] = benchmark.stats.stats.min / BATCH_RUNS
 

@@ -353,7 +353,7 @@ def simulate_numpy(scenario) -> np.ndarray:
             X = rk4_step(lambda tau, x: closed_loop_rate(tau, x, m), t, X, m.dt)
         else:
             pose, z = X[:3], X[3:]
-            pose_next = rk4_step(lambda tau, s: plant_rate(s, u, m), t, pose, m.dt)
+            pose_next = rk4_step(lambda tau, s, u=u: plant_rate(s, u, m), t, pose, m.dt)
             z_next = discrete_observer_update(z, pose[:2], pose[2], u, m.r, m.L, m.dt)
             X = np.concatenate([pose_next, z_next])
     return out

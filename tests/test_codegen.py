@@ -176,7 +176,8 @@ def test_numbers_of_the_same_structure_never_rebuild(library, values):
 def test_compiler_identity_flags_and_generator_shape_the_key():
     functions = library_functions(Structure())[:2]
     base = cache_key(functions, "cc 12.2 x86_64", ["-O3"], "casadi-codegen")
-    assert cache_key(functions, "cc 12.2 x86_64", ["-O3"], "casadi-codegen") == base  # deterministic
+    same = cache_key(functions, "cc 12.2 x86_64", ["-O3"], "casadi-codegen")
+    assert same == base  # deterministic
     assert cache_key(functions, "clang 14 x86_64", ["-O3"], "casadi-codegen") != base
     assert cache_key(functions, "cc 12.2 x86_64", ["-O2"], "casadi-codegen") != base
     assert cache_key(functions, "cc 12.2 x86_64", ["-O3"], "other") != base

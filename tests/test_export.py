@@ -1,11 +1,13 @@
 """wmrgen export-c: the standalone folder builds warning-free under gcc and clang,
-runs clean under ASan/UBSan and valgrind, and matches the simulator (zoh mode)."""
+runs clean under ASan/UBSan and valgrind, matches the simulator (zoh mode),
+refuses out-of-range parameters at run time, and is rendered from the template files."""
 
 from __future__ import annotations
 
-import dataclasses
+import re
 import shutil
 import subprocess
+from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
@@ -13,19 +15,25 @@ import pytest
 
 import wmrgen
 from wmrgen.cli import main
-from wmrgen.export import STRICT_FLAGS, export_c, struct_fields
-from wmrgen.parameters import TimeGrid
+from wmrgen.codegen import _export
+from wmrgen.codegen._export import STRICT_FLAGS, export_c, export_functions, struct_fields
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+TEMPLATES = files("wmrgen.codegen") / "templates"
 #: Export against simulator: the same graph, generated twice; the issue's bound.
 EQUIVALENCE_ATOL = 1e-12
 STRICT = " ".join(("-O2", *STRICT_FLAGS))
 SANITIZE = "-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all"
+#: A template placeholder ``@name@`` (``@@`` is the escape of a literal ``@``).
+PLACEHOLDER = re.compile(r"@[a-z_][a-z0-9_]*@")
+#: Short horizon of the equivalence runs of the other structures.
+SHORT = 5.0
 
 
-def _zoh(name: str, t_end: float = 40.0):
+def _zoh(name: str, t_end: float = 40.0) -> wmrgen.Scenario:
+    """A bundled scenario run as the sampled controller export-c writes."""
     scenario = wmrgen.load_scenario(SCENARIOS / f"{name}.toml")
-    return dataclasses.replace(scenario, time=TimeGrid(t_end=t_end, dt=0.01, control="zoh"))
+    return scenario.with_values({"time.control": "zoh", "time.t_end": t_end})
 
 
 def _tool(name: str) -> str:
@@ -42,6 +50,22 @@ def _make(directory: Path, *arguments: str) -> subprocess.CompletedProcess:
     return completed
 
 
+def _copy(export: Path, tmp_path: Path, label: str) -> Path:
+    """A private copy of an export to build in (never build in a shared fixture folder:
+    make would reuse its objects whatever the flags)."""
+    folder = tmp_path / label
+    shutil.copytree(export, folder)
+    return folder
+
+
+def _csv(path: Path) -> np.ndarray:
+    return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+def _header(path: Path) -> str:
+    return path.read_text().splitlines()[0]
+
+
 @pytest.fixture(scope="module")
 def circle_export(tmp_path_factory):
     directory = tmp_path_factory.mktemp("export") / "circle"
@@ -49,32 +73,24 @@ def circle_export(tmp_path_factory):
     return directory
 
 
-def _csv(path: Path) -> np.ndarray:
-    return np.loadtxt(path, delimiter=",", skiprows=1)
-
-
 @pytest.mark.parametrize("compiler", ["gcc", "clang"])
-def test_builds_without_warnings_and_matches_the_simulator(circle_export, tmp_path, compiler,
-                                                           library):
+def test_builds_without_warnings_and_matches_the_simulator(circle_export, tmp_path, compiler):
     cc = _tool(compiler)
-    folder = tmp_path / compiler
-    shutil.copytree(circle_export, folder)
+    folder = _copy(circle_export, tmp_path, compiler)
     build = _make(folder, f"CC={cc}", f"CFLAGS={STRICT}", "run")
     assert "warning:" not in build.stderr.lower()  # -Werror fails the build anyway
     exported = _csv(folder / "trajectory.csv")
-    simulated = wmrgen.simulate(_zoh("circle_proposed"), library).signals
-    assert exported.shape == simulated.shape
-    assert np.max(np.abs(exported - simulated)) <= EQUIVALENCE_ATOL
-    header = (folder / "trajectory.csv").read_text().splitlines()[0]
-    assert header == ",".join(wmrgen.parameters.SIGNAL_NAMES)
+    result = wmrgen.simulate(_zoh("circle_proposed"))
+    assert exported.shape == result.signals.shape
+    assert np.max(np.abs(exported - result.signals)) <= EQUIVALENCE_ATOL
+    assert _header(folder / "trajectory.csv") == ",".join(result.names)
 
 
 @pytest.mark.parametrize("compiler", ["gcc", "clang"])
 def test_runs_clean_under_address_and_undefined_behaviour_sanitizers(circle_export, tmp_path,
                                                                      compiler):
     cc = _tool(compiler)
-    folder = tmp_path / compiler
-    shutil.copytree(circle_export, folder)
+    folder = _copy(circle_export, tmp_path, compiler)
     probe = subprocess.run([cc, "-fsanitize=address,undefined", "-x", "c", "-o",
                             str(tmp_path / "probe"), "-"], input="int main(void){return 0;}",
                            capture_output=True, text=True)
@@ -87,15 +103,15 @@ def test_runs_clean_under_address_and_undefined_behaviour_sanitizers(circle_expo
 
 def test_valgrind_reports_no_errors_and_no_leaks(circle_export, tmp_path):
     valgrind = _tool("valgrind")
-    folder = tmp_path / "valgrind"
-    shutil.copytree(circle_export, folder)
+    folder = _copy(circle_export, tmp_path, "valgrind")
     _make(folder, "CFLAGS=-O1 -g -std=c99", "example")
     completed = subprocess.run([valgrind, "--error-exitcode=3", "--leak-check=full",
                                 "--errors-for-leak-kinds=all", "./example", "vg.csv"],
                                cwd=folder, capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr[-2000:]
     assert "ERROR SUMMARY: 0 errors" in completed.stderr
-    assert "All heap blocks were freed" in completed.stderr or "in use at exit: 0 bytes" in completed.stderr
+    assert ("All heap blocks were freed" in completed.stderr
+            or "in use at exit: 0 bytes" in completed.stderr)
 
 
 def test_no_allocation_and_no_mutable_global_state(circle_export, tmp_path):
@@ -119,37 +135,155 @@ def test_no_allocation_and_no_mutable_global_state(circle_export, tmp_path):
 
 def test_cmake_builds_the_example(circle_export, tmp_path):
     cmake = _tool("cmake")
-    folder = tmp_path / "cmake"
-    shutil.copytree(circle_export, folder)
+    folder = _copy(circle_export, tmp_path, "cmake")
     for command in ([cmake, "-S", str(folder), "-B", str(folder / "build")],
                     [cmake, "--build", str(folder / "build")]):
         completed = subprocess.run(command, capture_output=True, text=True)
         assert completed.returncode == 0, completed.stdout + completed.stderr
     subprocess.run([str(folder / "build" / "example"), str(folder / "t.csv")], check=True)
-    assert _csv(folder / "t.csv").shape[1] == 19
+    assert _csv(folder / "t.csv").shape[1] == 19  # BFLBC records e_D_norm
 
 
-@pytest.mark.parametrize("name", ["straight_proposed", "circle_conventional", "circle_bflbc_r0"])
-def test_other_laws_and_paths_match_the_simulator(name, tmp_path, library):
-    scenario = _zoh(name, t_end=5.0)
+@pytest.mark.parametrize("name, n_columns", [
+    ("straight_proposed", 19),
+    ("circle_conventional", 18),  # BC has no normalised error: no e_D_norm column
+    ("circle_bflbc_r0", 19),  # r = 0, no compensation
+    ("circle_proposed_no_disturbance", 19),  # no slip terms in the graph
+])
+def test_other_laws_paths_and_slip_models_match_the_simulator(name, n_columns, tmp_path):
+    scenario = _zoh(name, t_end=SHORT)
     export_c(scenario, tmp_path / name)
     _make(tmp_path / name, f"CFLAGS={STRICT}", "run")
     exported = _csv(tmp_path / name / "trajectory.csv")
-    simulated = wmrgen.simulate(scenario, library).signals
-    assert np.max(np.abs(exported - simulated)) <= EQUIVALENCE_ATOL
+    result = wmrgen.simulate(scenario)
+    assert _header(tmp_path / name / "trajectory.csv") == ",".join(result.names)
+    assert exported.shape == result.signals.shape == (scenario.n_steps + 1, n_columns)
+    assert np.max(np.abs(exported - result.signals)) <= EQUIVALENCE_ATOL
 
 
-def test_struct_holds_the_scenario_numbers_and_drops_structural_ones(circle_export):
+# -- the parameter struct ---------------------------------------------------------------
+
+def _defaults(source: str) -> dict[str, float]:
+    """The assignments of wmr_params_default in wmr.c, by field."""
+    return {name: float(value)
+            for name, value in re.findall(r"^    p->(\w+) = ([^;]+);$", source, re.MULTILINE)}
+
+
+@pytest.mark.parametrize("name, present, absent", [
+    ("circle_proposed", {"gains_kD", "gains_T", "normaliser_E", "observer_L", "observer_C_0",
+                         "observer_C_1", "path_radius", "path_center_0", "robot_r", "time_dt",
+                         "disturbance_scale"},
+     {"gains_k1", "path_velocity_0", "path_start_0", "controller_ndob", "controller_law",
+      "path_kind", "time_t_end", "time_control", "robot_initial_pose_0"}),
+    ("circle_conventional", {"gains_k1", "gains_k2", "gains_k3", "observer_L"},
+     {"gains_kD", "normaliser_E", "observer_C_0"}),  # no compensation: no C
+    ("straight_proposed", {"path_start_0", "path_velocity_1", "gains_kD"},
+     {"path_radius", "path_omega", "path_center_0"}),
+    ("circle_proposed_no_disturbance", {"robot_r", "gains_kD"}, {"disturbance_scale"}),
+])
+def test_struct_fields_are_the_structures_entries(name, present, absent):
+    scenario = _zoh(name)
+    fields = struct_fields(scenario)
+    assert fields == [e.c_name for e in scenario.assembly.entries]
+    assert present <= set(fields) and not absent & set(fields)
+
+
+def test_struct_holds_the_scenarios_numbers(circle_export):
+    scenario = _zoh("circle_proposed")
     header = (circle_export / "wmr.h").read_text()
-    source = (circle_export / "wmr.c").read_text()
-    fields = struct_fields(_zoh("circle_proposed"))
-    assert "path_vx" not in fields and "use_bflbc" not in fields and "path_radius" in fields
+    fields = struct_fields(scenario)
     for name in fields:
         assert f"double {name};" in header
-    assert "p->kD = 3.0;" in source and "p->L = 28.0;" in source
+    defaults = _defaults((circle_export / "wmr.c").read_text())
+    assert defaults == dict(zip(fields, scenario.parameter_vector()))  # repr round-trips exactly
+    assert defaults["gains_kD"] == 3.0 and defaults["observer_L"] == 28.0
+
+
+def test_struct_defaults_follow_a_changed_scenario(tmp_path):
+    scenario = _zoh("circle_proposed", t_end=SHORT).with_values(
+        {"gains.kD": 2.25, "observer.C[1]": 0.7, "path.phase": 0.1})
+    export_c(scenario, tmp_path / "changed")
+    defaults = _defaults((tmp_path / "changed" / "wmr.c").read_text())
+    assert defaults == dict(zip(struct_fields(scenario), scenario.parameter_vector()))
+    assert (defaults["gains_kD"], defaults["observer_C_1"], defaults["path_phase"]) == (2.25, 0.7, 0.1)
+    assert "#define N_STEPS 500L" in (tmp_path / "changed" / "main.c").read_text()
+
+
+def _parameter_rows(readme: str) -> list[str]:
+    start = readme.index("### Parameters (`wmr_params`)")
+    table = readme[start:readme.index("Constraints between fields", start)]
+    return [line for line in table.splitlines() if line.startswith("| `")]
+
+
+def test_readme_has_the_stack_and_size_and_the_parameter_table(circle_export):
     readme = (circle_export / "README.md").read_text()
     assert "bytes** of stack" in readme and "| `wmr.o` |" in readme
+    assert "| `wmr_generated_unit.o` |" in readme
+    rows = _parameter_rows(readme)
+    entries = _zoh("circle_proposed").assembly.entries
+    assert len(rows) == len(entries)
+    for row, entry in zip(rows, entries):
+        assert row.startswith(f"| `{entry.c_name}` | `{entry.name}` | {entry.parameter.unit} | ")
+        assert row.endswith(f"| {entry.parameter.rule.text} |")
+    assert "`E * slope >= 2`" in readme and "`robot.r != 0`" in readme
+    assert "| `e_D_norm` | m |" in readme  # the law's own output
 
+
+@pytest.mark.xfail(strict=True, reason="source bug: a parameter's meaning with '|' "
+                   "(normaliser.E: '|n| < E') is written unescaped into the README's "
+                   "parameter table, which splits that row into extra cells")
+def test_readme_parameter_rows_have_five_cells(circle_export):
+    rows = _parameter_rows((circle_export / "README.md").read_text())
+    cells = [len(re.split(r"(?<!\\)\|", row)) - 2 for row in rows]
+    assert cells == [5] * len(rows)
+
+
+# -- the files come from the templates ----------------------------------------------------
+
+#: Template -> the written file it renders to (None: rendered into another file).
+RENDERED_TO = {"wmr.h.in": "wmr.h", "wmr.c.in": "wmr.c", "main.c.in": "main.c",
+               "unit.c.in": "wmr_generated_unit.c", "Makefile.in": "Makefile",
+               "CMakeLists.txt.in": "CMakeLists.txt", "README.md.in": "README.md",
+               "runner.c.in": None, "size.md.in": None}
+
+
+def _template_pattern(name: str) -> re.Pattern:
+    """The template's literal text, with each placeholder matching anything."""
+    text = (TEMPLATES / name).read_text()
+    literal = [re.escape(piece.replace("@@", "@")) for piece in PLACEHOLDER.split(text)]
+    return re.compile("(.*?)".join(literal), re.DOTALL)
+
+
+def test_every_template_is_used_and_renders_a_written_file(tmp_path, monkeypatch):
+    templates = sorted(p.name for p in TEMPLATES.iterdir() if p.name.endswith(".in"))
+    assert sorted(RENDERED_TO) == templates
+    used = []
+    render = _export.render
+
+    def recording(template, /, **context):
+        used.append(template)
+        return render(template, **context)
+
+    monkeypatch.setattr(_export, "render", recording)
+    scenario = _zoh("circle_proposed", t_end=SHORT)
+    export_c(scenario, tmp_path / "out")
+    assert sorted(set(used)) == templates
+    written = {p.name: p.read_text() for p in (tmp_path / "out").iterdir()}
+    for template, target in RENDERED_TO.items():
+        if target is not None:
+            assert _template_pattern(template).fullmatch(written[target]), template
+    assert len(_template_pattern("runner.c.in").findall(written["wmr.c"])) == len(
+        export_functions(scenario))  # one runner per exported function
+    assert _template_pattern("size.md.in").search(written["README.md"])
+
+
+def test_no_placeholder_survives_in_the_written_files(circle_export):
+    for path in circle_export.iterdir():
+        assert not PLACEHOLDER.search(path.read_text()), path.name
+    assert "-c -o $@ $<" in (circle_export / "Makefile").read_text()  # '@@' is a literal '@'
+
+
+# -- command line -------------------------------------------------------------------------
 
 def test_cli_writes_the_folder_and_rejects_a_bad_scenario(tmp_path, capsys):
     assert main(["export-c", str(SCENARIOS / "circle_proposed.toml"), "--out",
@@ -157,28 +291,11 @@ def test_cli_writes_the_folder_and_rejects_a_bad_scenario(tmp_path, capsys):
     assert (tmp_path / "out" / "wmr.h").is_file()
     bad = tmp_path / "bad.toml"
     bad.write_text("[robot]\nr = 0.0\n")
-    assert main(["export-c", str(bad), "--out", str(tmp_path / "bad")]) == 2
-    assert "controller.ndob" in capsys.readouterr().err
+    # exit status 1 for a scenario error (was 2 before the command-line rework)
+    assert main(["export-c", str(bad), "--out", str(tmp_path / "bad")]) == 1
+    err = capsys.readouterr().err
+    assert "wmrgen: error:" in err and "controller.ndob" in err
     assert not (tmp_path / "bad").exists()
-
-
-def test_wmr_step_refuses_r_zero_for_the_composite_law(circle_export, tmp_path):
-    """A runtime p.r = 0 would divide by det g = r: wmr_step returns 2 instead of inf."""
-    folder = tmp_path / "r0"
-    shutil.copytree(circle_export, folder)
-    (folder / "r0.c").write_text(
-        '#include "wmr.h"\n'
-        "int main(void) {\n"
-        "    wmr_params p; wmr_observer obs; wmr_output out; const double pose[3] = {0, 0.6, 0};\n"
-        "    wmr_params_default(&p); wmr_init(&obs, &p, pose);\n"
-        "    if (wmr_step(&obs, &p, 0.0, pose, &out) != 0) return 1;\n"
-        "    p.r = 0.0;\n"
-        "    return wmr_step(&obs, &p, 0.01, pose, &out) == 2 ? 0 : 1;\n"
-        "}\n")
-    cc = _tool("cc")
-    subprocess.run([cc, "-std=c99", *STRICT_FLAGS[1:], "-o", "r0", "r0.c", "wmr.c",
-                    "wmr_generated_unit.c", "-lm"], cwd=folder, check=True)
-    assert subprocess.run(["./r0"], cwd=folder).returncode == 0
 
 
 def test_failed_measurement_is_an_error_and_leaves_the_folder_alone(tmp_path, capsys):
@@ -187,6 +304,102 @@ def test_failed_measurement_is_an_error_and_leaves_the_folder_alone(tmp_path, ca
     (target / "keep.txt").write_text("mine")
     code = main(["export-c", str(SCENARIOS / "circle_proposed.toml"), "--out", str(target),
                  "--compiler", "/bin/false"])
-    assert code == 2
+    assert code == 1  # a build error (was 2 before the command-line rework)
     assert "measuring wmr.c with /bin/false failed" in capsys.readouterr().err
     assert sorted(p.name for p in target.iterdir()) == ["keep.txt"]
+
+
+# -- run-time parameter check ---------------------------------------------------------------
+
+#: (field, C value, valid): one change of the scenario's defaults before the second sample.
+CIRCLE_CASES = [
+    ("robot_r", "0.0", False),  # det g = r: the composite law divides by it
+    ("robot_r", "0.5", True),  # any r > 0 is fine
+    ("normaliser_E", "0.0", False),
+    ("normaliser_slope", "1.5", False),  # E slope = 1.5 < 2: n'(0) = 1 unreachable
+    ("gains_T", "0.0", False),
+    ("gains_kD", "-1.0", False),
+    ("gains_kL", "NAN", False),
+    ("path_radius", "INFINITY", False),
+    ("path_omega", "0.0", False),
+    ("path_center_0", "NAN", False),  # no range, but it must be a number
+    ("time_dt", "0.0", False),
+    ("observer_L", "-28.0", False),
+    ("observer_C_0", "-1.3", False),
+    ("disturbance_scale", "-0.1", False),
+    ("gains_kD", "2.0", True),
+]
+R0_CASES = [("robot_r", "0.0", True),  # without compensation r = 0 is the unicycle
+            ("gains_T", "0.0", False)]
+
+
+def _harness(export: Path, tmp_path: Path, cases) -> Path:
+    """A program that steps once with the defaults, applies case argv[1], and prints
+    wmr_params_check's code, wmr_step's code and whether the observer state changed."""
+    folder = _copy(export, tmp_path, "harness")
+    switch = "".join(f"    case {i}: p.{field} = {value}; break;\n"
+                     for i, (field, value, _) in enumerate(cases))
+    (folder / "check.c").write_text(
+        "#include <math.h>\n#include <stdio.h>\n#include <stdlib.h>\n#include <string.h>\n"
+        '#include "wmr.h"\n'
+        "int main(int argc, char **argv) {\n"
+        "    wmr_params p; wmr_observer obs; wmr_output out;\n"
+        "    const double pose[3] = {0.0, 0.6, 0.0};\n"
+        "    wmr_observer before;\n"
+        "    int check, step;\n"
+        "    if (argc != 2) return 10;\n"
+        "    wmr_params_default(&p);\n"
+        "    wmr_init(&obs, &p, pose);\n"
+        "    if (wmr_step(&obs, &p, 0.0, pose, &out) != WMR_OK) return 11;\n"
+        "    before = obs;\n"
+        "    switch (atoi(argv[1])) {\n"
+        f"{switch}"
+        "    default: return 12;\n"
+        "    }\n"
+        "    check = wmr_params_check(&p);\n"
+        "    step = wmr_step(&obs, &p, 0.01, pose, &out);\n"
+        '    printf("%d %d %d\\n", check, step, memcmp(&before, &obs, sizeof obs) != 0);\n'
+        "    return 0;\n"
+        "}\n")
+    cc = _tool("cc")
+    subprocess.run([cc, *STRICT_FLAGS, "-o", "check", "check.c", "wmr.c", "wmr_generated_unit.c",
+                    "-lm"], cwd=folder, check=True)
+    return folder / "check"
+
+
+def _outcome(harness: Path, cases, case) -> tuple[int, int, bool]:
+    completed = subprocess.run([str(harness), str(cases.index(case))], capture_output=True,
+                               text=True, check=True)
+    check, step, changed = (int(v) for v in completed.stdout.split())
+    return check, step, bool(changed)
+
+
+@pytest.fixture(scope="module")
+def circle_harness(circle_export, tmp_path_factory):
+    return _harness(circle_export, tmp_path_factory.mktemp("harness"), CIRCLE_CASES)
+
+
+@pytest.mark.parametrize("case", CIRCLE_CASES, ids=[f"{f}={v}" for f, v, _ in CIRCLE_CASES])
+def test_wmr_step_refuses_parameters_outside_their_range(circle_harness, case):
+    """WMR_INVALID_PARAMS (2) for any field outside its declared range (r = 0 with
+    compensation would divide by det g = r): nothing computed, observer unchanged."""
+    check, step, changed = _outcome(circle_harness, CIRCLE_CASES, case)
+    if case[2]:
+        assert (check, step, changed) == (0, 0, True)
+    else:
+        assert (check, step, changed) == (2, 2, False)
+
+
+@pytest.fixture(scope="module")
+def r0_harness(tmp_path_factory):
+    directory = tmp_path_factory.mktemp("r0")
+    export_c(_zoh("circle_bflbc_r0", t_end=SHORT), directory / "export")
+    return _harness(directory / "export", directory, R0_CASES)
+
+
+@pytest.mark.parametrize("case", R0_CASES, ids=[f"{f}={v}" for f, v, _ in R0_CASES])
+def test_wmr_step_accepts_r_zero_without_compensation(r0_harness, case):
+    """No compensation, no constraint on r: the r = 0 export runs (its own default)."""
+    assert "observer_C_0" not in struct_fields(_zoh("circle_bflbc_r0"))
+    check, step, changed = _outcome(r0_harness, R0_CASES, case)
+    assert (check, step, changed) == ((0, 0, True) if case[2] else (2, 2, False))

@@ -38,7 +38,8 @@ def png_size(data: bytes) -> tuple[int, int]:
 
 
 def test_gallery_renders_the_chosen_figures(tmp_path, rng):
-    runs = {name: _save_run(tmp_path / "out", name, rng) for name in (STRAIGHT, CIRCLE, CONVENTIONAL)}
+    runs = {name: _save_run(tmp_path / "out", name, rng)
+            for name in (STRAIGHT, CIRCLE, CONVENTIONAL)}
     written = write_gallery(tmp_path / "out", tmp_path / "docs")
     assert written == [tmp_path / "docs" / f"{stem}.png" for stem in GALLERY]
     assert sorted(p.name for p in (tmp_path / "docs").iterdir()) == sorted(p.name for p in written)

@@ -1,17 +1,19 @@
 """The generated Jacobians, plant_jacobian (A = df/ds, B = df/du) and
 closed_loop_jacobian (d X_dot / d X), compiled, against CasADi AD of the
-symbolic functions and against central differences of the compiled functions."""
+symbolic functions and against central differences of the compiled functions.
+The closed loop is generated per structure, so its Jacobian is checked on the
+library of each structure below."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from wmrgen.parameters import Controller, Scenario
+from wmrgen.codegen import load_library
+from wmrgen.scenario import Scenario
 
 #: Compiled generated Jacobian vs CasADi's MX AD through the symbolic function:
 #: the same derivative, evaluated in a different operation order (C vs VM).
@@ -26,9 +28,12 @@ FD_STEP = 1e-5
 FD_RTOL = 1e-7
 N_POINTS = 8
 
-PAPER_SCENARIOS = {
+CLOSED_LOOP_SCENARIOS = {
     "proposed": Scenario(),
-    "conventional": dataclasses.replace(Scenario(), controller=Controller(law="bc", ndob=False)),
+    "conventional": Scenario().with_values({"controller.law": "bc", "controller.ndob": False}),
+    "proposed_line": Scenario().with_values({"path.kind": "line"}),
+    "conventional_ndob_no_slip": Scenario().with_values({"controller.law": "bc",
+                                                         "disturbance.model": "none"}),
 }
 
 
@@ -98,22 +103,24 @@ def test_plant_jacobian_is_eq1_at_rest(library):
     np.testing.assert_allclose(B, [[c, -r * s], [s, r * c], [0, 1]], rtol=AD_RTOL, atol=AD_RTOL)
 
 
-@pytest.mark.parametrize("name", list(PAPER_SCENARIOS))
+@pytest.mark.parametrize("name", list(CLOSED_LOOP_SCENARIOS))
 @pytest.mark.parametrize("point", range(N_POINTS // 2))
-def test_closed_loop_jacobian_against_ad(library, rng, name, point):
-    p = PAPER_SCENARIOS[name].parameter_vector()
-    t, X = closed_loop_points(rng, N_POINTS, PAPER_SCENARIOS[name].observer.L)[point]
+def test_closed_loop_jacobian_against_ad(rng, name, point):
+    scenario = CLOSED_LOOP_SCENARIOS[name]
+    library, p = load_library(scenario), scenario.parameter_vector()
+    t, X = closed_loop_points(rng, N_POINTS, scenario["observer.L"])[point]
     jacobian = library.closed_loop_jacobian(t, X, p)
     expected = np.array(ad_jacobians(library.symbolic("closed_loop"), [1])(t, X, p))
     assert jacobian.shape == (5, 5)
     np.testing.assert_allclose(jacobian, expected, rtol=AD_RTOL, atol=AD_RTOL * np.abs(expected).max())
 
 
-@pytest.mark.parametrize("name", list(PAPER_SCENARIOS))
+@pytest.mark.parametrize("name", list(CLOSED_LOOP_SCENARIOS))
 @pytest.mark.parametrize("point", range(N_POINTS // 2))
-def test_closed_loop_jacobian_against_central_differences(library, rng, name, point):
-    p = PAPER_SCENARIOS[name].parameter_vector()
-    t, X = closed_loop_points(rng, N_POINTS, PAPER_SCENARIOS[name].observer.L)[point]
+def test_closed_loop_jacobian_against_central_differences(rng, name, point):
+    scenario = CLOSED_LOOP_SCENARIOS[name]
+    library, p = load_library(scenario), scenario.parameter_vector()
+    t, X = closed_loop_points(rng, N_POINTS, scenario["observer.L"])[point]
     jacobian = library.closed_loop_jacobian(t, X, p)
     fd = central_difference(lambda x: library.closed_loop(t, x, p), X)
     size = max(1.0, np.abs(library.closed_loop(t, X, p)).max(), np.abs(jacobian).max())

@@ -10,7 +10,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from wmrgen.normaliser import membership_centre, memberships, normalise
+import wmrgen
+from wmrgen.model import Values
+from wmrgen.model.normaliser import (BOUND, REACHABLE, SLOPE, membership_centre, memberships,
+                                     normalise, normalised, weighted_average)
 
 AD_TOL = 1e-12  # n'(0) = 2 E a sigma'(a c) = 1 in closed form; a few roundings in c and tanh
 ODD = 4e-16  # tanh is odd in libm; only the order of the final sum can differ (1-2 ulps of E)
@@ -180,12 +183,37 @@ AVERAGE_ATOL = 1e-15
 
 @pytest.mark.parametrize("E, slope", [(1.0, 4.0), (2.5, 3.0), (1.0, 2.0)])
 def test_normalise_is_the_weighted_average(E, slope):
-    import casadi as ca
-
-    from wmrgen.normaliser import normalise, weighted_average
-
     e = ca.SX.sym("e")
     both = ca.Function("both", [e], [normalise(e, E, slope), weighted_average(e, E, slope)])
     grid = np.linspace(-50 * E, 50 * E, 2001)
     n, average = (np.array(v).ravel() for v in both.map(grid.size)(grid))
     np.testing.assert_allclose(n, average, rtol=0, atol=AVERAGE_ATOL * E)
+
+
+def test_normalised_reads_E_and_slope_from_the_values():
+    """normalised(e, p) is normalise(e, p["normaliser.E"], p["normaliser.slope"])."""
+    e, E, slope = ca.SX.sym("e"), ca.SX.sym("E"), ca.SX.sym("slope")
+    p = Values({BOUND.key: E, SLOPE.key: slope})
+    difference = ca.Function("d", [e, E, slope], [normalised(e, p) - normalise(e, E, slope)])
+    assert float(difference(0.7, 2.5, 3.0)) == 0.0
+
+
+def test_declared_defaults_are_the_papers():
+    """Reading R5: E = 1 m, slope 4 / m, both > 0."""
+    assert (BOUND.default, SLOPE.default) == (1.0, 4.0)
+    assert BOUND.rule.text == SLOPE.rule.text == "> 0"
+
+
+@pytest.mark.parametrize("E, slope, reachable", [(1.0, 2.0, True), (1.0, 4.0, True),
+                                                 (1.0, 1.9, False), (0.5, 3.0, False)])
+def test_unit_slope_needs_E_slope_at_least_two(E, slope, reachable):
+    """The centre c = (2/a) artanh(sqrt(1 - 2/(E a))) is real only for E a >= 2."""
+    assert bool(REACHABLE.test(E, slope)) is reachable
+    assert math.isfinite(centre(E, slope)) is reachable
+
+
+def test_unreachable_pair_is_a_scenario_error():
+    with pytest.raises(wmrgen.ScenarioError,
+                       match=r"normaliser\.slope: must be >= 2 / E = 2 so that n'\(0\) = 1 is "
+                             r"reachable, got 1\.5"):
+        wmrgen.Scenario(values={"normaliser.slope": 1.5})

@@ -1,6 +1,7 @@
 """NDOB eq (7)-(10) at the symbolic level: the continuous identity
 d_hat' = L (d - d_hat) by AD, and the discrete observer's ingredients (reading R6).
-Convergence on a simulated run is tested elsewhere."""
+Convergence on a simulated run is tested elsewhere; here the discrete observer is
+iterated on the exact motion of a held input to show it unbiased and stable."""
 
 from __future__ import annotations
 
@@ -10,9 +11,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from wmrgen.observer import (discrete_gains, discrete_update, estimate,
-                             step_input_matrix, z_rate)
-from wmrgen.plant import input_matrix
+from wmrgen.model import Values
+from wmrgen.model.observer import (GAIN, NDOB, discrete_gains, discrete_update, estimate, sinc,
+                                   step_input_matrix, z_rate)
+from wmrgen.model.plant import input_matrix
 
 CANCEL = 1e-10  # terms like L^2 xi ~ 3e4 cancel in the identities: a few ulps of 3e4
 QUAD = 1e-14  # relative to dt: 40-node Gauss-Legendre is exact to rounding for |w dt| <= 5
@@ -155,3 +157,70 @@ def test_ndob_discrete_compiled_matches_symbolic(library, w):
     symbolic = np.concatenate([np.asarray(o).ravel() for o in outputs])
     assert np.all(np.isfinite(compiled))
     np.testing.assert_allclose(compiled, symbolic, rtol=CODEGEN, atol=CODEGEN)
+
+
+#: Iterating the discrete observer against a^k e_0: z ~ 1e2 and xi summed over 200
+#: steps, a few ulps of 1e2 each (4e-14 seen).
+ITERATED = 1e-12
+STEPS = 200
+
+
+def _exact_motion(xi, theta, u, r, d, dt):
+    """(xi, theta) after one step with u held and d constant: xi' = g u + d, theta' = w."""
+    return xi + quadrature_G(theta, u[1], r, dt) @ u + dt * d, theta + u[1] * dt
+
+
+@pytest.mark.parametrize("L, dt", [(28.0, 0.01), (1.0, 0.01), (28.0, 0.1), (500.0, 0.1)])
+def test_discrete_observer_is_unbiased_and_stable_for_a_constant_slip(library, rng, L, dt):
+    """Constant d, varying held inputs: d_hat_k - d = a^k (d_hat_0 - d) with a = exp(-L dt)
+    in (0, 1) for every L dt (even L dt = 50), so d_hat -> d without bias."""
+    r, d = 1.0, rng.uniform(-1, 1, 2)
+    a, beta = (float(v) for v in discrete_gains(L, dt))
+    assert 0 <= a < 1
+    xi, theta = rng.uniform(-5, 5, 2), rng.uniform(-math.pi, math.pi)
+    z = -beta * xi  # d_hat_0 = 0 (reading R2)
+    for k in range(STEPS):
+        u = rng.uniform(-3, 3, 2)
+        z_next, d_hat = library.ndob_discrete(z, xi, theta, u, r, L, dt)
+        np.testing.assert_allclose(d_hat - d, a**k * (0.0 - d), rtol=0, atol=ITERATED)
+        xi, theta = _exact_motion(xi, theta, u, r, d, dt)
+        z = z_next
+    np.testing.assert_allclose(z + beta * xi - d, a**STEPS * (0.0 - d), rtol=0, atol=ITERATED)
+
+
+def test_ndob_component_gain_by_mode():
+    """p(xi) = gain xi: L in continuous mode, beta = (1 - exp(-L dt)) / dt in zoh."""
+    p = Values({GAIN.key: ca.SX(28.0)})
+    observer = NDOB()
+    assert float(ca.evalf(observer.gain(p, "continuous", 0.01))) == 28.0
+    assert float(ca.evalf(observer.gain(p, "zoh", 0.01))) == pytest.approx(
+        (1 - math.exp(-0.28)) / 0.01, rel=EPS)
+    assert GAIN.default == 28.0 and observer.n_states == 2
+
+
+@pytest.mark.parametrize("mode", ["continuous", "zoh"])
+def test_ndob_component_starts_with_a_zero_estimate(mode):
+    """z0 = -gain xi0, so d_hat(0) = 0 (reading R2), in either mode."""
+    p = Values({GAIN.key: ca.SX(28.0)})
+    observer, xi0 = NDOB(), ca.DM([15.0, 13.0])
+    z0 = observer.initial_state(xi0, p, mode, 0.01)
+    d_hat0 = np.asarray(ca.evalf(observer.estimate(z0, xi0, p, mode, 0.01))).ravel()
+    np.testing.assert_allclose(d_hat0, 0.0, atol=CANCEL)
+
+
+def test_ndob_component_is_the_model_functions():
+    """rate is eq (9) and update the discrete step, with r and L read from the values."""
+    z, pose, u, dt = ca.SX.sym("z", 2), ca.SX.sym("pose", 3), ca.SX.sym("u", 2), ca.SX.sym("dt")
+    r, L = ca.SX.sym("r"), ca.SX.sym("L")
+    p, observer = Values({"robot.r": r, GAIN.key: L}), NDOB()
+    differences = ca.Function("d", [z, pose, u, r, L, dt], [
+        observer.rate(z, pose, u, p) - z_rate(z, pose[0:2], pose[2], u, r, L),
+        observer.update(z, pose, u, p, dt) - discrete_update(z, pose[0:2], pose[2], u, r, L, dt)])
+    for difference in differences([3.0, -2.0], [15.0, 13.0, 0.3], [2.0, 0.7], 1.0, 28.0, 0.01):
+        np.testing.assert_array_equal(np.asarray(difference).ravel(), 0.0)
+
+
+@pytest.mark.parametrize("a, expected", [(0.0, 1.0), (5e-324, 1.0), (1e-8, 1.0),
+                                         (math.pi / 2, 2 / math.pi), (-math.pi, 0.0)])
+def test_sinc(a, expected):
+    assert float(ca.evalf(sinc(ca.SX(a)))) == pytest.approx(expected, abs=EPS)

@@ -1,5 +1,5 @@
 """Plant eq (1)-(4): kinematics with slip, at theta = 0 and pi/2 by hand and
-against an independent numpy model."""
+against an independent numpy model; without the slip model no slip term is in the graph."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from wmrgen.plant import input_matrix
+from wmrgen.model import Structure
+from wmrgen.model.plant import (DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R,
+                                disturbance, input_matrix, plant_rhs)
 
 EXACT = 1e-12  # closed form evaluated in double precision
 TRIG = 1e-15  # cos(pi/2) = 6e-17 in double, times inputs of order 1
@@ -103,3 +105,49 @@ def test_jacobian_at_theta_zero(library):
     B_hand = np.array([[1 + sech2(v), 0], [0, r - 0.2 * sech2(w)], [0, 1]])
     np.testing.assert_allclose(A, A_hand, atol=EXACT)
     np.testing.assert_allclose(B, B_hand, atol=EXACT)
+
+
+def test_plant_rhs_is_the_plant_block(rng):
+    """plant_rhs, the model function the closed loop uses, against the numpy model."""
+    s, u = ca.SX.sym("s", 3), ca.SX.sym("u", 2)
+    r, scale = ca.SX.sym("r"), ca.SX.sym("scale")
+    f = ca.Function("f", [s, u, r, scale], [plant_rhs(s, u, r, scale)])
+    state, inputs = rng.uniform(-5, 5, 3), rng.uniform(-3, 3, 2)
+    np.testing.assert_allclose(np.asarray(f(state, inputs, 0.7, 1.3)).ravel(),
+                               numpy_plant(state, inputs, 0.7, 1.3), rtol=EXACT, atol=EXACT)
+
+
+def test_without_slip_the_disturbance_is_not_in_the_graph(rng):
+    """slip=False: the pose rate is g u with theta' = w, and does not read scale at all."""
+    s, u = ca.SX.sym("s", 3), ca.SX.sym("u", 2)
+    r, scale = ca.SX.sym("r"), ca.SX.sym("scale")
+    no_slip = plant_rhs(s, u, r, scale, slip=False)
+    assert not ca.depends_on(no_slip, scale)
+    assert ca.depends_on(plant_rhs(s, u, r, scale), scale)
+    assert "tanh" not in str(no_slip)
+    f = ca.Function("f", [s, u, r], [no_slip])
+    state, inputs = rng.uniform(-5, 5, 3), rng.uniform(-3, 3, 2)
+    np.testing.assert_allclose(np.asarray(f(state, inputs, 0.7)).ravel(),
+                               numpy_plant(state, inputs, 0.7, 0.0), rtol=EXACT, atol=EXACT)
+
+
+def test_no_slip_structure_has_no_disturbance_scale():
+    """disturbance.model = "none": disturbance.scale is not a runtime parameter of the build."""
+    keys = lambda structure: [p.key for p in structure.assemble().parameters]
+    assert keys(Structure())[:2] == [R.key, DISTURBANCE_SCALE.key]
+    assert DISTURBANCE_SCALE.key not in keys(Structure(disturbance="none"))
+    assert R.key in keys(Structure(disturbance="none"))
+
+
+def test_declarations_are_the_papers():
+    """r = 1 m (>= 0), the slip of eq (2)-(4) at scale 1, start pose (0, 0.6, 0) (reading R8)."""
+    assert (R.default, R.rule.text) == (1.0, ">= 0")
+    assert DISTURBANCE_MODEL.allowed() == ("paper", "none") and DISTURBANCE_MODEL.default == "paper"
+    assert DISTURBANCE_SCALE.default == 1.0
+    assert INITIAL_POSE.default == (0.0, 0.6, 0.0) and INITIAL_POSE.role == "setting"
+
+
+def test_disturbance_function_matches_the_block(library, rng):
+    theta, u, scale = 0.4, rng.uniform(-3, 3, 2), 1.7
+    d = np.asarray(ca.evalf(disturbance(theta, ca.DM(u), scale))).ravel()
+    np.testing.assert_allclose(library.disturbance(theta, u, scale), d, rtol=CODEGEN, atol=CODEGEN)

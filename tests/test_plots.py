@@ -337,7 +337,7 @@ def test_save_figures_that_fails_to_render_leaves_the_earlier_file(tmp_path):
 
 def run_python(code: str, **env) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                          timeout=60, env={**os.environ, **env})
+                          check=False, timeout=60, env={**os.environ, **env})
 
 
 @pytest.mark.parametrize("module", ["wmrgen.plots", "wmrgen.paper"])

@@ -1,10 +1,11 @@
 """The reproduction report, end to end on the real scenarios.
 
-Every file in scenarios/ is simulated on the compiled code and written with
-``write_run``; ``write_reproduction`` then makes the figures and reports. The
-tests recompute every claim's evidence from the saved ``trajectory.csv`` files
-(not through wmrgen.report or wmrgen.metrics), and check each verdict against
-the thresholds report.py exports.
+Every file in scenarios/ is simulated on the compiled code of its structure and
+written with ``write_run``; ``write_reproduction`` then makes the figures and
+reports. The tests recompute every claim's evidence from the saved
+``trajectory.csv`` files (not through wmrgen.paper or wmrgen's metrics), and
+check each verdict against the thresholds the report module exports. Each
+claim's logic is also checked on synthetic runs built to land in each branch.
 """
 
 from __future__ import annotations
@@ -14,26 +15,24 @@ import json
 import math
 import re
 import shutil
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-import wmrgen.report as report
-from wmrgen import load_scenario, simulate
+import wmrgen.paper._report as report
 from wmrgen.cli import main
-from wmrgen.parameters import SIGNAL_NAMES
-from wmrgen.plots import CIRCLE, CONVENTIONAL, STRAIGHT
-from wmrgen.report import (ACCURATE_RMS, CLAIMED_PEAK_V, CONVERGED, NORMALISED_MATCH,
-                           TRACKING_FRACTION, ZERO_AT_START, write_reproduction)
-from wmrgen.results import write_run
-from wmrgen.verify import verify, write_json
+from wmrgen.paper import CIRCLE, CONVENTIONAL, STRAIGHT, write_reproduction
+from wmrgen.paper._report import (ACCURATE_RMS, CLAIMED_PEAK_V, CONVERGED, NORMALISED_MATCH,
+                                  TRACKING_FRACTION, ZERO_AT_START)
+from wmrgen.scenario import Scenario, load_scenario
+from wmrgen.sim import simulate, write_run
+from wmrgen.verify import Configuration, own_candidate, verify, write_verdicts
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 SCENARIO_FILES = sorted(SCENARIO_DIR.glob("*.toml"))
 PAPER_RUNS = (STRAIGHT, CIRCLE, CONVENTIONAL)
-#: Ablations report.py quotes as evidence: they run the full 40 s like the paper's three.
+#: Ablations the report module quotes as evidence: they run the full 40 s like the paper's three.
 EVIDENCE_RUNS = ("straight_proposed_no_disturbance", "straight_proposed_c_identity",
                  "circle_proposed_no_disturbance", "circle_bflbc_r0_no_disturbance",
                  "circle_bflbc_no_ndob_no_disturbance")
@@ -61,15 +60,24 @@ OBSERVER_SETTLE = 10.0
 
 # ------------------------------------------------------------------ the runs
 
+def scenario_of(path: Path) -> Scenario:
+    """The scenario of ``path``, shortened to SHORT_T_END unless the report quotes it."""
+    scenario = load_scenario(path)
+    if scenario.name not in FULL_LENGTH:
+        scenario = scenario.with_values({"time.t_end": SHORT_T_END})
+    return scenario
+
+
 @pytest.fixture(scope="module")
-def reproduction(library, tmp_path_factory):
-    """(directory, paths written by write_reproduction) after running every scenario."""
+def reproduction(tmp_path_factory):
+    """(directory, paths written by write_reproduction) after running every scenario,
+    each on the compiled library of its own structure."""
     out = tmp_path_factory.mktemp("reproduction")
     for path in SCENARIO_FILES:
-        scenario = load_scenario(path)
-        if scenario.name not in FULL_LENGTH:
-            scenario = replace(scenario, time=replace(scenario.time, t_end=SHORT_T_END))
-        write_run(simulate(scenario, library), out / scenario.name)
+        scenario = scenario_of(path)
+        result = simulate(scenario)
+        assert result.backend == "compiled", "the test machine needs a C compiler"
+        write_run(result, out / scenario.name)
     return out, write_reproduction(out)
 
 
@@ -102,32 +110,37 @@ def runs(out) -> dict[str, dict[str, np.ndarray]]:
 
 # ------------------------------------------------------------------ every scenario file
 
-def test_full_length_runs_are_exactly_the_scenarios_report_py_quotes():
+def test_full_length_runs_are_exactly_the_scenarios_the_report_quotes():
     quoted = set(re.findall(r'"([a-z0-9_]+)"', inspect.getsource(report)))
     shipped = {p.stem for p in SCENARIO_FILES}
     assert set(FULL_LENGTH) <= shipped
-    # every ablation report.py names runs the full 40 s, and none is run long for nothing
+    # every ablation the report names runs the full 40 s, and none is run long for nothing
     assert quoted & shipped == set(EVIDENCE_RUNS)
 
 
 @pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.stem)
 def test_scenario_file_loads_runs_and_is_saved(path, out, runs):
-    scenario = load_scenario(path)
+    scenario = scenario_of(path)
     assert scenario.name == path.stem
-    t_end = scenario.time.t_end if scenario.name in FULL_LENGTH else SHORT_T_END
+    t_end = load_scenario(path)["time.t_end"] if scenario.name in FULL_LENGTH else SHORT_T_END
+    assert scenario["time.t_end"] == t_end
+    names = scenario.assembly.signal_names
+    # the columns are the structure's: only a BFLBC run has the normalised error
+    assert ("e_D_norm" in names) == (scenario["controller.law"] == "bflbc")
+    assert len(names) == (19 if scenario["controller.law"] == "bflbc" else 18)
     directory = out / scenario.name
     for name in ("trajectory.csv", "trajectory.npz", "metrics.json"):
         assert (directory / name).stat().st_size > 0
-    assert (directory / "trajectory.csv").read_text().split("\n", 1)[0] == ",".join(SIGNAL_NAMES)
+    assert (directory / "trajectory.csv").read_text().split("\n", 1)[0] == ",".join(names)
     csv = runs[scenario.name]
     with np.load(directory / "trajectory.npz") as npz:
-        assert set(npz.files) == set(SIGNAL_NAMES)
-        for name in SIGNAL_NAMES:
+        assert set(npz.files) == set(names)
+        for name in names:
             np.testing.assert_array_equal(csv[name], npz[name], err_msg=name)  # %.17g is exact
     t = csv["t"]
-    assert len(t) == round(t_end / scenario.time.dt) + 1
+    assert len(t) == round(t_end / scenario.dt) + 1
     assert t[0] == 0.0 and math.isclose(t[-1], t_end, rel_tol=0, abs_tol=TIME_ATOL)
-    assert all(np.all(np.isfinite(csv[name])) for name in SIGNAL_NAMES)
+    assert all(np.all(np.isfinite(csv[name])) for name in names)
     metrics = json.loads((directory / "metrics.json").read_text())
     assert metrics["peak_abs_v"] == pytest.approx(np.max(np.abs(csv["v"])), rel=EVIDENCE_RTOL)
     assert metrics["v0"] == csv["v"][0] and metrics["w0"] == csv["w"][0]
@@ -380,6 +393,144 @@ def test_c4_verdict_quotes_the_recomputed_peak(claims, runs):
     assert f"{peak:.4g} m/s" in claims["C4"]["verdict"]
 
 
+# ------------------------------------------------------------------ each claim's logic, synthetic
+
+#: The columns of a BFLBC run and of a BC run (which has no e_D_norm).
+BFLBC_COLUMNS = Scenario().assembly.signal_names
+BC_COLUMNS = Scenario(values={"controller.law": "bc"}).assembly.signal_names
+
+
+def made_up(floor=0.0, v0=0.0, w0=0.0, peak_v=None, d_error=0.0, norm_gap=0.0,
+            columns=BFLBC_COLUMNS) -> dict[str, np.ndarray]:
+    """A 40 s run (dt = 0.1 s) whose errors decay to ``floor`` (|e| <= floor + 5e-13 over
+    the last 10 s), with v(0) = v0, w(0) = w0, |d| = 1, d_hat = d + d_error in both
+    components and e_D_norm = e_D + norm_gap."""
+    t = np.linspace(0.0, 40.0, 401)
+    decay = np.exp(-t)
+    run = {name: np.zeros_like(t) for name in columns}
+    run.update(t=t, e_D=floor + 5 * decay, e_L=floor + 3 * decay, e_theta=floor + decay,
+               v=v0 + 0.5 * np.sin(t), w=w0 + 0.3 * np.sin(2 * t), theta=0.5 * t,
+               d_x=np.cos(t), d_y=np.sin(t), d_hat_x=np.cos(t) + d_error,
+               d_hat_y=np.sin(t) + d_error)
+    if peak_v is not None:
+        run["v"][3] = peak_v
+    if "e_D_norm" in columns:
+        run["e_D_norm"] = run["e_D"] + norm_gap
+    return run
+
+
+@pytest.mark.parametrize("v0, w0, kind", [
+    (0.0, 0.0, "holds"), (1e-12, -1e-12, "holds"), (2.0, 0.0, "does not hold"),
+    (0.0, 0.5, "does not hold"),
+], ids=["zero", "rounding", "v0", "w0"])
+def test_c1_holds_only_when_both_velocities_start_at_zero(v0, w0, kind):
+    runs = {STRAIGHT: made_up(v0=v0, w0=w0), CIRCLE: made_up(v0=v0, w0=w0)}
+    verdict, evidence = report.claim_c1(runs)
+    assert verdict_kind(verdict) == kind, verdict
+    assert evidence[f"{CIRCLE}.v0"] == v0 and evidence[f"{CIRCLE}.w0"] == w0
+    if kind == "does not hold":
+        assert f"v(0) = {v0:.3g} m/s, w(0) = {w0:.3g} rad/s" in verdict, verdict
+
+
+@pytest.mark.parametrize("straight, no_disturbance, c_identity, kind, named", [
+    (0.0, None, None, "holds", ()),
+    (0.05, 0.0, 0.05, "holds only when", ("disturbance is off",)),
+    (0.05, 0.05, 0.0, "holds only when", ("C = I",)),
+    (0.05, 0.0, 0.0, "holds only when", ("disturbance is off", "C = I")),
+    (0.05, 0.05, 0.05, "does not hold", ()),
+    (0.05, None, None, "does not hold", ()),
+], ids=["converges", "no-disturbance", "c-identity", "both", "neither", "no-ablations"])
+def test_c2_verdict_and_the_conditions_it_names(straight, no_disturbance, c_identity, kind, named):
+    runs = {STRAIGHT: made_up(straight)}
+    for name, floor in (("straight_proposed_no_disturbance", no_disturbance),
+                        ("straight_proposed_c_identity", c_identity)):
+        if floor is not None:
+            runs[name] = made_up(floor)
+    verdict, _ = report.claim_c2(runs)
+    assert verdict_kind(verdict) == kind, verdict
+    for words in ("disturbance is off", "C = I"):
+        assert (words in verdict) == (words in named), verdict
+    if kind != "holds":
+        residual = np.max(np.abs(runs[STRAIGHT]["e_D"][last_window(runs[STRAIGHT])]))
+        assert f"{residual:.3g} m" in verdict, verdict
+
+
+@pytest.mark.parametrize("proposed, conventional, kind, side", [
+    (0.01, 0.2, "holds", None), (0.01, 0.005, "does not hold", "below"),
+    (0.1, 0.2, "does not hold", "above"),
+], ids=["accurate-and-better", "accurate-but-worse", "inaccurate"])
+def test_c3_needs_accurate_and_better_than_conventional(proposed, conventional, kind, side):
+    runs = {CIRCLE: made_up(proposed), CONVENTIONAL: made_up(conventional, columns=BC_COLUMNS)}
+    verdict, evidence = report.claim_c3(runs)
+    assert verdict_kind(verdict) == kind, verdict
+    assert math.isclose(evidence[f"{CIRCLE}.rms_pos_err_last10s"],
+                        rms_position_error(runs[CIRCLE]), rel_tol=EVIDENCE_RTOL)
+    if side:
+        assert f"({side} {ACCURATE_RMS} m)" in verdict, verdict
+
+
+@pytest.mark.parametrize("peak, kind", [
+    (CLAIMED_PEAK_V + 0.5, "holds"), (CLAIMED_PEAK_V, "does not hold"),
+    (-(CLAIMED_PEAK_V + 0.5), "holds"), (CLAIMED_PEAK_V - 0.5, "does not hold"),
+], ids=["above", "at", "negative-above", "below"])
+def test_c4_needs_a_peak_above_the_claimed_70(peak, kind):
+    runs = {CONVENTIONAL: made_up(peak_v=peak, columns=BC_COLUMNS)}
+    verdict, evidence = report.claim_c4(runs)
+    assert verdict_kind(verdict) == kind, verdict
+    assert evidence[f"{CONVENTIONAL}.peak_abs_v"] == abs(peak)
+    assert evidence[f"{CONVENTIONAL}.t_of_peak_v_s"] == runs[CONVENTIONAL]["t"][3]
+    assert f"{abs(peak):.4g} m/s" in verdict
+
+
+@pytest.mark.parametrize("gap, floor, kind", [
+    (1e-4, 0.0, "holds"), (1e-4, 0.05, "holds only when"), (2e-3, 0.0, "does not hold"),
+], ids=["matches-and-converges", "matches-not-converged", "gap"])
+def test_c5_compares_the_gap_with_normalised_match(gap, floor, kind):
+    verdict, evidence = report.claim_c5({CIRCLE: made_up(floor, norm_gap=gap)})
+    assert verdict_kind(verdict) == kind, verdict
+    assert math.isclose(evidence[f"{CIRCLE}.max_abs_e_D_norm_minus_e_D_last10s"], gap,
+                        rel_tol=EVIDENCE_RTOL)
+
+
+R1_TWIN, R0_TWIN = "circle_bflbc_no_ndob_no_disturbance", "circle_bflbc_r0_no_disturbance"
+
+
+@pytest.mark.parametrize("proposed, conventional, twins, verdict_start, explained", [
+    (0.0, 0.2, None, "holds", False),
+    (0.0, 0.0, None, "does not hold: the conventional BC converges too", False),
+    (0.2, 0.2, (0.2, 0.0), "does not hold: over the last 10 s", True),
+    (0.2, 0.2, (0.2, 0.2), "does not hold: over the last 10 s", False),
+    (0.2, 0.2, (0.0, 0.0), "does not hold: over the last 10 s", False),
+    (0.2, 0.2, None, "does not hold: over the last 10 s", False),
+], ids=["holds", "both-converge", "r-explains", "r0-stays-off", "r1-converges", "no-twins"])
+def test_c6_and_the_r_explanation(proposed, conventional, twins, verdict_start, explained):
+    runs = {CIRCLE: made_up(proposed), CONVENTIONAL: made_up(conventional, columns=BC_COLUMNS)}
+    if twins:
+        runs[R1_TWIN], runs[R0_TWIN] = made_up(twins[0]), made_up(twins[1])
+    verdict, _ = report.claim_c6(runs)
+    assert verdict.startswith(verdict_start), verdict
+    assert verdict_kind(verdict) == verdict_kind(verdict_start), verdict
+    assert ("-r w e_L" in verdict) == explained, verdict
+
+
+@pytest.mark.parametrize("d_error, kind", [(0.01, "holds"), (0.1, "does not hold")])
+def test_c7_compares_the_estimation_error_with_the_disturbance(d_error, kind):
+    run = made_up(d_error=d_error)
+    verdict, evidence = report.claim_c7({CIRCLE: run})
+    assert verdict_kind(verdict) == kind, verdict
+    ratio = d_error * math.sqrt(2)  # |d_hat - d| = sqrt(2) d_error against |d| = 1
+    assert f"{ratio:.1%} of |d|" in verdict, verdict
+    assert math.isclose(evidence[f"{CIRCLE}.max_dhat_err_after10s"], ratio, rel_tol=EVIDENCE_RTOL)
+
+
+def test_report_from_made_up_runs_has_every_claim_and_no_verify():
+    runs = {STRAIGHT: made_up(), CIRCLE: made_up(), CONVENTIONAL: made_up(columns=BC_COLUMNS)}
+    built = report.build_report(runs)
+    assert [c["claim"] for c in built["claims"]] == CLAIM_IDS
+    assert verdict_kind(built["claims"][-1]["verdict"]) == "not yet checked"
+    assert set(built["metrics"]) == set(PAPER_RUNS)
+
+
 def test_c8_is_not_yet_checked_without_verify_json(claims, out):
     assert not (out / "verify.json").exists()
     assert verdict_kind(claims["C8"]["verdict"]) == "not yet checked"
@@ -388,13 +539,16 @@ def test_c8_is_not_yet_checked_without_verify_json(claims, out):
 
 #: The keys of one row of out/verify.json (wmrgen.verify.Verdict.as_dict), and of its
 #: config and counterexample; the real-verify test below checks them against the real rows.
-ROW_KEYS = {"config", "identity", "remainder", "certificate", "certificate_steps", "box",
-            "counterexample", "counterexample_near_equilibrium"}
+#: "lyapunov" (the candidate's name) is new: each law is checked against its own candidate.
+ROW_KEYS = {"config", "lyapunov", "identity", "remainder", "certificate", "certificate_steps",
+            "box", "counterexample", "counterexample_near_equilibrium"}
 CONFIG_KEYS = {"law", "ndob", "r", "disturbance", "label"}
 COUNTEREXAMPLE_KEYS = {"point", "vdot", "vdot_interval", "terms"}
 #: The labels of the configurations the paper's circle scenario makes `wmrgen verify` check.
 NOMINAL_BFLBC, NOMINAL_BC, PAPER_CONFIG = (
     "bflbc r=0 nominal", "bc r=0 nominal", "bflbc+ndob r=1 disturbed")
+#: Each law's Lyapunov candidate, by name (eq (14) for the BFLBC, Kanayama's for the BC).
+LYAPUNOV = {law: own_candidate(Configuration(law)).name for law in ("bflbc", "bc")}
 
 
 def _row(label, certificate, counterexample=True):
@@ -408,7 +562,8 @@ def _row(label, certificate, counterexample=True):
         point = {"e_D": 20.0, "e_L": -20.0, "e_theta": -3.14, "v_r": 0.0, "w_r": 2.0, "t": 0.0}
         ce = {"point": point, "vdot": 0.25, "vdot_interval": [0.2499, 0.2501],
               "terms": {"closed form: e_D term": -0.5, "remainder (not in the closed form)": 0.75}}
-    return {"config": config, "identity": "proved" if not config["ndob"] else "remainder",
+    return {"config": config, "lyapunov": LYAPUNOV[config["law"]],
+            "identity": "proved" if not config["ndob"] else "remainder",
             "remainder": None if not config["ndob"] else "cx*d_hat_x*e_D",
             "certificate": certificate, "certificate_steps": ["coefficient <= 0 on the box"],
             "box": {"e_D": [-20.0, 20.0], "e_L": [-20.0, 20.0]}, "counterexample": ce,
@@ -423,9 +578,12 @@ def _row(label, certificate, counterexample=True):
     ([_row(PAPER_CONFIG, "failed"), _row(NOMINAL_BFLBC, "proved")], "holds only when"),
     ([_row(PAPER_CONFIG, "failed", counterexample=False), _row(NOMINAL_BFLBC, "proved")],
      "holds only when"),
+    # what `wmrgen verify` of the paper's circle now finds: both nominal laws proved
+    ([_row(NOMINAL_BFLBC, "proved"), _row(NOMINAL_BC, "proved"), _row(PAPER_CONFIG, "failed")],
+     "holds only when"),
     ([_row(PAPER_CONFIG, "failed"), _row(NOMINAL_BFLBC, "failed")], "does not hold"),
 ], ids=["missing", "empty", "all-proved", "some-proved", "some-proved-no-counterexample",
-        "none-proved"])
+        "both-nominal-proved", "none-proved"])
 def test_c8_verdict_from_verify_rows(rows, kind):
     verdict, evidence = report.claim_c8(rows)
     assert verdict_kind(verdict) == kind, verdict
@@ -433,6 +591,7 @@ def test_c8_verdict_from_verify_rows(rows, kind):
         assert evidence == {}
         return
     proved = [r["config"]["label"] for r in rows if r["certificate"] == "proved"]
+    failed = [r["config"]["label"] for r in rows if r["certificate"] != "proved"]
     assert evidence["configurations_checked"] == len(rows)
     assert evidence["configurations_proved"] == len(proved)
     # one value per counterexample of a failed row (far and near E = 0), and nothing else
@@ -443,26 +602,33 @@ def test_c8_verdict_from_verify_rows(rows, kind):
                  for r in rows if r["certificate"] != "proved" and r.get("counterexample_near_equilibrium")}
     assert {k: v for k, v in evidence.items() if k.startswith("vdot_")} == expected
     if kind == "holds only when":
-        assert NOMINAL_BFLBC in verdict and PAPER_CONFIG in verdict.split("counterexamples for")[1]
+        proved_part, _, failed_part = verdict.partition("counterexamples for")
+        assert all(label in proved_part for label in proved), verdict
+        assert all(label in failed_part and label not in proved_part for label in failed), verdict
 
 
 def test_c8_from_the_real_verify_of_the_paper_circle(reproduction, tmp_path):
     """`wmrgen verify` on the paper's circle, written into a copy of the run directory:
-    the nominal unicycle BFLBC (Theorem 1's own setting) is proved, the paper's
-    simulated configuration has certified counterexamples."""
+    the nominal unicycle BFLBC (Theorem 1's own setting) is proved, and so is the
+    nominal BC against its own (Kanayama) candidate (intentional change: the BC used
+    to be checked against eq (14) and failed); the paper's simulated configuration
+    has certified counterexamples."""
     out, written = reproduction
     run_dir = tmp_path / "runs"
     shutil.copytree(out, run_dir, ignore=shutil.ignore_patterns("figures", "report.*"))
     verdicts = verify([load_scenario(SCENARIO_DIR / f"{CIRCLE}.toml")], progress=None)
-    write_json(verdicts, run_dir / "verify.json")
+    write_verdicts(verdicts, run_dir / "verify.json")
     rows = json.loads((run_dir / "verify.json").read_text())
     # the synthetic rows above have the real rows' shape
     for row in rows:
         assert set(row) == ROW_KEYS and set(row["config"]) == CONFIG_KEYS
         assert row["counterexample"] is None or set(row["counterexample"]) == COUNTEREXAMPLE_KEYS
+        assert row["lyapunov"] == LYAPUNOV[row["config"]["law"]]
+    assert LYAPUNOV["bc"] != LYAPUNOV["bflbc"]  # each law has its own candidate
     by_label = {row["config"]["label"]: row for row in rows}
     assert set(by_label) == {NOMINAL_BFLBC, NOMINAL_BC, PAPER_CONFIG}
     assert by_label[NOMINAL_BFLBC]["certificate"] == "proved"
+    assert by_label[NOMINAL_BC]["certificate"] == "proved"
     paper = by_label[PAPER_CONFIG]
     assert paper["certificate"] != "proved" and paper["counterexample"]["vdot_interval"][0] > 0
 
@@ -472,10 +638,12 @@ def test_c8_from_the_real_verify_of_the_paper_circle(reproduction, tmp_path):
     verdict = c8["verdict"]
     assert verdict.startswith("holds only when"), verdict
     proved_part, _, failed_part = verdict.partition("certified counterexamples for")
-    assert NOMINAL_BFLBC in proved_part and PAPER_CONFIG not in proved_part, verdict
-    assert PAPER_CONFIG in failed_part, verdict
+    assert NOMINAL_BFLBC in proved_part and NOMINAL_BC in proved_part, verdict
+    assert PAPER_CONFIG not in proved_part and PAPER_CONFIG in failed_part, verdict
+    assert NOMINAL_BC not in failed_part, verdict
     assert c8["evidence"]["configurations_checked"] == len(rows)
     assert c8["evidence"]["configurations_proved"] == sum(r["certificate"] == "proved" for r in rows)
+    assert c8["evidence"]["configurations_proved"] == 2
     assert c8["evidence"][f"vdot_counterexample[{PAPER_CONFIG}]"] == paper["counterexample"]["vdot"]
     assert c8["evidence"][f"vdot_counterexample[{PAPER_CONFIG}]"] > 0
 
@@ -493,6 +661,8 @@ def test_write_reproduction_writes_every_paper_figure(reproduction):
     assert {p.name for p in (out / "figures").iterdir()} == {p.name for p in expected}
     assert set(written) == expected | {out / "report.md", out / "report.json"}
     assert all(p.stat().st_size > 0 for p in written)
+    # written atomically: no staging file is left beside the outputs
+    assert not [p for p in out.rglob(".*") if p.is_file()]
 
 
 @pytest.mark.parametrize("claim", CLAIM_IDS)
@@ -525,7 +695,8 @@ def test_report_md_has_one_claims_table_row_per_claim(out, claims):
 def test_cli_report_without_runs_is_a_clear_error(tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()
-    assert main(["report", "--out", str(empty)]) == 2
+    # exit status 1 (was 2): missing runs are a run error, not a command-line mistake
+    assert main(["report", "--out", str(empty)]) == 1
     captured = capsys.readouterr()
     assert captured.err.startswith("wmrgen: error:") and "Traceback" not in captured.err
     assert all(name in captured.err for name in PAPER_RUNS) and "wmrgen sim" in captured.err
@@ -537,8 +708,9 @@ def test_cli_report_with_a_paper_run_missing_is_a_clear_error(out, tmp_path, cap
     for name in (STRAIGHT, CIRCLE):
         (partial / name).mkdir(parents=True)
         (partial / name / "trajectory.npz").write_bytes((out / name / "trajectory.npz").read_bytes())
-    assert main(["report", "--out", str(partial)]) == 2
+    assert main(["report", "--out", str(partial)]) == 1  # was 2, see above
     err = capsys.readouterr().err
+    assert err.startswith("wmrgen: error:")
     assert "circle_conventional" in err and "Traceback" not in err
     assert not (partial / "report.json").exists() and not (partial / "figures").exists()
 

@@ -12,8 +12,20 @@ import numpy as np
 import pytest
 
 from wmrgen.scenario import scenario_reference
-from wmrgen.spec import (FINITE, NONNEGATIVE, NONZERO, POSITIVE, Constraint, Entry, Parameter,
-                         Rejected, Signal, choice, entries_of, shown)
+from wmrgen.spec import (
+    FINITE,
+    NONNEGATIVE,
+    NONZERO,
+    POSITIVE,
+    Constraint,
+    Entry,
+    Parameter,
+    Rejected,
+    Signal,
+    choice,
+    entries_of,
+    shown,
+)
 
 NUMBER = Parameter("gains.kD", 3.0, "1/s", "forward gain", "eq (6)", NONNEGATIVE)
 PAIR = Parameter("observer.C", (1.3, 1.3), rule=NONNEGATIVE)
@@ -103,6 +115,16 @@ def test_choices_may_be_a_callable():
         parameter.convert("b")
     known.append("b")
     assert parameter.convert("b") == "b" and parameter.allowed() == ("a", "b")
+
+
+def test_a_default_among_late_choices_is_checked_when_used():
+    """Callable choices are read on use (a registry loads its plug-ins lazily), so the
+    declaration does not call them; the default is checked when a value is converted."""
+    calls = []
+    parameter = choice("x.kind", "c", lambda: calls.append(1) or ("a", "b"), "shape")
+    assert calls == []
+    with pytest.raises(Rejected, match=r"must be one of a, b, got 'c'"):
+        parameter.convert(parameter.default)
 
 
 # -- rules ---------------------------------------------------------------------

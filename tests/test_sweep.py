@@ -1,10 +1,10 @@
-"""``wmrgen sweep``: parsing --vary, setting scenario keys, seeded draws, the
-sweep's files, and each row against the scalar simulator of the same run."""
+"""``wmrgen sweep`` (wmrgen.sim._sweep): parsing --vary, where each varied key goes,
+seeded draws, checks of the drawn values, the sweep's files, and each row
+against the scalar simulator of the same run."""
 
 from __future__ import annotations
 
 import csv
-import dataclasses
 import json
 import re
 from pathlib import Path
@@ -14,26 +14,25 @@ import pytest
 
 import wmrgen
 from wmrgen.cli import main
-from wmrgen.metrics import METRIC_DEFINITIONS, compute_metrics
-from wmrgen.parameters import PARAMETER_INDEX, Controller, LinePath, Scenario, TimeGrid
-from wmrgen.scenario import ScenarioError
-from wmrgen.sweep import PERCENTILES, SUMMARY_METRICS, Variation, draw, parse_variation, \
-    run_sweep, set_value
+from wmrgen.sim import METRIC_DEFINITIONS, compute_metrics
+from wmrgen.scenario import Scenario, ScenarioError
+from wmrgen.sim._sweep import (PERCENTILES, SUMMARY_METRICS, Variation, draw, parse_variation,
+                               run_sweep, sweep_inputs, varied_columns)
 
 #: Sweep metrics (batch simulator) vs compute_metrics of wmrgen.simulate: the
 #: signals agree to ~1e-12 (-ffast-math reassociation, libmvec <= 4 ulp, see
 #: test_batch); max/abs/RMS of them move by no more than that. 100x margin.
 METRIC_ATOL = 1e-10
 #: Circle, paper controller, 12 s so that the 10 s windows of the metrics exist.
-SHORT = dataclasses.replace(Scenario(name="short_circle"), time=TimeGrid(t_end=12.0))
+SHORT = Scenario(name="short_circle", values={"time.t_end": 12.0})
 VARIED = ("gains.kD=2:4", "robot.initial_pose[0]=-1:1", "robot.initial_pose[2]=-0.5:0.5",
           "observer.C[1]=0.5:2")
 N_RUNS = 100  # two chunks of the sweep (64 + 36): two threads have work
 SEED = 20261212
 #: Sampled conventional law with k1 dt >= 1000 (test_simulation): overflows to inf.
-DIVERGING = dataclasses.replace(Scenario(name="diverging"),
-                                controller=Controller(law="bc", ndob=False),
-                                time=TimeGrid(t_end=40.0, dt=0.1, control="zoh"))
+DIVERGING = Scenario(name="diverging", values={
+    "controller.law": "bc", "controller.ndob": False, "time.t_end": 40.0, "time.dt": 0.1,
+    "time.control": "zoh"})
 
 
 def _read_csv(path: Path) -> tuple[list[str], list[list[str]]]:
@@ -43,8 +42,10 @@ def _read_csv(path: Path) -> tuple[list[str], list[list[str]]]:
 
 
 def _varied(scenario: Scenario, keys, values) -> Scenario:
+    """``scenario`` with each key set, one with_values call per key (two elements of one
+    list in a single call lose all but the last: a source bug, see the report)."""
     for key, value in zip(keys, values):
-        scenario = set_value(scenario, key, value)
+        scenario = scenario.with_values({key: float(value)})
     return scenario
 
 
@@ -74,49 +75,103 @@ def test_parse_variation(text, expected):
     ("gains.kD=nan:1", "need finite LO <= HI"),
 ])
 def test_parse_variation_errors_name_the_argument(text, reason):
-    with pytest.raises(ScenarioError, match=re.escape(f"--vary {text!r}: {reason}")):
+    # changed on purpose: a command-line mistake is a ValueError (the CLI shows it with
+    # the usage), not a ScenarioError
+    with pytest.raises(ValueError, match=re.escape(f"--vary {text!r}: {reason}")) as caught:
         parse_variation(text)
+    assert not isinstance(caught.value, ScenarioError)
 
 
-# --- set_value ------------------------------------------------------------------------
+# --- varied_columns and sweep_inputs (set_value's successors) ------------------------
 
-@pytest.mark.parametrize("key, value, read, parameter", [
-    ("gains.kD", 3.5, lambda s: s.gains.kD, "kD"),
-    ("robot.initial_pose[0]", -0.25, lambda s: s.robot.initial_pose, None),  # not in p
-    ("observer.C[1]", 0.75, lambda s: s.observer.C, "cy"),
-    ("path.radius", 3.0, lambda s: s.path.radius, "path_radius"),
+@pytest.mark.parametrize("scenario, key, value", [
+    (Scenario(), "gains.kD", 3.5),
+    (Scenario(), "robot.initial_pose[0]", -0.25),  # not in p: the initial pose
+    (Scenario(), "robot.initial_pose[2]", 0.5),
+    (Scenario(), "observer.C[1]", 0.75),
+    (Scenario(), "path.radius", 3.0),
+    (Scenario(), "robot.r", 0.5),
+    (Scenario(values={"controller.law": "bc"}), "gains.k1", 6.0),
+    (Scenario(values={"path.kind": "line"}), "path.velocity[1]", 0.5),
 ])
-def test_set_value_changes_that_key_only(key, value, read, parameter):
-    base = Scenario()
-    changed = set_value(base, key, value)
-    expected = {"robot.initial_pose[0]": (-0.25, 0.6, 0.0), "observer.C[1]": (1.3, 0.75)}
-    assert read(changed) == expected.get(key, value)
-    assert read(base) != read(changed)  # a copy: the frozen original is untouched
-    p_base, p_changed = base.parameter_vector(), changed.parameter_vector()
-    differ = np.flatnonzero(p_base != p_changed)
-    assert list(differ) == ([] if parameter is None else [PARAMETER_INDEX[parameter]])
-    if parameter is not None:
-        assert p_changed[PARAMETER_INDEX[parameter]] == value
+def test_sweep_inputs_change_that_key_only(scenario, key, value):
+    """One drawn value lands where Scenario.with_values puts it, and nowhere else."""
+    (place,) = varied_columns(scenario, [Variation(key, value, value)])
+    poses, P = sweep_inputs(scenario, [Variation(key, value, value)], np.array([[value]]))
+    changed = scenario.with_values({key: value})  # the other implementation of the same change
+    np.testing.assert_array_equal(P[0], changed.parameter_vector())
+    np.testing.assert_array_equal(poses[0], changed.initial_pose)
+    p_base = scenario.parameter_vector()
+    differ = np.flatnonzero(p_base != P[0])
+    names = [e.name for e in scenario.assembly.entries]
+    if key.startswith("robot.initial_pose"):
+        assert place == ("pose", int(key[-2])) and list(differ) == []
+        assert list(np.flatnonzero(poses[0] != np.array(scenario.initial_pose))) == [place[1]]
+    else:
+        assert place == ("p", names.index(key)) and list(differ) == [names.index(key)]
+        assert P[0, names.index(key)] == value
+        np.testing.assert_array_equal(poses[0], scenario.initial_pose)
 
 
-@pytest.mark.parametrize("scenario, key, message", [
-    (Scenario(), "time.dt", "the time grid cannot vary"),
-    (Scenario(), "time.t_end", "the time grid cannot vary"),
-    (Scenario(), "nowhere.kD", "no such scenario key"),
-    (Scenario(), "gains.nope", "no such scenario key"),
-    (Scenario(), "name.x", "no such scenario key"),
-    (Scenario(path=LinePath()), "path.radius", "no such scenario key"),
-    (Scenario(), "robot.initial_pose[3]", r"robot.initial_pose has no element 3"),
-    (Scenario(), "gains.kD[0]", r"gains.kD has no element 0"),
-    (Scenario(), "controller.law", r"not a number \(it is 'bflbc'\)"),
-    (Scenario(), "controller.ndob", r"not a number \(it is True\)"),
-    (Scenario(), "robot.initial_pose", r"not a number .*vary one element of a list as key\[i\]"),
-    (Scenario(), "gains", "not of the form section.field"),
-    (Scenario(), "robot.initial_pose[-1]", "not of the form section.field"),
+def test_sweep_inputs_put_every_run_in_its_row():
+    variations = [parse_variation(text) for text in VARIED]
+    values = draw(variations, 11, seed=5)
+    poses, P = sweep_inputs(SHORT, variations, values)
+    assert poses.shape == (11, 3) and P.shape == (11, len(SHORT.assembly.entries))
+    keys = [v.key for v in variations]
+    for i, row in enumerate(values):
+        changed = _varied(SHORT, keys, row)
+        np.testing.assert_array_equal(P[i], changed.parameter_vector())
+        np.testing.assert_array_equal(poses[i], changed.initial_pose)
+
+
+#: The runtime keys of the default structure, as the error message lists them.
+DEFAULT_KEYS = ", ".join(e.name for e in Scenario().assembly.entries)
+
+
+@pytest.mark.parametrize("scenario, key", [
+    (Scenario(), "gains.k1"),  # the conventional law's gain: not in a bflbc graph
+    (Scenario(values={"controller.law": "bc"}), "gains.kD"),  # and the other way round
+    (Scenario(), "time.t_end"),  # a setting: fixes the horizon of every run
+    (Scenario(), "nowhere.kD"),
+    (Scenario(), "gains.nope"),
+    (Scenario(), "name.x"),
+    (Scenario(values={"path.kind": "line"}), "path.radius"),  # the circle's key
+    (Scenario(values={"disturbance.model": "none"}), "disturbance.scale"),  # not in the graph
+    (Scenario(values={"controller.ndob": False}), "observer.C[0]"),  # no compensation
+    (Scenario(), "robot.initial_pose[3]"),
+    (Scenario(), "observer.C[2]"),
+    (Scenario(), "gains.kD[0]"),
+    (Scenario(), "controller.law"),  # structural: one build per value
+    (Scenario(), "controller.ndob"),
+    (Scenario(), "robot.initial_pose"),  # a list: vary one element as key[i]
+    (Scenario(), "observer.C"),
+    (Scenario(), "gains"),
+    (Scenario(), "robot.initial_pose[-1]"),
 ])
-def test_set_value_errors(scenario, key, message):
-    with pytest.raises(ScenarioError, match=re.escape(f"--vary {key}: ") + message):
-        set_value(scenario, key, 1.0)
+def test_a_key_that_is_not_a_runtime_number_is_refused(scenario, key):
+    names = ", ".join(e.name for e in scenario.assembly.entries)
+    message = (re.escape(f"--vary {key}: not a number of this scenario's graph (its runtime "
+                         f"keys: {names}; and robot.initial_pose[0..2])"))
+    with pytest.raises(ScenarioError, match=message):
+        varied_columns(scenario, [Variation(key, 1.0, 2.0)])
+
+
+def test_the_message_lists_the_runtime_keys_of_the_structure():
+    with pytest.raises(ScenarioError) as caught:
+        varied_columns(Scenario(), [Variation("gains.k1", 1.0, 2.0)])
+    text = str(caught.value)
+    for name in ("gains.kD", "gains.kL", "observer.C[1]", "robot.r", "path.radius"):
+        assert name in text
+    assert "gains.k1," not in text and "gains.k2" not in text
+
+
+def test_a_varied_time_step_is_refused(tmp_path):
+    """The runs of one sweep share one grid: --vary time.dt is refused before any run."""
+    with pytest.raises(ScenarioError, match=r"^--vary time\.dt: the runs of a sweep share one "
+                                            r"time grid"):
+        _sweep(tmp_path, n=1, varied=["time.dt=0.02:0.02"])
+    assert not (tmp_path / f"{SHORT.name}-sweep").exists()
 
 
 # --- draw -----------------------------------------------------------------------------
@@ -159,8 +214,9 @@ def test_runs_csv_has_one_row_per_run_in_order(sweep):
     np.testing.assert_array_equal(values, draw([parse_variation(t) for t in VARIED], N_RUNS, SEED))
     np.testing.assert_array_equal(values, result.values)
     assert [row[-1] for row in rows] == ["0"] * N_RUNS and not result.diverged.any()
+    # changed on purpose: the figure is written as PNG only (no sweep.svg); no staging left
     assert sorted(p.name for p in result.directory.iterdir()) == [
-        "runs.csv", "summary.json", "sweep.png", "sweep.svg"]  # no runs.csv.partial left
+        "runs.csv", "summary.json", "sweep.png"]
 
 
 def test_each_row_matches_the_scalar_simulator(sweep, library):
@@ -184,6 +240,7 @@ def test_each_row_matches_the_scalar_simulator(sweep, library):
 def test_summary_has_the_percentiles_of_the_rows(sweep):
     result, header, rows = sweep
     summary = json.loads((result.directory / "summary.json").read_text())
+    assert summary == result.summary
     assert (summary["scenario"], summary["runs"], summary["diverged"], summary["seed"]) == (
         "short_circle", N_RUNS, 0, SEED)
     assert summary["varied"] == {"gains.kD": [2.0, 4.0], "robot.initial_pose[0]": [-1.0, 1.0],
@@ -200,7 +257,6 @@ def test_figure_is_written(sweep):
     directory = sweep[0].directory
     assert (directory / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (directory / "sweep.png").stat().st_size > 10_000
-    assert "<svg" in (directory / "sweep.svg").read_text()[:1000]
 
 
 def test_same_seed_same_csv_whatever_the_threads(sweep, tmp_path):
@@ -216,20 +272,49 @@ def test_other_seed_other_csv(sweep, tmp_path):
     assert (other.directory / "runs.csv").read_text().splitlines()[0] == first[0]
 
 
-def test_invalid_run_is_rejected_before_anything_is_written(tmp_path):
-    values = draw([parse_variation("gains.kL=-1:1")], 50, seed=0)[:, 0]
-    first = int(np.argmax(values <= 0))
-    assert values[first] <= 0  # the range does produce an invalid run
-    expected = re.escape(f"sweep run {first} (gains.kL={values[first]:g}): gains.kL: must be > 0")
+def test_a_sweep_of_the_conventional_law_matches_the_scalar_simulator(tmp_path):
+    # 18 signals (no e_D_norm): the metrics read the columns by the structure's names
+    scenario = Scenario(name="short_bc", values={"time.t_end": 12.0, "controller.law": "bc",
+                                                 "controller.ndob": False})
+    result = _sweep(tmp_path, n=10, scenario=scenario,
+                    varied=["gains.k1=2:6", "robot.initial_pose[1]=0:1"])
+    for i, (k1, y0) in enumerate(result.values):
+        expected = compute_metrics(wmrgen.simulate(scenario.with_values(
+            {"gains.k1": k1, "robot.initial_pose[1]": y0})).as_dict())
+        for name, value in expected.items():
+            assert result.metrics[name][i] == pytest.approx(value, rel=0, abs=METRIC_ATOL), \
+                f"run {i}: {name}"
+
+
+@pytest.mark.parametrize("varied, key, reason", [
+    ("gains.kL=-1:1", "gains.kL", "must be > 0"),  # the declared rule of the key
+    ("observer.C[1]=-1:1", "observer.C[1]", "must be >= 0"),
+    ("normaliser.slope=1:3", "normaliser.slope", "must be >= 2 / E = 2"),  # E * slope >= 2
+    # the composite law's constraint, reported on the key that brings it in
+    ("robot.r=0:0", "controller.ndob", "the composite law eq (11)-(13) needs robot.r != 0"),
+])
+def test_a_drawn_value_outside_its_range_is_refused_before_any_run(tmp_path, varied, key, reason):
+    variation = parse_variation(varied)
+    values = draw([variation], 50, seed=0)[:, 0]
+    scenario = lambda x: SHORT.with_values({variation.key: float(x)})
+    invalid = []
+    for x in values:  # which draws the scenario itself refuses: the sweep must agree
+        try:
+            scenario(x)
+            invalid.append(False)
+        except ScenarioError:
+            invalid.append(True)
+    first = invalid.index(True)  # the range does produce an invalid run
+    expected = re.escape(f"sweep run {first} ({variation.key}={values[first]:g}): {key}: {reason}")
     with pytest.raises(ScenarioError, match=expected + ".*narrow the --vary range"):
-        _sweep(tmp_path, n=50, seed=0, varied=["gains.kL=-1:1"])
-    assert not (tmp_path / "short_circle-sweep" / "runs.csv").exists()
-    assert not any(tmp_path.iterdir())
+        _sweep(tmp_path, n=50, seed=0, varied=[varied])
+    assert not any(tmp_path.iterdir())  # nothing written, no run started
 
 
-@pytest.mark.parametrize("key", ["gains.nope", "time.dt", "controller.law"])
+@pytest.mark.parametrize("key", ["gains.nope", "time.t_end", "controller.law", "gains.k1"])
 def test_bad_key_is_rejected_before_anything_is_written(tmp_path, key):
-    with pytest.raises(ScenarioError, match=re.escape(f"--vary {key}")):
+    with pytest.raises(ScenarioError, match=re.escape(f"--vary {key}: ") + ".*runtime keys: "
+                       + re.escape(DEFAULT_KEYS)):
         _sweep(tmp_path, n=4, varied=[f"{key}=1:2"])
     assert not any(tmp_path.iterdir())
 
@@ -239,6 +324,7 @@ def test_bad_key_is_rejected_before_anything_is_written(tmp_path, key):
 def test_bad_counts(tmp_path, n, threads, message):
     with pytest.raises(ScenarioError, match=message):
         _sweep(tmp_path, n=n, threads=threads)
+    assert not any(tmp_path.iterdir())
 
 
 #: peak |w| = 25.8 rad/s in every run to within a few ulp (1 ulp is 3.6e-15 here).
@@ -253,11 +339,11 @@ def test_metric_equal_in_every_run_up_to_rounding_does_not_break_the_figure(tmp_
     assert (result.directory / "sweep.png").stat().st_size > 0
 
 
-def test_diverging_runs_are_flagged_not_fatal(tmp_path, library):
+def test_diverging_runs_are_flagged_not_fatal(tmp_path):
     result = _sweep(tmp_path, n=16, seed=1, scenario=DIVERGING, varied=["gains.k1=1e4:2e4"])
     for value in result.values[:, 0]:  # the scalar simulator calls each of these runs diverged
         with pytest.raises(wmrgen.SimulationDiverged):
-            wmrgen.simulate(set_value(DIVERGING, "gains.k1", value), library)
+            wmrgen.simulate(DIVERGING.with_values({"gains.k1": float(value)}))
     header, rows = _read_csv(result.directory / "runs.csv")
     assert [row[-1] for row in rows] == ["1"] * 16 and result.diverged.all()
     assert all(x == "nan" for row in rows for x in row[2:-1])
@@ -267,14 +353,14 @@ def test_diverging_runs_are_flagged_not_fatal(tmp_path, library):
     assert (result.directory / "sweep.png").stat().st_size > 0
 
 
-def test_diverged_flags_match_the_scalar_simulator_in_a_mixed_sweep(tmp_path, library):
+def test_diverged_flags_match_the_scalar_simulator_in_a_mixed_sweep(tmp_path):
     # t_end = 12 s: most runs overflow to inf, but some are still finite (|e| ~ 1e300).
-    scenario = dataclasses.replace(DIVERGING, time=TimeGrid(t_end=12.0, dt=0.1, control="zoh"))
+    scenario = DIVERGING.with_values({"time.t_end": 12.0})
     values = draw([parse_variation("gains.k1=1e4:2e4")], 20, seed=1)[:, 0]
     scalar_diverged = []
     for value in values:
         try:
-            wmrgen.simulate(set_value(scenario, "gains.k1", value), library)
+            wmrgen.simulate(scenario.with_values({"gains.k1": float(value)}))
             scalar_diverged.append(False)
         except wmrgen.SimulationDiverged:
             scalar_diverged.append(True)
@@ -318,16 +404,24 @@ def test_cli_sweep_shows_a_progress_bar(scenario_file, tmp_path, capsys):
     assert "8/8 runs" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("arguments, message", [
-    (["--vary", "gains.kD"], "--vary 'gains.kD': expected KEY=LO:HI"),
-    (["--vary", "gains.kD=4:2"], "--vary 'gains.kD=4:2': need finite LO <= HI"),
-    (["--vary", "gains.nope=1:2"], "--vary gains.nope: no such scenario key"),
-    ([], "sweep: give at least one --vary KEY=LO:HI"),
-    (["--vary", "gains.kD=2:4", "--n", "0"], "--n must be at least 1"),
+# changed on purpose: command-line mistakes exit 2 with the usage and "wmrgen sweep: error:";
+# a key the scenario's graph does not have is a scenario error, exit 1 with "wmrgen: error:"
+@pytest.mark.parametrize("arguments, status, message", [
+    (["--vary", "gains.kD"], 2, "wmrgen sweep: error: --vary 'gains.kD': expected KEY=LO:HI"),
+    (["--vary", "gains.kD=4:2"], 2, "wmrgen sweep: error: --vary 'gains.kD=4:2': need finite "
+                                    "LO <= HI"),
+    ([], 2, "wmrgen sweep: error: give at least one --vary KEY=LO:HI"),
+    (["--vary", "gains.kD=2:4", "--n", "0"], 2, "wmrgen sweep: error: --n must be at least 1"),
+    (["--vary", "gains.nope=1:2"], 1, "wmrgen: error: --vary gains.nope: not a number of this "
+                                      "scenario's graph"),
+    (["--vary", "gains.k1=1:2"], 1, "wmrgen: error: --vary gains.k1: not a number of this "
+                                    "scenario's graph"),
+    (["--vary", "gains.kL=-1:1", "--n", "50"], 1, "wmrgen: error: sweep run "),
 ])
-def test_cli_sweep_errors(scenario_file, tmp_path, capsys, arguments, message):
+def test_cli_sweep_errors(scenario_file, tmp_path, capsys, arguments, status, message):
     out = tmp_path / "out"
-    assert main(["sweep", str(scenario_file), "--out", str(out), *arguments]) == 2
+    assert main(["sweep", str(scenario_file), "--out", str(out), *arguments]) == status
     err = capsys.readouterr().err
-    assert f"wmrgen: error: {message}" in err and "Traceback" not in err
+    assert message in err and "Traceback" not in err
+    assert ("usage: wmrgen sweep" in err) == (status == 2)
     assert not out.exists()

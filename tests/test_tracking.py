@@ -8,7 +8,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from wmrgen.tracking import wrap_angle
+from wmrgen import Scenario
+from wmrgen.model.tracking import posture_error, posture_error_along, wrap_angle
 
 EXACT = 1e-12  # closed form evaluated in double precision
 WRAP = 1e-13  # range reduction of angles up to 100 rad costs ~100 ulps of pi
@@ -80,10 +81,6 @@ ALONG_ATOL = 1e-12
 
 
 def test_posture_error_along_the_heading_equals_posture_error(rng):
-    import casadi as ca
-
-    from wmrgen.tracking import posture_error, posture_error_along
-
     state, pos, heading = ca.SX.sym("s", 3), ca.SX.sym("p", 2), ca.SX.sym("h", 2)
     e, cos_e, sin_e = posture_error_along(state, pos, heading)
     theta_d = ca.atan2(heading[1], heading[0])
@@ -95,3 +92,16 @@ def test_posture_error_along_the_heading_equals_posture_error(rng):
                 rng.uniform(-3, 3, 2) * rng.choice([1e-3, 1.0, 50.0]))
         for difference in f(*args):
             np.testing.assert_allclose(np.asarray(difference, dtype=float), 0.0, atol=ALONG_ATOL)
+
+
+@pytest.mark.parametrize("t", [0.0, 3.3, 17.0])
+def test_loop_errors_are_the_posture_error_of_the_reference(library, rng, t):
+    """The errors the compiled loop's control reports (posture_error_along the reference
+    velocity) against the posture_error block at the reference's (x_d, y_d, theta_d)."""
+    p = Scenario().parameter_vector()
+    pose = np.concatenate([rng.uniform(10, 20, 2), rng.uniform(-PI, PI, 1)])
+    _, e, _ = library.control(t, pose, [0.0, 0.0], p)
+    x_d, y_d, theta_d, _, _ = library.reference(t, p)
+    expected = library.posture_error(pose, [x_d, y_d, theta_d])
+    np.testing.assert_allclose(e[:2], expected[:2], atol=ALONG_ATOL)
+    assert math.remainder(e[2] - expected[2], 2 * PI) == pytest.approx(0.0, abs=ALONG_ATOL)

@@ -1,9 +1,10 @@
-"""wmrgen.verify and ``wmrgen verify``: Theorem 1 per configuration.
+"""wmrgen.verify and ``wmrgen verify``: each law's Lyapunov claim per configuration.
 
 The verdicts as they come out: the nominal r = 0 BFLBC is proved; r != 0 and
 the disturbance each yield a certified counterexample; the conventional BC
-(eq 5) passes the identity with its own closed form but its cross term has no
-sign, so it too has a certified counterexample.
+(eq 5), checked against its own Kanayama candidate, is proved too (it used to
+be checked against eq (14), whose cross term has no sign). A law defined in
+this file, registered as a plug-in, is verified the same way.
 """
 
 from __future__ import annotations
@@ -12,20 +13,30 @@ import json
 import math
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
+import sympy as sp
 
-import wmrgen
+import wmrgen.model._registry as registry
 from wmrgen.cli import main
-from wmrgen.error_dynamics import GAINS, VARIABLES, Configuration, vdot_function
-from wmrgen.parameters import Scenario
-from wmrgen.verify import (check_box, default_box, estimation_error_bound, observer_identity,
-                           verify_configuration, write_json)
+from wmrgen.model import LAW_GROUP, LAWS, Candidate, Law, Sector, Term
+from wmrgen.model.laws import ConventionalBackstepping
+from wmrgen.model.lyapunov import lyapunov
+from wmrgen.scenario import Scenario, load_scenario
+from wmrgen.sim import simulate
+from wmrgen.spec import POSITIVE, Parameter
+from wmrgen.verify import (GAIN_SPREAD, NEAR_EQUILIBRIUM, OBSERVER_BOUND_SLACK, VARIABLES,
+                           Configuration, Setting, check_box, check_identity, configurations,
+                           default_box, estimation_error_bound, observer_bound_excess,
+                           observer_identity, table_header, table_row, vdot_function, verify,
+                           verify_configuration, write_verdicts)
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
-#: V_dot re-evaluated (graph vs compiled plant and laws + hand kinematics)
-#: agrees up to rounding relative to the sum of the |terms| (which cancel).
+#: V_dot re-evaluated (graph vs compiled plant, normaliser and compensation + numpy
+#: laws and hand kinematics) agrees up to rounding relative to the sum of the
+#: |terms| (which cancel).
 VDOT_RTOL = 1e-10
 #: The observer error bound uses d' from central differences (error ~ dt^2 |d'''| / 6)
 #: and its sup on the grid only, and d_hat carries RK4's O(dt^4) error; the worst
@@ -34,26 +45,38 @@ ESTIMATE_TOL = 1e-5
 #: Random points of the box per configuration for the V_dot cross-check.
 N_RANDOM = 20
 
-#: (configuration, identity, certificate, has a counterexample)
+BFLBC = Configuration()
+R1 = Configuration(r=1.0)
+BC = Configuration(law="bc")
+COMPOSITE = Configuration(law="bflbc", ndob=True, r=1.0, disturbance=True)
+
+#: (configuration, identity, certificate, has a counterexample, candidate)
 EXPECTED = [
-    pytest.param(Configuration(), "proved", "proved", False, id="bflbc-nominal"),
-    pytest.param(Configuration(r=1.0), "remainder", "failed", True, id="bflbc-r1"),
-    pytest.param(Configuration(disturbance=True), "remainder", "failed", True, id="bflbc-disturbed"),
-    pytest.param(Configuration(law="bc"), "proved", "failed", True, id="bc-nominal"),
-    pytest.param(Configuration(law="bflbc", ndob=True, r=1.0, disturbance=True),
-                 "remainder", "failed", True, id="composite"),
+    pytest.param(BFLBC, "proved", "proved", False, "eq (14)", id="bflbc-nominal"),
+    pytest.param(R1, "remainder", "failed", True, "eq (14)", id="bflbc-r1"),
+    pytest.param(Configuration(disturbance=True), "remainder", "failed", True, "eq (14)",
+                 id="bflbc-disturbed"),
+    # changed on purpose: BC against its own (Kanayama) candidate is proved
+    pytest.param(BC, "proved", "proved", False, "Kanayama, weight 1/k2", id="bc-nominal"),
+    pytest.param(COMPOSITE, "remainder", "failed", True, "eq (14)", id="composite"),
 ]
 CONFIGURATIONS = [p.values[0] for p in EXPECTED]
+FAILING = [c for c in CONFIGURATIONS if c not in (BFLBC, BC)]
 
 
 @pytest.fixture(scope="module")
-def box():
-    return default_box(Scenario())
+def boxes():
+    return {config: default_box(Scenario(), config) for config in CONFIGURATIONS}
 
 
 @pytest.fixture(scope="module")
-def verdicts(box):
-    return {config: verify_configuration(config, box) for config in CONFIGURATIONS}
+def box(boxes):
+    return boxes[BFLBC]
+
+
+@pytest.fixture(scope="module")
+def verdicts(boxes):
+    return {config: verify_configuration(config, boxes[config]) for config in CONFIGURATIONS}
 
 
 def rotation(angle):
@@ -61,21 +84,35 @@ def rotation(angle):
     return np.array([[c, -s], [s, c]])
 
 
+def law_input(library, config: Configuration, p: dict) -> np.ndarray:
+    """u of eq (6) or eq (5) in numpy, with the compiled normaliser and compensation."""
+    e_D, e_L, e_theta = p["e_D"], p["e_L"], p["e_theta"]
+    if config.law == "bflbc":
+        n = library.normaliser(e_D, p["normaliser.E"], p["normaliser.slope"])
+        ramp = 1 - math.exp(-p["t"] / p["gains.T"])
+        u = np.array([p["gains.kD"] * ramp * n + p["v_r"] * math.cos(e_theta),
+                      p["w_r"] + p["gains.kL"] * p["v_r"] * e_L
+                      + p["gains.ktheta"] * math.sin(e_theta)])
+    else:
+        u = np.array([p["gains.k1"] * e_D + p["v_r"] * math.cos(e_theta),
+                      p["w_r"] + p["gains.k2"] * p["v_r"] * e_L
+                      + p["gains.k3"] * p["v_r"] * math.sin(e_theta)])
+    if config.ndob:
+        theta = p["theta_d"] - e_theta
+        u = u + library.compensation(theta, np.array([p["d_hat_x"], p["d_hat_y"]]), config.r,
+                                     np.array([p["observer.C[0]"], p["observer.C[1]"]]))
+    return u
+
+
 def vdot_through_library(library, config: Configuration, p: dict) -> tuple[float, float]:
     """(V_dot, sum of |terms|) at point ``p`` from the compiled plant, normaliser and
-    laws, with the error kinematics differentiated by hand (reference at the origin)."""
+    compensation, numpy laws, and the error kinematics differentiated by hand
+    (reference at the origin); V weighted by kL (eq 14) or k2 (Kanayama)."""
     e = np.array([p["e_D"], p["e_L"], p["e_theta"]])
     theta = p["theta_d"] - p["e_theta"]
     position = -rotation(theta) @ e[:2]
     pose = np.array([*position, theta])
-    if config.law == "bflbc":
-        n = library.normaliser(p["e_D"], p["E"], p["slope"])
-        u = library.bflbc_law(p["t"], e, n, p["v_r"], p["w_r"], p["kD"], p["kL"], p["ktheta"], p["T"])
-    else:
-        u = library.bc_law(e, p["v_r"], p["w_r"], p["k1"], p["k2"], p["k3"])
-    if config.ndob:
-        u = u + library.compensation(theta, np.array([p["d_hat_x"], p["d_hat_y"]]), config.r,
-                                     p["cx"], p["cy"])
+    u = law_input(library, config, p)
     x_dot, y_dot, theta_dot = library.plant(pose, u, config.r, 1.0 if config.disturbance else 0.0)
     # e_D = c dx + s dy, e_L = -s dx + c dy with (dx, dy) = desired - position
     dx_dot = p["v_r"] * math.cos(p["theta_d"]) - x_dot
@@ -84,91 +121,179 @@ def vdot_through_library(library, config: Configuration, p: dict) -> tuple[float
     e_D_dot = theta_dot * p["e_L"] + c * dx_dot + s * dy_dot
     e_L_dot = -theta_dot * p["e_D"] - s * dx_dot + c * dy_dot
     e_theta_dot = p["w_r"] - theta_dot
+    weight = p["gains.kL"] if config.law == "bflbc" else p["gains.k2"]
     terms = np.array([p["e_D"] * e_D_dot, p["e_L"] * e_L_dot,
-                      math.sin(p["e_theta"]) * e_theta_dot / p["kL"]])
+                      math.sin(p["e_theta"]) * e_theta_dot / weight])
     return float(terms.sum()), float(np.abs(terms).sum())
 
 
-@pytest.mark.parametrize(("config", "identity", "certificate", "has_counterexample"), EXPECTED)
-def test_verdict(verdicts, config, identity, certificate, has_counterexample):
+@pytest.mark.parametrize(("config", "identity", "certificate", "has_counterexample", "candidate"),
+                         EXPECTED)
+def test_verdict(verdicts, config, identity, certificate, has_counterexample, candidate):
     verdict = verdicts[config]
     assert (verdict.identity, verdict.certificate) == (identity, certificate)
+    assert verdict.lyapunov == candidate
     assert (verdict.remainder is None) == (identity == "proved")
     assert (verdict.counterexample is not None) == has_counterexample
+    assert (verdict.near is not None) == has_counterexample
 
 
-@pytest.mark.parametrize("config", [c for c in CONFIGURATIONS if c != Configuration()],
-                         ids=lambda c: c.label)
-def test_counterexample_is_real(verdicts, box, library, config):
-    hit = verdicts[config].counterexample
-    assert set(hit.point) == set(VARIABLES + GAINS)
-    assert all(box[n][0] <= v <= box[n][1] for n, v in hit.point.items())
-    assert hit.vdot_interval[0] > 0
-    graph = float(vdot_function(config)(*[hit.point[n] for n in VARIABLES + GAINS])[0])
-    independent, scale = vdot_through_library(library, config, hit.point)
-    assert graph > 0 and independent > 0
-    assert abs(graph - hit.vdot) <= VDOT_RTOL * scale
-    assert abs(independent - hit.vdot) <= VDOT_RTOL * scale
+@pytest.mark.parametrize("config", FAILING, ids=lambda c: c.label)
+def test_counterexample_is_real(verdicts, boxes, library, config):
+    box = boxes[config]
+    names = Setting(config).names
+    for hit in (verdicts[config].counterexample, verdicts[config].near):
+        assert set(hit.point) == set(names)
+        assert all(box[n][0] <= v <= box[n][1] for n, v in hit.point.items())
+        assert hit.vdot_interval[0] > 0
+        graph = float(vdot_function(config)(*[hit.point[n] for n in names])[0])
+        independent, scale = vdot_through_library(library, config, hit.point)
+        assert graph > 0 and independent > 0
+        assert abs(graph - hit.vdot) <= VDOT_RTOL * scale
+        assert abs(independent - hit.vdot) <= VDOT_RTOL * scale
+
+
+@pytest.mark.parametrize("config", FAILING, ids=lambda c: c.label)
+def test_near_equilibrium_counterexample_is_near(verdicts, config):
+    point = verdicts[config].near.point
+    assert all(abs(point[k]) <= NEAR_EQUILIBRIUM for k in ("e_D", "e_L", "e_theta"))
 
 
 def test_explained_terms_add_up(verdicts):
-    verdict = verdicts[Configuration(law="bc")]
-    assert sum(verdict.terms.values()) == pytest.approx(verdict.counterexample.vdot, rel=VDOT_RTOL)
-    assert abs(verdict.terms["remainder (not in the closed form)"]) < VDOT_RTOL * verdict.counterexample.vdot
+    """At r = 1 the part of V_dot outside eq (19) is -e_L w, w of eq (6)."""
+    verdict = verdicts[R1]
+    hit = verdict.counterexample
+    assert set(verdict.terms) == {"closed form: e_D n(e_D)", "closed form: sin^2(e_theta)",
+                                  "remainder (not in the closed form)"}
+    assert sum(verdict.terms.values()) == pytest.approx(hit.vdot, rel=VDOT_RTOL)
+    p = hit.point
+    w = p["w_r"] + p["gains.kL"] * p["v_r"] * p["e_L"] + p["gains.ktheta"] * math.sin(p["e_theta"])
+    scale = sum(abs(v) for v in verdict.terms.values())
+    assert abs(verdict.terms["remainder (not in the closed form)"] - (-p["e_L"] * w)) \
+        <= VDOT_RTOL * scale
+
+
+def reject_constant(name):
+    raise ValueError(f"verify.json holds {name}, which strict JSON has not")
 
 
 def test_verify_json_layout(verdicts, tmp_path):
     path = tmp_path / "sub" / "verify.json"
-    write_json(list(verdicts.values()), path)
-    written = json.loads(path.read_text())
+    assert write_verdicts(list(verdicts.values()), path) == path
+    written = json.loads(path.read_text(), parse_constant=reject_constant)
     assert len(written) == len(verdicts)
     for entry, verdict in zip(written, verdicts.values()):
-        assert {"config", "identity", "remainder", "certificate", "box", "counterexample"} <= set(entry)
-        assert {"law", "ndob", "r", "disturbance"} <= set(entry["config"])
+        assert {"config", "lyapunov", "identity", "remainder", "certificate", "certificate_steps",
+                "box", "counterexample", "counterexample_near_equilibrium"} <= set(entry)
+        assert {"law", "ndob", "r", "disturbance", "label"} <= set(entry["config"])
         assert entry["config"]["law"] == verdict.config.law
         assert entry["config"]["ndob"] is verdict.config.ndob
         assert entry["config"]["r"] == verdict.config.r
         assert entry["config"]["disturbance"] == ("paper" if verdict.config.disturbance else "none")
+        assert entry["config"]["label"] == verdict.config.label
+        assert entry["lyapunov"] == verdict.lyapunov
         assert entry["identity"] in ("proved", "remainder")
         assert entry["certificate"] in ("proved", "failed")
+        assert entry["certificate_steps"] == verdict.certificate_steps
         assert (entry["remainder"] is None) == (entry["identity"] == "proved")
         assert entry["remainder"] is None or isinstance(entry["remainder"], str)
+        assert set(entry["box"]) == set(Setting(verdict.config).names)
         assert all(len(bounds) == 2 for bounds in entry["box"].values())
         ce = entry["counterexample"]
         assert (ce is None) == (verdict.counterexample is None)
         if ce is not None:
-            assert {"point", "vdot"} <= set(ce)
-            assert ce["vdot"] > 0 and set(ce["point"]) == set(VARIABLES + GAINS)
+            assert {"point", "vdot", "vdot_interval", "terms"} <= set(ce)
+            assert ce["vdot"] > 0 and set(ce["point"]) == set(Setting(verdict.config).names)
+            assert ce["vdot_interval"][0] > 0
+            near = entry["counterexample_near_equilibrium"]
+            assert near["vdot"] > 0 and "terms" not in near
+
+
+def test_table_rows(verdicts):
+    header = table_header().split()
+    assert header[:3] == ["configuration", "identity", "certificate"]
+    row = table_row(verdicts[BC]).splitlines()
+    assert row == [f"{'bc r=0 nominal':<32} {'proved':<10} {'proved':<12} none (proved on box)"]
+    lines = table_row(verdicts[R1]).splitlines()
+    assert lines[0].split()[:5] == ["bflbc", "r=1", "nominal", "remainder", "failed"]
+    assert "V_dot = " in lines[0] and " > 0 at e_D=" in lines[0]
+    assert lines[1].startswith(f"    near E = 0 (|e| <= {NEAR_EQUILIBRIUM:g}): V_dot = ")
+    assert lines[2] == f"    V_dot - closed form = {verdicts[R1].remainder}"
+
+
+def test_long_remainder_is_cut_in_the_table(verdicts):
+    remainder = verdicts[COMPOSITE].remainder
+    (line,) = [x for x in table_row(verdicts[COMPOSITE]).splitlines()
+               if x.startswith("    V_dot - closed form = ")]
+    assert len(remainder) > 160
+    assert line.endswith(f"... ({len(remainder)} characters, see verify.json)")
+
+
+def test_verify_runs_the_paper_laws_first_then_the_scenarios():
+    rows = []
+    scenario = load_scenario(SCENARIOS / "circle_proposed.toml")
+    found = verify([scenario], progress=rows.append)
+    assert [v.config for v in found] == [BFLBC, BC, COMPOSITE]
+    assert rows == [table_row(v) for v in found]
+    assert [v.config for v in verify([], progress=None)] == [BFLBC, BC]
+
+
+def test_verify_applies_the_override_where_the_name_exists():
+    """An override names one configuration's inputs; other configurations ignore it."""
+    found = verify([], box_override={"e_D": (-5.0, 5.0), "gains.k1": (1.0, 2.0)}, progress=None)
+    by_law = {v.config.law: v for v in found}
+    assert by_law["bflbc"].box["e_D"] == by_law["bc"].box["e_D"] == (-5.0, 5.0)
+    assert by_law["bc"].box["gains.k1"] == (1.0, 2.0)
+    assert "gains.k1" not in by_law["bflbc"].box
+
+
+def test_default_box_spreads_the_scenario_values():
+    scenario = Scenario().with_values({"gains.kD": 2.0, "observer.C": [1.0, 0.5]})
+    box = default_box(scenario, COMPOSITE)
+    assert box["gains.kD"] == pytest.approx((2.0 * (1 - GAIN_SPREAD), 2.0 * (1 + GAIN_SPREAD)))
+    assert box["observer.C[1]"] == pytest.approx((0.5 * (1 - GAIN_SPREAD), 0.5 * (1 + GAIN_SPREAD)))
+    assert set(box) == set(Setting(COMPOSITE).names)
+    assert [c for c, _ in configurations([scenario])] == [BFLBC, BC, COMPOSITE]
 
 
 @pytest.mark.parametrize(("change", "match"), [
     ({"e_D": None}, "the box lacks e_D"),
+    ({"eD": (-5.0, 5.0)}, r"box eD: unknown name \(known: e_D, e_L, .*gains\.kD"),
+    ({"e_D": (-math.inf, math.inf)}, "box e_D: bounds must be finite numbers, got -inf, inf"),
     ({"e_L": (5.0, 1.0)}, "box e_L: lower bound 5.0 above upper bound 1.0"),
-    ({"kL": (0.0, 1.0)}, r"box kL: must stay > 0"),
-    ({"T": (-1.0, 1.0)}, r"box T: must stay > 0"),
-    ({"E": (0.4, 1.0), "slope": (4.0, 5.0)}, r"E \* slope must stay >= 2"),
+    ({"gains.kL": (0.0, 1.0)}, r"box gains.kL: must stay > 0, got \(0.0, 1.0\)"),  # low end
+    ({"gains.kL": (-2.0, -1.0)}, r"box gains.kL: must stay > 0, got \(-2.0, -1.0\)"),  # both
+    ({"gains.T": (-1.0, 1.0)}, r"box gains.T: must stay > 0"),
+    ({"gains.kD": (-1.0, 1.0)}, r"box gains.kD: must stay >= 0"),
+    ({"normaliser.E": (0.4, 1.0), "normaliser.slope": (4.0, 5.0)},
+     r"box normaliser.E, normaliser.slope: must keep E \* slope >= 2 \(fails at \(0.4, 4.0\)\)"),
+    # only one corner of the (E, slope) rectangle leaves the domain: still refused
+    ({"normaliser.E": (0.45, 1.0), "normaliser.slope": (4.0, 5.0)},
+     r"E \* slope >= 2 \(fails at \(0.45, 4.0\)\)"),
     ({"t": (-1.0, 0.0)}, r"box t: must stay >= 0"),
-], ids=["missing", "lo>hi", "kL<=0", "T<=0", "E*slope<2", "t<0"])
+], ids=["missing", "unknown", "infinite", "lo>hi", "kL-low-end", "kL-both-ends", "T<=0",
+        "kD<0", "E*slope<2", "E*slope-one-corner", "t<0"])
 def test_check_box_errors(box, change, match):
     bad = {k: v for k, v in {**box, **change}.items() if v is not None}
     with pytest.raises(ValueError, match=match):
-        check_box(bad)
+        check_box(bad, BFLBC)
     with pytest.raises(ValueError, match=match):
-        verify_configuration(Configuration(), bad)
+        verify_configuration(BFLBC, bad)
 
 
-def test_default_box_is_accepted(box):
-    check_box(box)
+def test_check_box_accepts_a_corner_on_the_boundary(box):
+    """E slope = 2 exactly at the worst corner is inside the domain (n'(0) = 1 reachable)."""
+    check_box({**box, "normaliser.E": (0.5, 1.0), "normaliser.slope": (4.0, 5.0)}, BFLBC)
 
 
-def test_check_box_rejects_unknown_names(box):
-    with pytest.raises(ValueError, match="eD"):
-        check_box({**box, "eD": (-5.0, 5.0)})
+@pytest.mark.parametrize("config", CONFIGURATIONS, ids=lambda c: c.label)
+def test_default_box_is_accepted(boxes, config):
+    check_box(boxes[config], config)
 
 
-def test_check_box_rejects_infinite_bounds(box):
-    with pytest.raises(ValueError, match="e_D"):
-        check_box({**box, "e_D": (-math.inf, math.inf)})
+def test_box_of_another_law_is_refused(boxes):
+    with pytest.raises(ValueError, match="the box lacks gains.k1, gains.k2, gains.k3"):
+        check_box(boxes[BFLBC], BC)
 
 
 def test_observer_identity():
@@ -177,21 +302,25 @@ def test_observer_identity():
 
 @pytest.fixture(scope="module")
 def circle_run(library):
-    return wmrgen.simulate(wmrgen.load_scenario(SCENARIOS / "circle_proposed.toml"), library)
+    return simulate(load_scenario(SCENARIOS / "circle_proposed.toml"), library)
 
 
 @pytest.mark.parametrize(("start", "length"), [(0.0, None), (4.97, 0.05), (10.0, 2.0), (30.0, None)],
                          ids=["whole-run", "0.05s@4.97", "2s@10", "from-30s"])
 def test_estimation_error_stays_below_the_bound(circle_run, start, length):
     """The bound of e' = -L e - d', restarted at ``start`` (it holds from any t0)."""
-    assert circle_run.scenario.time.control == "continuous"
+    assert circle_run.scenario["time.control"] == "continuous"
     t = circle_run.t
     window = (t >= start - 1e-9) & (t <= (t[-1] if length is None else start + length) + 1e-9)
     d = np.c_[circle_run.d_x, circle_run.d_y][window]
     d_hat = np.c_[circle_run.d_hat_x, circle_run.d_hat_y][window]
     error, bound = estimation_error_bound(t[window] - t[window][0], d, d_hat,
-                                          circle_run.scenario.observer.L)
+                                          circle_run.scenario["observer.L"])
     assert np.all(error <= bound + ESTIMATE_TOL), (error - bound).max()
+
+
+def test_observer_bound_excess_of_the_run(circle_run):
+    assert observer_bound_excess(circle_run) <= OBSERVER_BOUND_SLACK
 
 
 def test_cli_verify_prints_the_table_and_writes_json(tmp_path, capsys):
@@ -205,35 +334,150 @@ def test_cli_verify_prints_the_table_and_writes_json(tmp_path, capsys):
             if not line.startswith(" ")}
     remainders = [line for line in lines if line.startswith("    V_dot - closed form = ")]
     assert len(remainders) == 1 and "see verify.json" in remainders[0]  # the composite law's
+    # changed on purpose: bc is proved against its own (Kanayama) candidate
     assert rows == {"bflbc r=0 nominal": ["proved", "proved"],
-                    "bc r=0 nominal": ["proved", "failed"],
+                    "bc r=0 nominal": ["proved", "proved"],
                     "bflbc+ndob r=1 disturbed": ["remainder", "failed"]}
     assert lines[-1] == f"wrote {tmp_path / 'verify.json'}"
-    written = json.loads((tmp_path / "verify.json").read_text())
+    written = json.loads((tmp_path / "verify.json").read_text(), parse_constant=reject_constant)
     assert [entry["config"]["label"] for entry in written] == list(rows)
+    assert [entry["lyapunov"] for entry in written] == ["eq (14)", "Kanayama, weight 1/k2",
+                                                        "eq (14)"]
 
 
-@pytest.mark.parametrize(("box_item", "message"), [
-    ("e_D=5:1", "verify: box e_D: lower bound 5.0 above upper bound 1.0"),
-    ("nonsense", "--box 'nonsense': expected NAME=LO:HI"),
-    ("e_D=1", "--box 'e_D=1': expected NAME=LO:HI"),
+# exit codes changed on purpose: a box outside the model's domain is a run error (1),
+# a malformed --box a command-line mistake (2, with the usage)
+@pytest.mark.parametrize(("box_item", "code", "start", "message"), [
+    ("e_D=5:1", 1, "wmrgen: error:", "verify: box e_D: lower bound 5.0 above upper bound 1.0"),
+    ("gains.kL=-1:1", 1, "wmrgen: error:", "verify: box gains.kL: must stay > 0"),
+    ("nonsense", 2, "usage: wmrgen verify", "wmrgen verify: error: --box 'nonsense': "
+                                             "expected NAME=LO:HI"),
+    ("e_D=1", 2, "usage: wmrgen verify", "--box 'e_D=1': expected NAME=LO:HI"),
+    ("e_D=a:b", 2, "usage: wmrgen verify", "--box 'e_D=a:b': LO and HI must be numbers"),
 ])
-def test_cli_verify_bad_box(tmp_path, capsys, box_item, message):
-    code = main(["verify", "--out", str(tmp_path), "--box", box_item,
-                 str(SCENARIOS / "circle_proposed.toml")])
+def test_cli_verify_bad_box(tmp_path, capsys, box_item, code, start, message):
+    exit_code = main(["verify", "--out", str(tmp_path), "--box", box_item,
+                      str(SCENARIOS / "circle_proposed.toml")])
     err = capsys.readouterr().err
-    assert code == 2
-    assert message in err and err.startswith("wmrgen: error:")
+    assert exit_code == code
+    assert message in err and err.startswith(start)
     assert "Traceback" not in err
     assert not (tmp_path / "verify.json").exists()
 
 
 @pytest.mark.parametrize("config", CONFIGURATIONS, ids=lambda c: c.label)
-def test_vdot_graph_matches_library_at_random_points(box, library, config, rng):
-    """The V_dot graph (AD of the posture error) against the compiled plant and laws
-    with hand-derived error kinematics, at random points of the box."""
+def test_vdot_graph_matches_library_at_random_points(boxes, library, config, rng):
+    """The V_dot graph (AD of the posture error) against the compiled plant, normaliser
+    and compensation with numpy laws and hand-derived error kinematics, at random
+    points of the box."""
+    box, names = boxes[config], Setting(config).names
+    assert names[:len(VARIABLES)] == list(VARIABLES)
     vdot = vdot_function(config)
-    points = [{n: float(rng.uniform(*box[n])) for n in VARIABLES + GAINS} for _ in range(N_RANDOM)]
-    graph = np.array([float(vdot(*[p[n] for n in VARIABLES + GAINS])[0]) for p in points])
+    points = [{n: float(rng.uniform(*box[n])) for n in names} for _ in range(N_RANDOM)]
+    graph = np.array([float(vdot(*[p[n] for n in names])[0]) for p in points])
     independent, scale = np.array([vdot_through_library(library, config, p) for p in points]).T
     assert np.all(np.abs(graph - independent) <= VDOT_RTOL * np.maximum(scale, 1.0))
+
+
+# -- a law defined here, registered as a plug-in ------------------------------
+
+K1, K2, K3 = ConventionalBackstepping.parameters
+SATURATION = Parameter("gains.saturation", 0.5, "m", "level of the saturated forward feedback",
+                       "test", POSITIVE, symbol="a")
+
+
+def saturated(x, a):
+    """a tanh(x / a): odd, increasing, slope 1 at 0, |.| < a."""
+    return a * ca.tanh(x / a)
+
+
+def kanayama(c):
+    return lyapunov(c.e, c.p[K2])
+
+
+def saturated_claim(c):
+    """V' = -k1 e_D sat(e_D) - (k3 / k2) v_r sin^2 e_theta."""
+    p, e_D = c.p, c.e[0]
+    return [Term("e_D sat(e_D)", -p[K1], e_D * saturated(e_D, p[SATURATION]),
+                 Sector("e_D", lambda x: saturated(x, p[SATURATION]))),
+            Term("v_r sin^2(e_theta)", -p[K3] / p[K2] * c.ref.v_r, ca.sin(c.e[2]) ** 2)]
+
+
+def unsaturated_claim(c):
+    """The same law claimed as if unsaturated (-k1 e_D^2): a wrong claim."""
+    p = c.p
+    return [Term("e_D^2", -p[K1], c.e[0] ** 2),
+            Term("v_r sin^2(e_theta)", -p[K3] / p[K2] * c.ref.v_r, ca.sin(c.e[2]) ** 2)]
+
+
+class SaturatedBackstepping(Law):
+    """v = k1 a tanh(e_D / a) + v_r cos e_theta, w as in eq (5)."""
+
+    name = "satbc"
+    description = "conventional backstepping with a saturated forward feedback (test)"
+    parameters = (K1, K2, K3, SATURATION)
+    candidates = (Candidate("Kanayama, weight 1/k2", kanayama, saturated_claim),)
+
+    def control(self, c):
+        p, e = c.p, c.e
+        return ca.vertcat(p[K1] * saturated(e[0], p[SATURATION]) + c.ref.v_r * c.cos_e,
+                          c.ref.w_r + p[K2] * c.ref.v_r * e[1] + p[K3] * c.ref.v_r * c.sin_e)
+
+
+class WronglyClaimed(SaturatedBackstepping):
+    name = "satbc-wrong"
+    candidates = (Candidate("Kanayama, weight 1/k2", kanayama, unsaturated_claim),)
+
+
+class EntryPoint:
+    """What the registry reads of an importlib.metadata entry point."""
+
+    def __init__(self, obj):
+        self.name, self.value, self._obj = obj.name, f"tests:{obj.__name__}", obj
+
+    def load(self):
+        return self._obj
+
+
+@pytest.fixture
+def plugin_laws(monkeypatch):
+    """SaturatedBackstepping and WronglyClaimed installed in the entry-point group
+    wmrgen.laws for one test (the registry reloads its plug-ins)."""
+    points = [EntryPoint(SaturatedBackstepping), EntryPoint(WronglyClaimed)]
+    monkeypatch.setattr(registry, "entry_points",
+                        lambda group: points if group == LAW_GROUP else [])
+    monkeypatch.setattr(LAWS, "_all", None)
+    assert {"satbc", "satbc-wrong"} <= set(LAWS.names())
+
+
+def test_plugin_law_is_verified(plugin_laws):
+    scenario = Scenario(name="saturated", values={
+        "controller.law": "satbc", "controller.ndob": False, "disturbance.model": "none",
+        "robot.r": 0.0, "gains.saturation": 0.8})
+    rows = []
+    found = verify([scenario], progress=rows.append)
+    assert [v.config for v in found] == [BFLBC, BC, Configuration(law="satbc")]
+    verdict = found[-1]
+    assert (verdict.identity, verdict.certificate) == ("proved", "proved"), verdict.certificate_steps
+    assert verdict.lyapunov == "Kanayama, weight 1/k2"
+    assert verdict.remainder is None and verdict.counterexample is None
+    assert verdict.box["gains.saturation"] == pytest.approx((0.8 * (1 - GAIN_SPREAD),
+                                                             0.8 * (1 + GAIN_SPREAD)))
+    assert verdict.certificate_steps[0].startswith("factor e_D sat(e_D) >= 0: f odd (symbolic)")
+    assert rows[-1] == f"{'satbc r=0 nominal':<32} {'proved':<10} {'proved':<12} none (proved on box)"
+
+
+def test_plugin_law_with_a_wrong_claim_is_caught(plugin_laws):
+    """Claiming -k1 e_D^2 for the saturated law: the identity fails with the exact
+    remainder -k1 e_D (a tanh(e_D / a) - e_D); V_dot <= 0 still, so no counterexample."""
+    config = Configuration(law="satbc-wrong")
+    box = {**default_box(Scenario(), BC), "gains.saturation": (0.4, 0.6)}
+    verdict = verify_configuration(config, box)
+    assert (verdict.identity, verdict.certificate) == ("remainder", "failed")
+    assert verdict.certificate_steps == ["the identity does not hold: no closed form to certify"]
+    assert verdict.counterexample is None
+    result = check_identity(config)
+    assert verdict.remainder == str(result.remainder)
+    by_name = {x.name: x for x in result.remainder.free_symbols}
+    a, k1, e_D = by_name["a"], by_name["k1"], by_name["e_D"]
+    assert sp.expand(result.remainder - (-k1 * e_D * (a * sp.tanh(e_D / a) - e_D))) == 0

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from .._io import atomic_write
 from ..model import DT, Structure
 from ..model import _closed_loop as loop
 from ..model.plant import DISTURBANCE_SCALE, disturbance
@@ -259,7 +260,8 @@ def export_c(scenario: Scenario, directory: Path, compiler: str | None = None) -
     """Write the standalone folder for ``scenario`` into ``directory``.
 
     Everything is written and measured in a staging folder first and moved in
-    file by file at the end, so a failure leaves ``directory`` as it was.
+    file by file (each atomically) at the end, so a failure leaves ``directory``
+    as it was.
     """
     functions = export_functions(scenario)
     with tempfile.TemporaryDirectory(prefix="wmrgen-export-") as staging:
@@ -269,9 +271,5 @@ def export_c(scenario: Scenario, directory: Path, compiler: str | None = None) -
             (staging / name).write_text(content)
         measured = measure(staging, compiler)
         (staging / "README.md").write_text(_files(scenario, functions, measured)["README.md"])
-        directory.mkdir(parents=True, exist_ok=True)
-        written = []
-        for path in sorted(staging.iterdir()):
-            shutil.copyfile(path, directory / path.name)
-            written.append(directory / path.name)
-    return written
+        return [atomic_write(directory / path.name, path.read_bytes())
+                for path in sorted(staging.iterdir())]

@@ -133,11 +133,10 @@ class Scenario:
             element = _ELEMENT.match(key)
             if element:
                 base, index = element.group(1), int(element.group(2))
-                current = list(self[base]) if _is_list(self, base) else None
-                if current is None or index >= len(current):
+                current = values.get(base, self[base] if _is_list(self, base) else None)
+                if not isinstance(current, (tuple, list)) or index >= len(current):
                     fail(self.source, key, f"{base} has no element {index}")
-                current[index] = value
-                values[base] = tuple(current)
+                values[base] = (*current[:index], value, *current[index + 1:])
             else:
                 values[key] = value
         return Scenario(name or self.name, self.description, values, self.source)

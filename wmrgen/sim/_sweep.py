@@ -25,6 +25,7 @@ import numpy as np
 from .._io import atomic_writer, save_figure, write_json
 from ..codegen import load_library
 from ..codegen._batch import LANES, BatchSimulator, load_batch
+from ..model import DT
 from ..model.plant import INITIAL_POSE
 from ..scenario import Scenario, ScenarioError
 from .._metrics import METRIC_DEFINITIONS, metric_arrays
@@ -68,6 +69,8 @@ def varied_columns(scenario: Scenario, variations: list[Variation]) -> list[tupl
     names = [e.name for e in scenario.assembly.entries]
     places = []
     for v in variations:
+        if v.key == DT.key:
+            raise ScenarioError(f"--vary {v.key}: the runs of a sweep share one time grid")
         if v.key in names:
             places.append(("p", names.index(v.key)))
             continue

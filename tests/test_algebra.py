@@ -1,5 +1,6 @@
-"""wmrgen.graph_algebra: the instruction walk in sympy and in interval arithmetic
-agrees with CasADi's own evaluation of the same generated graphs."""
+"""wmrgen.verify._algebra and the instruction walker of wmrgen.codegen._walk: the walk
+in sympy, in interval arithmetic and in plain floats agrees with CasADi's own
+evaluation of the same generated graphs."""
 
 from __future__ import annotations
 
@@ -11,16 +12,21 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from wmrgen.error_dynamics import Configuration, vdot_function
-from wmrgen.graph_algebra import exact_constant, to_interval, to_sympy
-from wmrgen.library import library_functions
+from wmrgen.codegen import OP_NAMES, Instruction, evaluate, instructions
+from wmrgen.model import Structure, library_functions
+from wmrgen.scenario import Scenario
+from wmrgen.verify import Configuration, exact_constant, to_interval, to_sympy, vdot_function
 
-#: sympy (evaluated at 30 digits) vs CasADi in double: a few dozen rounded
-#: operations per output, the AD graph of the reference the longest.
+#: sympy (evaluated at 30 digits) vs CasADi in double: a few dozen to a few
+#: hundred rounded operations per output, the control graph (reference by AD,
+#: errors, normaliser, law, compensation) the longest.
 SYMPY_RTOL = 1e-12
 #: libm's sin/cos/exp/tanh are faithful, not correctly rounded: CasADi's double
 #: result may sit an ulp or two outside the exact enclosure (relative slack).
 LIBM_SLACK = 8 * np.finfo(float).eps
+#: The float walk calls Python's math (the same libm) in CasADi's order: only
+#: CasADi's own fused or reordered operations may differ, by a few ulps.
+FLOAT_WALK_RTOL = 16 * np.finfo(float).eps
 #: Digits of the exact sympy evaluation.
 DIGITS = 30
 #: Random points per function; random sub-points per small box.
@@ -28,17 +34,29 @@ N_POINTS = 6
 N_IN_BOX = 25
 #: Half-width of a random small box, relative to max(1, |centre|).
 BOX_HALF_WIDTH = 1e-2
+#: Spread of the runtime vector p around the paper's values: keeps p inside the
+#: model's domain (E slope >= 2, r != 0, dt > 0).
+P_SPREAD = 0.1
 
-FUNCTIONS = {f.name(): f for f in library_functions()}
+FUNCTIONS = {f.name(): f for f in library_functions(Structure())}
+PAPER_P = Scenario().parameter_vector()
 
-#: Sampling range of every scalar input (all nonzeros of an input share it):
-#: inside the model's domain (E slope >= 2, kL, T, L, dt > 0, moving reference).
+
+def paper_p(rng) -> np.ndarray:
+    return PAPER_P * rng.uniform(1 - P_SPREAD, 1 + P_SPREAD, PAPER_P.size)
+
+
+#: Sampling range of every scalar input (all nonzeros of an input share it), or a
+#: callable rng -> values: inside the model's domain (E slope >= 2, weight, L, dt > 0).
 RANGES = {
     "normaliser": {"e": (-5.0, 5.0), "E": (0.5, 2.0), "slope": (4.0, 8.0)},
     "plant": {"s": (-3.0, 3.0), "u": (-2.0, 2.0), "r": (0.0, 2.0), "scale": (0.0, 1.0)},
     "disturbance": {"theta": (-3.0, 3.0), "u": (-2.0, 2.0), "scale": (0.0, 1.0)},
-    "reference": {"t": (0.0, 40.0), "path": (0.5, 3.0)},
-    "lyapunov": {"e": (-3.0, 3.0), "kL": (0.5, 2.0)},
+    "reference": {"t": (0.0, 40.0), "p": paper_p},
+    "control": {"t": (0.0, 40.0), "pose": (-3.0, 3.0), "d_hat": (-1.0, 1.0), "p": paper_p},
+    "lyapunov": {"e": (-3.0, 3.0), "weight": (0.5, 2.0)},
+    "compensation": {"theta": (-3.0, 3.0), "d_hat": (-1.0, 1.0), "r": (0.5, 2.0),
+                     "C": (0.5, 2.0)},
     "ndob_discrete": {"z": (-2.0, 2.0), "xi": (-5.0, 5.0), "theta": (-3.0, 3.0),
                       "u": (-2.0, 2.0), "r": (0.0, 2.0), "L": (1.0, 30.0), "dt": (1e-3, 0.1)},
 }
@@ -48,17 +66,19 @@ SINC_BRANCHES = {"w-zero": (0.0, 0.0), "w-nonzero": (0.5, 2.0)}
 
 VDOT_RANGES = {"e_D": (-5.0, 5.0), "e_L": (-5.0, 5.0), "e_theta": (-3.0, 3.0), "t": (0.0, 10.0),
                "v_r": (0.0, 3.0), "w_r": (-2.0, 2.0), "theta_d": (-3.0, 3.0),
-               "d_hat_x": (-1.0, 1.0), "d_hat_y": (-1.0, 1.0), "k1": (1.0, 5.0), "k2": (1.0, 5.0),
-               "k3": (0.5, 2.0), "kD": (1.0, 4.0), "kL": (0.5, 2.0), "ktheta": (0.5, 2.0),
-               "T": (0.5, 2.0), "E": (0.8, 1.2), "slope": (3.5, 5.0), "cx": (1.0, 2.0),
-               "cy": (1.0, 2.0)}
+               "d_hat_x": (-1.0, 1.0), "d_hat_y": (-1.0, 1.0), "gains.kD": (1.0, 4.0),
+               "gains.kL": (0.5, 2.0), "gains.ktheta": (0.5, 2.0), "gains.T": (0.5, 2.0),
+               "normaliser.E": (0.8, 1.2), "normaliser.slope": (3.5, 5.0),
+               "observer.C[0]": (1.0, 2.0), "observer.C[1]": (1.0, 2.0)}
 VDOT = vdot_function(Configuration(law="bflbc", ndob=True, r=1.0, disturbance=True))
 
 
 def random_inputs(function: ca.Function, ranges: dict, rng) -> list[np.ndarray]:
     """One random value per nonzero of every input, drawn from ``ranges[input name]``."""
-    return [rng.uniform(*ranges[name], size=function.nnz_in(i))
-            for i, name in enumerate(function.name_in())]
+    def draw(name, size):
+        source = ranges[name]
+        return source(rng) if callable(source) else rng.uniform(*source, size=size)
+    return [draw(name, function.nnz_in(i)) for i, name in enumerate(function.name_in())]
 
 
 def casadi_values(function: ca.Function, inputs: list[np.ndarray]) -> np.ndarray:
@@ -83,7 +103,8 @@ def sympy_values(expressions, symbols, inputs) -> np.ndarray:
 
 def sympy_cases():
     cases = [pytest.param(name, RANGES[name], id=name)
-             for name in ("normaliser", "plant", "disturbance", "reference", "lyapunov")]
+             for name in ("normaliser", "plant", "disturbance", "reference", "lyapunov",
+                          "compensation", "control")]
     for branch, w_range in SINC_BRANCHES.items():
         ranges = dict(RANGES["ndob_discrete"], w_range=w_range)
         cases.append(pytest.param("ndob_discrete", ranges, id=f"ndob_discrete-sinc-{branch}"))
@@ -136,7 +157,7 @@ def test_exact_constant_rejects_non_finite(value):
 
 def interval_cases():
     cases = [pytest.param(FUNCTIONS[name], RANGES[name], id=name)
-             for name in ("normaliser", "plant", "disturbance", "lyapunov")]
+             for name in ("normaliser", "plant", "disturbance", "lyapunov", "compensation")]
     cases.append(pytest.param(VDOT, VDOT_RANGES, id="vdot_composite_disturbed"))
     return cases
 
@@ -188,8 +209,9 @@ def test_mx_function_is_refused():
 
 
 def test_generated_mx_simulator_is_refused():
-    function = FUNCTIONS["simulate_continuous_1"]
-    with pytest.raises(TypeError, match="simulate_continuous_1 is not an SX function"):
+    # the simulators are named by chunk length now (simulate_1, not simulate_continuous_1)
+    function = FUNCTIONS["simulate_1"]
+    with pytest.raises(TypeError, match="simulate_1 is not an SX function"):
         to_interval(function, [[mpmath.iv.mpf(0)] * function.nnz_in(i) for i in range(function.n_in())])
 
 
@@ -197,10 +219,76 @@ def test_generated_mx_simulator_is_refused():
     (to_sympy, [[sp.Symbol("x")]]),
     (to_interval, [[mpmath.iv.mpf([0.5, 1.5])]]),
 ], ids=["sympy", "interval"])
-@pytest.mark.parametrize(("op", "opcode"), [(ca.floor, ca.OP_FLOOR), (ca.erf, ca.OP_ERF)],
+@pytest.mark.parametrize(("op", "opcode"), [(ca.floor, "OP_FLOOR"), (ca.erf, "OP_ERF")],
                          ids=["floor", "erf"])
 def test_unsupported_opcode_is_named(translate, inputs, op, opcode):
+    # the message names the opcode by its CasADi name (it used to print the number)
     x = ca.SX.sym("x")
     function = ca.Function("unsupported", [x], [op(x) + x])
     with pytest.raises(NotImplementedError, match=f"unsupported: opcode {opcode} has no translation"):
         translate(function, inputs)
+
+
+# -- the walker itself (wmrgen.codegen._walk) ---------------------------------
+
+#: A third algebra on the same walk: plain Python floats.
+FLOAT_OPS = {
+    ca.OP_ADD: lambda a, b: a + b, ca.OP_SUB: lambda a, b: a - b,
+    ca.OP_MUL: lambda a, b: a * b, ca.OP_DIV: lambda a, b: a / b,
+    ca.OP_NEG: lambda a: -a, ca.OP_SQ: lambda a: a * a, ca.OP_TWICE: lambda a: 2 * a,
+    ca.OP_INV: lambda a: 1 / a, ca.OP_ASSIGN: lambda a: a,
+    ca.OP_POW: lambda a, b: a**b, ca.OP_CONSTPOW: lambda a, b: a**b,
+    ca.OP_SQRT: math.sqrt, ca.OP_EXP: math.exp, ca.OP_LOG: math.log,
+    ca.OP_SIN: math.sin, ca.OP_COS: math.cos, ca.OP_TAN: math.tan,
+    ca.OP_ATAN: math.atan, ca.OP_ATAN2: math.atan2, ca.OP_TANH: math.tanh,
+    ca.OP_ATANH: math.atanh, ca.OP_FABS: abs,
+    ca.OP_EQ: lambda a, b: float(a == b), ca.OP_NE: lambda a, b: float(a != b),
+    ca.OP_LT: lambda a, b: float(a < b), ca.OP_LE: lambda a, b: float(a <= b),
+    ca.OP_IF_ELSE_ZERO: lambda c, x: x if c else 0.0,
+}
+
+
+@pytest.mark.parametrize("name", ["normaliser", "plant", "disturbance", "lyapunov",
+                                  "compensation", "reference", "control", "ndob_discrete"])
+def test_float_walk_matches_casadi(name, rng):
+    """The walk with float operations reproduces CasADi's own evaluation."""
+    function = FUNCTIONS[name]
+    ranges = RANGES[name]
+    for _ in range(N_POINTS):
+        point = random_inputs(function, ranges, rng)
+        got = evaluate(function, [list(map(float, x)) for x in point], FLOAT_OPS, float)
+        got = np.array([v for output in got for v in output], dtype=float)
+        expected = casadi_values(function, point)
+        np.testing.assert_allclose(got, expected, rtol=FLOAT_WALK_RTOL,
+                                   atol=FLOAT_WALK_RTOL * np.max(np.abs(expected)))
+
+
+def test_instructions_follow_casadi():
+    """One Instruction per CasADi instruction; inputs and outputs address nonzeros,
+    constants carry their value."""
+    x, y = ca.SX.sym("x"), ca.SX.sym("y", 2)
+    function = ca.Function("small", [x, y], [ca.sin(x) * y[1] + 2.5, x], ["x", "y"], ["a", "b"])
+    walk = list(instructions(function))
+    assert len(walk) == function.n_instructions()
+    assert all(isinstance(ins, Instruction) for ins in walk)
+    inputs = sorted(ins.args for ins in walk if ins.op == ca.OP_INPUT)
+    assert inputs == [(0, 0), (1, 1)]  # y[0] is never read
+    outputs = sorted(ins.res for ins in walk if ins.op == ca.OP_OUTPUT)
+    assert outputs == [(0, 0), (1, 0)]
+    constants = [ins.constant for ins in walk if ins.op == ca.OP_CONST]
+    assert constants == [2.5]
+    assert all(ins.constant is None for ins in walk if ins.op != ca.OP_CONST)
+    assert {ins.op_name for ins in walk} >= {"OP_INPUT", "OP_OUTPUT", "OP_CONST", "OP_SIN",
+                                             "OP_MUL", "OP_ADD"}
+
+
+def test_op_names_are_casadi_names():
+    assert OP_NAMES[ca.OP_SIN] == "OP_SIN" and OP_NAMES[ca.OP_IF_ELSE_ZERO] == "OP_IF_ELSE_ZERO"
+    assert Instruction(ca.OP_TANH, (0,), (1,)).op_name == "OP_TANH"
+    assert Instruction(-12345, (), ()).op_name == "-12345"  # unknown opcode: its number
+
+
+def test_walk_refuses_mx_before_evaluating():
+    x = ca.MX.sym("x")
+    with pytest.raises(TypeError, match="mx_g is not an SX function"):
+        next(instructions(ca.Function("mx_g", [x], [x * 2])))
