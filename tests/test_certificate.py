@@ -13,7 +13,8 @@ from wmrgen.model import INDEFINITE, SQUARE, Candidate, Sector, Term
 from wmrgen.model.lyapunov import lyapunov
 from wmrgen.model.normaliser import normalised, normaliser_function
 from wmrgen.scenario import Scenario
-from wmrgen.verify import Configuration, Setting, certify, default_box, is_odd, prove_sector, prove_sign
+from wmrgen.verify import (Configuration, Setting, certify, default_box, is_odd, prove_sector,
+                           prove_sign)
 
 BFLBC = Configuration()
 BC = Configuration(law="bc")

@@ -39,8 +39,9 @@ def bc_closed_form(point: dict) -> tuple[float, float]:
 
 def normaliser(e, E, a):
     """n(e) of reading R5 from its definition (logistic memberships, n'(0) = 1)."""
+    def sigma(x):
+        return (1 + np.tanh(x / 2)) / 2
     c = 2 / a * np.arctanh(np.sqrt(1 - 2 / (E * a)))
-    sigma = lambda x: (1 + np.tanh(x / 2)) / 2  # noqa: E731
     return E * (sigma(a * (e - c)) - sigma(-a * (e + c)))
 
 

@@ -170,7 +170,7 @@ def test_paper_eq19_as_printed_is_not_an_identity(nominal):
     by_name = {x.name: x for x in symbols}
     assert sp.expand(closed - (-s["kD"] * sym_ramp(s) * s["e_D"] ** 2
                                - s["ktheta"] / s["kL"] * sp.sin(s["e_theta"]) ** 2)) == 0
-    num, den, back = reduce_trig(difference - expected, [by_name["theta_d"], by_name["e_theta"]])
+    num, _, _ = reduce_trig(difference - expected, [by_name["theta_d"], by_name["e_theta"]])
     assert sp.expand(num) == 0
 
 

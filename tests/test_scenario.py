@@ -492,6 +492,15 @@ def test_with_values_returns_a_validated_copy():
     assert base.with_values({}, name="renamed").name == "renamed"
 
 
+def test_with_values_sets_several_elements_of_one_list():
+    """Element updates of one list accumulate, on top of a whole-list update before them."""
+    changed = Scenario().with_values({"robot.initial_pose[0]": 1.0, "robot.initial_pose[2]": 0.5})
+    assert changed.initial_pose == (1.0, 0.6, 0.5)
+    changed = Scenario().with_values({"robot.initial_pose": (1.0, 2.0, 3.0),
+                                      "robot.initial_pose[2]": 0.5})
+    assert changed.initial_pose == (1.0, 2.0, 0.5)
+
+
 def test_with_values_keeps_earlier_values_and_the_source(tmp_path):
     scenario = load_scenario(write(tmp_path, "[gains]\nkD = 2.0\n", name="mine.toml"))
     changed = scenario.with_values({"gains.kL": 0.5})

@@ -350,8 +350,8 @@ def test_cli_verify_prints_the_table_and_writes_json(tmp_path, capsys):
 @pytest.mark.parametrize(("box_item", "code", "start", "message"), [
     ("e_D=5:1", 1, "wmrgen: error:", "verify: box e_D: lower bound 5.0 above upper bound 1.0"),
     ("gains.kL=-1:1", 1, "wmrgen: error:", "verify: box gains.kL: must stay > 0"),
-    ("nonsense", 2, "usage: wmrgen verify", "wmrgen verify: error: --box 'nonsense': "
-                                             "expected NAME=LO:HI"),
+    ("nonsense", 2, "usage: wmrgen verify",
+     "wmrgen verify: error: --box 'nonsense': expected NAME=LO:HI"),
     ("e_D=1", 2, "usage: wmrgen verify", "--box 'e_D=1': expected NAME=LO:HI"),
     ("e_D=a:b", 2, "usage: wmrgen verify", "--box 'e_D=a:b': LO and HI must be numbers"),
 ])

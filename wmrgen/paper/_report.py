@@ -167,6 +167,9 @@ def claim_c4(runs):
 
 def claim_c5(runs):
     run = runs[CIRCLE]
+    if "e_D_norm" not in run:
+        return (f"not checked: the {CIRCLE} run has no normalised error e_D_norm (its law is not "
+                "the BFLBC of eq (6))"), {}
     tail = _last(run)
     gap = float(np.max(np.abs(run["e_D_norm"][tail] - run["e_D"][tail])))
     evidence = {f"{CIRCLE}.max_abs_e_D_norm_minus_e_D_last10s": gap,
@@ -293,8 +296,9 @@ def inconsistencies(runs: dict[str, Run]) -> list[dict]:
         by_where["section 4.2"]["evidence"].update({
             "circle.initial_error_x": float(run["x_d"][0] - run["x"][0]),
             "circle.initial_error_y": float(run["y_d"][0] - run["y"][0])})
-        by_where["eq (17)-(19)"]["evidence"].update({"circle.e_D(0)": float(run["e_D"][0]),
-                                                     "circle.e_Dnorm(0)": float(run["e_D_norm"][0])})
+        if "e_D_norm" in run:
+            by_where["eq (17)-(19)"]["evidence"].update({
+                "circle.e_D(0)": float(run["e_D"][0]), "circle.e_Dnorm(0)": float(run["e_D_norm"][0])})
         by_where["section 4, figs 2 and 6"]["evidence"].update({"circle.v0": float(run["v"][0]),
                                                                 "circle.w0": float(run["w"][0])})
     if STRAIGHT in runs:
@@ -353,7 +357,7 @@ def claims_table(report: dict) -> str:
 
 def report_markdown(report: dict) -> str:
     out = ["# Reproduction report", "",
-           "Verdicts are computed from the saved runs by `wmrgen/report.py`; thresholds are listed "
+           "Verdicts are computed from the saved runs by `wmrgen/paper/_report.py`; thresholds are listed "
            "at the end.", "", "## Claims", "", claims_table(report), ""]
     for c in report["claims"]:
         out += [f"### {c['claim']}: {c['statement']}", "", f"Verdict: **{c['verdict']}**", ""]
