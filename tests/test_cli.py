@@ -270,8 +270,6 @@ def test_verify_bad_box(tmp_path, capsys, box_item, code, message):
     assert not (tmp_path / "verify.json").exists()
 
 
-@pytest.mark.xfail(strict=True, reason="source bug: verify drops --box names that no "
-                                       "configuration has, so a typo is silently ignored")
 def test_verify_box_name_known_to_no_configuration_is_an_error(tmp_path, capsys):
     """Before the per-configuration boxes, `--box e_d=-5:5` failed with 'unknown name'."""
     assert main(["verify", "--out", str(tmp_path), "--box", "e_d=-5:5",

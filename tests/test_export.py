@@ -229,9 +229,6 @@ def test_readme_has_the_stack_and_size_and_the_parameter_table(circle_export):
     assert "| `e_D_norm` | m |" in readme  # the law's own output
 
 
-@pytest.mark.xfail(strict=True, reason="source bug: a parameter's meaning with '|' "
-                   "(normaliser.E: '|n| < E') is written unescaped into the README's "
-                   "parameter table, which splits that row into extra cells")
 def test_readme_parameter_rows_have_five_cells(circle_export):
     rows = _parameter_rows((circle_export / "README.md").read_text())
     cells = [len(re.split(r"(?<!\\)\|", row)) - 2 for row in rows]

@@ -15,7 +15,6 @@ import pytest
 import sympy as sp
 
 from wmrgen.model import Candidate, Term
-from wmrgen.model.laws._bflbc import KD, KL, KTHETA, ramp
 from wmrgen.model.lyapunov import lyapunov
 from wmrgen.verify import (Configuration, Setting, check_identity, reduce_trig, residual,
                            sympy_symbols, vdot_function)
@@ -68,13 +67,15 @@ def bflbc_input(s, lib=sp):
 
 
 def eq14(c):
-    return lyapunov(c.e, c.p[KL])
+    return lyapunov(c.e, c.p["gains.kL"])
 
 
 def eq19_as_printed(c):
     """eq (19) as the paper prints it: e_D^2 where the derivation gives e_D n(e_D)."""
-    return [Term("e_D^2", -c.p[KD] * ramp(c), c.e[0] ** 2),
-            Term("sin^2(e_theta)", -c.p[KTHETA] / c.p[KL], ca.sin(c.e[2]) ** 2)]
+    p = c.p
+    ramp = 1 - ca.exp(-c.t / p["gains.T"])
+    return [Term("e_D^2", -p["gains.kD"] * ramp, c.e[0] ** 2),
+            Term("sin^2(e_theta)", -p["gains.ktheta"] / p["gains.kL"], ca.sin(c.e[2]) ** 2)]
 
 
 def unit_weight(c):

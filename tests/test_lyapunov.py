@@ -31,9 +31,10 @@ def test_eq14(library, e, weight, V):
 def test_positive_definite_and_2pi_periodic(library, rng):
     """V > 0 away from e = 0 (mod 2 pi in e_theta), and V(e_theta + 2 pi) = V(e_theta)."""
     e, weight = rng.uniform(-5, 5, 3), rng.uniform(0.1, 5)
-    assert library.lyapunov(e, weight) > 0
     shifted = e + np.array([0, 0, 2 * math.pi])
-    assert library.lyapunov(shifted, weight) == pytest.approx(library.lyapunov(e, weight), abs=EXACT)
+    V = library.lyapunov(e, weight)
+    assert V > 0
+    assert library.lyapunov(shifted, weight) == pytest.approx(V, abs=EXACT)
     assert library.lyapunov([0, 0, 2 * math.pi], weight) == pytest.approx(0.0, abs=EXACT)
 
 

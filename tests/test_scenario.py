@@ -235,8 +235,6 @@ def test_parse_scenario_takes_a_document_and_names_its_source():
         parse_scenario({"name": "doc", "gains": {"kL": 0.0}}, "my source")
 
 
-@pytest.mark.xfail(strict=True, reason="source bug: parse_scenario defaults a missing name to '', "
-                                       "which is invalid, instead of Scenario's default name")
 def test_parse_scenario_without_a_name_takes_the_default_name():
     """Before the restructuring a document without `name` took Scenario()'s name."""
     assert parse_scenario({"gains": {"k1": 2}})["gains.k1"] == 2.0
@@ -318,8 +316,7 @@ ERRORS = [
     pytest.param("[time]\ndt = 1e-7\n", rf"time\.dt: gives .* steps, more than {MAX_STEPS}",
                  id="too-many-steps"),
     pytest.param("[time]\nt_end = 1e300\ndt = 1e-10\n", r"time\.dt: gives .* steps, more than",
-                 id="steps-overflow",  # the warning is a known bug, see its xfail test below
-                 marks=pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")),
+                 id="steps-overflow"),
     *(pytest.param(f"[gains]\n{key} = -1.0\n", rf"gains\.{key}: must be >= 0",
                    id=f"negative-{key}") for key in ("k1", "k3", "kD", "ktheta")),
     # k2 is now declared > 0: it divides the Kanayama candidate (1 - cos e_theta) / k2
@@ -410,8 +407,6 @@ def test_a_directory_is_not_a_scenario(tmp_path):
         load_scenario(tmp_path)
 
 
-@pytest.mark.xfail(strict=True, reason="source bug: the step-count constraint divides with numpy "
-                                       "and leaks 'RuntimeWarning: overflow encountered in divide'")
 def test_an_overflowing_step_count_is_an_error_without_a_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error")

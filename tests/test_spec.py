@@ -175,18 +175,24 @@ def test_constraint_reports_at_its_last_key_unless_told():
 # -- declarations --------------------------------------------------------------
 
 @pytest.mark.parametrize("default, rule, match", [
-    pytest.param(-1.0, POSITIVE, r"^must be > 0, got -1\.0$", id="number-out-of-range"),
-    pytest.param(0.0, NONZERO, r"^must be != 0", id="zero-for-nonzero"),
-    pytest.param((1.0, -1.0), NONNEGATIVE, r"^must be >= 0, got -1\.0$", id="list-element"),
-    pytest.param(math.inf, FINITE, r"^must be a finite", id="infinite"),
+    pytest.param(-1.0, POSITIVE, r"^gains\.bad: the declared default must be > 0, got -1\.0$",
+                 id="number-out-of-range"),
+    pytest.param(0.0, NONZERO, r"^gains\.bad: the declared default must be != 0",
+                 id="zero-for-nonzero"),
+    pytest.param((1.0, -1.0), NONNEGATIVE,
+                 r"^gains\.bad\[1\]: the declared default must be >= 0, got -1\.0$", id="list-element"),
+    pytest.param(math.inf, FINITE, r"^gains\.bad: the declared default must be a finite",
+                 id="infinite"),
 ])
 def test_a_declaration_with_an_invalid_default_raises(default, rule, match):
+    """A plug-in's mistake names the key it declared."""
     with pytest.raises(Rejected, match=match):
         Parameter("gains.bad", default, rule=rule)
 
 
 def test_a_choice_whose_default_is_not_a_choice_raises():
-    with pytest.raises(Rejected, match=r"must be one of a, b, got 'c'"):
+    with pytest.raises(Rejected, match=r"^x\.kind: the declared default must be one of a, b, "
+                                       r"got 'c'"):
         choice("x.kind", "c", ("a", "b"), "shape")
 
 

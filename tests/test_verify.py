@@ -458,13 +458,15 @@ def test_plugin_law_is_verified(plugin_laws):
     found = verify([scenario], progress=rows.append)
     assert [v.config for v in found] == [BFLBC, BC, Configuration(law="satbc")]
     verdict = found[-1]
-    assert (verdict.identity, verdict.certificate) == ("proved", "proved"), verdict.certificate_steps
+    steps = verdict.certificate_steps
+    assert (verdict.identity, verdict.certificate) == ("proved", "proved"), steps
     assert verdict.lyapunov == "Kanayama, weight 1/k2"
     assert verdict.remainder is None and verdict.counterexample is None
     assert verdict.box["gains.saturation"] == pytest.approx((0.8 * (1 - GAIN_SPREAD),
                                                              0.8 * (1 + GAIN_SPREAD)))
     assert verdict.certificate_steps[0].startswith("factor e_D sat(e_D) >= 0: f odd (symbolic)")
-    assert rows[-1] == f"{'satbc r=0 nominal':<32} {'proved':<10} {'proved':<12} none (proved on box)"
+    assert rows[-1] == (f"{'satbc r=0 nominal':<32} {'proved':<10} {'proved':<12} "
+                        "none (proved on box)")
 
 
 def test_plugin_law_with_a_wrong_claim_is_caught(plugin_laws):

@@ -141,7 +141,8 @@ def _gallery(args) -> int:
 
 
 def _sweep(args) -> int:
-    from ..sim._sweep import PERCENTILES, SUMMARY_METRICS, parse_variation, run_sweep
+    from ..sim._sweep import (PERCENTILES, SUMMARY_METRICS, parse_variation, run_sweep,
+                              varied_columns)
 
     if not args.vary:
         raise UsageError("give at least one --vary KEY=LO:HI")
@@ -156,6 +157,7 @@ def _sweep(args) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     scenario = load_scenario(args.scenario)
+    varied_columns(scenario, variations)  # an unknown key stops here, before the header
     print(f"sweep {scenario.name}: {args.n} runs, seed {args.seed}, {args.threads} thread(s)")
     result = run_sweep(scenario, variations, args.n, args.seed, args.threads, Path(args.out))
     table = result.summary["percentiles"]

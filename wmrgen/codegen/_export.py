@@ -174,9 +174,14 @@ def _files(scenario: Scenario, functions, measured: dict) -> dict[str, str]:
     return files
 
 
+def _cell(text: str) -> str:
+    """Text for a Markdown table cell: a bare | would split it."""
+    return text.replace("|", "\\|")
+
+
 def _readme(scenario: Scenario, a, entries, measured: dict, common: dict) -> str:
     param_table = "\n".join(
-        f"| `{e.c_name}` | `{e.name}` | {e.parameter.unit} | {e.parameter.meaning} "
+        f"| `{e.c_name}` | `{e.name}` | {e.parameter.unit} | {_cell(e.parameter.meaning)} "
         f"({e.parameter.equation}) | {e.parameter.rule.text} |" for e in entries)
     runtime = {p.key for p in a.parameters}
     constraints = ", ".join(f"`{k.text}`" for k in a.constraints
@@ -204,7 +209,7 @@ def _readme(scenario: Scenario, a, entries, measured: dict, common: dict) -> str
                   if a.composite else "", path=a.path.name, path_description=a.path.description,
                   columns=", ".join(f"`{n}`" for n in a.signal_names), param_table=param_table,
                   constraints=constraints,
-                  output_table="\n".join(f"| `{n}` | {u} | {m} |" for n, u, m in outputs),
+                  output_table="\n".join(f"| `{n}` | {u} | {_cell(m)} |" for n, u, m in outputs),
                   size_section=size)
 
 

@@ -28,19 +28,25 @@ def n_steps(t_end: float, dt: float) -> int:
     return int(round(t_end / dt))
 
 
+def _steps(t_end, dt):
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # inf steps is the answer
+        return np.divide(t_end, dt)
+
+
 def _within_limit(t_end, dt):
-    steps = np.divide(t_end, dt)
+    steps = _steps(t_end, dt)
     return np.isfinite(steps) & (steps <= MAX_STEPS)
 
 
 def _whole(t_end, dt):
-    steps = np.divide(t_end, dt)
-    return np.abs(steps - np.round(steps)) <= GRID_TOLERANCE * np.maximum(steps, 1.0)
+    steps = _steps(t_end, dt)
+    with np.errstate(invalid="ignore"):
+        return np.abs(steps - np.round(steps)) <= GRID_TOLERANCE * np.maximum(steps, 1.0)
 
 
 CONSTRAINTS = (
     Constraint((T_END.key, DT.key), _within_limit,
-               lambda t_end, dt: f"gives {t_end / dt:.3g} steps, more than {MAX_STEPS}",
+               lambda t_end, dt: f"gives {_steps(t_end, dt):.3g} steps, more than {MAX_STEPS}",
                f"t_end / dt <= {MAX_STEPS}"),
     Constraint((T_END.key, DT.key), _whole,
                lambda t_end, dt: f"must divide time.t_end = {t_end} into whole steps, got {dt}",

@@ -30,7 +30,7 @@ def parse_scenario(document: dict, source: str = "<scenario>") -> Scenario:
         if not isinstance(content, dict):
             fail(source, key, f"must be a table, got {content!r:.60}")
         values.update({f"{key}.{name}": value for name, value in content.items()})
-    name = document.get("name", "")
+    name = document.get("name", Scenario.name)
     if not isinstance(name, str):
         fail(source, "name", f"must be a string, got {name!r:.60}")
     return Scenario(name, document.get("description", ""), values, source)

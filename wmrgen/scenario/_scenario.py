@@ -63,7 +63,8 @@ class Scenario:
     every other key takes its declared default (the paper's, section 3).
 
     ``scenario["gains.kD"]`` reads a value; :meth:`with_values` returns a
-    validated copy with some changed. Construction validates, like a file.
+    validated copy with some changed (``values`` is not to be changed in place).
+    Construction validates, like a file.
     """
 
     name: str = "circle_proposed"
@@ -83,6 +84,9 @@ class Scenario:
             raise TypeError(f"Scenario values must be a mapping of keys to values, "
                             f"got {type(self.values).__name__}")
         object.__setattr__(self, "values", _validated(dict(self.values), source))
+
+    def __hash__(self):
+        return hash((self.name, self.description, tuple(sorted(self.values.items()))))
 
     # -- reading -----------------------------------------------------------
     def __getitem__(self, key):

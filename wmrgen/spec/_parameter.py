@@ -88,7 +88,12 @@ class Parameter:
         if not self.symbol:
             object.__setattr__(self, "symbol", name)
         if not callable(self.choices):  # choices given late (registries) are checked when used
-            self.convert(self.default)  # a declaration's own default must be valid
+            try:
+                self.convert(self.default)  # a declaration's own default must be valid
+            except Rejected as exc:
+                where = "" if exc.index is None else f"[{exc.index}]"
+                raise Rejected(f"{self.key}{where}: the declared default {exc.reason}",
+                               exc.index) from None
 
     @property
     def section(self) -> str:

@@ -196,7 +196,12 @@ def configurations(scenarios: list[Scenario]) -> list[tuple[Configuration, dict]
 def verify(scenarios: list[Scenario], seed: int = 0, box_override: dict | None = None,
            progress=print) -> list[Verdict]:
     verdicts = []
-    for config, box in configurations(scenarios):
+    found = configurations(scenarios)
+    known = set().union(*(Setting(config).names for config, _ in found))
+    unknown = sorted(set(box_override or {}) - known)
+    if unknown:
+        raise ValueError(f"box {unknown[0]}: unknown name (known: {', '.join(sorted(known))})")
+    for config, box in found:
         names = set(Setting(config).names)
         box = {**box, **{k: v for k, v in (box_override or {}).items() if k in names}}
         verdicts.append(verify_configuration(config, box, seed))

@@ -9,7 +9,8 @@ from .._component import Candidate, Law, LawContext, Term
 from ..lyapunov import lyapunov
 
 K1 = Parameter("gains.k1", 4.0, "1/s", "forward error gain", "eq (5)", NONNEGATIVE)
-K2 = Parameter("gains.k2", 2.5, "1/m^2", "lateral error gain", "eq (5)", POSITIVE)
+K2 = Parameter("gains.k2", 2.5, "1/m^2", "lateral error gain (> 0: 1/k2 weighs the heading in "
+               "Kanayama's V)", "eq (5)", POSITIVE)
 K3 = Parameter("gains.k3", 1.0, "1/m", "heading error gain", "eq (5)", NONNEGATIVE)
 
 
