@@ -10,8 +10,8 @@ import casadi as ca
 import pytest
 
 from wmrgen.model import INDEFINITE, SQUARE, Candidate, Sector, Term
-from wmrgen.model.lyapunov import lyapunov
-from wmrgen.model.normaliser import normalised, normaliser_function
+from wmrgen.model._lyapunov import lyapunov
+from wmrgen.model._normaliser import normalised, normaliser_function
 from wmrgen.scenario import Scenario
 from wmrgen.verify import (Configuration, Setting, certify, default_box, is_odd, prove_sector,
                            prove_sign)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from wmrgen.model import Candidate
-from wmrgen.model.lyapunov import lyapunov
+from wmrgen.model._lyapunov import lyapunov
 from wmrgen.scenario import Scenario
 from wmrgen.verify import Configuration, certified_value, default_box, search, vdot_function
 

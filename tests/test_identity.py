@@ -15,7 +15,7 @@ import pytest
 import sympy as sp
 
 from wmrgen.model import Candidate, Term
-from wmrgen.model.lyapunov import lyapunov
+from wmrgen.model._lyapunov import lyapunov
 from wmrgen.verify import (Configuration, Setting, check_identity, reduce_trig, residual,
                            sympy_symbols, vdot_function)
 

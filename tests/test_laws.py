@@ -19,7 +19,7 @@ from wmrgen.codegen import load_library
 from wmrgen.model import LawContext, Reference, Structure, Values
 from wmrgen.model.laws import BoundedFuzzyBackstepping, Composite, ConventionalBackstepping
 from wmrgen.model.laws._composite import NEEDS_OFFSET, compensation
-from wmrgen.model.normaliser import normalise
+from wmrgen.model._normaliser import normalise
 
 EXACT = 1e-12  # closed form evaluated in double precision
 CODEGEN = 1e-14  # compiled C vs CasADi VM: same graph, same operations

@@ -1,4 +1,4 @@
-"""wmrgen.model.lyapunov: V of eq (14) (and Kanayama's, the same form with weight
+"""wmrgen.model._lyapunov: V of eq (14) (and Kanayama's, the same form with weight
 1/k2) at hand-computed errors, its gradient by AD, and the laws' candidates built on it."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from wmrgen.model.lyapunov import lyapunov, lyapunov_function
+from wmrgen.model._lyapunov import lyapunov, lyapunov_function
 from wmrgen.verify import Configuration, Setting
 
 EXACT = 1e-12  # closed form evaluated in double precision

@@ -12,7 +12,7 @@ import pytest
 
 import wmrgen
 from wmrgen.model import Values
-from wmrgen.model.normaliser import (BOUND, REACHABLE, SLOPE, membership_centre, memberships,
+from wmrgen.model._normaliser import (BOUND, REACHABLE, SLOPE, membership_centre, memberships,
                                      normalise, normalised, weighted_average)
 
 AD_TOL = 1e-12  # n'(0) = 2 E a sigma'(a c) = 1 in closed form; a few roundings in c and tanh

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from wmrgen.model import Values
-from wmrgen.model.observer import (GAIN, NDOB, discrete_gains, discrete_update, estimate, sinc,
+from wmrgen.model._observer import (GAIN, NDOB, discrete_gains, discrete_update, estimate, sinc,
                                    step_input_matrix, z_rate)
-from wmrgen.model.plant import input_matrix
+from wmrgen.model._plant import input_matrix
 
 CANCEL = 1e-10  # terms like L^2 xi ~ 3e4 cancel in the identities: a few ulps of 3e4
 QUAD = 1e-14  # relative to dt: 40-node Gauss-Legendre is exact to rounding for |w dt| <= 5

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from wmrgen.model import Structure
-from wmrgen.model.plant import (DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R,
+from wmrgen.model._plant import (DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R,
                                 disturbance, input_matrix, plant_rhs)
 
 EXACT = 1e-12  # closed form evaluated in double precision

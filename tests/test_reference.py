@@ -17,7 +17,7 @@ from wmrgen.codegen import load_library
 from wmrgen.model import Path as PathComponent
 from wmrgen.model import Values
 from wmrgen.model.paths import Circle, Line
-from wmrgen.model.reference import REFERENCE_NAMES, reference
+from wmrgen.model._reference import REFERENCE_NAMES, reference
 from wmrgen.spec import Parameter
 
 EXACT = 1e-12  # closed form evaluated in double precision (a few ulps of values ~15)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from wmrgen import Scenario
-from wmrgen.model.tracking import posture_error, posture_error_along, wrap_angle
+from wmrgen.model._tracking import posture_error, posture_error_along, wrap_angle
 
 EXACT = 1e-12  # closed form evaluated in double precision
 WRAP = 1e-13  # range reduction of angles up to 100 rad costs ~100 ulps of pi

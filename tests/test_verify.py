@@ -22,7 +22,7 @@ import wmrgen.model._registry as registry
 from wmrgen.cli import main
 from wmrgen.model import LAW_GROUP, LAWS, Candidate, Law, Sector, Term
 from wmrgen.model.laws import ConventionalBackstepping
-from wmrgen.model.lyapunov import lyapunov
+from wmrgen.model._lyapunov import lyapunov
 from wmrgen.scenario import Scenario, load_scenario
 from wmrgen.sim import simulate
 from wmrgen.spec import POSITIVE, Parameter

@@ -12,8 +12,8 @@ from .model import (INDEFINITE, SQUARE, Candidate, Law, LawContext, Path, Refere
                     Values)
 from .model.laws import BoundedFuzzyBackstepping, ConventionalBackstepping
 from .model.paths import Circle, Line
-from .model.lyapunov import lyapunov
-from .model.normaliser import normalise, normalised
+from .model._lyapunov import lyapunov
+from .model._normaliser import normalise, normalised
 from .spec import FINITE, NONNEGATIVE, NONZERO, POSITIVE, Constraint, Parameter, Rule, Signal
 
 __all__ = ["BoundedFuzzyBackstepping", "Candidate", "Circle", "Constraint",

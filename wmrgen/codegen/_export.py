@@ -26,7 +26,7 @@ import casadi as ca
 from .._io import atomic_write
 from ..model import DT, Structure
 from ..model import _closed_loop as loop
-from ..model.plant import DISTURBANCE_SCALE, disturbance
+from ..model._plant import DISTURBANCE_SCALE, disturbance
 from ..scenario import Scenario
 from ._build import CompilerNotFound, find_compiler
 from ._generate import generate_sources

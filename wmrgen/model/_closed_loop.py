@@ -18,9 +18,9 @@ import casadi as ca
 from . import _time
 from ._component import LawContext, Values
 from ._structure import Assembly
-from .plant import DISTURBANCE_SCALE, R, disturbance, plant_rhs
-from .reference import reference
-from .tracking import posture_error_along
+from ._plant import DISTURBANCE_SCALE, R, disturbance, plant_rhs
+from ._reference import reference
+from ._tracking import posture_error_along
 
 #: Horizon chunk lengths generated per structure; a run of any length is a sum of these.
 CHUNK_LENGTHS = (1000, 100, 10, 1)

@@ -10,11 +10,11 @@ import casadi as ca
 
 from . import _closed_loop as loop
 from .laws import compensation_function
-from .lyapunov import lyapunov_function
-from .normaliser import normaliser_function
-from .observer import ndob_discrete_function, ndob_rate_function
-from .plant import disturbance_function, plant_function, plant_jacobian_function
-from .tracking import posture_error_function
+from ._lyapunov import lyapunov_function
+from ._normaliser import normaliser_function
+from ._observer import ndob_discrete_function, ndob_rate_function
+from ._plant import disturbance_function, plant_function, plant_jacobian_function
+from ._tracking import posture_error_function
 from ._structure import Structure
 
 #: Structure-independent building blocks (explicit scalar inputs, no p).

@@ -20,8 +20,8 @@ from . import _time
 from ._component import Law, Path, Values
 from ._registry import LAWS, PATHS, ComponentError
 from .laws import Composite
-from .observer import NDOB
-from .plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, R
+from ._observer import NDOB
+from ._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, R
 
 LAW = choice("controller.law", "bflbc", LAWS.names, "the control law eta", "eq (5), (6)")
 COMPENSATE = Parameter("controller.ndob", True, meaning="NDOB compensation u = eta + mu d_hat "

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from ..model import LAWS, PATHS, STRUCTURAL
 from ..model.laws import Composite
-from ..model.observer import NDOB
+from ..model._observer import NDOB
 from ._scenario import CORE
 
 INTRO = """\

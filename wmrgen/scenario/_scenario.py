@@ -21,8 +21,8 @@ import numpy as np
 from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, STRUCTURAL, T_END,
                      Assembly, Structure, n_steps)
 from ..model.laws import Composite
-from ..model.observer import NDOB
-from ..model.plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
+from ..model._observer import NDOB
+from ..model._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
 from ..spec import Parameter, Rejected, shown
 
 #: Keys of the loop itself, whatever the components.

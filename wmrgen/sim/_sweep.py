@@ -26,7 +26,7 @@ from .._io import atomic_writer, save_figure, write_json
 from ..codegen import load_library
 from ..codegen._batch import LANES, BatchSimulator, load_batch
 from ..model import DT
-from ..model.plant import INITIAL_POSE
+from ..model._plant import INITIAL_POSE
 from ..scenario import Scenario, ScenarioError
 from .._metrics import METRIC_DEFINITIONS, metric_arrays
 

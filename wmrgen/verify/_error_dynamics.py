@@ -23,8 +23,8 @@ import casadi as ca
 
 from ..model import LAWS, Candidate, Law, LawContext, Reference, Values
 from ..model.laws import Composite
-from ..model.plant import DISTURBANCE_SCALE, R, plant_rhs
-from ..model.tracking import posture_error
+from ..model._plant import DISTURBANCE_SCALE, R, plant_rhs
+from ..model._tracking import posture_error
 from ..spec import Entry, entries_of
 
 #: The state-like inputs of every V-dot function, in order (all scalars).

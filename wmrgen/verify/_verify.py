@@ -20,8 +20,8 @@ import sympy as sp
 
 from .._io import write_json
 from ..spec import NONZERO as NONZERO_RULE
-from ..model.observer import GAIN, ndob_rate_function
-from ..model.plant import DISTURBANCE_SCALE, R, input_matrix
+from ..model._observer import GAIN, ndob_rate_function
+from ..model._plant import DISTURBANCE_SCALE, R, input_matrix
 from ..scenario import Scenario
 from ._algebra import to_sympy
 from ._certificate import certify

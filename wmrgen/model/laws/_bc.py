@@ -6,7 +6,7 @@ import casadi as ca
 
 from ...spec import NONNEGATIVE, POSITIVE, Parameter
 from .._component import Candidate, Law, LawContext, Term
-from ..lyapunov import lyapunov
+from .._lyapunov import lyapunov
 
 K1 = Parameter("gains.k1", 4.0, "1/s", "forward error gain", "eq (5)", NONNEGATIVE)
 K2 = Parameter("gains.k2", 2.5, "1/m^2", "lateral error gain (> 0: 1/k2 weighs the heading in "

@@ -6,9 +6,9 @@ import casadi as ca
 
 from ...spec import NONNEGATIVE, POSITIVE, Parameter, Signal
 from .._component import Candidate, Law, LawContext, Sector, Term
-from ..lyapunov import lyapunov
-from ..normaliser import PARAMETERS as NORMALISER_PARAMETERS
-from ..normaliser import REACHABLE, normalised
+from .._lyapunov import lyapunov
+from .._normaliser import PARAMETERS as NORMALISER_PARAMETERS
+from .._normaliser import REACHABLE, normalised
 
 KD = Parameter("gains.kD", 3.0, "1/s", "forward gain on the normalised error", "eq (6)", NONNEGATIVE)
 KL = Parameter("gains.kL", 1.0, "1/m^2", "lateral error gain", "eq (6)", POSITIVE)

@@ -6,7 +6,7 @@ import casadi as ca
 
 from ...spec import NONNEGATIVE, Constraint, Parameter
 from .._component import Component, Values
-from ..plant import R
+from .._plant import R
 
 GAINS = Parameter("observer.C", (1.3, 1.3), "-", "compensation gains C = diag(c_x, c_y)",
                   "eq (13)", NONNEGATIVE)

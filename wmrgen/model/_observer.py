@@ -29,7 +29,7 @@ import casadi as ca
 
 from ..spec import POSITIVE, Parameter
 from ._component import Component, Values
-from .plant import R, input_matrix
+from ._plant import R, input_matrix
 
 GAIN = Parameter("observer.L", 28.0, "1/s", "observer gain, l = diag(L, L)", "eq (10), (20)",
                  POSITIVE)
