@@ -39,7 +39,7 @@ report: $(STAMP)
 
 # docs/SCENARIOS.md from the parameters the built-in components declare
 docs: $(STAMP)
-	$(PY) -c "from wmrgen.scenario import scenario_reference; print(scenario_reference(), end='')" > docs/SCENARIOS.md
+	$(PY) -m wmrgen keys --builtin --write docs/SCENARIOS.md
 
 test: codegen
 	$(PY) -m pytest --benchmark-skip -q

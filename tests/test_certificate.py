@@ -142,7 +142,7 @@ def test_bc_certified_on_the_default_box(bc_box):
     certificate = certify(BC, bc_box)
     assert certificate.proved, certificate.steps
     assert len(certificate.steps) == 4
-    assert certificate.steps[0] == "factor e_D^2 >= 0: a square"
+    assert certificate.steps[0].startswith("factor e_D^2 >= 0: a square (")  # by intervals
 
 
 def unit_weight(c):
@@ -153,7 +153,7 @@ def with_cross_term(c):
     """Kanayama's closed form for V of weight 1: the cross term (1 - k2) v_r e_L sin e_theta
     has no sign."""
     p, v_r, sin_e = c.p, c.ref.v_r, ca.sin(c.e[2])
-    return [Term("e_D^2", -p["gains.k1"], c.e[0] ** 2),
+    return [Term("e_D^2", -p["gains.k1"], c.e[0] ** 2, SQUARE),
             Term("e_L sin(e_theta)", (1 - p["gains.k2"]) * v_r, c.e[1] * sin_e, INDEFINITE),
             Term("v_r sin^2(e_theta)", -p["gains.k3"] * v_r, sin_e**2, SQUARE)]
 
@@ -204,3 +204,34 @@ def test_negative_gain_fails_with_the_violated_box(bc_box):
     (step,) = [s for s in certificate.steps if s.startswith("coefficient of e_D^2")]
     assert step.startswith("coefficient of e_D^2 <= 0 on the box: violated on")
     assert "'gains.k1': (-2.0, -1.0)" in step
+
+
+# -- claims that would be unsound if their signs were taken on trust -----------------------
+
+def test_a_square_factor_is_checked_not_trusted(bc_box):
+    """-e_D^2 labelled SQUARE with coefficient -k1 would 'prove' V_dot = +k1 e_D^2 <= 0."""
+    def claim(c):
+        return [Term("e_D^2", -c.p["gains.k1"], -c.e[0] ** 2, SQUARE)]
+    certificate = certify(BC, bc_box, Candidate("negated square", unit_weight, claim))
+    assert not certificate.proved
+    assert certificate.steps[0].startswith("factor e_D^2 >= 0 not proved: violated")
+
+
+def test_a_sector_factor_must_be_x_f_of_x(bc_box):
+    """The sector proves x f(x) >= 0; a factor that is something else is not certified."""
+    def claim(c):
+        e_D = c.e[0]
+        return [Term("e_D tanh(e_D)", -c.p["gains.k1"], -e_D * ca.tanh(e_D),
+                     Sector("e_D", ca.tanh))]
+    certificate = certify(BC, bc_box, Candidate("wrong sector", unit_weight, claim))
+    assert not certificate.proved
+    assert certificate.steps[0] == "factor e_D tanh(e_D) is not e_D f(e_D) for the sector's f"
+
+
+def test_a_true_sector_factor_is_certified(bc_box):
+    def claim(c):
+        e_D = c.e[0]
+        return [Term("e_D tanh(e_D)", -c.p["gains.k1"], e_D * ca.tanh(e_D),
+                     Sector("e_D", ca.tanh))]
+    certificate = certify(BC, bc_box, Candidate("true sector", unit_weight, claim))
+    assert certificate.proved, certificate.steps

@@ -320,3 +320,15 @@ def test_keys_prints_the_scenario_reference(capsys):
     out = capsys.readouterr().out
     assert out == scenario_reference(builtin_only=False)
     assert "`gains.kD`" in out and "`robot.r`" in out
+
+
+# -- plot -------------------------------------------------------------------------
+
+def test_plot_draws_any_run_and_names_a_missing_one(tmp_path, capsys):
+    scenario = load_scenario(SCENARIOS / "circle_bflbc_r0.toml").with_values({"time.t_end": 2.0})
+    from wmrgen.sim import simulate, write_run
+    write_run(simulate(scenario), tmp_path / "mine")
+    assert main(["plot", str(tmp_path / "mine"), "--out", str(tmp_path / "figs")]) == 0
+    assert len(list((tmp_path / "figs" / "mine").glob("*.svg"))) == 5
+    assert main(["plot", str(tmp_path / "nothing")]) == 1
+    assert f"{tmp_path / 'nothing' / 'trajectory.npz'}: cannot read a run" in capsys.readouterr().err

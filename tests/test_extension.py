@@ -57,6 +57,10 @@ def test_sim_runs_the_plugin_law(plugin):
     metrics = json.loads((work / "out" / "circle_saturated_bc" / "metrics.json").read_text())
     # the saturated feedback keeps |v| <= v_r + v_max = 2 + 1 m/s (eq (5) alone starts at 62)
     assert metrics["peak_abs_v"] <= 3.0 + 1e-9
+    wmrgen(plugin, "plot", "out/circle_saturated_bc")
+    figures = work / "out" / "circle_saturated_bc" / "figures"
+    assert {p.name for p in figures.glob("*.png")} == {
+        "control.png", "errors.png", "trajectory.png", "ndob_D.png", "ndob_L.png"}
 
 
 def test_verify_proves_the_plugin_claim_for_the_unicycle(plugin):

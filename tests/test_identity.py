@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from wmrgen.model import Candidate, Term
+from wmrgen.model import SQUARE, Candidate, Term
 from wmrgen.model._lyapunov import lyapunov
 from wmrgen.verify import (Configuration, Setting, check_identity, reduce_trig, residual,
                            sympy_symbols, vdot_function)
@@ -74,8 +74,9 @@ def eq19_as_printed(c):
     """eq (19) as the paper prints it: e_D^2 where the derivation gives e_D n(e_D)."""
     p = c.p
     ramp = 1 - ca.exp(-c.t / p["gains.T"])
-    return [Term("e_D^2", -p["gains.kD"] * ramp, c.e[0] ** 2),
-            Term("sin^2(e_theta)", -p["gains.ktheta"] / p["gains.kL"], ca.sin(c.e[2]) ** 2)]
+    return [Term("e_D^2", -p["gains.kD"] * ramp, c.e[0] ** 2, SQUARE),
+            Term("sin^2(e_theta)", -p["gains.ktheta"] / p["gains.kL"], ca.sin(c.e[2]) ** 2,
+                 SQUARE)]
 
 
 def unit_weight(c):
@@ -86,8 +87,8 @@ def unit_weight(c):
 def bc_without_cross_term(c):
     """Kanayama's closed form for weight 1, the cross term (1 - k2) v_r e_L sin e_theta dropped."""
     p, v_r, sin_e = c.p, c.ref.v_r, ca.sin(c.e[2])
-    return [Term("e_D^2", -p["gains.k1"], c.e[0] ** 2),
-            Term("v_r sin^2(e_theta)", -p["gains.k3"] * v_r, sin_e**2)]
+    return [Term("e_D^2", -p["gains.k1"], c.e[0] ** 2, SQUARE),
+            Term("v_r sin^2(e_theta)", -p["gains.k3"] * v_r, sin_e**2, SQUARE)]
 
 
 def random_point(names, rng) -> dict[str, np.ndarray]:

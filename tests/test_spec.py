@@ -207,10 +207,12 @@ def test_a_role_must_be_known():
         Parameter("gains.kD", 1.0, role="tunable")
 
 
-def test_an_integer_default_is_not_a_type():
-    """Defaults are floats; an int would make the type of the key ambiguous."""
-    with pytest.raises(TypeError, match=r"gains\.kD: unsupported default 3"):
-        Parameter("gains.kD", 3)
+def test_an_integer_default_is_taken_as_a_float():
+    """A plug-in author's ``3`` means 3.0 (and a list of ints a list of floats); a bool
+    stays a flag."""
+    assert Parameter("gains.kD", 3).default == 3.0 and Parameter("gains.kD", 3).kind == "number"
+    assert Parameter("path.center", (1, 2)).default == (1.0, 2.0)
+    assert Parameter("controller.ndob", True, role="structural").kind == "flag"
 
 
 def test_section_name_symbol_and_kind():

@@ -20,7 +20,7 @@ import sympy as sp
 
 import wmrgen.model._registry as registry
 from wmrgen.cli import main
-from wmrgen.model import LAW_GROUP, LAWS, Candidate, Law, Sector, Term
+from wmrgen.model import LAW_GROUP, LAWS, SQUARE, Candidate, Law, Sector, Term
 from wmrgen.model.laws import ConventionalBackstepping
 from wmrgen.model._lyapunov import lyapunov
 from wmrgen.scenario import Scenario, load_scenario
@@ -400,14 +400,16 @@ def saturated_claim(c):
     p, e_D = c.p, c.e[0]
     return [Term("e_D sat(e_D)", -p[K1], e_D * saturated(e_D, p[SATURATION]),
                  Sector("e_D", lambda x: saturated(x, p[SATURATION]))),
-            Term("v_r sin^2(e_theta)", -p[K3] / p[K2] * c.ref.v_r, ca.sin(c.e[2]) ** 2)]
+            Term("v_r sin^2(e_theta)", -p[K3] / p[K2] * c.ref.v_r, ca.sin(c.e[2]) ** 2,
+                 SQUARE)]
 
 
 def unsaturated_claim(c):
     """The same law claimed as if unsaturated (-k1 e_D^2): a wrong claim."""
     p = c.p
-    return [Term("e_D^2", -p[K1], c.e[0] ** 2),
-            Term("v_r sin^2(e_theta)", -p[K3] / p[K2] * c.ref.v_r, ca.sin(c.e[2]) ** 2)]
+    return [Term("e_D^2", -p[K1], c.e[0] ** 2, SQUARE),
+            Term("v_r sin^2(e_theta)", -p[K3] / p[K2] * c.ref.v_r, ca.sin(c.e[2]) ** 2,
+                 SQUARE)]
 
 
 class SaturatedBackstepping(Law):
@@ -483,3 +485,36 @@ def test_plugin_law_with_a_wrong_claim_is_caught(plugin_laws):
     by_name = {x.name: x for x in result.remainder.free_symbols}
     a, k1, e_D = by_name["a"], by_name["k1"], by_name["e_D"]
     assert sp.expand(result.remainder - (-k1 * e_D * (a * sp.tanh(e_D / a) - e_D))) == 0
+
+
+TIME_LIKE = Parameter("gains.tau", 1.0, "1/s", "a gain whose symbol is the time's", "test",
+                      POSITIVE, symbol="t")
+
+
+class TimeSymbolLaw(SaturatedBackstepping):
+    """Its gain's symbol is ``t``; its claim uses the time t where the gain belongs."""
+
+    name = "timesym"
+    parameters = (K1, K2, K3, TIME_LIKE)
+
+    def control(self, c):
+        return ca.vertcat(c.p[TIME_LIKE] * c.e[0] + c.ref.v_r * c.cos_e,
+                          c.ref.w_r + c.p[K2] * c.ref.v_r * c.e[1] + c.p[K3] * c.ref.v_r * c.sin_e)
+
+
+def time_for_gain_claim(c):
+    """-t e_D^2 - (k3 / k2) v_r sin^2: right with the gain, wrong with the time."""
+    return [Term("e_D^2", -c.t, c.e[0] ** 2, SQUARE),
+            Term("v_r sin^2(e_theta)", -c.p[K3] / c.p[K2] * c.ref.v_r, ca.sin(c.e[2]) ** 2,
+                 SQUARE)]
+
+
+def test_a_parameter_symbol_equal_to_a_variable_name_stays_a_separate_symbol(monkeypatch):
+    """sympy symbols are made by name: the gain printed 't' must not merge with the time."""
+    points = [EntryPoint(TimeSymbolLaw)]
+    monkeypatch.setattr(registry, "entry_points", lambda group: points if group == LAW_GROUP else [])
+    monkeypatch.setattr(LAWS, "_all", None)
+    config = Configuration(law="timesym")
+    wrong = check_identity(config, Candidate("Kanayama", kanayama, time_for_gain_claim))
+    assert wrong.claimed and not wrong.proved
+    assert {"gains_tau", "t"} <= {s.name for s in wrong.remainder.free_symbols}

@@ -16,8 +16,8 @@ which ``wmrgen verify`` proves from the graph: the first factor is a sector
 
 import casadi as ca
 
-from wmrgen.components import (POSITIVE, Candidate, ConventionalBackstepping, Law, LawContext,
-                               Parameter, Sector, Term, lyapunov)
+from wmrgen.components import (POSITIVE, SQUARE, Candidate, ConventionalBackstepping, Law,
+                               LawContext, Parameter, Sector, Term, lyapunov)
 
 K1, K2, K3 = ConventionalBackstepping.parameters  # gains.k1, k2, k3 of eq (5), shared
 V_MAX = Parameter("gains.v_max", 1.0, "m/s", "bound of the forward feedback", "saturated eq (5)",
@@ -38,7 +38,8 @@ def claim(c: LawContext) -> list[Term]:
     e_D = c.e[0]
     return [Term("e_D sat(e_D)", ca.SX(-1), e_D * feedback(e_D, c),
                  Sector("e_D", lambda x: feedback(x, c))),
-            Term("v_r sin^2(e_theta)", -c.p[K3] / c.p[K2] * c.ref.v_r, ca.sin(c.e[2]) ** 2)]
+            Term("v_r sin^2(e_theta)", -c.p[K3] / c.p[K2] * c.ref.v_r, ca.sin(c.e[2]) ** 2,
+                 SQUARE)]
 
 
 class SaturatedBackstepping(Law):

@@ -1,7 +1,7 @@
 """The wmrgen command: generate and compile (codegen), simulate scenarios (sim), the
 reproduction report (report, gallery), check the laws' Lyapunov claims (verify),
-parameter sweeps (sweep), standalone C for a robot (export-c), and the scenario
-keys (keys).
+parameter sweeps (sweep), standalone C for a robot (export-c), figures of any
+run (plot), and the scenario keys (keys).
 
 Exit status: 0 on success, 1 when a scenario, a build or a run fails (one line
 ``wmrgen: error: ...``), 2 for a command-line mistake (with the usage).
@@ -10,6 +10,7 @@ Exit status: 0 on success, 1 when a scenario, a build or a run fails (one line
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import warnings
@@ -19,6 +20,7 @@ from pathlib import Path
 from .._locations import bundled_scenarios, default_build_root
 from ..codegen import (BACKENDS, BuildError, CodegenError, CompilerNotFound, ensure_build,
                        load_library)
+from ..model import ComponentError
 from ..scenario import ScenarioError, load_scenario
 from ..sim import SimulationDiverged
 
@@ -91,10 +93,6 @@ def _codegen(args) -> int:
     return 0
 
 
-def _describe(scenario) -> str:
-    return f"{scenario.structure.label:<34}"
-
-
 def _sim(args) -> int:
     from ..sim import simulate, write_run
 
@@ -105,7 +103,7 @@ def _sim(args) -> int:
         result = simulate(scenario, library)
         directory = Path(args.out) / scenario.name
         m = write_run(result, directory)
-        print(f"{scenario.name:<{width}}  {_describe(scenario)}  "
+        print(f"{scenario.name:<{width}}  {scenario.structure.label:<34}  "
               f"peak|v|={m['peak_abs_v']:7.3f} m/s  v0={m['v0']:6.3f}  "
               f"final |e_D|={m['final_abs_e_D']:.2e} |e_L|={m['final_abs_e_L']:.2e} "
               f"|e_th|={m['final_abs_e_theta']:.2e}  rms10={m['rms_pos_err_last10s']:.3e} m"
@@ -124,6 +122,23 @@ def _report(args) -> int:
     figures = sum(p.suffix == ".png" for p in written)
     print(f"wrote {figures} figures to {out / 'figures'} and {out / 'report.md'}, "
           f"{out / 'report.json'}")
+    return 0
+
+
+def _plot(args) -> int:
+    from ..plots import run_figures, save_figures
+    from ..sim import read_trajectory
+
+    for name in args.runs:
+        directory = Path(name)
+        try:
+            run = read_trajectory(directory)
+        except (OSError, ValueError, EOFError, KeyError) as exc:
+            raise ScenarioError(f"{directory / 'trajectory.npz'}: cannot read a run: "
+                                f"{getattr(exc, 'strerror', None) or exc}") from None
+        target = Path(args.out) / directory.name if args.out else directory / "figures"
+        written = save_figures(run_figures(run, directory.name), target)
+        print(f"wrote {len(written)} files to {target}")
     return 0
 
 
@@ -159,7 +174,8 @@ def _sweep(args) -> int:
     scenario = load_scenario(args.scenario)
     varied_columns(scenario, variations)  # an unknown key stops here, before the header
     print(f"sweep {scenario.name}: {args.n} runs, seed {args.seed}, {args.threads} thread(s)")
-    result = run_sweep(scenario, variations, args.n, args.seed, args.threads, Path(args.out))
+    result = run_sweep(scenario, variations, args.n, args.seed, args.threads, Path(args.out),
+                       root=Path(args.build_root), compiler=args.compiler)
     table = result.summary["percentiles"]
     print(f"{'metric':<22}" + "".join(f"{'p' + str(q):>12}" for q in PERCENTILES))
     for name in SUMMARY_METRICS:
@@ -172,7 +188,7 @@ def _sweep(args) -> int:
 
 
 def _export(args) -> int:
-    from ..codegen._export import ExportError, export_c
+    from ..codegen._export import ExportError, export_c, export_structure
 
     scenario = load_scenario(args.scenario)
     try:
@@ -180,7 +196,7 @@ def _export(args) -> int:
     except (ExportError, OSError) as exc:
         raise BuildError(f"export-c: {exc}") from None
     print(f"wrote {len(files)} files to {args.out}/ for {scenario.name} "
-          f"({scenario.structure.label}); `make -C {args.out} run` builds the example")
+          f"({export_structure(scenario).label}); `make -C {args.out} run` builds the example")
     return 0
 
 
@@ -195,6 +211,9 @@ def _parse_box(items: list[str]) -> dict:
             box[name] = (float(lo), float(hi))
         except ValueError:
             raise UsageError(f"--box {item!r}: LO and HI must be numbers") from None
+        if not (math.isfinite(box[name][0]) and math.isfinite(box[name][1])
+                and box[name][0] <= box[name][1]):
+            raise UsageError(f"--box {item!r}: need finite LO <= HI")
     return box
 
 
@@ -214,7 +233,8 @@ def _verify(args) -> int:
     print(f"observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: {observer}")
     runs = [s for s in scenarios if s.structure.control == "continuous" and s.structure.slip]
     if runs:
-        excess = observer_bound_excess(simulate(runs[0]))
+        library = load_library(runs[0], root=Path(args.build_root), compiler=args.compiler)
+        excess = observer_bound_excess(simulate(runs[0], library))
         verdict = "holds" if excess <= OBSERVER_BOUND_SLACK else "VIOLATED"
         print(f"observer on a run of {runs[0].name}: |d_hat - d| <= exp(-L t)|e(0)| + "
               f"(1 - exp(-L t)) max|d'|/L {verdict} (worst excess {excess:.2e} m/s, "
@@ -225,9 +245,15 @@ def _verify(args) -> int:
 
 
 def _keys(args) -> int:
+    from .._io import atomic_write
     from ..scenario import scenario_reference
 
-    print(scenario_reference(builtin_only=False), end="")
+    text = scenario_reference(builtin_only=args.builtin)
+    if args.write:
+        atomic_write(Path(args.write), text)
+        print(f"wrote {args.write}")
+    else:
+        print(text, end="")
     return 0
 
 
@@ -280,6 +306,7 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("--threads", type=int, default=os.cpu_count() or 1,
                        help="threads (default: all cores)")
     sweep.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
+    build_options(sweep)
     sweep.set_defaults(run=_sweep, usage=sweep.format_usage)
 
     export = commands.add_parser("export-c", help="standalone C99 controller + observer folder")
@@ -287,6 +314,13 @@ def parser() -> argparse.ArgumentParser:
     export.add_argument("--out", required=True, help="folder to write")
     export.add_argument("--compiler", default=None, help="C compiler for the size measurement")
     export.set_defaults(run=_export, usage=export.format_usage)
+
+    plot = commands.add_parser("plot", help="figures of any saved run: inputs, errors, trajectory, "
+                                            "observer (PNG and SVG)")
+    plot.add_argument("runs", nargs="+", metavar="RUN_DIR", help="folders written by `wmrgen sim`")
+    plot.add_argument("--out", default=None,
+                      help="write into OUT/<run name>/ (default: RUN_DIR/figures/)")
+    plot.set_defaults(run=_plot, usage=plot.format_usage)
 
     gallery = commands.add_parser("gallery", help="README figures (docs/) and claims table from out/")
     gallery.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")
@@ -301,10 +335,14 @@ def parser() -> argparse.ArgumentParser:
     check.add_argument("--box", action="append", default=[], metavar="NAME=LO:HI",
                        help="override one range of the box, e.g. --box e_D=-5:5 or "
                             "--box gains.kD=2:4 (repeatable)")
+    build_options(check)
     check.set_defaults(run=_verify, paper=True, usage=check.format_usage)
 
     keys = commands.add_parser("keys", help="every scenario key with its unit, default and range "
                                             "(installed plug-ins included)")
+    keys.add_argument("--builtin", action="store_true",
+                      help="only wmrgen's own components (the text of docs/SCENARIOS.md)")
+    keys.add_argument("--write", metavar="FILE", help="write the Markdown to FILE instead")
     keys.set_defaults(run=_keys, usage=keys.format_usage)
     return top
 
@@ -323,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as exc:
         print(f"{args.usage()}wmrgen {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except (ScenarioError, SimulationDiverged, BuildError, CodegenError) as exc:
+    except (ScenarioError, SimulationDiverged, BuildError, CodegenError, ComponentError) as exc:
         print(f"wmrgen: error: {exc}", file=sys.stderr)
         return 1
     except OSError as exc:  # an output folder that cannot be created or written

@@ -26,6 +26,7 @@ from .._locations import default_build_root
 from ..model import Structure, library_functions
 from . import _walk
 from ._build import Build, Generator, build_library
+from ._library import about
 
 #: Runs per SIMD block: 8 doubles fill an AVX-512 register (two AVX2 ones).
 LANES = 8
@@ -144,7 +145,7 @@ def load_batch(structure: Structure, root: Path | None = None,
 def _load(structure: Structure, root: Path | None, compiler: str | None) -> "BatchSimulator":
     step = step_of(structure)
     build = build_library([step], Path(root or default_build_root()), compiler, BATCH_FLAGS,
-                          BATCH_GENERATOR, label=f"batch {structure.label}")
+                          BATCH_GENERATOR, about(structure, "batch"))
     return BatchSimulator(build, step.size1_in(0), step.size1_out(1))
 
 

@@ -116,9 +116,9 @@ def _processor() -> str:
 
 def build_library(functions, root: Path, compiler: str | None = None,
                   flags: tuple[str, ...] = DEFAULT_FLAGS,
-                  generator: Generator = CASADI_GENERATOR, label: str = "") -> Build:
+                  generator: Generator = CASADI_GENERATOR, about: dict | None = None) -> Build:
     """Generate and compile ``functions`` unless a build with the same key exists;
-    ``label`` (e.g. the structure) is recorded in the manifest for people."""
+    ``about`` (e.g. the structure) is recorded in the manifest for people."""
     start = time.perf_counter()
     compiler = find_compiler(compiler)
     key = cache_key(functions, compiler_identity(compiler), list(flags), generator.identity)
@@ -145,7 +145,7 @@ def build_library(functions, root: Path, compiler: str | None = None,
                                  f"{result.stderr or result.stdout}")
         manifest = {"key": key, "generator": generator.identity, "compiler": compiler,
                     "flags": list(flags), "functions": [f.name() for f in functions],
-                    **({"label": label} if label else {})}
+                    **(about or {})}
         (staging / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2, allow_nan=False) + "\n")
         staging.chmod(0o755)
         try:

@@ -138,7 +138,8 @@ def _rows(expressions: list[str]) -> str:
     return "".join(lines)
 
 
-def _files(scenario: Scenario, functions, measured: dict) -> dict[str, str]:
+def _files(scenario: Scenario, functions) -> tuple[dict[str, str], dict]:
+    """The text files but the README, and the context the README needs too."""
     a = export_structure(scenario).assemble()
     entries = a.entries
     defaults = a.vector(scenario.__getitem__)
@@ -150,7 +151,8 @@ def _files(scenario: Scenario, functions, measured: dict) -> dict[str, str]:
     structure = (f"law {a.law.name}{' + NDOB compensation' if a.composite else ''}, path "
                  f"{a.path.name}, slip model {a.structure.disturbance}")
     common = {"scenario": scenario.name, "generated": GENERATED,
-              "strict_flags": " ".join(STRICT_FLAGS), "n_observer": a.observer.n_states}
+              "strict_flags": " ".join(STRICT_FLAGS), "n_observer": a.observer.n_states,
+              "dt_field": DT.entries()[0].c_name}
     members = "\n".join(f"    double {e.c_name};  /* {e.name} [{e.parameter.unit}]: "
                         f"{e.parameter.meaning}, {e.parameter.equation} */" for e in entries)
     files = {
@@ -163,15 +165,14 @@ def _files(scenario: Scenario, functions, measured: dict) -> dict[str, str]:
                                          for e, v in zip(entries, defaults)),
                         n_results=controller.n_out(), law_results=law_results,
                         ref_result=controller.n_out() - 1),
-        "main.c": render("main.c.in", n_steps=scenario.n_steps,
+        "main.c": render("main.c.in", **common, n_steps=scenario.n_steps,
                          pose0=", ".join(_c_number(v) for v in scenario.initial_pose),
                          header=",".join(a.signal_names), rows=_rows(_signal_expressions(a))),
         f"{GENERATED}_unit.c": render("unit.c.in", **common),
         "Makefile": render("Makefile.in", **common),
         "CMakeLists.txt": render("CMakeLists.txt.in", **common),
     }
-    files["README.md"] = _readme(scenario, a, entries, measured, common)
-    return files
+    return files, common
 
 
 def _cell(text: str) -> str:
@@ -179,7 +180,9 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
-def _readme(scenario: Scenario, a, entries, measured: dict, common: dict) -> str:
+def _readme(scenario: Scenario, measured: dict, common: dict) -> str:
+    a = export_structure(scenario).assemble()
+    entries = a.entries
     param_table = "\n".join(
         f"| `{e.c_name}` | `{e.name}` | {e.parameter.unit} | {_cell(e.parameter.meaning)} "
         f"({e.parameter.equation}) | {e.parameter.rule.text} |" for e in entries)
@@ -264,17 +267,17 @@ def measure(directory: Path, compiler: str | None = None) -> dict:
 def export_c(scenario: Scenario, directory: Path, compiler: str | None = None) -> list[Path]:
     """Write the standalone folder for ``scenario`` into ``directory``.
 
-    Everything is written and measured in a staging folder first and moved in
-    file by file (each atomically) at the end, so a failure leaves ``directory``
-    as it was.
+    Everything is generated, written and measured in a staging folder first, so a
+    failure there leaves ``directory`` as it was; then each file is moved in
+    atomically, one after the other.
     """
     functions = export_functions(scenario)
     with tempfile.TemporaryDirectory(prefix="wmrgen-export-") as staging:
         staging = Path(staging)
         generate_sources(functions, staging, GENERATED)
-        for name, content in _files(scenario, functions, {}).items():
+        files, common = _files(scenario, functions)
+        for name, content in files.items():
             (staging / name).write_text(content)
-        measured = measure(staging, compiler)
-        (staging / "README.md").write_text(_files(scenario, functions, measured)["README.md"])
+        (staging / "README.md").write_text(_readme(scenario, measure(staging, compiler), common))
         return [atomic_write(directory / path.name, path.read_bytes())
                 for path in sorted(staging.iterdir())]

@@ -93,11 +93,16 @@ def structure_of(what) -> Structure:
     return structure
 
 
+def about(structure: Structure, kind: str = "library") -> dict:
+    """What a build's manifest says of the structure it was built for."""
+    return {"kind": kind, "label": structure.label, "structure": structure.as_dict()}
+
+
 def ensure_build(structure: Structure, root: Path | None = None,
                  compiler: str | None = None) -> Build:
     """Generate and compile ``structure``'s library unless an identical build exists."""
     return build_library(library_functions(structure), root=Path(root or default_build_root()),
-                         compiler=compiler, label=structure.label)
+                         compiler=compiler, about=about(structure))
 
 
 def load_library(scenario=None, backend: str = "compiled", root: Path | None = None,

@@ -16,10 +16,10 @@ from __future__ import annotations
 import casadi as ca
 
 from . import _time
-from ._component import LawContext, Values
+from ._component import ComponentError, LawContext, Values
 from ._structure import Assembly
 from ._plant import DISTURBANCE_SCALE, R, disturbance, plant_rhs
-from ._reference import reference
+from ._reference import REFERENCE_NAMES, reference
 from ._tracking import posture_error_along
 
 #: Horizon chunk lengths generated per structure; a run of any length is a sum of these.
@@ -39,14 +39,25 @@ def control(a: Assembly, t, pose, d_hat, prm: Values) -> dict:
     ref = reference(a.path, t, prm)
     e, cos_e, sin_e = posture_error_along(pose, ref.position, ref.velocity)
     context = LawContext(t, pose, ref, e, cos_e, sin_e, d_hat, a.structure.compensate, prm)
-    u = a.law.control(context)
-    if a.composite is not None and not a.law.own_compensation:
+    u = law_output(a.law, context)
+    if a.composite is not None:
         u = u + a.composite.compensation(pose[2], d_hat, prm)
-    declared = [s.name for s in a.law.signals]
-    if sorted(context.recorded) != sorted(declared):
-        raise ValueError(f"law {a.law.name}: recorded signals {sorted(context.recorded)} differ "
-                         f"from its declared signals {declared}")
     return {"u": u, "ref": ref, "e": e, "recorded": context.recorded}
+
+
+def law_output(law, context: LawContext) -> ca.SX:
+    """The law's u at ``context``, checked: a 2 x 1 expression, and every declared
+    signal recorded (and no other)."""
+    u = law.control(context)
+    if not isinstance(u, (ca.SX, ca.DM)) or u.shape != (2, 1):
+        shape = getattr(u, "shape", type(u).__name__)
+        raise ComponentError(f"law {law.name}: control() must return a 2 x 1 casadi.SX "
+                             f"(v, w), got {shape}")
+    declared = [s.name for s in law.signals]
+    if sorted(context.recorded) != sorted(declared):
+        raise ComponentError(f"law {law.name}: recorded signals {sorted(context.recorded)} "
+                             f"differ from its declared signals {declared}")
+    return ca.SX(u)
 
 
 def closed_loop_rhs(a: Assembly, t, X, prm: Values):
@@ -189,5 +200,5 @@ def reference_function(a: Assembly) -> ca.Function:
     t = ca.SX.sym("t")
     p, prm = a.symbols()
     ref = ca.densify(reference(a.path, t, prm).vector())
-    names = ["x_d", "y_d", "theta_d", "v_r", "w_r"]
-    return ca.Function("reference", [t, p], [ref[i] for i in range(5)], ["t", "p"], names)
+    return ca.Function("reference", [t, p], [ref[i] for i in range(5)], ["t", "p"],
+                       list(REFERENCE_NAMES))

@@ -16,6 +16,10 @@ import casadi as ca
 from ..spec import Constraint, Parameter, Signal
 
 
+class ComponentError(TypeError):
+    """A component that does not follow the protocol of ``docs/EXTENDING.md``."""
+
+
 class Values(Mapping):
     """Parameter values inside a graph: ``p[KD]`` or ``p["gains.kD"]`` -> SX
     (a scalar, or a column for a list parameter)."""
@@ -111,14 +115,15 @@ class Sector:
 class Term:
     """coefficient x factor, one term of a claimed closed form of V_dot.
 
-    ``sign`` says why the factor is >= 0: :data:`SQUARE`, a :class:`Sector`,
-    or :data:`INDEFINITE` (no sign, so the claim cannot be certified).
+    ``sign`` says why the factor is >= 0: :data:`SQUARE` (checked by intervals),
+    a :class:`Sector` (the factor must be x f(x), checked exactly), or
+    :data:`INDEFINITE` (no sign, so the claim cannot be certified).
     """
 
     name: str
     coefficient: ca.SX
     factor: ca.SX
-    sign: object = SQUARE
+    sign: object
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ._component import Path, Reference, Values
+from ._component import ComponentError, Path, Reference, Values
 
 REFERENCE_NAMES = ("x_d", "y_d", "theta_d", "v_r", "w_r")
 
@@ -23,6 +23,11 @@ def path_derivatives(path: Path, t, p: Values):
     """
     tau = ca.SX.sym("tau")
     position = path.position(tau, p)
+    if not isinstance(position, (ca.SX, ca.DM)) or position.shape != (2, 1):
+        shape = getattr(position, "shape", type(position).__name__)
+        raise ComponentError(f"path {path.name}: position() must return a 2 x 1 casadi.SX "
+                             f"(x_d, y_d), got {shape}")
+    position = ca.SX(position)
     velocity = ca.jacobian(position, tau)
     acceleration = ca.jacobian(velocity, tau)
     return tuple(ca.substitute(x, tau, t) for x in (position, velocity, acceleration))

@@ -1,67 +1,125 @@
 """The components a scenario can choose: built-in ones and those of installed packages.
 
 Packages add laws and paths through the entry-point groups ``wmrgen.laws``
-and ``wmrgen.paths`` (``docs/EXTENDING.md``). Built-ins and plug-ins pass the
-same protocol check; a plug-in that fails it is skipped with a warning naming
-its entry point, so a broken package cannot stop the rest of the toolkit.
+and ``wmrgen.paths`` (``docs/EXTENDING.md``); wmrgen declares its own the
+same way in its ``pyproject.toml``. Built-ins and plug-ins pass the same
+protocol check; a plug-in that fails it is skipped with a warning naming its
+entry point, so a broken package cannot stop the rest of the toolkit.
 """
 
 from __future__ import annotations
 
+import keyword
 import warnings
 from importlib.metadata import entry_points
 
+import casadi as ca
+import numpy as np
+
 from ..spec import CORE_SIGNALS, Parameter, Signal
-from ._component import Candidate, Law, Path
-from .laws import BoundedFuzzyBackstepping, ConventionalBackstepping
+from ._component import Candidate, ComponentError, Law, Path
+from .laws import BoundedFuzzyBackstepping, Composite, ConventionalBackstepping
 from .paths import Circle, Line
 
 LAW_GROUP = "wmrgen.laws"
 PATH_GROUP = "wmrgen.paths"
-#: Sections a law's parameters may not use: they belong to the loop's own keys.
-RESERVED_SECTIONS = ("time", "robot", "disturbance", "controller", "path")
-_CORE_SIGNAL_NAMES = {s.name for part in CORE_SIGNALS for s in part}
+#: Tables a law's parameters may not use: they belong to the loop's own keys.
+RESERVED_SECTIONS = ("time", "robot", "disturbance", "controller", "path", "observer")
+#: Names a law's signal may not take: the core signals, the names of the generated
+#: functions' inputs and outputs, and C keywords (signals become C struct fields).
+RESERVED_SIGNALS = ({s.name for part in CORE_SIGNALS for s in part}
+                    | {"u", "e", "ref", "d_hat", "z", "z_next", "pose", "q", "p", "X", "y", "k"}
+                    | {"auto", "char", "const", "double", "float", "int", "long", "return",
+                       "short", "signed", "sizeof", "static", "struct", "unsigned", "void"})
 
 
-class ComponentError(TypeError):
-    """A component that does not follow the protocol of ``docs/EXTENDING.md``."""
+def _fail(message: str):
+    raise ComponentError(message)
 
 
-def _instance(obj, base: type, origin: str):
-    component = obj() if isinstance(obj, type) else obj
-    if not isinstance(component, base):
-        raise ComponentError(f"{origin}: {component!r} is not a wmrgen.components.{base.__name__}")
-    name = getattr(component, "name", "")
-    if not (isinstance(name, str) and name and all(ch.isalnum() or ch in "_-" for ch in name)):
-        raise ComponentError(f"{origin}: name must be a non-empty string of letters, digits, "
-                             f"'_' or '-', got {name!r}")
-    method = "control" if base is Law else "position"
-    if getattr(type(component), method) is getattr(base, method):
-        raise ComponentError(f"{origin}: {name} does not define {method}()")
+def _probe(test, parameters, what: str) -> None:
+    """A rule or constraint must work on floats, numpy arrays and CasADi symbols alike
+    (a list parameter's value is a tuple of its elements)."""
+    for sample in (1.0, np.ones(3), ca.SX.sym("x")):
+        values = [tuple([sample] * len(p.default)) if p.kind == "list" else sample
+                  for p in parameters]
+        try:
+            np.asarray(test(*values))
+        except Exception as exc:
+            _fail(f"{what} does not work on {type(sample).__name__} values ({exc}); write it "
+                  "with arithmetic and comparisons only, elementwise")
+
+
+def _check_parameters(component, base: type) -> None:
     params = component.parameters
     if not isinstance(params, tuple) or not all(isinstance(p, Parameter) for p in params):
-        raise ComponentError(f"{origin}: parameters must be a tuple of wmrgen.components.Parameter")
+        _fail("parameters must be a tuple of wmrgen.components.Parameter")
+    symbols = [e.symbol for p in params for e in p.entries()]
+    if len(set(symbols)) != len(symbols):
+        _fail(f"two parameters share a symbol: {sorted(symbols)}")
     for p in params:
-        if base is Path and p.section != "path":
-            raise ComponentError(f"{origin}: path parameter {p.key} must be in the [path] table")
+        if base is Path and (p.section != "path" or p.name == "kind"):
+            _fail(f"path parameter {p.key} must be in the [path] table (and not be its kind)")
         if base is Law and p.section in RESERVED_SECTIONS:
-            raise ComponentError(f"{origin}: law parameter {p.key} may not use the "
-                                 f"[{p.section}] table")
-        if p.role != "runtime":
-            raise ComponentError(f"{origin}: parameter {p.key} must be a runtime number or list")
+            _fail(f"law parameter {p.key} may not use the [{p.section}] table")
+        if p.role != "runtime" or p.kind not in ("number", "list"):
+            _fail(f"parameter {p.key} must be a runtime number or list of numbers")
+        _probe(p.rule.test, [Parameter(p.key, 1.0)], f"the rule of {p.key}")
+    declared = {p.key: p for p in (*_loop_parameters(), *params)}
+    for constraint in component.constraints:
+        missing = [k for k in constraint.keys if k not in declared]
+        if missing:
+            _fail(f"a constraint names {missing[0]}, which neither the component nor the loop "
+                  "declares")
+        _probe(constraint.test, [declared[k] for k in constraint.keys],
+               f"the constraint {constraint.text!r}")
+
+
+def _check_law(law: Law) -> None:
+    if not isinstance(law.signals, (tuple, list)) or not all(isinstance(s, Signal)
+                                                             for s in law.signals):
+        _fail("signals must be a tuple of wmrgen.components.Signal")
+    names = [s.name for s in law.signals]
+    reserved = [n for n in names if n in RESERVED_SIGNALS or keyword.iskeyword(n)]
+    if reserved:
+        _fail(f"signal name {reserved[0]!r} is reserved (core signals, generated inputs and "
+              "outputs, C keywords)")
+    if len(set(names)) != len(names):
+        _fail(f"two signals share a name: {names}")
+    if not isinstance(law.candidates, (tuple, list)) or not all(
+            isinstance(c, Candidate) and callable(c.lyapunov) and (c.claim is None or callable(c.claim))
+            for c in law.candidates):
+        _fail("candidates must be a tuple of wmrgen.components.Candidate (callable lyapunov, "
+              "claim callable or None)")
+
+
+def _instance(obj, base: type):
+    """The component behind an entry point's object, checked against the protocol."""
+    component = obj() if isinstance(obj, type) else obj
+    if not isinstance(component, base):
+        _fail(f"{component!r} is not a wmrgen.components.{base.__name__}")
+    name = getattr(component, "name", "")
+    if not (isinstance(name, str) and name and all(ch.isalnum() or ch in "_-" for ch in name)):
+        _fail(f"name must be a non-empty string of letters, digits, '_' or '-', got {name!r}")
+    if not isinstance(component.description, str):
+        _fail("description must be a string")
+    method = "control" if base is Law else "position"
+    if getattr(type(component), method) is getattr(base, method):
+        _fail(f"{name} does not define {method}()")
+    _check_parameters(component, base)
     if base is Law:
-        _check_law(component, origin)
+        _check_law(component)
     return component
 
 
-def _check_law(law: Law, origin: str) -> None:
-    if not all(isinstance(s, Signal) for s in law.signals):
-        raise ComponentError(f"{origin}: signals must be a tuple of wmrgen.components.Signal")
-    clash = [s.name for s in law.signals if s.name in _CORE_SIGNAL_NAMES]
-    if clash:
-        raise ComponentError(f"{origin}: signal {clash[0]!r} is a core signal of every run")
-    if not all(isinstance(c, Candidate) for c in law.candidates):
-        raise ComponentError(f"{origin}: candidates must be a tuple of wmrgen.components.Candidate")
+def _loop_parameters() -> tuple[Parameter, ...]:
+    """Keys the loop and its fixed components declare (no plug-in may redeclare them)."""
+    from . import _plant, _time
+    from ._observer import NDOB
+    from .laws import COMPENSATE
+    return (_time.T_END, _time.DT, _time.CONTROL, _plant.R, _plant.INITIAL_POSE,
+            _plant.DISTURBANCE_MODEL, _plant.DISTURBANCE_SCALE, COMPENSATE,
+            *Composite.parameters, *NDOB.parameters)
 
 
 class Registry:
@@ -69,8 +127,9 @@ class Registry:
 
     def __init__(self, base: type, group: str, builtins: tuple):
         self.base, self.group = base, group
-        self._builtins = {c.name: c for c in (_instance(b, base, "wmrgen") for b in builtins)}
+        self._builtins = {c.name: c for c in (_instance(b, base) for b in builtins)}
         self._all: dict | None = None
+        self.skipped: dict[str, str] = {}  # entry point name -> why it was skipped
 
     def builtin(self) -> dict:
         return dict(self._builtins)
@@ -79,20 +138,35 @@ class Registry:
         """Every component by name, plug-ins loaded on first use."""
         if self._all is None:
             found = dict(self._builtins)
+            keys = {p.key: p for p in _loop_parameters()}
+            for component in found.values():
+                keys.update({p.key: p for p in component.parameters})
             for point in entry_points(group=self.group):
-                origin = f"entry point {point.name!r} ({point.value}) of group {self.group}"
                 try:
-                    component = _instance(point.load(), self.base, origin)
-                except Exception as exc:  # a plug-in's import error is the plug-in's, not ours
-                    warnings.warn(f"skipping {origin}: {exc}", RuntimeWarning, stacklevel=2)
+                    component = self._load(point, found, keys)
+                except Exception as exc:  # a plug-in's error is the plug-in's, not ours
+                    self.skipped[point.name] = f"{exc}"
+                    warnings.warn(f"skipping entry point {point.name!r} ({point.value}) of group "
+                                  f"{self.group}: {exc}", RuntimeWarning, stacklevel=2)
                     continue
-                if component.name in found and found[component.name] is not component:
-                    warnings.warn(f"skipping {origin}: the name {component.name!r} is taken",
-                                  RuntimeWarning, stacklevel=2)
-                    continue
-                found[component.name] = component
+                if component is not None:
+                    found[component.name] = component
             self._all = found
         return self._all
+
+    def _load(self, point, found: dict, keys: dict):
+        component = _instance(point.load(), self.base)
+        if component.name in found:
+            if type(found[component.name]) is type(component):
+                return None  # a built-in listed in wmrgen's own entry points
+            _fail(f"the name {component.name!r} is taken")
+        if self.base is Law:  # law keys are global; a path's [path] keys belong to its kind
+            for p in component.parameters:
+                if p.key in keys and keys[p.key] is not p:
+                    _fail(f"{p.key} is already declared by another component; share its "
+                          "Parameter object instead of declaring it again")
+            keys.update({p.key: p for p in component.parameters})
+        return component
 
     def names(self) -> tuple[str, ...]:
         return tuple(self.all())

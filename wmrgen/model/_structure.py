@@ -15,18 +15,15 @@ from functools import cached_property, lru_cache
 import casadi as ca
 import numpy as np
 
-from ..spec import CORE_SIGNALS, Constraint, Entry, Parameter, Signal, choice, entries_of
+from ..spec import CORE_SIGNALS, Constraint, Entry, Parameter, Signal, choice, entries_of, slices
 from . import _time
 from ._component import Law, Path, Values
 from ._registry import LAWS, PATHS, ComponentError
-from .laws import Composite
+from .laws import COMPENSATE, Composite
 from ._observer import NDOB
 from ._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, R
 
 LAW = choice("controller.law", "bflbc", LAWS.names, "the control law eta", "eq (5), (6)")
-COMPENSATE = Parameter("controller.ndob", True, meaning="NDOB compensation u = eta + mu d_hat "
-                       "(the observer runs either way, reading R7)", equation="eq (11)-(13)",
-                       role="structural")
 PATH_KIND = choice("path.kind", "circle", PATHS.names, "shape of the reference path")
 #: Structural parameters, each a field of :class:`Structure`.
 STRUCTURAL = {"law": LAW, "compensate": COMPENSATE, "path": PATH_KIND, "control": _time.CONTROL,
@@ -67,8 +64,9 @@ class Structure:
 
 @lru_cache(maxsize=None)
 def _assemble(structure: Structure) -> "Assembly":
-    return Assembly(structure, LAWS.get(structure.law), PATHS.get(structure.path),
-                    Composite() if structure.compensate else None, NDOB())
+    law = LAWS.get(structure.law)
+    composite = Composite() if structure.compensate and not law.own_compensation else None
+    return Assembly(structure, law, PATHS.get(structure.path), composite, NDOB())
 
 
 def _unique(parameters) -> tuple[Parameter, ...]:
@@ -129,12 +127,8 @@ class Assembly:
 
     def values(self, p) -> Values:
         """The named view of a parameter vector symbol ``p`` (length ``len(entries)``)."""
-        table, start = {}, 0
-        for parameter in self.parameters:
-            size = len(parameter.entries())
-            table[parameter.key] = p[start] if parameter.kind != "list" else p[start:start + size]
-            start += size
-        return Values(table)
+        return Values({parameter.key: p[start] if parameter.kind != "list" else p[start:stop]
+                       for parameter, start, stop in slices(self.parameters)})
 
     def symbols(self) -> tuple[ca.SX, Values]:
         p = ca.SX.sym("p", len(self.entries))

@@ -115,6 +115,16 @@ def comparison_figure(runs: dict[str, Run], title: str) -> Figure:
     return fig
 
 
+def run_figures(run: Run, title: str) -> dict[str, Figure]:
+    """The figures of one run by file stem: inputs, errors, trajectory and the observer
+    along the robot's D and L axes (what the paper's figures 2-11 show for its runs)."""
+    return {"control": control_figure(run, f"Control signals: {title}"),
+            "errors": error_figure(run, f"Posture error: {title}"),
+            "trajectory": trajectory_figure(run, f"Trajectory: {title}"),
+            "ndob_D": disturbance_figure(run, "D", f"NDOB estimate along D: {title}"),
+            "ndob_L": disturbance_figure(run, "L", f"NDOB estimate along L: {title}")}
+
+
 def save_figures(figures: dict[str, Figure], directory: Path, dpi: int = 110) -> list[Path]:
     """Write each figure as PNG and SVG into ``directory``; return the paths."""
     written = []

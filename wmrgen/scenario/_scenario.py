@@ -23,13 +23,12 @@ from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, STRUC
 from ..model.laws import Composite
 from ..model._observer import NDOB
 from ..model._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
-from ..spec import Parameter, Rejected, shown
+from ..spec import Parameter, Rejected, shown, split_element
 
 #: Keys of the loop itself, whatever the components.
 CORE = (T_END, DT, CONTROL, R, INITIAL_POSE, DISTURBANCE_MODEL, DISTURBANCE_SCALE, LAW, COMPENSATE,
         PATH_KIND)
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
-_ELEMENT = re.compile(r"^(\w+\.\w+)\[(\d+)\]$")
 
 
 class ScenarioError(ValueError):
@@ -94,10 +93,14 @@ class Scenario:
             key = key.key
         if key in self.values:
             return self.values[key]
-        parameter = accepted_parameters(self.values.get(PATH_KIND.key, PATH_KIND.default)).get(key)
+        parameter = self._accepted.get(key)
         if parameter is None:
             raise KeyError(f"{self.source}: no key {key!r}")
         return parameter.default
+
+    @cached_property
+    def _accepted(self) -> dict[str, Parameter]:
+        return accepted_parameters(self.values.get(PATH_KIND.key, PATH_KIND.default))
 
     @cached_property
     def structure(self) -> Structure:
@@ -134,9 +137,8 @@ class Scenario:
         """A validated copy with ``updates`` applied; ``key[i]`` sets one list element."""
         values = dict(self.values)
         for key, value in updates.items():
-            element = _ELEMENT.match(key)
-            if element:
-                base, index = element.group(1), int(element.group(2))
+            base, index = split_element(key)
+            if index is not None:
                 current = values.get(base, self[base] if _is_list(self, base) else None)
                 if not isinstance(current, (tuple, list)) or index >= len(current):
                     fail(self.source, key, f"{base} has no element {index}")
@@ -156,14 +158,18 @@ def _is_list(scenario: Scenario, key: str) -> bool:
 def _validated(values: dict, source: str) -> dict:
     """``values`` converted by their declarations, then the constraints checked."""
     converted = {}
-    hints = {LAW.key: LAWS.group, PATH_KIND.key: PATHS.group}
+    registries = {LAW.key: LAWS, PATH_KIND.key: PATHS}
     for parameter in (LAW, PATH_KIND):  # these decide which other keys exist
         if parameter.key in values:
             try:
                 converted[parameter.key] = parameter.convert(values[parameter.key])
             except Rejected as exc:
-                fail(source, parameter.key, f"{exc.reason} (plug-ins add more through the "
-                                            f"entry-point group {hints[parameter.key]})")
+                registry = registries[parameter.key]
+                given = values[parameter.key]
+                skipped = registry.skipped.get(given) if isinstance(given, str) else None
+                hint = (f"its entry point was skipped: {skipped}" if skipped else
+                        f"plug-ins add more through the entry-point group {registry.group}")
+                fail(source, parameter.key, f"{exc.reason} ({hint})")
     table = accepted_parameters(converted.get(PATH_KIND.key, PATH_KIND.default))
     for key, value in values.items():
         parameter = table.get(key)

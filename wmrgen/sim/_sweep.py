@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import csv
 import math
-import re
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -28,6 +27,7 @@ from ..codegen._batch import LANES, BatchSimulator, load_batch
 from ..model import DT
 from ..model._plant import INITIAL_POSE
 from ..scenario import Scenario, ScenarioError
+from ..spec import slices, split_element
 from .._metrics import METRIC_DEFINITIONS, metric_arrays
 
 #: Runs per call of the batch simulator: a multiple of the SIMD width whose
@@ -37,7 +37,6 @@ CHUNK_RUNS = 64
 PERCENTILES = (5, 50, 95)
 SUMMARY_METRICS = ("final_abs_e_D", "final_abs_e_L", "final_abs_e_theta",
                    "rms_pos_err_last10s", "peak_abs_v", "peak_abs_w")
-_ELEMENT = re.compile(r"^(\w+\.\w+)\[(\d+)\]$")
 
 
 @dataclass(frozen=True)
@@ -74,9 +73,9 @@ def varied_columns(scenario: Scenario, variations: list[Variation]) -> list[tupl
         if v.key in names:
             places.append(("p", names.index(v.key)))
             continue
-        element = _ELEMENT.match(v.key)
-        if element and element.group(1) == INITIAL_POSE.key and int(element.group(2)) < 3:
-            places.append(("pose", int(element.group(2))))
+        base, index = split_element(v.key)
+        if base == INITIAL_POSE.key and index is not None and index < len(INITIAL_POSE.default):
+            places.append(("pose", index))
             continue
         raise ScenarioError(f"--vary {v.key}: not a number of this scenario's graph (its runtime "
                             f"keys: {', '.join(names)}; and robot.initial_pose[0..2])")
@@ -125,13 +124,8 @@ def sweep_inputs(scenario: Scenario, variations: list[Variation], values: np.nda
 
 def _columns_by_key(scenario: Scenario, P: np.ndarray) -> dict:
     """Each runtime parameter's values over the runs: a column, or a tuple of columns."""
-    table, start = {}, 0
-    for parameter in scenario.assembly.parameters:
-        size = len(parameter.entries())
-        columns = P[:, start:start + size]
-        table[parameter.key] = tuple(columns.T) if parameter.kind == "list" else columns[:, 0]
-        start += size
-    return table
+    return {parameter.key: tuple(P[:, start:stop].T) if parameter.kind == "list" else P[:, start]
+            for parameter, start, stop in slices(scenario.assembly.parameters)}
 
 
 def _row(value, i):
@@ -198,7 +192,8 @@ def _progress(done: int, total: int, start: float, stream=None) -> None:
 
 def run_sweep(scenario: Scenario, variations: list[Variation], n: int, seed: int = 0,
               threads: int = 1, out: Path = Path("out"), simulator: BatchSimulator | None = None,
-              progress: bool = True) -> SweepResult:
+              progress: bool = True, root: Path | None = None,
+              compiler: str | None = None) -> SweepResult:
     """Run the sweep and write runs.csv, summary.json and sweep.png into out/<name>-sweep/."""
     if n < 1:
         raise ScenarioError("--n must be at least 1")
@@ -207,9 +202,9 @@ def run_sweep(scenario: Scenario, variations: list[Variation], n: int, seed: int
     values = draw(variations, n, seed)
     poses, P = sweep_inputs(scenario, variations, values)
 
-    simulator = simulator or load_batch(scenario.structure)
+    simulator = simulator or load_batch(scenario.structure, root, compiler)
     n_points = scenario.n_steps + 1
-    initial = load_library(scenario).function("initial_state")
+    initial = load_library(scenario, root=root, compiler=compiler).function("initial_state")
     X0 = np.array([initial(pose, p)[0].ravel() for pose, p in zip(poses, P)])
     names = scenario.assembly.signal_names
 

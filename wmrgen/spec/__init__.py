@@ -9,9 +9,10 @@ derived from these declarations. No CasADi here.
 """
 
 from ._parameter import (FINITE, NONNEGATIVE, NONZERO, POSITIVE, ROLES, Constraint, Entry,
-                         Parameter, Rejected, Rule, choice, entries_of, shown)
+                         Parameter, Rejected, Rule, choice, entries_of, shown, slices,
+                         split_element)
 from ._signals import CORE_SIGNALS, Signal
 
 __all__ = ["CORE_SIGNALS", "Constraint", "Entry", "FINITE", "NONNEGATIVE", "NONZERO",
            "POSITIVE", "Parameter", "ROLES", "Rejected", "Rule", "Signal", "choice",
-           "entries_of", "shown"]
+           "entries_of", "shown", "slices", "split_element"]

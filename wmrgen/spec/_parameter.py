@@ -9,6 +9,7 @@ compiled into exported C).
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -85,6 +86,12 @@ class Parameter:
             raise ValueError(f"parameter key {self.key!r} must be 'section.name'")
         if self.role not in ROLES:
             raise ValueError(f"{self.key}: role must be one of {ROLES}, got {self.role!r}")
+        if isinstance(self.default, int) and not isinstance(self.default, bool):
+            object.__setattr__(self, "default", float(self.default))  # 3 means 3.0
+        elif isinstance(self.default, (tuple, list)):
+            object.__setattr__(self, "default", tuple(
+                float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                for v in self.default))
         if not self.symbol:
             object.__setattr__(self, "symbol", name)
         if not callable(self.choices):  # choices given late (registries) are checked when used
@@ -207,6 +214,24 @@ class Constraint:
 def entries_of(parameters) -> list[Entry]:
     """The runtime entries of ``parameters``, in order."""
     return [entry for p in parameters for entry in p.entries()]
+
+
+def slices(parameters):
+    """(parameter, start, stop) of each runtime parameter in the vector of ``parameters``."""
+    start = 0
+    for p in parameters:
+        stop = start + len(p.entries())
+        yield p, start, stop
+        start = stop
+
+
+_ELEMENT = re.compile(r"^(\w+\.\w+)\[(\d+)\]$")
+
+
+def split_element(name: str) -> tuple[str, int | None]:
+    """``"observer.C[1]"`` -> ``("observer.C", 1)``; a plain key -> ``(key, None)``."""
+    match = _ELEMENT.match(name)
+    return (match.group(1), int(match.group(2))) if match else (name, None)
 
 
 #: Longest value echoed in an error message.

@@ -17,7 +17,7 @@ import casadi as ca
 import mpmath
 import sympy as sp
 
-from ..model import INDEFINITE, SQUARE, Candidate, Sector
+from ..model import INDEFINITE, SQUARE, Candidate, Sector, Term
 from ._algebra import to_interval, to_sympy
 from ._error_dynamics import Configuration, Setting, own_candidate
 
@@ -122,6 +122,35 @@ class Certificate:
     steps: list[str] = field(default_factory=list)
 
 
+def _is_sector_product(setting: Setting, term: Term) -> bool:
+    """The term's factor equals x f(x) identically (sympy, on the graphs)."""
+    x = setting.variables[term.sign.variable]
+    difference = _restricted(setting, term.factor - x * term.sign.function(x), "difference")
+    symbols = [[sp.Symbol(n, real=True)] for n in difference.name_in()]
+    return sp.simplify(sp.expand(to_sympy(difference, symbols)[0][0])) == 0
+
+
+def _factor_step(setting: Setting, term: Term, box: Box) -> tuple[bool, str]:
+    """Why the factor of ``term`` is >= 0 on the box, or why that is not proved."""
+    if term.sign == INDEFINITE:
+        return False, f"factor {term.name} is indefinite: no sign certificate"
+    if isinstance(term.sign, Sector):
+        if term.sign.variable not in setting.variables:
+            return False, f"factor {term.name}: unknown sector variable {term.sign.variable!r}"
+        if not _is_sector_product(setting, term):
+            return False, (f"factor {term.name} is not {term.sign.variable} f("
+                           f"{term.sign.variable}) for the sector's f")
+        ok, why = prove_sector(setting, term.sign, box)
+        return ok, f"factor {term.name} >= 0: {why}" if ok else f"factor {term.name}: {why}"
+    if term.sign == SQUARE:
+        factor = _restricted(setting, term.factor, "factor")
+        proof = prove_sign(factor, {n: box[n] for n in factor.name_in()}, ">=0")
+        return proof.proved, (f"factor {term.name} >= 0: a square ({proof.boxes} boxes)"
+                              if proof.proved else f"factor {term.name} >= 0 not proved: "
+                              f"{proof.reason}")
+    raise ValueError(f"term {term.name}: unknown sign {term.sign!r}")
+
+
 def certify(config: Configuration, box: Box, candidate: Candidate | None = None) -> Certificate:
     """Certify the candidate's claimed closed form is <= 0 on ``box``."""
     setting = Setting(config)
@@ -130,18 +159,11 @@ def certify(config: Configuration, box: Box, candidate: Candidate | None = None)
         return Certificate(False, ["the candidate claims no closed form"])
     steps, proved = [], True
     for index, term in enumerate(candidate.claim(setting.context())):
+        ok, step = _factor_step(setting, term, box)
+        steps.append(step)
+        proved &= ok
         if term.sign == INDEFINITE:
-            steps.append(f"factor {term.name} is indefinite: no sign certificate")
-            proved = False
             continue
-        if isinstance(term.sign, Sector):
-            ok, why = prove_sector(setting, term.sign, box)
-            steps.append(f"factor {term.name} >= 0: {why}" if ok else f"factor {term.name}: {why}")
-            proved &= ok
-        elif term.sign == SQUARE:
-            steps.append(f"factor {term.name} >= 0: a square")
-        else:
-            raise ValueError(f"term {term.name}: unknown sign {term.sign!r}")
         coefficient = _restricted(setting, term.coefficient, f"coefficient_{index}")
         proof = prove_sign(coefficient, {n: box[n] for n in coefficient.name_in()}, "<=0")
         steps.append(f"coefficient of {term.name} <= 0 on the box: "

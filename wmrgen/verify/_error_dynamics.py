@@ -22,10 +22,11 @@ from functools import cached_property
 import casadi as ca
 
 from ..model import LAWS, Candidate, Law, LawContext, Reference, Values
+from ..model._closed_loop import law_output
 from ..model.laws import Composite
 from ..model._plant import DISTURBANCE_SCALE, R, plant_rhs
 from ..model._tracking import posture_error
-from ..spec import Entry, entries_of
+from ..spec import Entry, entries_of, slices
 
 #: The state-like inputs of every V-dot function, in order (all scalars).
 VARIABLES = ("e_D", "e_L", "e_theta", "t", "v_r", "w_r", "theta_d", "d_hat_x", "d_hat_y")
@@ -77,12 +78,10 @@ class Setting:
         self.variables = {name: ca.SX.sym(name) for name in VARIABLES}
         self.entries = config.entries()
         self.entry_symbols = [ca.SX.sym(e.symbol) for e in self.entries]
-        table, i = {}, 0
-        for parameter in config.parameters():
-            size = len(parameter.entries())
-            parts = self.entry_symbols[i:i + size]
+        table = {}
+        for parameter, start, stop in slices(config.parameters()):
+            parts = self.entry_symbols[start:stop]
             table[parameter.key] = parts[0] if parameter.kind != "list" else ca.vertcat(*parts)
-            i += size
         table[R.key] = config.r
         table[DISTURBANCE_SCALE.key] = 1.0 if config.disturbance else 0.0
         self.p = Values(table)
@@ -123,7 +122,7 @@ class Setting:
     def control(self) -> ca.SX:
         """u of the configuration at the errors (law, plus eq (13) when the loop adds it)."""
         c = self.context()
-        u = self.config.component.control(c)
+        u = law_output(self.config.component, c)
         if self.config.composite is not None:
             u = u + self.config.composite.compensation(self.pose[2], c.d_hat, self.p)
         return u

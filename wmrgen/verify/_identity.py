@@ -34,16 +34,23 @@ class IdentityResult:
 
 
 def sympy_symbols(setting: Setting) -> list[sp.Symbol]:
-    """sympy symbols of the V-dot inputs, with the signs their declarations give."""
+    """sympy symbols of the V-dot inputs, with the signs their declarations give.
+
+    A parameter is printed by its symbol (``kD``) unless that name is taken by a
+    variable or another parameter: then by its C name (``gains_kD``), so two
+    inputs never become one sympy symbol.
+    """
     table = []
     for name in VARIABLES:
         assumptions = {"v_r": {"positive": True}, "t": {"nonnegative": True}}.get(name, {})
         table.append(sp.Symbol(name, real=True, **assumptions))
+    symbols = [e.symbol for e in setting.entries]
     for entry in setting.entries:
         rule = entry.parameter.rule
         assumptions = ({"positive": True} if rule is POSITIVE else
                        {"nonnegative": True} if rule is NONNEGATIVE else {})
-        table.append(sp.Symbol(entry.symbol, real=True, **assumptions))
+        unique = entry.symbol not in VARIABLES and symbols.count(entry.symbol) == 1
+        table.append(sp.Symbol(entry.symbol if unique else entry.c_name, real=True, **assumptions))
     return table
 
 

@@ -1,10 +1,10 @@
 """``wmrgen verify``: each law's Lyapunov claim checked per controller configuration.
 
 For each configuration the scenarios use (plus the theorem's own setting, the
-nominal unicycle, for the paper's laws): the exact identity of V_dot against
-the claimed closed form of the law's candidate, a sign certificate on a box
-when the identity holds, and otherwise a certified counterexample. Writes
-``out/verify.json``.
+nominal unicycle, for the built-in laws and every law used): the exact
+identity of V_dot against the claimed closed form of the law's candidate, a
+sign certificate on a box when the identity holds, and otherwise a certified
+counterexample. Writes ``out/verify.json``.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import sympy as sp
 
 from .._io import write_json
 from ..spec import NONZERO as NONZERO_RULE
+from ..model import LAWS
 from ..model._observer import GAIN, ndob_rate_function
 from ..model._plant import DISTURBANCE_SCALE, R, input_matrix
 from ..scenario import Scenario
@@ -39,8 +40,6 @@ DEFAULT_RANGES = {
     "t": (0.0, 100.0), "v_r": (0.5, 3.0), "w_r": (-2.0, 2.0), "theta_d": (-math.pi, math.pi),
     "d_hat_x": (-2.0, 2.0), "d_hat_y": (-2.0, 2.0),
 }
-#: The laws whose nominal unicycle setting is always checked (the paper's).
-PAPER_LAWS = ("bflbc", "bc")
 
 
 def configuration_of(scenario: Scenario) -> Configuration:
@@ -110,7 +109,7 @@ def near_equilibrium(box: dict) -> dict:
 @dataclass
 class Verdict:
     config: Configuration
-    lyapunov: str
+    lyapunov: str | None  # the candidate's name; None when the law declares none
     identity: str
     remainder: str | None
     certificate: str
@@ -153,6 +152,10 @@ def explain_terms(config: Configuration, vdot: ca.Function, point: dict[str, flo
 
 def verify_configuration(config: Configuration, box: dict, seed: int = 0) -> Verdict:
     check_box(box, config)
+    if not config.component.candidates:
+        return Verdict(config, None, "no candidate", None, "not checked",
+                       ["the law declares no Lyapunov candidate: nothing to check"], box, None,
+                       None)
     candidate = own_candidate(config)
     identity = check_identity(config)
     certificate = certify(config, box) if identity.proved else None
@@ -178,11 +181,11 @@ def verify_configuration(config: Configuration, box: dict, seed: int = 0) -> Ver
 
 def configurations(scenarios: list[Scenario]) -> list[tuple[Configuration, dict]]:
     """Distinct configurations with their boxes: first the nominal unicycle (r = 0, no
-    slip, no compensation; the setting of Theorem 1) of the paper's laws and of every
+    slip, no compensation; the setting of Theorem 1) of the built-in laws and of every
     law the scenarios use, then each scenario's own configuration."""
     paper = Scenario()
     found = {}
-    for law in dict.fromkeys([*PAPER_LAWS, *(s.structure.law for s in scenarios)]):
+    for law in dict.fromkeys([*LAWS.builtin(), *(s.structure.law for s in scenarios)]):
         config = Configuration(law)
         source = next((s for s in scenarios if s.structure.law == law), paper)
         found[config] = default_box(source, config)

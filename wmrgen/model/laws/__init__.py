@@ -2,7 +2,7 @@
 
 from ._bc import ConventionalBackstepping
 from ._bflbc import BoundedFuzzyBackstepping
-from ._composite import Composite, compensation_function
+from ._composite import COMPENSATE, Composite, compensation_function
 
-__all__ = ["BoundedFuzzyBackstepping", "Composite", "ConventionalBackstepping",
+__all__ = ["BoundedFuzzyBackstepping", "COMPENSATE", "Composite", "ConventionalBackstepping",
            "compensation_function"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import casadi as ca
 
 from ...spec import NONNEGATIVE, POSITIVE, Parameter
-from .._component import Candidate, Law, LawContext, Term
+from .._component import SQUARE, Candidate, Law, LawContext, Term
 from .._lyapunov import lyapunov
 
 K1 = Parameter("gains.k1", 4.0, "1/s", "forward error gain", "eq (5)", NONNEGATIVE)
@@ -22,8 +22,8 @@ def _own_lyapunov(c: LawContext):
 def _claim(c: LawContext) -> list[Term]:
     """V' = -k1 e_D^2 - (k3 / k2) v_r sin^2 e_theta (unicycle, no slip)."""
     sin_e = ca.sin(c.e[2])
-    return [Term("e_D^2", -c.p[K1], c.e[0] ** 2),
-            Term("v_r sin^2(e_theta)", -c.p[K3] / c.p[K2] * c.ref.v_r, sin_e**2)]
+    return [Term("e_D^2", -c.p[K1], c.e[0] ** 2, SQUARE),
+            Term("v_r sin^2(e_theta)", -c.p[K3] / c.p[K2] * c.ref.v_r, sin_e**2, SQUARE)]
 
 
 class ConventionalBackstepping(Law):

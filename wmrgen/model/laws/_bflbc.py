@@ -5,7 +5,7 @@ from __future__ import annotations
 import casadi as ca
 
 from ...spec import NONNEGATIVE, POSITIVE, Parameter, Signal
-from .._component import Candidate, Law, LawContext, Sector, Term
+from .._component import SQUARE, Candidate, Law, LawContext, Sector, Term
 from .._lyapunov import lyapunov
 from .._normaliser import PARAMETERS as NORMALISER_PARAMETERS
 from .._normaliser import REACHABLE, normalised
@@ -36,7 +36,7 @@ def _claim(c: LawContext) -> list[Term]:
     e_D = c.e[0]
     return [Term("e_D n(e_D)", -c.p[KD] * ramp(c), e_D * normalised(e_D, c.p),
                  Sector("e_D", lambda x: normalised(x, c.p))),
-            Term("sin^2(e_theta)", -c.p[KTHETA] / c.p[KL], ca.sin(c.e[2]) ** 2)]
+            Term("sin^2(e_theta)", -c.p[KTHETA] / c.p[KL], ca.sin(c.e[2]) ** 2, SQUARE)]
 
 
 class BoundedFuzzyBackstepping(Law):

@@ -8,13 +8,17 @@ from ...spec import NONNEGATIVE, Constraint, Parameter
 from .._component import Component, Values
 from .._plant import R
 
+#: The switch of this component: structural, it adds or removes the compensation.
+COMPENSATE = Parameter("controller.ndob", True, meaning="NDOB compensation u = eta + mu d_hat "
+                       "(the observer runs either way, reading R7)", equation="eq (11)-(13)",
+                       role="structural")
 GAINS = Parameter("observer.C", (1.3, 1.3), "-", "compensation gains C = diag(c_x, c_y)",
                   "eq (13)", NONNEGATIVE)
 #: mu = -g^-1 C and det g = r (reading R3).
 NEEDS_OFFSET = Constraint((R.key,), lambda r: r != 0,
                           lambda r: "the composite law eq (11)-(13) needs robot.r != 0: mu = "
                                     "-g^-1 C and det g = r (reading R3); set ndob = false or r > 0",
-                          "robot.r != 0", reported="controller.ndob")
+                          "robot.r != 0", reported=COMPENSATE.key)
 
 
 def compensation(theta, d_hat, r, c_gains):
