@@ -253,14 +253,16 @@ def test_verify_one_scenario_writes_its_verdicts(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("box_item, code, message", [
-    pytest.param("e_D=5:1", 1, "verify: box e_D: lower bound 5.0 above upper bound 1.0",
-                 id="empty-range"),
+    pytest.param("e_D=5:1", 2, "--box 'e_D=5:1': need finite LO <= HI", id="empty-range"),
+    pytest.param("e_D=0:inf", 2, "--box 'e_D=0:inf': need finite LO <= HI", id="infinite"),
+    pytest.param("gains.kL=-1:1", 1, "verify: box gains.kL: must stay > 0", id="outside-the-rule"),
     pytest.param("nonsense", 2, "--box 'nonsense': expected NAME=LO:HI", id="no-range"),
     pytest.param("e_D=1", 2, "--box 'e_D=1': expected NAME=LO:HI", id="one-bound"),
     pytest.param("e_D=a:b", 2, "--box 'e_D=a:b': LO and HI must be numbers", id="not-numbers"),
 ])
 def test_verify_bad_box(tmp_path, capsys, box_item, code, message):
-    """A malformed --box is a usage mistake (2); a box the laws refuse an error (1)."""
+    """A malformed or empty --box is a usage mistake (2), found before any row; a box the
+    laws refuse is an error (1)."""
     result = main(["verify", "--out", str(tmp_path), "--box", box_item,
                    str(SCENARIOS / "straight_proposed.toml")])
     assert result == code

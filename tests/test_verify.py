@@ -346,9 +346,9 @@ def test_cli_verify_prints_the_table_and_writes_json(tmp_path, capsys):
 
 
 # exit codes changed on purpose: a box outside the model's domain is a run error (1),
-# a malformed --box a command-line mistake (2, with the usage)
+# a malformed or empty --box a command-line mistake (2, with the usage)
 @pytest.mark.parametrize(("box_item", "code", "start", "message"), [
-    ("e_D=5:1", 1, "wmrgen: error:", "verify: box e_D: lower bound 5.0 above upper bound 1.0"),
+    ("e_D=5:1", 2, "usage: wmrgen verify", "--box 'e_D=5:1': need finite LO <= HI"),
     ("gains.kL=-1:1", 1, "wmrgen: error:", "verify: box gains.kL: must stay > 0"),
     ("nonsense", 2, "usage: wmrgen verify",
      "wmrgen verify: error: --box 'nonsense': expected NAME=LO:HI"),

@@ -24,7 +24,8 @@ declares (`wmrgen keys` prints it with installed plug-ins included).
 
 Roles: *structural* keys choose the graph (one build per combination);
 *runtime* keys are numbers of the parameter vector (changing them never
-rebuilds; a sweep may vary them); *setting* keys are used outside the graph.
+rebuilds; a sweep may vary them, all but `time.dt`, since the runs of a sweep
+share one time grid); *setting* keys are used outside the graph.
 The `[gains]` table may hold the gains of every law; only the chosen law's
 reach the graph. The `[path]` table holds `kind` and the keys of that kind
 only.
