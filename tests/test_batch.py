@@ -138,9 +138,10 @@ def test_each_run_of_a_mixed_batch_matches_its_own_scalar_run(rng, name, n_runs,
 
 def _chunked(batch, X0, P, n_points, threads):
     """All signals (n_points, n_signals, n_runs) through map_chunks, one SIMD block per chunk."""
-    parts = list(map_chunks(batch, X0, P, n_points, lambda y: y, threads, LANES))
-    bounds = [ab for ab, _ in parts]
-    assert bounds == [(a, min(a + LANES, len(X0))) for a in range(0, len(X0), LANES)]  # in order
+    chunks = [((a, min(a + LANES, len(X0))), X0[a:a + LANES], P[a:a + LANES])
+              for a in range(0, len(X0), LANES)]
+    parts = list(map_chunks(batch, chunks, n_points, lambda y: y, threads))
+    assert [ab for ab, _ in parts] == [ab for ab, _, _ in chunks]  # in order
     return np.concatenate([y for _, y in parts], axis=2)
 
 
@@ -156,10 +157,13 @@ def test_threads_do_not_change_a_bit(rng, control):
     np.testing.assert_array_equal(one, batch.run(X0, P, 1001))  # chunking is invisible
 
 
-def test_chunks_must_be_whole_simd_blocks(fresh_batch, rng):
-    X0, P = _inputs(_varied_scenarios(rng, 2, "continuous", "circle_conventional"))
-    with pytest.raises(ValueError, match=f"multiple of {LANES}"):
-        list(map_chunks(fresh_batch, X0, P, 11, lambda y: y, 1, LANES + 1))
+def test_a_chunk_need_not_fill_its_simd_blocks(fresh_batch, rng):
+    """The simulator pads a chunk to whole SIMD blocks itself: any chunk size gives the
+    same signals."""
+    X0, P = _inputs(_varied_scenarios(rng, 11, "continuous", "circle_conventional"))
+    chunks = [((0, 5), X0[:5], P[:5]), ((5, 11), X0[5:], P[5:])]
+    parts = [y for _, y in map_chunks(fresh_batch, chunks, 11, lambda y: y, 2)]
+    np.testing.assert_array_equal(np.concatenate(parts, axis=2), fresh_batch.run(X0, P, 11))
 
 
 def test_inputs_are_not_modified(fresh_batch, rng):

@@ -62,7 +62,8 @@ def test_sim_paper_runs_every_bundled_scenario(paper_run):
     assert {STRAIGHT, CIRCLE, CONVENTIONAL} <= set(BUNDLED)
     for name in BUNDLED:
         metrics = json.loads((paper_run.out / name / "metrics.json").read_text())
-        assert set(metrics) == set(METRIC_DEFINITIONS)
+        assert set(metrics) - {"null_because"} == {*METRIC_DEFINITIONS, "status"}
+        assert metrics["status"] in ("ok", "not converged")
         assert (paper_run.out / name / "trajectory.csv").stat().st_size > 0
         assert (paper_run.out / name / "trajectory.npz").is_file()
         summary = [line for line in paper_run.lines if line.startswith(name + " ")]

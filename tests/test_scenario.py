@@ -200,7 +200,8 @@ def test_name_defaults_to_file_stem_and_file_name_wins_otherwise(tmp_path):
 def test_a_file_stem_that_is_no_valid_name_needs_a_name(tmp_path):
     path = write(tmp_path, "", name="my run.toml")
     with pytest.raises(ScenarioError, match=file_error(path, r"name: missing, and the file name "
-                                                             r"'my run' is not a valid")):
+                                                             r"cannot stand in for it \(must be "
+                                                             r"letters.*got 'my run'\)")):
         load_scenario(path)
     assert load_scenario(write(tmp_path, 'name = "ok"\n', name="my run.toml")).name == "ok"
 

@@ -114,7 +114,8 @@ def test_written_files_agree(request, run, header, tmp_path):
     saved = read_trajectory(tmp_path / "run")
     assert list(saved) == list(result.names)
     np.testing.assert_array_equal(saved["e_L"], result.e_L)
-    assert json.loads((tmp_path / "run" / "metrics.json").read_text()) == metrics
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text()) == {
+        **metrics, "status": result.status}
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == [
         "metrics.json", "trajectory.csv", "trajectory.npz"]
 

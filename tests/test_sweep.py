@@ -207,13 +207,13 @@ def sweep(tmp_path_factory):
 def test_runs_csv_has_one_row_per_run_in_order(sweep):
     result, header, rows = sweep
     keys = [parse_variation(text).key for text in VARIED]
-    assert header == ["run", *keys, *METRIC_DEFINITIONS, "diverged"]
+    assert header == ["run", *keys, *METRIC_DEFINITIONS, "status"]
     assert len(rows) == N_RUNS and all(len(row) == len(header) for row in rows)
     assert [int(row[0]) for row in rows] == list(range(N_RUNS))
     values = np.array([[float(x) for x in row[1:1 + len(keys)]] for row in rows])
     np.testing.assert_array_equal(values, draw([parse_variation(t) for t in VARIED], N_RUNS, SEED))
     np.testing.assert_array_equal(values, result.values)
-    assert [row[-1] for row in rows] == ["0"] * N_RUNS and not result.diverged.any()
+    assert [row[-1] for row in rows] == ["ok"] * N_RUNS and not result.diverged.any()
     # changed on purpose: the figure is written as PNG only (no sweep.svg); no staging left
     assert sorted(p.name for p in result.directory.iterdir()) == [
         "runs.csv", "summary.json", "sweep.png"]
@@ -345,7 +345,7 @@ def test_diverging_runs_are_flagged_not_fatal(tmp_path):
         with pytest.raises(wmrgen.SimulationDiverged):
             wmrgen.simulate(DIVERGING.with_values({"gains.k1": float(value)}))
     header, rows = _read_csv(result.directory / "runs.csv")
-    assert [row[-1] for row in rows] == ["1"] * 16 and result.diverged.all()
+    assert [row[-1] for row in rows] == ["diverged"] * 16 and result.diverged.all()
     assert all(x == "nan" for row in rows for x in row[2:-1])
     summary = json.loads((result.directory / "summary.json").read_text())
     assert summary["diverged"] == 16
@@ -353,20 +353,28 @@ def test_diverging_runs_are_flagged_not_fatal(tmp_path):
     assert (result.directory / "sweep.png").stat().st_size > 0
 
 
-def test_diverged_flags_match_the_scalar_simulator_in_a_mixed_sweep(tmp_path):
-    # t_end = 12 s: most runs overflow to inf, but some are still finite (|e| ~ 1e300).
-    scenario = DIVERGING.with_values({"time.t_end": 12.0})
-    values = draw([parse_variation("gains.k1=1e4:2e4")], 20, seed=1)[:, 0]
-    scalar_diverged = []
-    for value in values:
-        try:
-            wmrgen.simulate(scenario.with_values({"gains.k1": float(value)}))
-            scalar_diverged.append(False)
-        except wmrgen.SimulationDiverged:
-            scalar_diverged.append(True)
-    assert any(scalar_diverged) and not all(scalar_diverged)  # the sweep is mixed
-    result = _sweep(tmp_path, n=20, seed=1, scenario=scenario, varied=["gains.k1=1e4:2e4"])
-    assert list(result.diverged) == scalar_diverged
+#: RK4's stability limit on the negative real axis, |lambda dt| = 2.785: the feedback
+#: k1 on e_D of eq (5) is integrated stably below it and blows up above it.
+RK4_LIMIT = 2.785293563405282
+
+
+def test_statuses_match_the_scalar_simulator_in_a_mixed_sweep(tmp_path):
+    """k1 dt across RK4's stability limit: the runs below it track, those above diverge
+    (finite blow-ups included, which a check for non-finite values alone let pass), and
+    every row's status is the scalar simulator's."""
+    scenario = Scenario(name="rk4_limit", values={
+        "controller.law": "bc", "controller.ndob": False, "time.t_end": 12.0})
+    values = draw([parse_variation("gains.k1=1:600")], 40, seed=1)[:, 0]
+    with pytest.warns(RuntimeWarning, match="gains.k1 x time.dt"):
+        scalar = [wmrgen.simulate(scenario.with_values({"gains.k1": float(v)}),
+                                  allow_divergence=True).status for v in values]
+    product = values * scenario["time.dt"]
+    assert {s for s, x in zip(scalar, product) if x < 0.9 * RK4_LIMIT} == {"ok"}
+    assert {s for s, x in zip(scalar, product) if x > 1.1 * RK4_LIMIT} == {"diverged"}
+    result = _sweep(tmp_path, n=40, seed=1, scenario=scenario, varied=["gains.k1=1:600"])
+    assert list(result.statuses) == scalar
+    summary = json.loads((result.directory / "summary.json").read_text())
+    assert summary["statuses"] == {s: scalar.count(s) for s in ("ok", "not converged", "diverged")}
     assert (result.directory / "sweep.png").stat().st_size > 0
 
 
@@ -393,7 +401,7 @@ def test_cli_sweep_prints_the_percentile_table(scenario_file, tmp_path, capsys):
     for line, name in zip(lines[2:], SUMMARY_METRICS):
         row = summary["percentiles"][name]
         assert line.split() == [name, *(f"{row[f'p{q}']:.4g}" for q in PERCENTILES)]
-    assert lines[2 + len(SUMMARY_METRICS)].startswith("0 diverged;")
+    assert lines[2 + len(SUMMARY_METRICS)].startswith("24 ok, 0 not converged, 0 diverged;")
     header, rows = _read_csv(directory / "runs.csv")
     assert header[1:3] == ["gains.kD", "robot.initial_pose[1]"] and len(rows) == 24
 

@@ -1,16 +1,21 @@
-"""The one way wmrgen writes an output file: whole, or not at all.
+"""The one way wmrgen writes its outputs: whole, or not at all.
 
 Each file is written under a temporary name in its own folder and renamed
 over the target, so a reader (or a killed run) never sees half a file, and
-it gets the permissions the user's umask gives a new file. JSON is strict:
-a non-finite number is an error here, never an ``Infinity`` token on disk.
+it gets the permissions the user's umask gives a new file. A folder of
+outputs that belong together (a run, a sweep) is written complete beside its
+target and swapped in with one rename. JSON is strict: a non-finite number is
+an error here, never an ``Infinity`` token on disk.
 """
 
 from __future__ import annotations
 
+import ctypes
+import errno
 import io
 import json
 import os
+import shutil
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -65,3 +70,75 @@ def save_figure(figure, path: Path, **options) -> Path:
     buffer = io.BytesIO()
     figure.savefig(buffer, format=Path(path).suffix.lstrip("."), **options)
     return atomic_write(path, buffer.getvalue())
+
+
+# -- whole folders -----------------------------------------------------------------
+
+_AT_FDCWD = -100
+_RENAME_EXCHANGE = 2
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one step (Linux renameat2 RENAME_EXCHANGE); False where unsupported."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
+                          ctypes.c_uint]
+    if renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    error = ctypes.get_errno()
+    if error in (errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP):
+        return False
+    raise OSError(error, os.strerror(error), str(b))
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def staging_directory(target: Path) -> Path:
+    """A new empty folder beside ``target`` to write a whole output into, for
+    :func:`replace_directory`. Folders left by processes that died before
+    swapping theirs in are removed first."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    for stale in target.parent.glob(f".{target.name}.*.tmp"):
+        pid = stale.name[len(target.name) + 2:-4]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(stale, ignore_errors=True)
+    staging = target.parent / f".{target.name}.{os.getpid()}.tmp"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
+    return staging
+
+
+def replace_directory(staging: Path, target: Path) -> None:
+    """Put the complete folder ``staging`` in place of ``target``.
+
+    On Linux one atomic exchange: a reader, or a kill at any moment, sees either
+    the old complete folder or the new one. Elsewhere two renames, with the old
+    folder kept under a hidden name until the new one is in place.
+    """
+    staging, target = Path(staging), Path(target)
+    os.chmod(staging, 0o777 & ~_umask())
+    if not target.exists():
+        os.rename(staging, target)
+        return
+    if not target.is_dir():
+        raise OSError(errno.ENOTDIR, "exists and is not a folder", str(target))
+    if _exchange(staging, target):
+        shutil.rmtree(staging)  # now the old folder
+        return
+    old = target.parent / f".{target.name}.{os.getpid()}.old"
+    os.rename(target, old)
+    os.rename(staging, target)
+    shutil.rmtree(old)

@@ -1,6 +1,29 @@
-"""Scalar figures of merit of one run (written to ``metrics.json``)."""
+"""Figures of merit and the status of a run, computed as the run streams by.
+
+A :class:`Tracker` takes the signals chunk by chunk (arrays of shape
+(n_points,) for one run, or (n_points, n_runs) for a batch) and keeps running
+reductions, so a run of any length is judged without holding it in memory,
+and one run, a long streamed run and a sweep are judged by the same code.
+
+The status of a run (:data:`STATUSES`):
+
+- ``diverged``: a signal is not finite, or the run leaves the bounds its own
+  scenario explains: |v| above :data:`DIVERGENCE_FACTOR` times the largest of
+  |v(0)|, the reference speed so far and 1 m/s; |w| likewise with |w(0)|, |w_r|
+  and 1 rad/s; the position error |p_d - p| above DIVERGENCE_FACTOR times the
+  larger of its initial value and 1 m. No law and path of a tracking problem
+  need more: beyond that the run is numerically lost, however finite.
+- ``not converged``: finite and bounded, but it does not track: the RMS
+  position error over the last 10 s (the last half of a run shorter than
+  20 s, so that a short run is not judged on its transient) is above both
+  :data:`NOT_CONVERGED_FRACTION` of the initial position error and
+  :data:`TRACKING_FLOOR`.
+- ``ok``: otherwise.
+"""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -10,6 +33,14 @@ OBSERVER_SETTLE = 10.0
 #: Relative slack on window edges: grid times k dt carry rounding, so t = 30 s
 #: may be stored as 29.999999999999996; 1e-9 of the time is far below one step.
 TIME_SLACK = 1e-9
+#: How far beyond what the scenario explains a run may go before it counts as diverged.
+DIVERGENCE_FACTOR = 10.0
+#: A run tracks when its final RMS position error is below this fraction of the
+#: initial one (or below TRACKING_FLOOR [m], for runs that start on the path).
+NOT_CONVERGED_FRACTION = 0.5
+TRACKING_FLOOR = 0.5
+
+STATUSES = ("ok", "not converged", "diverged")
 
 METRIC_DEFINITIONS = {
     "peak_abs_v": "max |v| over the run [m/s]",
@@ -24,34 +55,166 @@ METRIC_DEFINITIONS = {
 }
 
 
-def metric_arrays(signals: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The :data:`METRIC_DEFINITIONS` figures, reduced over axis 0 (time).
+@dataclass(frozen=True)
+class Divergence:
+    """Where a run first diverged: grid time [s], signal, its value, and why."""
 
-    Signals are arrays of shape (n_points,) for one run or (n_points, n_runs)
-    for many; each figure then has shape () or (n_runs,). A figure with no
-    samples in its window is NaN.
+    t: float
+    signal: str
+    value: float
+    reason: str
+
+    def text(self) -> str:
+        return f"at t = {self.t:.4g} s {self.signal} is {self.value:.4g} ({self.reason})"
+
+
+class Tracker:
+    """Running metrics and status of one run or a batch of runs.
+
+    ``t_end`` [s] places the final window; feed the chunks in time order with
+    :meth:`update`, then read :meth:`metrics`, :meth:`statuses`, :meth:`divergences`.
     """
-    t = signals["t"] if signals["t"].ndim == 1 else signals["t"][:, 0]
-    position_error = np.hypot(signals["e_D"], signals["e_L"])
-    last = t >= t[-1] - FINAL_WINDOW - TIME_SLACK * max(1.0, t[-1])
-    settled = t >= OBSERVER_SETTLE - TIME_SLACK * OBSERVER_SETTLE
-    dhat_error = np.hypot(signals["d_hat_x"] - signals["d_x"], signals["d_hat_y"] - signals["d_y"])
-    nan = np.full(np.shape(signals["v"][0]), np.nan)
-    return {
-        "peak_abs_v": np.max(np.abs(signals["v"]), axis=0),
-        "peak_abs_w": np.max(np.abs(signals["w"]), axis=0),
-        "v0": signals["v"][0],
-        "w0": signals["w"][0],
-        "final_abs_e_D": np.abs(signals["e_D"][-1]),
-        "final_abs_e_L": np.abs(signals["e_L"][-1]),
-        "final_abs_e_theta": np.abs(signals["e_theta"][-1]),
-        "rms_pos_err_last10s": np.sqrt(np.mean(position_error[last] ** 2, axis=0)),
-        "max_dhat_err_after10s": np.max(dhat_error[settled], axis=0) if settled.any() else nan,
-    }
+
+    def __init__(self, t_end: float):
+        slack = TIME_SLACK * max(1.0, t_end)
+        self.final_from = t_end - FINAL_WINDOW - slack
+        self.judged_from = t_end - min(FINAL_WINDOW, t_end / 2) - slack
+        self.settled_from = OBSERVER_SETTLE - TIME_SLACK * OBSERVER_SETTLE
+        self._state: dict | None = None
+
+    def update(self, signals: dict[str, np.ndarray]) -> None:
+        """Take the next chunk of signals (arrays with time along axis 0)."""
+        t = signals["t"] if signals["t"].ndim == 1 else signals["t"][:, 0]
+        with np.errstate(invalid="ignore", over="ignore"):
+            self._update(t, signals)
+
+    def _update(self, t, s) -> None:
+        v, w = np.abs(s["v"]), np.abs(s["w"])
+        position = np.hypot(s["e_D"], s["e_L"])
+        dhat = np.hypot(s["d_hat_x"] - s["d_x"], s["d_hat_y"] - s["d_y"])
+        if self._state is None:
+            self._state = {"v0": s["v"][0], "w0": s["w"][0], "e0": position[0],
+                           "v_scale": np.maximum(np.abs(s["v"][0]), 1.0),
+                           "w_scale": np.maximum(np.abs(s["w"][0]), 1.0),
+                           "peak_v": np.zeros_like(v[0]), "peak_w": np.zeros_like(w[0]),
+                           "sum_sq": np.zeros_like(v[0]), "count": 0,
+                           "judged_sq": np.zeros_like(v[0]), "judged": 0,
+                           "dhat": np.full_like(v[0], -np.inf), "settled": False,
+                           "diverged": None}
+        st = self._state
+        st["peak_v"] = np.fmax(st["peak_v"], np.max(v, axis=0))
+        st["peak_w"] = np.fmax(st["peak_w"], np.max(w, axis=0))
+        st["last"] = {k: np.abs(s[k][-1]) for k in ("e_D", "e_L", "e_theta")}
+        final = t >= self.final_from
+        st["sum_sq"] = st["sum_sq"] + np.sum(position[final] ** 2, axis=0)
+        st["count"] += int(final.sum())
+        judged = t >= self.judged_from
+        st["judged_sq"] = st["judged_sq"] + np.sum(position[judged] ** 2, axis=0)
+        st["judged"] += int(judged.sum())
+        settled = t >= self.settled_from
+        if settled.any():
+            st["dhat"] = np.fmax(st["dhat"], np.max(dhat[settled], axis=0))
+            st["settled"] = True
+        self._check_divergence(t, s, v, w, position)
+
+    def _check_divergence(self, t, s, v, w, position) -> None:
+        """Record, per run, the first grid point where the run leaves its bounds."""
+        st = self._state
+        v_scale = np.maximum(st["v_scale"], np.fmax.accumulate(np.abs(s["v_r"]), axis=0))
+        w_scale = np.maximum(st["w_scale"], np.fmax.accumulate(np.abs(s["w_r"]), axis=0))
+        st["v_scale"], st["w_scale"] = v_scale[-1], w_scale[-1]
+        e_scale = np.maximum(st["e0"], 1.0)
+        finite = np.ones(v.shape, dtype=bool)
+        first_bad = None
+        for name, value in s.items():
+            ok = np.isfinite(value)
+            if first_bad is None and not ok.all():
+                first_bad = name
+            finite &= ok
+        checks = [(~finite, "not finite", None),
+                  (v > DIVERGENCE_FACTOR * v_scale, "|v| beyond 10x max(|v(0)|, v_r, 1 m/s)", "v"),
+                  (w > DIVERGENCE_FACTOR * w_scale, "|w| beyond 10x max(|w(0)|, |w_r|, 1 rad/s)",
+                   "w"),
+                  (position > DIVERGENCE_FACTOR * e_scale,
+                   "position error beyond 10x max(its initial value, 1 m)", "position error")]
+        events = np.zeros(v.shape, dtype=bool)
+        for bad, _, _ in checks:
+            events |= bad
+        if not events.any():
+            return
+        diverged = st["diverged"] if st["diverged"] is not None else np.full(v.shape[1:], None,
+                                                                             dtype=object)
+        values = {"v": s["v"], "w": s["w"], "position error": position}
+        for index in np.ndindex(v.shape[1:]):
+            if diverged[index] is not None or not events[(slice(None), *index)].any():
+                continue
+            row = int(np.argmax(events[(slice(None), *index)]))
+            for bad, reason, signal in checks:
+                if bad[(row, *index)]:
+                    if signal is None:
+                        name = next(n for n, a in s.items() if not np.isfinite(a[(row, *index)]))
+                        value = float(s[name][(row, *index)])
+                    else:
+                        name, value = signal, float(values[signal][(row, *index)])
+                    diverged[index] = Divergence(float(t[row]), name, value, reason)
+                    break
+        st["diverged"] = diverged
+
+    # -- results -----------------------------------------------------------------
+    def metric_arrays(self) -> dict[str, np.ndarray]:
+        """The :data:`METRIC_DEFINITIONS` figures, each of shape () or (n_runs,); NaN where
+        a figure has no samples in its window or its run diverged."""
+        st = self._state
+        if st is None:
+            raise ValueError("no signals were given")
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rms = np.sqrt(st["sum_sq"] / st["count"]) if st["count"] else np.full_like(
+                st["sum_sq"], np.nan)
+        figures = {"peak_abs_v": st["peak_v"], "peak_abs_w": st["peak_w"], "v0": st["v0"],
+                   "w0": st["w0"], "final_abs_e_D": st["last"]["e_D"],
+                   "final_abs_e_L": st["last"]["e_L"], "final_abs_e_theta": st["last"]["e_theta"],
+                   "rms_pos_err_last10s": rms,
+                   "max_dhat_err_after10s": (st["dhat"] if st["settled"]
+                                             else np.full_like(st["dhat"], np.nan))}
+        lost = self.diverged()
+        return {k: np.where(lost | ~np.isfinite(v), np.nan, v) for k, v in figures.items()}
+
+    def diverged(self) -> np.ndarray:
+        d = self._state["diverged"]
+        shape = np.shape(self._state["v0"])
+        return np.zeros(shape, dtype=bool) if d is None else np.vectorize(
+            lambda x: x is not None, otypes=[bool])(d)
+
+    def divergences(self):
+        """Per run, the :class:`Divergence` or None (a single value for one run)."""
+        d = self._state["diverged"]
+        if d is None:
+            return None if np.ndim(self._state["v0"]) == 0 else [None] * len(self._state["v0"])
+        return d[()] if d.ndim == 0 else list(d)
+
+    def statuses(self) -> np.ndarray:
+        """``ok``, ``not converged`` or ``diverged`` per run (the rule of the module docstring)."""
+        st = self._state
+        with np.errstate(invalid="ignore"):
+            rms = np.sqrt(st["judged_sq"] / max(st["judged"], 1))
+        limit = np.maximum(NOT_CONVERGED_FRACTION * st["e0"], TRACKING_FLOOR)
+        status = np.where(rms > limit, "not converged", "ok").astype(object)
+        return np.where(self.diverged(), "diverged", status)
+
+
+def metric_arrays(signals: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The :data:`METRIC_DEFINITIONS` figures of whole runs, reduced over axis 0 (time)."""
+    tracker = Tracker(float(np.ravel(signals["t"])[-1]))
+    tracker.update(signals)
+    return tracker.metric_arrays()
+
+
+def as_figures(arrays: dict[str, np.ndarray]) -> dict[str, float | None]:
+    """One run's figures as floats, None where a figure is not a finite number."""
+    return {name: (float(value) if np.isfinite(value) else None) for name, value in arrays.items()}
 
 
 def compute_metrics(signals: dict[str, np.ndarray]) -> dict[str, float | None]:
     """The :data:`METRIC_DEFINITIONS` figures of one run (1-D signals), as floats;
     ``max_dhat_err_after10s`` is None for a run shorter than 10 s."""
-    return {name: (None if np.isnan(value) else float(value))
-            for name, value in metric_arrays(signals).items()}
+    return as_figures(metric_arrays(signals))

@@ -45,6 +45,9 @@ def _whole(t_end, dt):
 
 
 CONSTRAINTS = (
+    Constraint((T_END.key, DT.key), lambda t_end, dt: dt <= t_end,
+               lambda t_end, dt: f"must not exceed time.t_end = {t_end} (the run would have no "
+                                 f"step), got {dt}", "dt <= t_end"),
     Constraint((T_END.key, DT.key), _within_limit,
                lambda t_end, dt: f"gives {_steps(t_end, dt):.3g} steps, more than {MAX_STEPS}",
                f"t_end / dt <= {MAX_STEPS}"),

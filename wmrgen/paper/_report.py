@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import json
 import math
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from .._io import atomic_write, write_json
-from .._metrics import METRIC_DEFINITIONS, TIME_SLACK, compute_metrics
+from .._metrics import METRIC_DEFINITIONS, TIME_SLACK, Tracker, as_figures, compute_metrics
 from ..plots import robot_frame
 from ._figures import CIRCLE, CONVENTIONAL, STRAIGHT
 
@@ -316,8 +317,20 @@ def inconsistencies(runs: dict[str, Run]) -> list[dict]:
     return items
 
 
-def build_report(runs: dict[str, Run], verify: list | None = None) -> dict:
-    """Claims and inconsistencies as a JSON-ready dict; needs the paper's three runs."""
+def run_metrics(run: Run, saved: dict | None = None) -> dict:
+    """A run's figures and status: its saved metrics.json when there is one (computed
+    from every grid point), else computed here from the signals."""
+    if saved is not None:
+        return saved
+    tracker = Tracker(float(run["t"][-1]))
+    tracker.update(run)
+    return {**as_figures(tracker.metric_arrays()), "status": str(tracker.statuses()[()])}
+
+
+def build_report(runs: dict[str, Run], verify: list | None = None,
+                 saved: dict[str, dict] | None = None) -> dict:
+    """Claims and inconsistencies as a JSON-ready dict; needs the paper's three runs.
+    ``saved`` holds the runs' metrics.json documents by name, where there are any."""
     missing = [name for name in (STRAIGHT, CIRCLE, CONVENTIONAL) if name not in runs]
     if missing:
         raise ValueError(f"the report needs the paper's scenarios; missing runs: {', '.join(missing)}")
@@ -330,7 +343,8 @@ def build_report(runs: dict[str, Run], verify: list | None = None) -> dict:
     claims.append({"claim": "C8", "statement": CLAIM_TEXT["C8"], "verdict": verdict,
                    "evidence": evidence, "figures": []})
     return {"claims": claims, "inconsistencies": inconsistencies(runs),
-            "metrics": {name: compute_metrics(run) for name, run in sorted(runs.items())},
+            "metrics": {name: run_metrics(run, (saved or {}).get(name))
+                        for name, run in sorted(runs.items())},
             "metric_definitions": METRIC_DEFINITIONS,
             "thresholds": {"CONVERGED": CONVERGED, "ZERO_AT_START": ZERO_AT_START,
                            "ACCURATE_RMS": ACCURATE_RMS,
@@ -372,10 +386,11 @@ def report_markdown(report: dict) -> str:
     for item in report["inconsistencies"]:
         evidence = ", ".join(f"{k} = {_number(v)}" for k, v in item["evidence"].items())
         out.append(f"- **{item['where']}**: {item['issue']}" + (f" (evidence: {evidence})" if evidence else ""))
-    out += ["", "## Metrics", "", "| scenario | " + " | ".join(METRIC_DEFINITIONS) + " |",
-            "|---" * (len(METRIC_DEFINITIONS) + 1) + "|"]
+    out += ["", "## Metrics", "", "| scenario | status | " + " | ".join(METRIC_DEFINITIONS) + " |",
+            "|---" * (len(METRIC_DEFINITIONS) + 2) + "|"]
     for name, m in report["metrics"].items():
-        out.append(f"| {name} | " + " | ".join(_number(m[k]) for k in METRIC_DEFINITIONS) + " |")
+        out.append(f"| {name} | {m.get('status', 'n/a')} | "
+                   + " | ".join(_number(m[k]) for k in METRIC_DEFINITIONS) + " |")
     out += ["", "Definitions: " + "; ".join(f"`{k}`: {v}" for k, v in METRIC_DEFINITIONS.items()),
             "", "## Thresholds", ""]
     out += [f"- `{k}` = {v:g}" for k, v in report["thresholds"].items()]
@@ -389,17 +404,37 @@ def write_report(report: dict, directory: Path) -> tuple[Path, Path]:
 
 
 def load_runs(directory: Path) -> dict[str, Run]:
-    """Every run saved under ``directory`` (subdirectories with a trajectory.npz)."""
+    """Every run saved under ``directory`` (subdirectories with a trajectory.npz); a
+    damaged file is a ValueError naming it."""
     runs = {}
     for npz in sorted(directory.glob("*/trajectory.npz")):
-        with np.load(npz) as data:
-            runs[npz.parent.name] = {k: data[k] for k in data.files}
+        try:
+            with np.load(npz) as data:
+                runs[npz.parent.name] = {k: data[k] for k in data.files}
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+            raise ValueError(f"{npz}: cannot read: {exc}") from None
     return runs
+
+
+def load_saved_metrics(directory: Path) -> dict[str, dict]:
+    """The metrics.json documents of the runs under ``directory``, by run name."""
+    saved = {}
+    for path in sorted(directory.glob("*/metrics.json")):
+        try:
+            saved[path.parent.name] = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path}: cannot read: {exc}") from None
+    return saved
 
 
 def load_verify(directory: Path) -> list | None:
     path = directory / "verify.json"
-    return json.loads(path.read_text()) if path.is_file() else None
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: cannot read: {exc}") from None
 
 
 def write_reproduction(directory: Path) -> list[Path]:
@@ -408,6 +443,7 @@ def write_reproduction(directory: Path) -> list[Path]:
     from ._figures import paper_figures
 
     runs = load_runs(directory)
-    report = build_report(runs, load_verify(directory))  # raises before anything is written
+    report = build_report(runs, load_verify(directory), load_saved_metrics(directory))
+    # (build_report raises before anything is written)
     written = save_figures(paper_figures(runs), directory / "figures")
     return written + list(write_report(report, directory))

@@ -11,8 +11,8 @@ import tomllib
 from pathlib import Path
 
 from ..model import PATH_KIND
-from ._scenario import (Scenario, ScenarioError, accepted_parameters, fail, unknown_key_message,
-                        valid_name)
+from ._scenario import (Scenario, ScenarioError, accepted_parameters, fail, name_problem,
+                        unknown_key_message)
 
 TOP_LEVEL = ("name", "description")
 
@@ -53,8 +53,9 @@ def load_scenario(path: str | Path) -> Scenario:
     except RecursionError:
         raise ScenarioError(f"{path}: not valid TOML: nested too deeply") from None
     if "name" not in document:
-        if not valid_name(path.stem):
-            fail(str(path), "name", f"missing, and the file name {path.stem!r} is not a valid "
-                                    "scenario name (letters, digits, '-', '_', '.'): add name = ...")
+        problem = name_problem(path.stem)
+        if problem:
+            fail(str(path), "name", f"missing, and the file name cannot stand in for it "
+                                    f"({problem}): add name = ...")
         document["name"] = path.stem
     return parse_scenario(document, str(path))

@@ -50,10 +50,31 @@ def accepted_parameters(path_kind: str) -> dict[str, Parameter]:
     return table
 
 
+#: Names the outputs beside the runs use themselves (``out/figures/``, ``out/report.md`` ...).
+RESERVED_NAMES = ("figures", "report.md", "report.json", "verify.json", "bench.json")
+#: A run named like this would collide with the sweep folder of another scenario.
+RESERVED_SUFFIX = "-sweep"
+#: Longest name (one path component, with room for the suffixes wmrgen adds).
+MAX_NAME = 200
+
+
+def name_problem(name) -> str | None:
+    """Why ``name`` cannot name a run's folder, or None. A name is one safe path
+    component: letters, digits, '_', '-', '.', not starting with '.' or '-', and not
+    a name the outputs use themselves."""
+    if not isinstance(name, str) or not _NAME.match(name):
+        return ("must be letters, digits, '-', '_' or '.', not starting with '.' or '-', "
+                f"got {shown(name)}")
+    if len(name) > MAX_NAME:
+        return f"must be at most {MAX_NAME} characters, got {len(name)}"
+    if name in RESERVED_NAMES or name.endswith(RESERVED_SUFFIX):
+        return (f"{name!r} is taken by wmrgen's own outputs ({', '.join(RESERVED_NAMES)}, "
+                f"*{RESERVED_SUFFIX})")
+    return None
+
+
 def valid_name(name: str) -> bool:
-    """A scenario name is one safe path component: letters, digits, '_', '-', '.', not
-    starting with '.' or '-'."""
-    return isinstance(name, str) and bool(_NAME.match(name))
+    return name_problem(name) is None
 
 
 @dataclass(frozen=True)
@@ -74,9 +95,9 @@ class Scenario:
     def __post_init__(self):
         source = self.source or f"scenario {self.name!r}"
         object.__setattr__(self, "source", source)
-        if not valid_name(self.name):
-            fail(source, "name", "must be letters, digits, '-', '_' or '.', not starting with "
-                                 f"'.' or '-', got {shown(self.name)}")
+        problem = name_problem(self.name)
+        if problem:
+            fail(source, "name", problem)
         if not isinstance(self.description, str):
             fail(source, "description", f"must be a string, got {shown(self.description)}")
         if not isinstance(self.values, Mapping):

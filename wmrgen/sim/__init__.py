@@ -1,8 +1,13 @@
-"""Running scenarios on the generated code: one run, its metrics and files, and sweeps."""
+"""Running scenarios on the generated code: one run, its metrics, status and files,
+and sweeps."""
 
-from .._metrics import METRIC_DEFINITIONS, compute_metrics, metric_arrays
-from ._results import read_trajectory, write_run
-from ._simulate import SimulationDiverged, SimulationResult, chunk_plan, simulate
+from .._metrics import (METRIC_DEFINITIONS, STATUSES, Divergence, Tracker, compute_metrics,
+                        metric_arrays)
+from ._results import OutputError, metrics_document, read_trajectory, run_to_folder, write_run
+from ._simulate import (SimulationDiverged, SimulationResult, chunk_plan, foreseen_instabilities,
+                        simulate)
 
-__all__ = ["METRIC_DEFINITIONS", "SimulationDiverged", "SimulationResult", "chunk_plan",
-           "compute_metrics", "metric_arrays", "read_trajectory", "simulate", "write_run"]
+__all__ = ["Divergence", "METRIC_DEFINITIONS", "OutputError", "STATUSES", "SimulationDiverged",
+           "SimulationResult", "Tracker", "chunk_plan", "compute_metrics",
+           "foreseen_instabilities", "metric_arrays", "metrics_document", "read_trajectory",
+           "run_to_folder", "simulate", "write_run"]

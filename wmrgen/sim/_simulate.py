@@ -1,37 +1,60 @@
 """Run a scenario through the generated horizon simulators of its structure.
 
 The horizon of n_steps + 1 grid points is covered by calls of the generated
-chunk simulators (lengths :data:`~wmrgen.model.CHUNK_LENGTHS`), each writing
-its signals straight into the result array. Parameters are passed once per
-call, never per step.
+chunk simulators (lengths :data:`~wmrgen.model.CHUNK_LENGTHS`), block by block
+(:data:`BLOCK_POINTS` points at most), each call writing its signals straight
+into the block. Parameters are passed once per call, never per step. The
+metrics and the status of the run are kept as the blocks go by
+(:class:`~wmrgen._metrics.Tracker`), so a streamed run of any length is
+judged like a short one.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._metrics import Divergence, Tracker, as_figures
 from ..codegen import Library, load_library
-from ..model import CHUNK_LENGTHS, simulator_name
+from ..model import CHUNK_LENGTHS, DT, GAIN, T_END, simulator_name
 from ..scenario import Scenario
+
+#: Grid points simulated per block: 100 000 x 19 signals x 8 bytes = 15 MB.
+BLOCK_POINTS = 100_000
+#: |lambda dt| beyond which classical RK4 is unstable on the negative real axis.
+RK4_STABILITY = 2.785293563405282
+#: rate x dt beyond which a feedback held over the step (zoh) is unstable, as forward Euler.
+HELD_STABILITY = 2.0
 
 
 class SimulationDiverged(RuntimeError):
-    """The run produced a non-finite value; the message names the time and signal."""
+    """The run diverged (see :mod:`wmrgen._metrics`); the message names the time and
+    the signal, ``result`` holds the run for inspection."""
+
+    def __init__(self, message: str, result: "SimulationResult | None" = None):
+        super().__init__(message)
+        self.result = result
 
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """Signals of one run at every grid point, named like the CSV columns.
+    """Signals of one run at the kept grid points, named like the CSV columns.
 
-    ``result.t``, ``result.e_D`` ... are 1-D arrays of length n_steps + 1;
-    ``signals`` is the (n_points, n_signals) array in ``names`` order.
+    ``result.t``, ``result.e_D`` ... are 1-D arrays; ``signals`` is the
+    (n_points, n_signals) array in ``names`` order (every ``every``-th grid
+    point from t = 0). ``metrics`` and ``status`` are computed from every grid
+    point; ``divergence`` says where a diverged run left its bounds.
     """
 
     scenario: Scenario
     signals: np.ndarray
     backend: str
+    metrics: dict = field(default_factory=dict)
+    status: str = "ok"
+    divergence: Divergence | None = None
+    every: int = 1
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -60,39 +83,90 @@ def chunk_plan(n_points: int) -> list[int]:
     return plan
 
 
-def simulate(scenario: Scenario, library: Library | None = None) -> SimulationResult:
-    """Simulate ``scenario`` on the generated code of its structure; raises
-    SimulationDiverged on NaN/Inf."""
+def foreseen_instabilities(scenario: Scenario) -> list[str]:
+    """Warnings, before any run, where the step is past what the integration tolerates.
+
+    Every runtime rate of the structure (a parameter in 1/s) times dt is checked:
+    against RK4's stability limit in ``continuous`` mode, and against the limit
+    of a feedback held over the step in ``zoh`` mode (the observer is exact there).
+    """
+    a = scenario.assembly
+    dt, mode = scenario[DT], a.structure.control
+    limit = RK4_STABILITY if mode == "continuous" else HELD_STABILITY
+    found = []
+    for parameter in a.parameters:
+        if parameter.unit != "1/s" or (mode == "zoh" and parameter is GAIN):
+            continue
+        product = scenario[parameter] * dt
+        if product > limit:
+            what = ("RK4's stability limit" if mode == "continuous"
+                    else "the limit of a feedback held over the step")
+            found.append(f"scenario {scenario.name!r}: {parameter.key} x {DT.key} = {product:.3g} "
+                         f"exceeds {limit:.3g}, {what}: expect the run to diverge; lower "
+                         f"{DT.key}" + (" or use time.control = \"zoh\"" if parameter is GAIN
+                                        else ""))
+    return found
+
+
+def signal_blocks(scenario: Scenario, library: Library, block: int = BLOCK_POINTS):
+    """Yield (first grid index, signals (m, n_signals)) blocks covering the whole run."""
+    p = scenario.parameter_vector()
+    n_points = scenario.n_steps + 1
+    (X,) = library.function("initial_state")(np.array(scenario.initial_pose), p)
+    n_signals, n_states = len(scenario.assembly.signals), scenario.assembly.n_states
+    for start in range(0, n_points, block):
+        length = min(block, n_points - start)
+        signals = np.empty((length, n_signals))
+        offset = 0
+        for chunk in chunk_plan(length):
+            states = np.empty((chunk, n_states))  # column-major n_states x chunk
+            library.function(simulator_name(chunk)).call_into(
+                [X, float(start + offset), p], [states, signals[offset:offset + chunk]])
+            X = states[-1]
+            offset += chunk
+        yield start, signals
+
+
+def simulate(scenario: Scenario, library: Library | None = None, every: int = 1,
+             allow_divergence: bool = False) -> SimulationResult:
+    """Simulate ``scenario`` on the generated code of its structure.
+
+    Keeps every ``every``-th grid point from t = 0 (metrics and status use all of
+    them). A diverged run raises :class:`SimulationDiverged` carrying the result,
+    unless ``allow_divergence``; a run that is past a foreseeable stability limit
+    warns first.
+    """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"simulate: scenario must be a wmrgen.Scenario, got "
                         f"{type(scenario).__name__}")
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise ValueError(f"simulate: every must be a whole number >= 1, got {every!r}")
     library = library or load_library(scenario)
     if library.structure != scenario.structure:
         raise ValueError(f"simulate: the library is built for {library.structure.label}, the "
                          f"scenario needs {scenario.structure.label}")
-    p = scenario.parameter_vector()
-    n_points = scenario.n_steps + 1
-    (X,) = library.function("initial_state")(np.array(scenario.initial_pose), p)
-    signals = np.empty((n_points, len(scenario.assembly.signals)))
-    n_states = scenario.assembly.n_states
-    start = 0
-    for length in chunk_plan(n_points):
-        states = np.empty((length, n_states))  # column-major n_states x length
-        simulator = library.function(simulator_name(length))
-        simulator.call_into([X, float(start), p], [states, signals[start:start + length]])
-        X = states[-1]
-        start += length
-    result = SimulationResult(scenario, signals, library.backend)
-    _check_finite(result)
+    for message in foreseen_instabilities(scenario):
+        warnings.warn(message, RuntimeWarning, stacklevel=2)
+    tracker = Tracker(scenario[T_END])
+    kept = []
+    names = scenario.assembly.signal_names
+    for start, signals in signal_blocks(scenario, library):
+        tracker.update({name: signals[:, i] for i, name in enumerate(names)})
+        kept.append(signals[(-start) % every::every])
+    result = finish(scenario, np.concatenate(kept), library.backend, tracker, every)
+    if result.status == "diverged" and not allow_divergence:
+        raise SimulationDiverged(divergence_message(result), result)
     return result
 
 
-def _check_finite(result: SimulationResult) -> None:
-    bad = ~np.isfinite(result.signals)
-    if bad.any():
-        row, column = np.argwhere(bad)[0]
-        t = row * result.scenario.dt
-        raise SimulationDiverged(
-            f"scenario {result.scenario.name!r}: the run diverged at t = {t:.4g} s "
-            f"({result.names[column]} is {result.signals[row, column]}); try a smaller time.dt "
-            f"or check the gains")
+def finish(scenario, signals, backend, tracker: Tracker, every: int) -> SimulationResult:
+    """The result of a tracked run."""
+    metrics = as_figures(tracker.metric_arrays())
+    status = str(tracker.statuses()[()])
+    return SimulationResult(scenario, signals, backend, metrics, status, tracker.divergences(),
+                            every)
+
+
+def divergence_message(result: SimulationResult) -> str:
+    return (f"scenario {result.scenario.name!r}: the run diverged {result.divergence.text()}; "
+            "try a smaller time.dt or check the gains")

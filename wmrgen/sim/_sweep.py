@@ -13,26 +13,28 @@ from __future__ import annotations
 
 import csv
 import math
+import shutil
 import sys
 import time
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_writer, save_figure, write_json
+from .._io import replace_directory, save_figure, staging_directory, write_json
+from .._metrics import METRIC_DEFINITIONS, STATUSES, Tracker
 from ..codegen import load_library
 from ..codegen._batch import LANES, BatchSimulator, load_batch
-from ..model import DT
+from ..model import DT, T_END
 from ..model._plant import INITIAL_POSE
 from ..scenario import Scenario, ScenarioError
 from ..spec import slices, split_element
-from .._metrics import METRIC_DEFINITIONS, metric_arrays
 
-#: Runs per call of the batch simulator: a multiple of the SIMD width whose
-#: signals (CHUNK_RUNS x 4001 x 19 doubles = 39 MB) stay small per thread.
-CHUNK_RUNS = 64
+#: Runs per call of the batch simulator: a multiple of the SIMD width (no padded
+#: lanes) whose signals (CHUNK_RUNS x 4001 x 19 doubles = 39 MB) stay small per thread.
+CHUNK_RUNS = 8 * LANES
 #: Percentiles of the summary.
 PERCENTILES = (5, 50, 95)
 SUMMARY_METRICS = ("final_abs_e_D", "final_abs_e_L", "final_abs_e_theta",
@@ -90,7 +92,8 @@ def draw(variations: list[Variation], n: int, seed: int) -> np.ndarray:
     return rng.uniform(lows, highs, size=(n, len(variations)))
 
 
-def sweep_inputs(scenario: Scenario, variations: list[Variation], values: np.ndarray):
+def sweep_inputs(scenario: Scenario, variations: list[Variation], values: np.ndarray,
+                 first: int = 0):
     """(poses (n, 3), P (n, n_p)) of every run, each drawn value checked by its
     declaration's rule and the structure's constraints (all runs at once)."""
     places = varied_columns(scenario, variations)
@@ -107,7 +110,7 @@ def sweep_inputs(scenario: Scenario, variations: list[Variation], values: np.nda
         if target == "p":
             rule = entries[index].parameter.rule
             _first_failure(variations, values, ~np.asarray(rule.test(P[:, index]), dtype=bool),
-                           v.key, f"must be {rule.text}")
+                           v.key, f"must be {rule.text}", first)
     by_key = _columns_by_key(scenario, P)
     value_of = lambda key: by_key.get(key, scenario[key])
     for constraint in scenario.assembly.constraints:
@@ -118,7 +121,7 @@ def sweep_inputs(scenario: Scenario, variations: list[Variation], values: np.nda
         if bad.any():
             i = int(np.argmax(bad))
             message = constraint.message(*(_row(a, i) for a in args))
-            _first_failure(variations, values, bad, constraint.reported, message)
+            _first_failure(variations, values, bad, constraint.reported, message, first)
     return poses, P
 
 
@@ -134,12 +137,14 @@ def _row(value, i):
     return float(value[i]) if np.ndim(value) else value
 
 
-def _first_failure(variations, values, bad: np.ndarray, key: str, message: str) -> None:
+def _first_failure(variations, values, bad: np.ndarray, key: str, message: str,
+                   first: int = 0) -> None:
     if not bad.any():
         return
     i = int(np.argmax(bad))
     drawn = ", ".join(f"{v.key}={x:g}" for v, x in zip(variations, values[i]))
-    raise ScenarioError(f"sweep run {i} ({drawn}): {key}: {message}; narrow the --vary range")
+    raise ScenarioError(f"sweep run {first + i} ({drawn}): {key}: {message}; narrow the --vary "
+                        "range")
 
 
 @dataclass
@@ -147,34 +152,67 @@ class SweepResult:
     directory: Path
     values: np.ndarray  # (n, n_varied) drawn values
     metrics: dict[str, np.ndarray]  # name -> (n,)
-    diverged: np.ndarray  # (n,) bool
+    statuses: np.ndarray  # (n,) "ok", "not converged" or "diverged"
     seconds: float
     summary: dict = field(default_factory=dict)  # as written to summary.json
 
-
-def chunk_metrics(signals: np.ndarray, names) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """(metrics, diverged) of a chunk of runs, signals (n_points, n_signals, n_runs);
-    a run with any non-finite signal has NaN metrics and diverged = True."""
-    finite = np.all(np.isfinite(signals), axis=(0, 1))
-    with np.errstate(invalid="ignore", over="ignore"):
-        m = metric_arrays({name: signals[:, j, :] for j, name in enumerate(names)})
-    return {k: np.where(finite, v, np.nan) for k, v in m.items()}, ~finite
+    @property
+    def diverged(self) -> np.ndarray:
+        return self.statuses == "diverged"
 
 
-def map_chunks(simulator: BatchSimulator, X0: np.ndarray, p: np.ndarray, n_points: int, reduce,
-               threads: int = 1, chunk: int = CHUNK_RUNS):
-    """Yield ``((a, b), reduce(signals))`` for consecutive chunks of runs a:b, in order.
+def chunk_metrics(signals: np.ndarray, names, t_end: float):
+    """(metrics, statuses) of a chunk of runs, signals (n_points, n_signals, n_runs);
+    a diverged run has NaN metrics."""
+    tracker = Tracker(t_end)
+    tracker.update({name: signals[:, j, :] for j, name in enumerate(names)})
+    return tracker.metric_arrays(), tracker.statuses()
+
+
+def input_chunks(scenario: Scenario, variations: list[Variation], n: int, seed: int,
+                 chunk: int = CHUNK_RUNS):
+    """Yield ((a, b), values, poses, P) for consecutive chunks of runs a:b, drawn from one
+    seeded generator (the same values whatever the chunk size) and checked."""
+    rng = np.random.default_rng(seed)
+    lows = np.array([v.low for v in variations])
+    highs = np.array([v.high for v in variations])
+    for a in range(0, n, chunk):
+        b = min(a + chunk, n)
+        values = rng.uniform(lows, highs, size=(b - a, len(variations)))
+        poses, P = sweep_inputs(scenario, variations, values, first=a)
+        yield (a, b), values, poses, P
+
+
+def map_chunks(simulator: BatchSimulator, chunks, n_points: int, reduce, threads: int = 1):
+    """Yield ``((a, b), reduce(signals))`` for the chunks ``((a, b), X0, P)``, in order.
 
     ``signals`` has shape (n_points, n_signals, b - a). The chunks run on
-    ``threads`` threads (ctypes releases the GIL); each call allocates its own
-    buffers, and the C is pure, so nothing is shared between threads.
+    ``threads`` threads (ctypes releases the GIL), at most two per thread ahead of
+    the one being yielded, so the inputs are built as the runs go. Each call
+    allocates its own buffers, and the C is pure: nothing is shared between threads.
     """
-    if chunk % LANES:
-        raise ValueError(f"chunk must be a multiple of {LANES}, got {chunk}")
-    bounds = [(a, min(a + chunk, len(X0))) for a in range(0, len(X0), chunk)]
-    work = lambda ab: reduce(simulator.run(X0[ab[0]:ab[1]], p[ab[0]:ab[1]], n_points))
-    with ThreadPoolExecutor(max(1, threads)) as pool:
-        yield from zip(bounds, pool.map(work, bounds))
+    threads = max(1, threads)
+    pending = deque()
+    chunks = iter(chunks)
+    with ThreadPoolExecutor(threads) as pool:
+        while True:
+            while len(pending) < 2 * threads:
+                item = next(chunks, None)
+                if item is None:
+                    break
+                bounds, X0, P = item
+                pending.append((bounds, pool.submit(
+                    lambda X0=X0, P=P: reduce(simulator.run(X0, P, n_points)))))
+            if not pending:
+                return
+            bounds, future = pending.popleft()
+            yield bounds, future.result()
+
+
+def _initial_states(library, poses: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """X0 (n, n_states) of the runs, the structure's initial_state mapped over them."""
+    mapped = library.symbolic("initial_state").map(len(poses))
+    return np.array(mapped(poses.T, P.T)).T
 
 
 def _progress(done: int, total: int, start: float, stream=None) -> None:
@@ -194,56 +232,77 @@ def run_sweep(scenario: Scenario, variations: list[Variation], n: int, seed: int
               threads: int = 1, out: Path = Path("out"), simulator: BatchSimulator | None = None,
               progress: bool = True, root: Path | None = None,
               compiler: str | None = None) -> SweepResult:
-    """Run the sweep and write runs.csv, summary.json and sweep.png into out/<name>-sweep/."""
+    """Run the sweep and write runs.csv, summary.json and sweep.png into out/<name>-sweep/.
+
+    Every drawn value is checked before the first run; then the runs go chunk by
+    chunk, their inputs drawn again from the same seed. The folder is written
+    whole beside its target and swapped in at the end, so a killed sweep leaves
+    the previous complete one in place.
+    """
     if n < 1:
         raise ScenarioError("--n must be at least 1")
     if threads < 1:
         raise ScenarioError("--threads must be at least 1")
-    values = draw(variations, n, seed)
-    poses, P = sweep_inputs(scenario, variations, values)
+    for _ in input_chunks(scenario, variations, n, seed):
+        pass  # a value outside its declaration stops here, before any run
 
     simulator = simulator or load_batch(scenario.structure, root, compiler)
-    n_points = scenario.n_steps + 1
-    initial = load_library(scenario, root=root, compiler=compiler).function("initial_state")
-    X0 = np.array([initial(pose, p)[0].ravel() for pose, p in zip(poses, P)])
+    library = load_library(scenario, root=root, compiler=compiler)
+    n_points, t_end = scenario.n_steps + 1, scenario[T_END]
     names = scenario.assembly.signal_names
-
     directory = out / f"{scenario.name}-sweep"
+    values = np.empty((n, len(variations)))
     metrics = {k: np.empty(n) for k in METRIC_DEFINITIONS}
-    diverged = np.zeros(n, dtype=bool)
-    start = time.perf_counter()
-    with atomic_writer(directory / "runs.csv") as handle:  # streamed, renamed when complete
-        writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(["run", *(v.key for v in variations), *METRIC_DEFINITIONS, "diverged"])
-        for (a, b), (m, bad) in map_chunks(simulator, X0, P, n_points,
-                                           lambda y: chunk_metrics(y, names), threads):
-            for k in metrics:
-                metrics[k][a:b] = m[k]
-            diverged[a:b] = bad
-            for i in range(a, b):
-                writer.writerow([i, *(repr(float(x)) for x in values[i]),
-                                 *(repr(float(metrics[k][i])) for k in METRIC_DEFINITIONS),
-                                 int(diverged[i])])
-            if progress:
-                _progress(b, n, start)
-    result = SweepResult(directory, values, metrics, diverged, time.perf_counter() - start)
-    result.summary = summary(result, variations, scenario, seed)
-    write_json(directory / "summary.json", result.summary)
-    from ..plots import sweep_figure
-    figure = sweep_figure(values, [v.key for v in variations], metrics,
-                          f"Sweep of {scenario.name}: {n} runs, seed {seed}")
-    save_figure(figure, directory / "sweep.png", dpi=110)
+    statuses = np.empty(n, dtype=object)
+
+    def runs():
+        for (a, b), drawn, poses, P in input_chunks(scenario, variations, n, seed):
+            values[a:b] = drawn
+            yield (a, b), _initial_states(library, poses, P), P
+
+    staging = staging_directory(directory)
+    try:
+        start = time.perf_counter()
+        with open(staging / "runs.csv", "w", newline="") as handle:
+            writer = csv.writer(handle, lineterminator="\n")
+            writer.writerow(["run", *(v.key for v in variations), *METRIC_DEFINITIONS, "status"])
+            for (a, b), (m, status) in map_chunks(simulator, runs(), n_points,
+                                                  lambda y: chunk_metrics(y, names, t_end),
+                                                  threads):
+                for k in metrics:
+                    metrics[k][a:b] = m[k]
+                statuses[a:b] = status
+                for i in range(a, b):
+                    writer.writerow([i, *(repr(float(x)) for x in values[i]),
+                                     *(repr(float(metrics[k][i])) for k in METRIC_DEFINITIONS),
+                                     statuses[i]])
+                if progress:
+                    _progress(b, n, start)
+        result = SweepResult(directory, values, metrics, statuses.astype(str),
+                             time.perf_counter() - start)
+        result.summary = summary(result, variations, scenario, seed)
+        write_json(staging / "summary.json", result.summary)
+        from ..plots import sweep_figure
+        figure = sweep_figure(values, [v.key for v in variations], metrics,
+                              f"Sweep of {scenario.name}: {n} runs, seed {seed}")
+        save_figure(figure, staging / "sweep.png", dpi=110)
+        replace_directory(staging, directory)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return result
 
 
 def summary(result: SweepResult, variations, scenario: Scenario, seed: int) -> dict:
-    ok = ~result.diverged
+    """Counts per status, and percentiles of the figures over the runs that did not diverge."""
+    kept = ~result.diverged
     table = {}
     for name in SUMMARY_METRICS:
-        values = result.metrics[name][ok]
-        values = values[np.isfinite(values)]  # a run near divergence may overflow one figure
+        values = result.metrics[name][kept]
+        values = values[np.isfinite(values)]
         table[name] = ({f"p{q}": float(np.percentile(values, q)) for q in PERCENTILES}
                        if values.size else None)
-    return {"scenario": scenario.name, "runs": int(len(ok)), "diverged": int(result.diverged.sum()),
-            "seed": seed, "varied": {v.key: [v.low, v.high] for v in variations},
+    counts = {status: int(np.sum(result.statuses == status)) for status in STATUSES}
+    return {"scenario": scenario.name, "runs": int(len(kept)), "statuses": counts,
+            "diverged": counts["diverged"], "seed": seed,
+            "varied": {v.key: [v.low, v.high] for v in variations},
             "seconds": result.seconds, "percentiles": table}
