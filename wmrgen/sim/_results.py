@@ -62,6 +62,27 @@ def metrics_document(result: SimulationResult) -> dict:
     return document
 
 
+#: The time stamp of every npz member: a fixed one keeps reruns identical to the byte.
+ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+def _member(npz: zipfile.ZipFile, name: str):
+    """A writable member ``name.npy`` of the npz, stored uncompressed with ZIP_TIME."""
+    info = zipfile.ZipInfo(f"{name}.npy", date_time=ZIP_TIME)
+    info.compress_type = zipfile.ZIP_STORED
+    return npz.open(info, "w", force_zip64=True)
+
+
+def npz_bytes(columns: dict[str, np.ndarray]) -> bytes:
+    """An npz of named 1-D arrays (as ``np.savez`` writes it, without the time stamps)."""
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_STORED, allowZip64=True) as npz:
+        for name, values in columns.items():
+            with _member(npz, name) as member:
+                np.lib.format.write_array(member, np.ascontiguousarray(values, dtype="<f8"))
+    return buffer.getvalue()
+
+
 def check_disk(directory: Path, n_values: int) -> None:
     """Refuse, before anything is written, a run the disk cannot hold."""
     need = n_values * BYTES_PER_VALUE * DISK_MARGIN
@@ -82,9 +103,7 @@ def write_run(result: SimulationResult, directory: Path) -> dict:
     try:
         header = ",".join(result.names) + "\n"
         atomic_write(staging / "trajectory.csv", header + csv_text(result.signals))
-        npz = io.BytesIO()
-        np.savez(npz, **result.as_dict())
-        atomic_write(staging / "trajectory.npz", npz.getvalue())
+        atomic_write(staging / "trajectory.npz", npz_bytes(result.as_dict()))
         atomic_write(staging / "metrics.json", text)
         replace_directory(staging, directory)
     finally:
@@ -131,7 +150,8 @@ def run_to_folder(scenario: Scenario, directory: Path, library: Library | None =
         with zipfile.ZipFile(staging / "trajectory.npz", "w", zipfile.ZIP_STORED,
                              allowZip64=True) as npz:
             for name in names:  # streamed from the staging files, one at a time
-                npz.write(staging / f".{name}.npy", arcname=f"{name}.npy")
+                with open(staging / f".{name}.npy", "rb") as source, _member(npz, name) as member:
+                    shutil.copyfileobj(source, member, 1 << 20)
                 (staging / f".{name}.npy").unlink()
         atomic_write(staging / "metrics.json", json_text(metrics_document(result)))
         replace_directory(staging, directory)
