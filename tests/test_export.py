@@ -1,9 +1,12 @@
 """wmrgen export-c: the standalone folder builds warning-free under gcc and clang,
 runs clean under ASan/UBSan and valgrind, matches the simulator (zoh mode),
-refuses out-of-range parameters at run time, and is rendered from the template files."""
+refuses bad parameters at run time with a distinct code per kind, is rendered from
+the template files, and is written only into a new, empty or earlier export folder
+(test_export_probe.py probes the C API's every error path)."""
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
@@ -16,7 +19,8 @@ import pytest
 import wmrgen
 from wmrgen.cli import main
 from wmrgen.codegen import _export
-from wmrgen.codegen._export import STRICT_FLAGS, export_c, export_functions, struct_fields
+from wmrgen.codegen._export import (MARKER, STRICT_FLAGS, export_c, export_functions,
+                                    previous_export, struct_fields)
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 TEMPLATES = files("wmrgen.codegen") / "templates"
@@ -114,7 +118,9 @@ def test_valgrind_reports_no_errors_and_no_leaks(circle_export, tmp_path):
             or "in use at exit: 0 bytes" in completed.stderr)
 
 
-def test_no_allocation_and_no_mutable_global_state(circle_export, tmp_path):
+@pytest.mark.parametrize("position", [[], ["-fPIC"]],
+                         ids=["default", "pic"])  # PIC puts relocated tables in .data.rel.ro
+def test_no_allocation_and_no_mutable_global_state(circle_export, tmp_path, position):
     sources = [p for p in circle_export.iterdir() if p.suffix in (".c", ".h") and p.name != "main.c"]
     text = "\n".join(p.read_text() for p in sources)
     for word in ("malloc", "calloc", "realloc", "free("):
@@ -124,8 +130,8 @@ def test_no_allocation_and_no_mutable_global_state(circle_export, tmp_path):
     objects = []
     for source in ("wmr.c", "wmr_generated_unit.c"):
         obj = tmp_path / source.replace(".c", ".o")
-        subprocess.run([cc, "-O2", "-std=c99", "-c", "-o", str(obj), str(circle_export / source)],
-                       check=True, cwd=circle_export)
+        subprocess.run([cc, "-O2", "-std=c99", *position, "-c", "-o", str(obj),
+                        str(circle_export / source)], check=True, cwd=circle_export)
         objects.append(str(obj))
     rows = subprocess.run([size, *objects], check=True, capture_output=True, text=True).stdout
     for line in rows.splitlines()[1:]:
@@ -300,39 +306,157 @@ def test_failed_measurement_is_an_error_and_leaves_the_folder_alone(tmp_path, ca
     target.mkdir()
     (target / "keep.txt").write_text("mine")
     code = main(["export-c", str(SCENARIOS / "circle_proposed.toml"), "--out", str(target),
-                 "--compiler", "/bin/false"])
+                 "--compiler", "/bin/false", "--force"])
     assert code == 1  # a build error (was 2 before the command-line rework)
     assert "measuring wmr.c with /bin/false failed" in capsys.readouterr().err
     assert sorted(p.name for p in target.iterdir()) == ["keep.txt"]
 
 
+@pytest.mark.parametrize("edit, message, rows", [
+    ("wmr_params_default(&p);\n", "wmr_init failed at t = 0: WMR_ERR_PARAM_RANGE (2), "
+     "parameter gains_T", None),
+    ("const double t = (double)k * p.time_dt;\n", "wmr_step failed at t = 0.03: "
+     "WMR_ERR_PARAM_CONSTRAINT (3), parameter normaliser_slope", 3),
+])
+def test_the_example_stops_naming_the_code_and_the_field(circle_export, tmp_path, edit, message,
+                                                         rows):
+    """main.c with a parameter spoilt before wmr_init (gains_T = 0) or at the fourth sample
+    (E slope = 1 < 2): it stops with exit status 1 and names the call, code and field."""
+    folder = _copy(circle_export, tmp_path, "spoilt")
+    main_c = (folder / "main.c").read_text()
+    spoil = ("p.gains_T = 0.0;\n" if rows is None
+             else "        if (k == 3) p.normaliser_slope = 1.0;\n")
+    assert main_c.count(edit) == 1
+    (folder / "main.c").write_text(main_c.replace(edit, edit + spoil))
+    _make(folder, f"CFLAGS={STRICT}", "example")
+    completed = subprocess.run(["./example", "t.csv"], cwd=folder, capture_output=True, text=True)
+    assert completed.returncode == 1 and completed.stderr.strip() == message
+    if rows is not None:  # the samples before the error were written
+        assert _csv(folder / "t.csv").shape[0] == rows
+
+
+# -- the output folder ----------------------------------------------------------------------
+
+def _listing(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+@pytest.mark.parametrize("n_foreign, shown, more", [
+    (1, ["a.txt"], None),
+    (7, ["a.txt", "b.txt", "c.txt", "d.txt", "e.txt"], "and 2 more"),  # at most five named
+])
+def test_a_foreign_folder_is_refused_and_left_alone(tmp_path, n_foreign, shown, more):
+    target = tmp_path / "mine"
+    target.mkdir()
+    for i in range(n_foreign):
+        (target / f"{'abcdefg'[i]}.txt").write_text(str(i))
+    before = _listing(target)
+    with pytest.raises(_export.ExportError, match=rf"{re.escape(str(target))} is not empty and "
+                       r"was not written by export-c \(it holds ") as error:
+        export_c(_zoh("circle_proposed", t_end=SHORT), target)
+    message = str(error.value)
+    assert all(name in message for name in shown) and "f.txt" not in message
+    assert (more in message) if more else "more" not in message
+    assert "--force" in message
+    assert _listing(target) == before  # nothing written, not even the marker
+
+
+def test_a_file_in_place_of_the_folder_is_refused(tmp_path):
+    (tmp_path / "out").write_text("a file")
+    with pytest.raises(_export.ExportError, match="exists and is not a folder"):
+        export_c(_zoh("circle_proposed", t_end=SHORT), tmp_path / "out")
+
+
+def test_reexport_replaces_only_its_own_files(tmp_path):
+    target = tmp_path / "ctrl"
+    written = export_c(_zoh("circle_proposed", t_end=SHORT), target)
+    names = sorted(p.name for p in written)
+    assert previous_export(target) == names
+    assert json.loads((target / MARKER).read_text())["scenario"] == "circle_proposed"
+    (target / "notes.txt").write_text("mine")  # the user's files, and a build's
+    (target / "trajectory.csv").write_text("t\n")
+    (target / "wmr.c").write_text("edited")
+    export_c(_zoh("circle_conventional", t_end=SHORT), target)  # another scenario, same folder
+    assert (target / "notes.txt").read_text() == "mine"
+    assert (target / "trajectory.csv").read_text() == "t\n"
+    assert "wmr_step" in (target / "wmr.c").read_text()
+    assert json.loads((target / MARKER).read_text())["scenario"] == "circle_conventional"
+    assert previous_export(target) == names
+
+
+def test_a_file_the_earlier_export_wrote_and_this_one_does_not_is_removed(tmp_path):
+    target = tmp_path / "ctrl"
+    export_c(_zoh("circle_proposed", t_end=SHORT), target)
+    record = json.loads((target / MARKER).read_text())
+    (target / "old_generated.c").write_text("stale")
+    (target / "outside.c").write_text("kept")
+    record["files"] += ["old_generated.c"]
+    (target / MARKER).write_text(json.dumps(record))
+    export_c(_zoh("circle_proposed", t_end=SHORT), target)
+    assert not (target / "old_generated.c").exists() and (target / "outside.c").exists()
+
+
+@pytest.mark.parametrize("files", [["../escape.c"], "wmr.c", [3]])
+def test_a_marker_naming_other_paths_is_no_marker(tmp_path, files):
+    target = tmp_path / "ctrl"
+    target.mkdir()
+    (tmp_path / "escape.c").write_text("outside the folder")
+    (target / MARKER).write_text(json.dumps({"scenario": "x", "files": files}))
+    assert previous_export(target) is None
+    with pytest.raises(_export.ExportError, match="not written by export-c"):
+        export_c(_zoh("circle_proposed", t_end=SHORT), target)
+    assert (tmp_path / "escape.c").exists()
+
+
+def test_force_writes_into_a_foreign_folder_and_keeps_the_other_files(tmp_path, capsys):
+    target = tmp_path / "mine"
+    target.mkdir()
+    (target / "keep.txt").write_text("mine")
+    (target / "wmr.h").write_text("an old header")
+    arguments = ["export-c", str(SCENARIOS / "circle_proposed.toml"), "--out", str(target)]
+    assert main(arguments) == 1
+    err = capsys.readouterr().err
+    assert "wmrgen: error: export-c:" in err and "keep.txt, wmr.h" in err and "--force" in err
+    assert main([*arguments, "--force"]) == 0
+    assert (target / "keep.txt").read_text() == "mine"
+    assert "wmr_step" in (target / "wmr.h").read_text()
+    assert "keep.txt" not in previous_export(target)
+    assert main(arguments) == 0  # written by export-c now: no --force needed
+
+
 # -- run-time parameter check ---------------------------------------------------------------
 
-#: (field, C value, valid): one change of the scenario's defaults before the second sample.
+#: Return codes of the exported API: stable values, documented in wmr.h and the README.
+OK, NOT_FINITE, RANGE, CONSTRAINT = 0, 1, 2, 3
+
+#: (field, C value, code): one change of the scenario's defaults before the second sample;
+#: a failing code reports the changed field.
 CIRCLE_CASES = [
-    ("robot_r", "0.0", False),  # det g = r: the composite law divides by it
-    ("robot_r", "0.5", True),  # any r > 0 is fine
-    ("normaliser_E", "0.0", False),
-    ("normaliser_slope", "1.5", False),  # E slope = 1.5 < 2: n'(0) = 1 unreachable
-    ("gains_T", "0.0", False),
-    ("gains_kD", "-1.0", False),
-    ("gains_kL", "NAN", False),
-    ("path_radius", "INFINITY", False),
-    ("path_omega", "0.0", False),
-    ("path_center_0", "NAN", False),  # no range, but it must be a number
-    ("time_dt", "0.0", False),
-    ("observer_L", "-28.0", False),
-    ("observer_C_0", "-1.3", False),
-    ("disturbance_scale", "-0.1", False),
-    ("gains_kD", "2.0", True),
+    ("robot_r", "0.0", CONSTRAINT),  # det g = r: the composite law divides by it
+    ("robot_r", "-0.5", RANGE),  # robot.r >= 0 on its own
+    ("robot_r", "0.5", OK),  # any r > 0 is fine
+    ("normaliser_E", "0.0", RANGE),
+    ("normaliser_slope", "1.5", CONSTRAINT),  # E slope = 1.5 < 2: n'(0) = 1 unreachable
+    ("gains_T", "0.0", RANGE),
+    ("gains_kD", "-1.0", RANGE),
+    ("gains_kL", "NAN", NOT_FINITE),
+    ("path_radius", "INFINITY", NOT_FINITE),
+    ("path_omega", "0.0", RANGE),
+    ("path_center_0", "NAN", NOT_FINITE),  # no range, but it must be a number
+    ("time_dt", "0.0", RANGE),
+    ("observer_L", "-28.0", RANGE),
+    ("observer_C_0", "-1.3", RANGE),
+    ("disturbance_scale", "-0.1", RANGE),
+    ("gains_kD", "2.0", OK),
 ]
-R0_CASES = [("robot_r", "0.0", True),  # without compensation r = 0 is the unicycle
-            ("gains_T", "0.0", False)]
+R0_CASES = [("robot_r", "0.0", OK),  # without compensation r = 0 is the unicycle
+            ("gains_T", "0.0", RANGE)]
 
 
 def _harness(export: Path, tmp_path: Path, cases) -> Path:
     """A program that steps once with the defaults, applies case argv[1], and prints
-    wmr_params_check's code, wmr_step's code and whether the observer state changed."""
+    wmr_params_check's code and field name, wmr_step's code and whether the observer
+    state changed."""
     folder = _copy(export, tmp_path, "harness")
     switch = "".join(f"    case {i}: p.{field} = {value}; break;\n"
                      for i, (field, value, _) in enumerate(cases))
@@ -343,19 +467,20 @@ def _harness(export: Path, tmp_path: Path, cases) -> Path:
         "    wmr_params p; wmr_observer obs; wmr_output out;\n"
         "    const double pose[3] = {0.0, 0.6, 0.0};\n"
         "    wmr_observer before;\n"
-        "    int check, step;\n"
+        "    int check, step, field;\n"
         "    if (argc != 2) return 10;\n"
         "    wmr_params_default(&p);\n"
-        "    wmr_init(&obs, &p, pose);\n"
+        "    if (wmr_init(&obs, &p, pose) != WMR_OK) return 11;\n"
         "    if (wmr_step(&obs, &p, 0.0, pose, &out) != WMR_OK) return 11;\n"
         "    before = obs;\n"
         "    switch (atoi(argv[1])) {\n"
         f"{switch}"
         "    default: return 12;\n"
         "    }\n"
-        "    check = wmr_params_check(&p);\n"
+        "    check = wmr_params_check(&p, &field);\n"
         "    step = wmr_step(&obs, &p, 0.01, pose, &out);\n"
-        '    printf("%d %d %d\\n", check, step, memcmp(&before, &obs, sizeof obs) != 0);\n'
+        '    printf("%d %s %d %d\\n", check, wmr_param_name(field), step,\n'
+        "           memcmp(&before, &obs, sizeof obs) != 0);\n"
         "    return 0;\n"
         "}\n")
     cc = _tool("cc")
@@ -364,11 +489,17 @@ def _harness(export: Path, tmp_path: Path, cases) -> Path:
     return folder / "check"
 
 
-def _outcome(harness: Path, cases, case) -> tuple[int, int, bool]:
+def _outcome(harness: Path, cases, case) -> tuple[int, str, int, bool]:
     completed = subprocess.run([str(harness), str(cases.index(case))], capture_output=True,
                                text=True, check=True)
-    check, step, changed = (int(v) for v in completed.stdout.split())
-    return check, step, bool(changed)
+    check, field, step, changed = completed.stdout.split()
+    return int(check), field, int(step), bool(int(changed))
+
+
+def _expected(case) -> tuple[int, str, int, bool]:
+    """(check code, field name, step code, observer changed) of a case."""
+    field, _, code = case
+    return (OK, "(none)", OK, True) if code == OK else (code, field, code, False)
 
 
 @pytest.fixture(scope="module")
@@ -378,13 +509,10 @@ def circle_harness(circle_export, tmp_path_factory):
 
 @pytest.mark.parametrize("case", CIRCLE_CASES, ids=[f"{f}={v}" for f, v, _ in CIRCLE_CASES])
 def test_wmr_step_refuses_parameters_outside_their_range(circle_harness, case):
-    """WMR_INVALID_PARAMS (2) for any field outside its declared range (r = 0 with
-    compensation would divide by det g = r): nothing computed, observer unchanged."""
-    check, step, changed = _outcome(circle_harness, CIRCLE_CASES, case)
-    if case[2]:
-        assert (check, step, changed) == (0, 0, True)
-    else:
-        assert (check, step, changed) == (2, 2, False)
+    """A distinct code per kind of failure, naming the changed field (r = 0 with
+    compensation, which would divide by det g = r, breaks a constraint): nothing
+    computed, observer unchanged."""
+    assert _outcome(circle_harness, CIRCLE_CASES, case) == _expected(case)
 
 
 @pytest.fixture(scope="module")
@@ -398,5 +526,4 @@ def r0_harness(tmp_path_factory):
 def test_wmr_step_accepts_r_zero_without_compensation(r0_harness, case):
     """No compensation, no constraint on r: the r = 0 export runs (its own default)."""
     assert "observer_C_0" not in struct_fields(_zoh("circle_bflbc_r0"))
-    check, step, changed = _outcome(r0_harness, R0_CASES, case)
-    assert (check, step, changed) == ((0, 0, True) if case[2] else (2, 2, False))
+    assert _outcome(r0_harness, R0_CASES, case) == _expected(case)

@@ -22,7 +22,7 @@ from ..codegen import (BACKENDS, BuildError, CodegenError, CompilerNotFound, ens
                        load_library)
 from ..model import ComponentError
 from ..scenario import ScenarioError, load_scenario
-from ..sim import SimulationDiverged
+from ..sim import OutputError, SimulationDiverged
 
 DEFAULT_OUT = Path("out")
 
@@ -94,16 +94,18 @@ def _codegen(args) -> int:
 
 
 def _sim(args) -> int:
-    from ..sim import simulate, write_run
+    from ..sim import run_to_folder
 
+    if args.every < 1:
+        raise UsageError(f"--every must be at least 1, got {args.every}")
     scenarios = _scenarios(args)
     width = max(len(s.name) for s in scenarios)
     for scenario in scenarios:
         library = load_library(scenario, args.backend, Path(args.build_root), args.compiler)
-        result = simulate(scenario, library)
         directory = Path(args.out) / scenario.name
-        m = write_run(result, directory)
-        print(f"{scenario.name:<{width}}  {scenario.structure.label:<34}  "
+        result = run_to_folder(scenario, directory, library, args.every)
+        m = result.metrics
+        print(f"{scenario.name:<{width}}  {scenario.structure.label:<34}  {result.status:<13}  "
               f"peak|v|={m['peak_abs_v']:7.3f} m/s  v0={m['v0']:6.3f}  "
               f"final |e_D|={m['final_abs_e_D']:.2e} |e_L|={m['final_abs_e_L']:.2e} "
               f"|e_th|={m['final_abs_e_theta']:.2e}  rms10={m['rms_pos_err_last10s']:.3e} m"
@@ -182,8 +184,9 @@ def _sweep(args) -> int:
         row = table[name] or {}
         print(f"{name:<22}" + "".join(f"{row.get('p' + str(q), float('nan')):>12.4g}"
                                       for q in PERCENTILES))
-    print(f"{int(result.diverged.sum())} diverged; {result.seconds:.2f} s; wrote "
-          f"{result.directory}/runs.csv, summary.json, sweep.png")
+    counts = ", ".join(f"{count} {status}" for status, count in result.summary["statuses"].items())
+    print(f"{counts}; {result.seconds:.2f} s; wrote {result.directory}/runs.csv, summary.json, "
+          "sweep.png")
     return 0
 
 
@@ -192,7 +195,7 @@ def _export(args) -> int:
 
     scenario = load_scenario(args.scenario)
     try:
-        files = export_c(scenario, Path(args.out), args.compiler)
+        files = export_c(scenario, Path(args.out), args.compiler, force=args.force)
     except (ExportError, OSError) as exc:
         raise BuildError(f"export-c: {exc}") from None
     print(f"wrote {len(files)} files to {args.out}/ for {scenario.name} "
@@ -288,6 +291,8 @@ def parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
     sim.add_argument("--backend", choices=BACKENDS, default="compiled",
                      help="compiled C (default) or CasADi's virtual machine")
+    sim.add_argument("--every", type=int, default=1, metavar="K",
+                     help="keep every K-th grid point in the files (metrics use all; default 1)")
     build_options(sim)
     sim.set_defaults(run=_sim, usage=sim.format_usage)
 
@@ -313,6 +318,9 @@ def parser() -> argparse.ArgumentParser:
     export.add_argument("scenario", help="scenario .toml file")
     export.add_argument("--out", required=True, help="folder to write")
     export.add_argument("--compiler", default=None, help="C compiler for the size measurement")
+    export.add_argument("--force", action="store_true",
+                        help="write into a non-empty folder export-c did not write (files of "
+                             "the export's names are replaced, the others kept)")
     export.set_defaults(run=_export, usage=export.format_usage)
 
     plot = commands.add_parser("plot", help="figures of any saved run: inputs, errors, trajectory, "
@@ -361,7 +369,8 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as exc:
         print(f"{args.usage()}wmrgen {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except (ScenarioError, SimulationDiverged, BuildError, CodegenError, ComponentError) as exc:
+    except (ScenarioError, SimulationDiverged, BuildError, CodegenError, ComponentError,
+            OutputError) as exc:
         print(f"wmrgen: error: {exc}", file=sys.stderr)
         return 1
     except OSError as exc:  # an output folder that cannot be created or written

@@ -10,11 +10,19 @@ file and README are rendered from ``templates/``; the parameter struct's
 fields, units and ranges come from the parameter specification. Work arrays
 are sized at export time: no malloc, no global mutable state, no CasADi
 runtime.
+
+The parameter check is one flag per rule (:func:`param_checks`): every field
+finite, then each field's range rule, then the constraints between runtime
+fields; the C side maps the first failing flag to a distinct return code and
+the offending field. A folder is written only when it is new, empty, or
+written by export-c before (its marker file lists the files it wrote, and
+only those are replaced), unless ``force`` is given.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import re
 import shutil
 import subprocess
@@ -23,7 +31,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from .._io import atomic_write
+from .._io import atomic_write, json_text
 from ..model import DT, Structure
 from ..model import _closed_loop as loop
 from ..model._plant import DISTURBANCE_SCALE, disturbance
@@ -52,19 +60,46 @@ def struct_fields(scenario: Scenario) -> list[str]:
     return [entry.c_name for entry in export_structure(scenario).assemble().entries]
 
 
-def _valid(a, q, prm) -> ca.SX:
-    """1 when every parameter is finite and within its rule and the runtime constraints hold."""
-    checks = []
-    for i, entry in enumerate(a.entries):
-        checks += [ca.fabs(q[i]) <= DBL_MAX, entry.parameter.rule.test(q[i])]
+@dataclasses.dataclass(frozen=True)
+class Check:
+    """One flag of the exported ``wmr_params_valid``: 1 when the rule holds.
+
+    A failure makes ``wmr_params_check`` return ``code`` (a ``WMR_ERR_PARAM_*``
+    name of wmr.h) with ``field``, the index of the offending struct field.
+    """
+
+    code: str
+    field: int
+    text: str  # the rule as the README and the C comment show it
+    flag: ca.SX
+
+
+def runtime_constraints(a) -> list:
+    """The constraints of assembly ``a`` over runtime keys only (the exported C checks these)."""
     runtime = {p.key for p in a.parameters}
-    for constraint in a.constraints:
-        if all(key in runtime for key in constraint.keys):
-            checks.append(constraint.test(*(prm[key] for key in constraint.keys)))
-    valid = ca.SX(1)
-    for check in checks:
-        valid = valid * ca.SX(check)
-    return valid
+    return [k for k in a.constraints if all(key in runtime for key in k.keys)]
+
+
+def constraint_field(a, constraint) -> int:
+    """The struct field a failed constraint reports: the first field of its ``reported``
+    key when that is a runtime key (it may be a structural switch), else of its first key."""
+    runtime = {p.key for p in a.parameters}
+    key = constraint.reported if constraint.reported in runtime else constraint.keys[0]
+    return next(i for i, e in enumerate(a.entries) if e.parameter.key == key)
+
+
+def param_checks(a, q: ca.SX) -> list[Check]:
+    """The checks of the parameter vector ``q`` (length ``len(a.entries)``), in the order
+    ``wmr_params_check`` reports them: every field finite, each field's rule, the constraints."""
+    prm = a.values(q)
+    entries = a.entries
+    checks = [Check("WMR_ERR_PARAM_NOT_FINITE", i, f"{e.c_name} finite", ca.fabs(q[i]) <= DBL_MAX)
+              for i, e in enumerate(entries)]
+    checks += [Check("WMR_ERR_PARAM_RANGE", i, f"{e.c_name} {e.parameter.rule.text}",
+                     ca.SX(e.parameter.rule.test(q[i]))) for i, e in enumerate(entries)]
+    checks += [Check("WMR_ERR_PARAM_CONSTRAINT", constraint_field(a, k), k.text,
+                     ca.SX(k.test(*(prm[key] for key in k.keys)))) for k in runtime_constraints(a)]
+    return checks
 
 
 def export_functions(scenario: Scenario) -> list[ca.Function]:
@@ -97,7 +132,9 @@ def export_functions(scenario: Scenario) -> list[ca.Function]:
                     ["pose", "u", "q"], ["pose_next"]),
         ca.Function("wmr_disturbance", [pose, u, q], dense([disturbance(pose[2], u, scale)]),
                     ["pose", "u", "q"], ["d"]),
-        ca.Function("wmr_params_valid", [q], [_valid(a, q, prm)], ["q"], ["valid"]),
+        ca.Function("wmr_params_valid", [q],
+                    dense([ca.vertcat(*(check.flag for check in param_checks(a, q)))]), ["q"],
+                    ["valid"]),
     ]
 
 
@@ -115,6 +152,23 @@ def _runner(f: ca.Function) -> str:
     return render("runner.c.in", name=f.name(), sz_arg=f.sz_arg(), sz_res=f.sz_res(),
                   sz_iw=max(f.sz_iw(), 1), sz_w=max(f.sz_w(), 1), copy_inputs=copy,
                   q_index=others, n_out=f.n_out())
+
+
+def _comment(text: str) -> str:
+    """Text safe inside a C comment."""
+    return text.replace("*/", "* /")
+
+
+def _check_cases(checks: list[Check]) -> str:
+    """The cases of wmr.c's switch from a failed check to its field and code."""
+    return "".join(f"    case {i}: *field = {c.field}; return {c.code};  /* {_comment(c.text)} */\n"
+                   for i, c in enumerate(checks))
+
+
+def _finite_results(f: ca.Function) -> str:
+    """C condition: every result of ``f`` (the ``res`` array of its call) is finite."""
+    return (" &&\n          ".join(f"all_finite(res[{i}], {f.nnz_out(i)})"
+                                     for i in range(f.n_out())))
 
 
 def _signal_expressions(a) -> list[str]:
@@ -146,19 +200,24 @@ def _files(scenario: Scenario, functions) -> tuple[dict[str, str], dict]:
     law_members = "".join(f"    double {s.name};  /* {s.meaning} [{s.unit}] */\n"
                           for s in a.law.signals)
     controller = next(f for f in functions if f.name() == "wmr_controller")
-    law_results = "".join(f"    res[{4 + i}] = &out->{s.name};\n"
+    law_results = "".join(f"    res[{4 + i}] = &next.{s.name};\n"
                           for i, s in enumerate(a.law.signals))
+    checks = param_checks(a, ca.SX.sym("q", len(entries)))
     structure = (f"law {a.law.name}{' + NDOB compensation' if a.composite else ''}, path "
                  f"{a.path.name}, slip model {a.structure.disturbance}")
     common = {"scenario": scenario.name, "generated": GENERATED,
               "strict_flags": " ".join(STRICT_FLAGS), "n_observer": a.observer.n_states,
-              "dt_field": DT.entries()[0].c_name}
+              "dt_field": DT.entries()[0].c_name, "n_params": len(entries)}
     members = "\n".join(f"    double {e.c_name};  /* {e.name} [{e.parameter.unit}]: "
                         f"{e.parameter.meaning}, {e.parameter.equation} */" for e in entries)
     files = {
         "wmr.h": render("wmr.h.in", **common, structure=structure, param_members=members,
                         law_members=law_members),
-        "wmr.c": render("wmr.c.in", **common, n_params=len(entries),
+        "wmr.c": render("wmr.c.in", **common, n_checks=len(checks),
+                        check_cases=_check_cases(checks),
+                        name_cases="".join(f'    case {i}: return "{e.c_name}";\n'
+                                           for i, e in enumerate(entries)),
+                        finite_results=_finite_results(controller),
                         pack=", ".join(f"p->{e.c_name}" for e in entries),
                         runners="\n".join(_runner(f) for f in functions),
                         assign="\n".join(f"    p->{e.c_name} = {_c_number(v)};"
@@ -186,9 +245,8 @@ def _readme(scenario: Scenario, measured: dict, common: dict) -> str:
     param_table = "\n".join(
         f"| `{e.c_name}` | `{e.name}` | {e.parameter.unit} | {_cell(e.parameter.meaning)} "
         f"({e.parameter.equation}) | {e.parameter.rule.text} |" for e in entries)
-    runtime = {p.key for p in a.parameters}
-    constraints = ", ".join(f"`{k.text}`" for k in a.constraints
-                            if all(key in runtime for key in k.keys)) or "none"
+    constraints = ", ".join(f"`{k.text}` (reported for `{entries[constraint_field(a, k)].c_name}`)"
+                            for k in runtime_constraints(a)) or "none"
     outputs = [("v", "m/s", "forward velocity command, eq (11)"),
                ("w", "rad/s", "angular velocity command, eq (11)"),
                ("d_hat[2]", "m/s", "disturbance estimate (world x, y), eq (8)"),
@@ -259,18 +317,83 @@ def measure(directory: Path, compiler: str | None = None) -> dict:
     body = max((v[0] for n, v in stack.items() if n.startswith(GENERATED + "_f")), default=0)
     chain = frame("wmr_step") + max(frame("run_wmr_controller", "wmr_controller"),
                                     frame("wmr_params_check", "run_wmr_params_valid",
-                                          "wmr_params_valid")) + body
+                                          "wmr_params_valid"),
+                                    frame("wmr_params_check", "check_failure"),
+                                    frame("all_finite")) + body
     return {"compiler": Path(cc).name, "flags": "-O2 -std=c99", "stack": stack, "sizes": sizes,
             "wmr_step_chain_bytes": chain}
 
 
-def export_c(scenario: Scenario, directory: Path, compiler: str | None = None) -> list[Path]:
-    """Write the standalone folder for ``scenario`` into ``directory``.
+#: The marker file of a folder export-c wrote: the scenario and the files written.
+MARKER = ".wmrgen-export"
+#: Foreign files named in the error of a refused folder.
+SHOWN_FILES = 5
+
+
+def _plain_name(name) -> bool:
+    """A file name of the folder itself (a marker never points elsewhere)."""
+    return (isinstance(name, str) and name not in ("", ".", "..")
+            and Path(name).name == name and "\\" not in name)
+
+
+def previous_export(directory: Path) -> list[str] | None:
+    """The files an earlier export-c wrote into ``directory`` (from its marker), or None
+    when there is no readable marker."""
+    try:
+        record = json.loads((Path(directory) / MARKER).read_text())
+    except (OSError, ValueError):
+        return None
+    files = record.get("files") if isinstance(record, dict) else None
+    if not isinstance(files, list) or not all(_plain_name(n) for n in files):
+        return None
+    return [name for name in files if name != MARKER]
+
+
+def _claim(directory: Path, force: bool) -> list[str]:
+    """The files of an earlier export in ``directory`` (empty for a new or empty folder);
+    raises ExportError for a folder holding files export-c did not write, unless ``force``."""
+    if not directory.exists():
+        return []
+    if not directory.is_dir():
+        raise ExportError(f"{directory} exists and is not a folder")
+    previous = previous_export(directory)
+    if previous is not None:
+        return previous
+    foreign = sorted(p.name for p in directory.iterdir())
+    if foreign and not force:
+        listed = ", ".join(foreign[:SHOWN_FILES])
+        more = len(foreign) - SHOWN_FILES
+        raise ExportError(
+            f"{directory} is not empty and was not written by export-c (it holds {listed}"
+            f"{f' and {more} more' if more > 0 else ''}); choose a new or empty folder, or "
+            "pass --force (force=True) to write into it: files of the export's names are "
+            "replaced, the others are left alone")
+    return []
+
+
+def _mark(directory: Path, scenario: Scenario, names) -> None:
+    atomic_write(directory / MARKER, json_text({"written_by": "wmrgen export-c",
+                                                "scenario": scenario.name,
+                                                "files": sorted(names)}))
+
+
+def export_c(scenario: Scenario, directory: Path, compiler: str | None = None,
+             force: bool = False) -> list[Path]:
+    """Write the standalone folder for ``scenario`` into ``directory``; return the files.
+
+    ``directory`` must be new, empty or written by export-c before (its marker
+    ``.wmrgen-export`` lists the files written; only those are replaced or, when
+    this export no longer writes them, removed; files the user added stay). With
+    ``force`` a folder holding other files is written into too (same names replaced).
+    Raises ExportError otherwise, before anything is generated or written.
 
     Everything is generated, written and measured in a staging folder first, so a
-    failure there leaves ``directory`` as it was; then each file is moved in
-    atomically, one after the other.
+    failure there leaves ``directory`` as it was; then the marker is written (listing
+    the old files and the new, so an interrupted export can be rerun), each file is
+    moved in atomically, one after the other, and the marker is rewritten.
     """
+    directory = Path(directory)
+    previous = _claim(directory, force)
     functions = export_functions(scenario)
     with tempfile.TemporaryDirectory(prefix="wmrgen-export-") as staging:
         staging = Path(staging)
@@ -279,5 +402,13 @@ def export_c(scenario: Scenario, directory: Path, compiler: str | None = None) -
         for name, content in files.items():
             (staging / name).write_text(content)
         (staging / "README.md").write_text(_readme(scenario, measure(staging, compiler), common))
-        return [atomic_write(directory / path.name, path.read_bytes())
-                for path in sorted(staging.iterdir())]
+        names = sorted(path.name for path in staging.iterdir())
+        directory.mkdir(parents=True, exist_ok=True)
+        _mark(directory, scenario, {*names, *previous})
+        written = [atomic_write(directory / name, (staging / name).read_bytes()) for name in names]
+    for stale in set(previous) - set(names):
+        path = directory / stale
+        if path.is_file() or path.is_symlink():
+            path.unlink()
+    _mark(directory, scenario, names)
+    return written
