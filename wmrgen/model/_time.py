@@ -49,7 +49,7 @@ CONSTRAINTS = (
                lambda t_end, dt: f"must not exceed time.t_end = {t_end} (the run would have no "
                                  f"step), got {dt}", "dt <= t_end"),
     Constraint((T_END.key, DT.key), _within_limit,
-               lambda t_end, dt: f"gives {_steps(t_end, dt):.3g} steps, more than {MAX_STEPS}",
+               lambda t_end, dt: f"gives {_steps(t_end, dt):.10g} steps, more than {MAX_STEPS}",
                f"t_end / dt <= {MAX_STEPS}"),
     Constraint((T_END.key, DT.key), _whole,
                lambda t_end, dt: f"must divide time.t_end = {t_end} into whole steps, got {dt}",

@@ -11,6 +11,7 @@ import tomllib
 from pathlib import Path
 
 from ..model import PATH_KIND
+from ..spec import shown
 from ._scenario import (Scenario, ScenarioError, accepted_parameters, fail, name_problem,
                         unknown_key_message)
 
@@ -52,6 +53,8 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
     except RecursionError:
         raise ScenarioError(f"{path}: not valid TOML: nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer literal longer than Python reads (4300 digits)
+        raise ScenarioError(f"{path}: cannot read its values: {shown(str(exc))}") from None
     if "name" not in document:
         problem = name_problem(path.stem)
         if problem:

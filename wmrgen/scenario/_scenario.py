@@ -35,7 +35,13 @@ class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names the file (or source) and the key."""
 
 
+#: Longest key echoed in a message (a hostile file may hold a key of any length).
+KEY_SHOWN = 80
+
+
 def fail(source: str, key: str, message: str):
+    if len(key) > KEY_SHOWN:
+        key = f"{key[:KEY_SHOWN]}... ({len(key)} characters)"
     raise ScenarioError(f"{source}: {key}: {message}")
 
 

@@ -84,7 +84,8 @@ def chunk_plan(n_points: int) -> list[int]:
 
 
 def foreseen_instabilities(scenario: Scenario) -> list[str]:
-    """Warnings, before any run, where the step is past what the integration tolerates.
+    """A warning (at most one line), before any run, where the step is past what the
+    integration tolerates.
 
     Every runtime rate of the structure (a parameter in 1/s) times dt is checked:
     against RK4's stability limit in ``continuous`` mode, and against the limit
@@ -93,19 +94,16 @@ def foreseen_instabilities(scenario: Scenario) -> list[str]:
     a = scenario.assembly
     dt, mode = scenario[DT], a.structure.control
     limit = RK4_STABILITY if mode == "continuous" else HELD_STABILITY
-    found = []
-    for parameter in a.parameters:
-        if parameter.unit != "1/s" or (mode == "zoh" and parameter is GAIN):
-            continue
-        product = scenario[parameter] * dt
-        if product > limit:
-            what = ("RK4's stability limit" if mode == "continuous"
-                    else "the limit of a feedback held over the step")
-            found.append(f"scenario {scenario.name!r}: {parameter.key} x {DT.key} = {product:.3g} "
-                         f"exceeds {limit:.3g}, {what}: expect the run to diverge; lower "
-                         f"{DT.key}" + (" or use time.control = \"zoh\"" if parameter is GAIN
-                                        else ""))
-    return found
+    over = [(p, scenario[p] * dt) for p in a.parameters
+            if p.unit == "1/s" and not (mode == "zoh" and p is GAIN) and scenario[p] * dt > limit]
+    if not over:
+        return []
+    what = ("RK4's stability limit" if mode == "continuous"
+            else "the limit of a feedback held over the step")
+    products = ", ".join(f"{p.key} x {DT.key} = {x:.3g}" for p, x in over)
+    hint = " or use time.control = \"zoh\"" if any(p is GAIN for p, _ in over) else ""
+    return [f"scenario {scenario.name!r}: {products} exceed{'s' if len(over) == 1 else ''} "
+            f"{limit:.3g}, {what}: expect the run to diverge; lower {DT.key}{hint}"]
 
 
 def signal_blocks(scenario: Scenario, library: Library, block: int = BLOCK_POINTS):

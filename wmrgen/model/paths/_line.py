@@ -7,7 +7,7 @@ from .._component import Path, Values
 
 START = Parameter("path.start", (10.0, 10.0), "m", "position at t = 0", "section 4.1")
 VELOCITY = Parameter("path.velocity", (1.0, 0.0), "m/s", "constant velocity", "section 4.1")
-MOVING = Constraint((VELOCITY.key,), lambda v: v[0] ** 2 + v[1] ** 2 > 0,
+MOVING = Constraint((VELOCITY.key,), lambda v: abs(v[0]) + abs(v[1]) > 0,
                     lambda v: "must be non-zero (the reference would stand still)", "|velocity| > 0")
 
 
