@@ -228,5 +228,6 @@ def test_function_names_no_longer_carry_the_mode(libraries):
 
 
 def test_wrong_input_size_is_a_clear_error(library):
-    with pytest.raises(ValueError, match="plant: input 0 needs 3x1 values"):
+    # changed on purpose: inputs are named by the CasADi Function's name_in, not by index
+    with pytest.raises(ValueError, match="plant: input 's' needs 3x1 values"):
         library.plant([0, 0], [1, 0], 1.0, 0.0)

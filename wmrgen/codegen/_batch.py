@@ -25,7 +25,8 @@ import numpy as np
 from .._locations import default_build_root
 from ..model import Structure, library_functions
 from . import _walk
-from ._build import Build, Generator, build_library
+from ._build import Build, Generator, build_library, built_and_loaded
+from ._compiled import load_compiled
 from ._library import about
 
 #: Runs per SIMD block: 8 doubles fill an AVX-512 register (two AVX2 ones).
@@ -144,9 +145,10 @@ def load_batch(structure: Structure, root: Path | None = None,
 @lru_cache(maxsize=None)
 def _load(structure: Structure, root: Path | None, compiler: str | None) -> "BatchSimulator":
     step = step_of(structure)
-    build = build_library([step], Path(root or default_build_root()), compiler, BATCH_FLAGS,
-                          BATCH_GENERATOR, about(structure, "batch"))
-    return BatchSimulator(build, step.size1_in(0), step.size1_out(1))
+    make = lambda: build_library([step], Path(root or default_build_root()), compiler,
+                                 BATCH_FLAGS, BATCH_GENERATOR, about(structure, "batch"))
+    load = lambda build: BatchSimulator(build, step.size1_in(0), step.size1_out(1))
+    return built_and_loaded(make, load)  # checked against its manifest before it is mapped
 
 
 class BatchSimulator:
@@ -154,7 +156,8 @@ class BatchSimulator:
 
     def __init__(self, build: Build, n_states: int, n_signals: int):
         self.build, self.n_states, self.n_signals = build, n_states, n_signals
-        self._function = getattr(ctypes.CDLL(str(build.library)), SYMBOL)
+        # checked against the manifest first: a damaged file is never mapped
+        self._function = getattr(load_compiled(build.library), SYMBOL)
         self._function.restype = ctypes.c_int
         self._function.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_longlong,
                                    ctypes.c_longlong, ctypes.c_longlong, ctypes.c_void_p,

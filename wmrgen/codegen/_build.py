@@ -1,25 +1,46 @@
-"""Compile generated C into a shared library under ``<root>/<key>/``.
+"""Compile generated C into a shared library under ``<root>/<key>/``; a cache that checks itself.
 
 The key is a hash of everything that shapes the library: the serialized
 functions, the CasADi version, the code generation options, the generator,
-the compiler's identity and its flags. A build whose key matches an existing
-directory does nothing. A new build is written into a temporary directory
-beside it and renamed into place, so no process ever sees a half-written
-library.
+the compiler's identity and its flags (``$CC`` and ``$CFLAGS`` included). A
+build whose key matches a good folder does nothing.
+
+A new build is written into a staging folder ``.build-<pid>-<host>-*`` beside
+it and renamed into place only once its library exists, is not empty and
+loads in a separate process (a broken library must not crash the caller), so
+no process ever sees a half-written library. The manifest records the
+library's SHA-256 and size; a reuse and every load (:func:`verify_build`)
+compare the file with them before ctypes maps it (a truncated library mapped
+into a process kills it with SIGBUS). A folder that fails the check
+(truncated, garbage, replaced, no manifest or no library) is renamed aside to
+``.stale-*`` atomically, removed and built again, with a one-line warning.
+The next build in a root removes the staging folders of killed builds.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import hashlib
 import json
+import os
 import platform
+import re
+import secrets
+import shlex
 import shutil
+import signal
+import socket
 import subprocess
+import sys
 import tempfile
 import time
+import warnings
+from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TypeVar
 
 import casadi as ca
 
@@ -32,6 +53,19 @@ DEFAULT_FLAGS = ("-O3", "-fPIC", "-shared")
 COMPILER_CANDIDATES = ("cc", "gcc", "clang")
 LIBRARY_NAME = "lib" + SOURCE_NAME + ".so"
 MANIFEST_NAME = "manifest.json"
+#: A staging folder older than this is a leftover even if a process of its pid
+#: runs (pids are reused); a real build takes seconds.
+STAGING_MAX_AGE = 3600.0  # s
+#: The load test of a new library normally takes ~30 ms (a Python start-up).
+LOAD_CHECK_TIMEOUT = 120.0  # s
+#: What the load test runs in a fresh interpreter, with the library's path as argv[1].
+LOAD_CHECK = "import ctypes, sys; ctypes.CDLL(sys.argv[1])"
+STAGING_PREFIX, STALE_PREFIX = ".build-", ".stale-"
+#: This machine's name as it appears in staging folder names (no '-': the name is parsed).
+_HOST = re.sub(r"[^A-Za-z0-9.]", "_", socket.gethostname()) or "localhost"
+_STAGING = re.compile(r"\.build-(?P<pid>\d+)-(?P<host>.+)-[a-z0-9_]+$")
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -62,6 +96,14 @@ class CompilerNotFound(BuildError):
     """No C compiler could be found or run."""
 
 
+class DamagedBuild(BuildError):
+    """A cached build folder whose library does not match its manifest."""
+
+    def __init__(self, directory: Path, problem: str):
+        super().__init__(f"cached build {directory}: {problem}")
+        self.directory, self.problem = directory, problem
+
+
 @dataclass(frozen=True)
 class Build:
     """A compiled library on disk and whether this call produced it."""
@@ -71,6 +113,8 @@ class Build:
     key: str
     reused: bool
     seconds: float
+    #: The library's SHA-256, as its manifest records it.
+    sha256: str = ""
 
 
 def cache_key(functions, compiler_identity: str, flags: list[str], generator: str) -> str:
@@ -86,13 +130,35 @@ def cache_key(functions, compiler_identity: str, flags: list[str], generator: st
 
 
 def find_compiler(compiler: str | None = None) -> str:
-    """Path of the C compiler: ``compiler`` if given, else the first of cc, gcc, clang."""
-    candidates = (compiler,) if compiler else COMPILER_CANDIDATES
+    """Path of the C compiler: ``compiler`` (``--compiler``) if given, else the program
+    the environment variable CC names, else the first of cc, gcc, clang on PATH.
+
+    CC names one program (a name on PATH or a path); its flags belong in CFLAGS.
+    The compiler's path and version enter the cache key, so another CC builds and
+    keeps its own libraries.
+    """
+    wanted = compiler or os.environ.get("CC", "").strip() or None
+    candidates = (wanted,) if wanted else COMPILER_CANDIDATES
     for name in candidates:
         path = shutil.which(name)
         if path:
             return path
-    raise CompilerNotFound(f"no C compiler found (looked for {', '.join(candidates)})")
+    if wanted and len(wanted.split()) > 1:
+        origin = "--compiler" if compiler else "CC"
+        raise BuildError(f"{origin}={wanted!r} is not one program: wmrgen runs the compiler "
+                         "as one program; put its flags in CFLAGS")
+    looked = f"CC={wanted}" if wanted and not compiler else ", ".join(candidates)
+    raise CompilerNotFound(f"no C compiler found (looked for {looked})")
+
+
+def environment_flags() -> list[str]:
+    """The flags of the environment variable CFLAGS, split as a shell would; every build
+    appends them to its default flags (so they enter the cache key)."""
+    try:
+        return shlex.split(os.environ.get("CFLAGS", ""))
+    except ValueError as exc:
+        raise BuildError(f"CFLAGS={os.environ['CFLAGS']!r} cannot be split into flags: "
+                         f"{exc}") from None
 
 
 def compiler_identity(compiler: str) -> str:
@@ -117,43 +183,247 @@ def _processor() -> str:
 def build_library(functions, root: Path, compiler: str | None = None,
                   flags: tuple[str, ...] = DEFAULT_FLAGS,
                   generator: Generator = CASADI_GENERATOR, about: dict | None = None) -> Build:
-    """Generate and compile ``functions`` unless a build with the same key exists;
-    ``about`` (e.g. the structure) is recorded in the manifest for people."""
+    """Generate and compile ``functions`` unless a good build with the same key exists;
+    ``about`` (e.g. the structure) is recorded in the manifest for people.
+
+    The compiler is ``compiler``, else the environment variable CC, else cc, gcc or
+    clang; the flags are ``flags`` followed by those of the environment variable
+    CFLAGS. Both enter the cache key: changing CC or CFLAGS builds a new library.
+    A damaged folder of the key is set aside with a warning and built again.
+    Raises BuildError (nothing cached) when the compiler fails, writes no library
+    or one that does not load.
+    """
     start = time.perf_counter()
     compiler = find_compiler(compiler)
-    key = cache_key(functions, compiler_identity(compiler), list(flags), generator.identity)
+    flags = [*flags, *environment_flags()]
+    key = cache_key(functions, compiler_identity(compiler), flags, generator.identity)
     directory = root / key
-    library = directory / generator.library_name
-    if library.is_file() and (directory / MANIFEST_NAME).is_file():
-        return Build(directory, library, key, True, time.perf_counter() - start)
+    done = lambda sha, reused: Build(directory, directory / generator.library_name, key, reused,
+                                     time.perf_counter() - start, sha)
+    damage = None
+    if os.path.lexists(directory):
+        try:
+            return done(verify_build(directory, generator.library_name), True)
+        except DamagedBuild as exc:
+            damage = exc.problem
 
     root.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
+    remove_leftovers(root)
+    if damage:
+        set_aside(directory, generator.library_name, damage)
+    staging = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-{_HOST}-", dir=root))
     try:
-        source = generator.write(functions, staging)
-        output = str(staging / generator.library_name)
-        if generator.separate_link:
-            objects = str(source.with_suffix(".o"))
-            commands = [[compiler, *flags, "-c", "-o", objects, str(source)],
-                        [compiler, "-shared", "-o", output, objects, "-lm"]]
-        else:
-            commands = [[compiler, *flags, "-o", output, str(source), "-lm"]]
-        for command in commands:
-            result = subprocess.run(command, capture_output=True, text=True)
-            if result.returncode != 0:
-                raise BuildError(f"compiling {source.name} failed ({' '.join(command)}):\n"
-                                 f"{result.stderr or result.stdout}")
+        library = _compile(functions, staging, compiler, flags, generator)
+        check_loads(library)
+        sha = _sha256(library)
         manifest = {"key": key, "generator": generator.identity, "compiler": compiler,
-                    "flags": list(flags), "functions": [f.name() for f in functions],
-                    **(about or {})}
+                    "flags": flags, "functions": [f.name() for f in functions],
+                    **(about or {}),
+                    "library": {"file": library.name, "sha256": sha,
+                                "bytes": library.stat().st_size}}
         (staging / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2, allow_nan=False) + "\n")
         staging.chmod(0o755)
-        try:
-            staging.rename(directory)
-        except OSError:  # another process finished the same build first
-            if not library.is_file():
-                raise
+        return done(_install(staging, directory, generator.library_name, sha), False)
     finally:
         if staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
-    return Build(directory, library, key, False, time.perf_counter() - start)
+
+
+def _compile(functions, staging: Path, compiler: str, flags: list[str],
+             generator: Generator) -> Path:
+    """Write the C into ``staging`` and compile it there; the library's path."""
+    source = generator.write(functions, staging)
+    output = staging / generator.library_name
+    if generator.separate_link:
+        objects = str(source.with_suffix(".o"))
+        commands = [[compiler, *flags, "-c", "-o", objects, str(source)],
+                    [compiler, "-shared", "-o", str(output), objects, "-lm"]]
+    else:
+        commands = [[compiler, *flags, "-o", str(output), str(source), "-lm"]]
+    for command in commands:
+        result = subprocess.run(command, capture_output=True, text=True, check=False)
+        if result.returncode != 0:
+            raise BuildError(f"compiling {source.name} failed ({' '.join(command)}):\n"
+                             f"{result.stderr or result.stdout}")
+    if not output.is_file():
+        said = (result.stderr or result.stdout).strip()
+        raise BuildError(f"the compiler exited 0 but wrote no {output.name} "
+                         f"({' '.join(commands[-1])})" + (f":\n{said}" if said else ""))
+    return output
+
+
+def check_loads(library: Path) -> None:
+    """Raise BuildError unless ``library`` is a non-empty file that loads; the load is
+    tried in a fresh interpreter, so a broken library cannot crash this process."""
+    if not library.is_file():
+        raise BuildError(f"no library {library}")
+    if library.stat().st_size == 0:
+        raise BuildError(f"the compiler wrote an empty {library.name}")
+    command = [sys.executable, "-I", "-c", LOAD_CHECK, str(library)]
+    try:
+        result = subprocess.run(command, capture_output=True, text=True, check=False,
+                                timeout=LOAD_CHECK_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        raise BuildError(f"loading the new {library.name} did not finish in "
+                         f"{LOAD_CHECK_TIMEOUT:.0f} s") from None
+    if result.returncode == 0:
+        return
+    if result.returncode < 0:
+        reason = f"the loader was killed by {signal.Signals(-result.returncode).name}"
+    else:
+        lines = result.stderr.strip().splitlines() or [f"exit status {result.returncode}"]
+        reason = lines[-1]
+    raise BuildError(f"the new {library.name} does not load: {reason}")
+
+
+def _install(staging: Path, directory: Path, library_name: str, sha: str) -> str:
+    """Rename ``staging`` to ``directory``; the SHA-256 of the library now in place
+    (another process's identical build when it got there first)."""
+    for _ in range(3):
+        try:
+            staging.rename(directory)
+            return sha
+        except OSError as exc:
+            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST, errno.ENOTDIR):
+                raise BuildError(f"cannot move the build into {directory}: {exc}") from exc
+        try:  # another process finished the same build first
+            return verify_build(directory, library_name)
+        except DamagedBuild as exc:
+            set_aside(directory, library_name, exc.problem)
+    raise BuildError(f"could not move the build into {directory}: it keeps being replaced")
+
+
+def _sha256(path: Path) -> str:
+    with path.open("rb") as file:
+        return hashlib.file_digest(file, "sha256").hexdigest()
+
+
+def verify_build(directory: Path, library_name: str = LIBRARY_NAME) -> str:
+    """The SHA-256 of the build's library after checking its size and digest against the
+    manifest; raises DamagedBuild saying what is wrong. Only reads files: nothing is
+    mapped or run, so a truncated library cannot crash the caller."""
+    def damaged(problem: str) -> DamagedBuild:
+        return DamagedBuild(directory, problem)
+
+    try:
+        manifest = json.loads((directory / MANIFEST_NAME).read_text())
+    except (FileNotFoundError, NotADirectoryError):
+        raise damaged(f"there is no {MANIFEST_NAME}") from None
+    except (OSError, ValueError) as exc:  # ValueError: not JSON, not UTF-8
+        raise damaged(f"its {MANIFEST_NAME} is unreadable ({exc})") from None
+    record = manifest.get("library") if isinstance(manifest, dict) else None
+    if not (isinstance(record, dict) and isinstance(record.get("sha256"), str)
+            and isinstance(record.get("bytes"), int)):
+        raise damaged(f"its {MANIFEST_NAME} records no SHA-256 of the library "
+                      "(an older wmrgen built it)")
+    if manifest.get("key") != directory.name:
+        raise damaged(f"its {MANIFEST_NAME} is for key {manifest.get('key')!r}")
+    try:
+        with (directory / library_name).open("rb") as file:
+            size = os.fstat(file.fileno()).st_size
+            if size != record["bytes"]:
+                raise damaged(f"{library_name} has {size} bytes, its manifest records "
+                              f"{record['bytes']} (truncated or replaced)")
+            digest = hashlib.file_digest(file, "sha256").hexdigest()
+    except FileNotFoundError:
+        raise damaged(f"there is no {library_name}") from None
+    except OSError as exc:
+        raise damaged(f"{library_name} cannot be read ({exc.strerror or exc})") from None
+    if digest != record["sha256"]:
+        raise damaged(f"the SHA-256 of {library_name} is not the one its manifest records "
+                      "(corrupted or replaced)")
+    return digest
+
+
+def set_aside(directory: Path, library_name: str, problem: str) -> None:
+    """Rename the damaged build folder ``directory`` to ``.stale-*`` (one atomic step: no
+    reader sees it half-removed), remove it and warn in one line. Checked again under a
+    lock on the root first, so a folder another process has just rebuilt stays."""
+    root = directory.parent
+    if not os.path.lexists(directory):
+        return  # gone already (another process set it aside)
+    with _locked(root):
+        if not os.path.lexists(directory):
+            return  # another process set it aside already
+        try:
+            verify_build(directory, library_name)
+            return  # another process rebuilt it meanwhile
+        except DamagedBuild as exc:
+            problem = exc.problem
+        aside = root / f"{STALE_PREFIX}{directory.name}-{os.getpid()}-{secrets.token_hex(4)}"
+        try:
+            os.rename(directory, aside)
+        except OSError as exc:
+            raise BuildError(f"cached build {directory} is damaged ({problem}) and cannot be "
+                             f"moved aside: {exc.strerror or exc}") from exc
+    warnings.warn(f"cached build {directory} is damaged: {problem}; rebuilding it",
+                  RuntimeWarning, stacklevel=2)
+    _remove(aside)
+
+
+def built_and_loaded(make: Callable[[], Build], load: Callable[[Build], T]) -> T:
+    """``load(make())``; when the load finds the library damaged (changed after the build
+    checked it), the folder is set aside and built once more."""
+    build = make()
+    try:
+        return load(build)
+    except DamagedBuild as exc:
+        set_aside(exc.directory, build.library.name, exc.problem)
+    return load(make())
+
+
+@contextmanager
+def _locked(root: Path):
+    """An exclusive flock on the root folder (best effort: some network file systems
+    refuse it, and repairs then run unlocked)."""
+    fd = os.open(root, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except OSError:
+            pass
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def remove_leftovers(root: Path) -> None:
+    """Remove the ``.stale-*`` folders of interrupted repairs and the staging folders of
+    killed builds: those whose process (on this host) is gone, or older than an hour."""
+    now = time.time()
+    for path in root.iterdir():
+        name = path.name
+        if name.startswith(STALE_PREFIX):
+            _remove(path)
+        elif name.startswith(STAGING_PREFIX):
+            match = _STAGING.match(name)
+            gone = (match is not None and match["host"] == _HOST
+                    and not _alive(int(match["pid"])))
+            try:
+                old = now - path.lstat().st_mtime > STAGING_MAX_AGE
+            except FileNotFoundError:
+                continue  # its build finished meanwhile
+            if gone or old:
+                _remove(path)
+
+
+def _alive(pid: int) -> bool:
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        try:
+            path.unlink()
+        except OSError:  # removed meanwhile, or not ours to remove: cleaning is best effort
+            pass

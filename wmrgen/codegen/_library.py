@@ -3,11 +3,15 @@
 ``load_library(scenario)`` compiles the generated C of the scenario's
 structure on first use and reuses it after; without a C compiler it falls
 back to CasADi's virtual machine with a one-line warning.
-``library.plant(s, u, r, scale)`` and friends then run the compiled code.
+``library.plant(s, u, r, scale)`` and friends then run the compiled code; a
+damaged cached build is detected (SHA-256 against its manifest) before it is
+loaded, and rebuilt.
 """
 
 from __future__ import annotations
 
+import inspect
+import keyword
 import threading
 import warnings
 from functools import lru_cache
@@ -15,7 +19,7 @@ from pathlib import Path
 
 from .._locations import default_build_root
 from ..model import Structure, library_functions
-from ._build import Build, CompilerNotFound, build_library
+from ._build import Build, CompilerNotFound, build_library, built_and_loaded
 from ._compiled import CompiledFunction, VirtualFunction, load_compiled
 
 BACKENDS = ("compiled", "casadi-vm")
@@ -64,9 +68,34 @@ class Library:
             function = self.function(name)
         except KeyError as exc:
             raise AttributeError(str(exc)) from None
-        outputs = lambda *inputs: _unwrap(function(*inputs))
-        outputs.__doc__ = f"Generated function {name} ({self.backend})."
-        return outputs
+        caller = _caller(self, name, function.names_in, function.names_out)
+        self.__dict__[name] = caller  # found directly from now on; it serves every thread
+        return caller
+
+
+def _caller(library: Library, name: str, names_in: list[str], names_out: list[str]):
+    """``library.<name>(*inputs)``: inputs by position or by their names, checked; 1x1
+    outputs as floats, columns as 1-D arrays, several outputs as a tuple. Each call
+    runs the calling thread's instance of the function."""
+    signature = inspect.Signature([
+        inspect.Parameter(n if n.isidentifier() and not keyword.iskeyword(n) else f"input_{i}",
+                          inspect.Parameter.POSITIONAL_OR_KEYWORD)
+        for i, n in enumerate(names_in)])
+
+    def call(*args, **kwargs):
+        if kwargs:  # (all positional: the function checks the count itself, quicker)
+            try:
+                args = signature.bind(*args, **kwargs).args
+            except TypeError as exc:
+                raise TypeError(f"{name} takes {len(names_in)} inputs ({', '.join(names_in)}), "
+                                f"got {len(args) + len(kwargs)}: {exc}") from None
+        return _unwrap(library.function(name)(*args))
+
+    call.__name__ = call.__qualname__ = name
+    call.__signature__ = signature
+    call.__doc__ = (f"Generated function {name}({', '.join(names_in)}) -> "
+                    f"{', '.join(names_out)} ({library.backend}).")
+    return call
 
 
 def _friendly(array):
@@ -116,10 +145,10 @@ def load_library(scenario=None, backend: str = "compiled", root: Path | None = N
 def _load(structure: Structure, backend: str, root: Path | None, compiler: str | None) -> Library:
     if backend == "casadi-vm":
         return Library(structure, "casadi-vm")
-    try:
-        build = ensure_build(structure, root, compiler)
+    try:  # the library is checked against its manifest before ctypes maps it
+        return built_and_loaded(lambda: ensure_build(structure, root, compiler),
+                                lambda build: Library(structure, "compiled", build))
     except CompilerNotFound as exc:
         warnings.warn(f"{exc}; running the generated functions on CasADi's virtual machine "
                       f"(slower, same results)", RuntimeWarning, stacklevel=3)
         return Library(structure, "casadi-vm")
-    return Library(structure, "compiled", build)
