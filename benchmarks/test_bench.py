@@ -157,6 +157,23 @@ def test_sweep_memory(results, tmp_path):
     results["sweep_peak_rss_mb"] = _peak_rss_mb(command)
 
 
+#: A run of 1e7 steps (t_end = 1e5 s at dt = 0.01 s), files keeping every LONG_EVERY-th
+#: point: its memory must not grow with its length (the outputs stream to disk).
+LONG_RUN_STEPS = 10_000_000
+LONG_EVERY = 10
+
+
+def test_long_run_memory(results, tmp_path):
+    (tmp_path / "long.toml").write_text(f'name = "long"\n[time]\nt_end = {LONG_RUN_STEPS / 100}\n')
+    command = [sys.executable, "-m", "wmrgen", "sim", str(tmp_path / "long.toml"), "--out",
+               str(tmp_path / "out"), "--every", str(LONG_EVERY)]
+    start = time.perf_counter()
+    results["long_run_peak_rss_mb"] = _peak_rss_mb(command)
+    results["long_run_s"] = time.perf_counter() - start
+    rows = sum(1 for _ in open(tmp_path / "out" / "long" / "trajectory.csv")) - 1
+    assert rows == LONG_RUN_STEPS // LONG_EVERY + 1
+
+
 def _machine() -> str:
     model = platform.processor() or platform.machine()
     try:
@@ -182,7 +199,10 @@ def test_write_report(results):
     report = {"machine": _machine(), "date": datetime.date.today().isoformat(),
               "scenario": "circle_proposed (continuous, dt = 0.01 s, 4000 steps)",
               "per_sim_s": per_sim, "ratios": ratios, "batch": batch,
-              "codegen_s": results["codegen_s"], "sweep_peak_rss_mb": results.get("sweep_peak_rss_mb")}
+              "codegen_s": results["codegen_s"], "sweep_peak_rss_mb": results.get("sweep_peak_rss_mb"),
+              "long_run": {"steps": LONG_RUN_STEPS, "every": LONG_EVERY,
+                           "peak_rss_mb": results.get("long_run_peak_rss_mb"),
+                           "seconds": results.get("long_run_s")}}
     out = ROOT / "out" / "bench.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(report, indent=2) + "\n")
@@ -214,6 +234,8 @@ def markdown(report: dict) -> str:
               f"| speed-up of 2 threads over the numpy batch | {_fmt(batch.get('speedup_2t_over_numpy_batch'))} | >= 2 |",
               f"| 2-thread parallel efficiency | {_fmt(batch.get('parallel_efficiency_2t'))} | >= 0.85 |",
               f"| peak RSS of the 2000-run sweep [MB] | {_fmt(report.get('sweep_peak_rss_mb'))} | <= 500 |",
+              f"| peak RSS of a 1e7-step `wmrgen sim` (files: every {LONG_EVERY}th point) [MB] | "
+              f"{_fmt(report['long_run'].get('peak_rss_mb'))} | <= 500 |",
               f"| cold `wmrgen codegen` [s] | {_fmt(report['codegen_s'].get('cold'))} | <= 20 |",
               f"| warm `wmrgen codegen` [s] | {_fmt(report['codegen_s'].get('warm'))} | <= 1 |"]
     return "\n".join(lines) + "\n"
