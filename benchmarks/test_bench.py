@@ -102,9 +102,11 @@ def batch_inputs(scenario):
 def _sweep(scenario, X0, P, threads):
     simulator = load_batch(scenario.structure)
     n_points = scenario.n_steps + 1
-    names = scenario.assembly.signal_names
-    return [m for _, (m, _) in map_chunks(simulator, X0, P, n_points,
-                                          lambda y: chunk_metrics(y, names), threads, CHUNK_RUNS)]
+    names, t_end = scenario.assembly.signal_names, scenario["time.t_end"]
+    chunks = (((a, a + CHUNK_RUNS), X0[a:a + CHUNK_RUNS], P[a:a + CHUNK_RUNS])
+              for a in range(0, len(X0), CHUNK_RUNS))
+    return [m for _, (m, _) in map_chunks(simulator, chunks, n_points,
+                                          lambda y: chunk_metrics(y, names, t_end), threads)]
 
 
 @pytest.mark.parametrize("threads", [1, 2])

@@ -82,13 +82,15 @@ class Tracker:
         self.settled_from = OBSERVER_SETTLE - TIME_SLACK * OBSERVER_SETTLE
         self._state: dict | None = None
 
-    def update(self, signals: dict[str, np.ndarray]) -> None:
-        """Take the next chunk of signals (arrays with time along axis 0)."""
+    def update(self, signals: dict[str, np.ndarray], block: np.ndarray | None = None) -> None:
+        """Take the next chunk of signals (arrays with time along axis 0). ``block``, when
+        given, is the same chunk as one array (n_points, n_signals[, n_runs]): its
+        finiteness is then checked in one pass."""
         t = signals["t"] if signals["t"].ndim == 1 else signals["t"][:, 0]
         with np.errstate(invalid="ignore", over="ignore"):
-            self._update(t, signals)
+            self._update(t, signals, block)
 
-    def _update(self, t, s) -> None:
+    def _update(self, t, s, block) -> None:
         v, w = np.abs(s["v"]), np.abs(s["w"])
         position = np.hypot(s["e_D"], s["e_L"])
         dhat = np.hypot(s["d_hat_x"] - s["d_x"], s["d_hat_y"] - s["d_y"])
@@ -115,22 +117,19 @@ class Tracker:
         if settled.any():
             st["dhat"] = np.fmax(st["dhat"], np.max(dhat[settled], axis=0))
             st["settled"] = True
-        self._check_divergence(t, s, v, w, position)
+        self._check_divergence(t, s, v, w, position, block)
 
-    def _check_divergence(self, t, s, v, w, position) -> None:
+    def _check_divergence(self, t, s, v, w, position, block) -> None:
         """Record, per run, the first grid point where the run leaves its bounds."""
         st = self._state
         v_scale = np.maximum(st["v_scale"], np.fmax.accumulate(np.abs(s["v_r"]), axis=0))
         w_scale = np.maximum(st["w_scale"], np.fmax.accumulate(np.abs(s["w_r"]), axis=0))
         st["v_scale"], st["w_scale"] = v_scale[-1], w_scale[-1]
         e_scale = np.maximum(st["e0"], 1.0)
-        finite = np.ones(v.shape, dtype=bool)
-        first_bad = None
-        for name, value in s.items():
-            ok = np.isfinite(value)
-            if first_bad is None and not ok.all():
-                first_bad = name
-            finite &= ok
+        if block is not None:
+            finite = np.isfinite(block).all(axis=1)
+        else:
+            finite = np.logical_and.reduce([np.isfinite(value) for value in s.values()])
         checks = [(~finite, "not finite", None),
                   (v > DIVERGENCE_FACTOR * v_scale, "|v| beyond 10x max(|v(0)|, v_r, 1 m/s)", "v"),
                   (w > DIVERGENCE_FACTOR * w_scale, "|w| beyond 10x max(|w(0)|, |w_r|, 1 rad/s)",

@@ -139,7 +139,7 @@ def run_to_folder(scenario: Scenario, directory: Path, library: Library | None =
             csv = files.enter_context(open(staging / "trajectory.csv", "w"))
             csv.write(",".join(names) + "\n")
             for start, signals in signal_blocks(scenario, library):
-                tracker.update({name: signals[:, i] for i, name in enumerate(names)})
+                tracker.update({name: signals[:, i] for i, name in enumerate(names)}, signals)
                 kept = signals[(-start) % every::every]
                 csv.write(csv_text(kept))
                 for i, handle in enumerate(columns.values()):

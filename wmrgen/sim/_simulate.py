@@ -149,9 +149,10 @@ def simulate(scenario: Scenario, library: Library | None = None, every: int = 1,
     kept = []
     names = scenario.assembly.signal_names
     for start, signals in signal_blocks(scenario, library):
-        tracker.update({name: signals[:, i] for i, name in enumerate(names)})
+        tracker.update({name: signals[:, i] for i, name in enumerate(names)}, signals)
         kept.append(signals[(-start) % every::every])
-    result = finish(scenario, np.concatenate(kept), library.backend, tracker, every)
+    signals = kept[0] if len(kept) == 1 else np.concatenate(kept)
+    result = finish(scenario, signals, library.backend, tracker, every)
     if result.status == "diverged" and not allow_divergence:
         raise SimulationDiverged(divergence_message(result), result)
     return result

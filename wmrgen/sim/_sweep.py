@@ -165,7 +165,7 @@ def chunk_metrics(signals: np.ndarray, names, t_end: float):
     """(metrics, statuses) of a chunk of runs, signals (n_points, n_signals, n_runs);
     a diverged run has NaN metrics."""
     tracker = Tracker(t_end)
-    tracker.update({name: signals[:, j, :] for j, name in enumerate(names)})
+    tracker.update({name: signals[:, j, :] for j, name in enumerate(names)}, signals)
     return tracker.metric_arrays(), tracker.statuses()
 
 
