@@ -35,6 +35,9 @@ from ..spec import slices, split_element
 #: Runs per call of the batch simulator: a multiple of the SIMD width (no padded
 #: lanes) whose signals (CHUNK_RUNS x 4001 x 19 doubles = 39 MB) stay small per thread.
 CHUNK_RUNS = 8 * LANES
+#: Runs per chunk of the check of every drawn value before the first run (the same
+#: draws as the runs', whatever the chunk: one seeded generator, read in order).
+CHECK_CHUNK = 1 << 16
 #: Percentiles of the summary.
 PERCENTILES = (5, 50, 95)
 SUMMARY_METRICS = ("final_abs_e_D", "final_abs_e_L", "final_abs_e_theta",
@@ -243,7 +246,7 @@ def run_sweep(scenario: Scenario, variations: list[Variation], n: int, seed: int
         raise ScenarioError("--n must be at least 1")
     if threads < 1:
         raise ScenarioError("--threads must be at least 1")
-    for _ in input_chunks(scenario, variations, n, seed):
+    for _ in input_chunks(scenario, variations, n, seed, CHECK_CHUNK):
         pass  # a value outside its declaration stops here, before any run
 
     simulator = simulator or load_batch(scenario.structure, root, compiler)
