@@ -92,8 +92,8 @@ class Tracker:
 
     def _update(self, t, s, block) -> None:
         v, w = np.abs(s["v"]), np.abs(s["w"])
-        position = np.hypot(s["e_D"], s["e_L"])
-        dhat = np.hypot(s["d_hat_x"] - s["d_x"], s["d_hat_y"] - s["d_y"])
+        squared = s["e_D"] ** 2 + s["e_L"] ** 2  # the position error, squared
+        position = np.sqrt(squared)
         if self._state is None:
             self._state = {"v0": s["v"][0], "w0": s["w"][0], "e0": position[0],
                            "v_scale": np.maximum(np.abs(s["v"][0]), 1.0),
@@ -107,25 +107,35 @@ class Tracker:
         st["peak_v"] = np.fmax(st["peak_v"], np.max(v, axis=0))
         st["peak_w"] = np.fmax(st["peak_w"], np.max(w, axis=0))
         st["last"] = {k: np.abs(s[k][-1]) for k in ("e_D", "e_L", "e_theta")}
-        final = t >= self.final_from
-        st["sum_sq"] = st["sum_sq"] + np.sum(position[final] ** 2, axis=0)
-        st["count"] += int(final.sum())
-        judged = t >= self.judged_from
-        st["judged_sq"] = st["judged_sq"] + np.sum(position[judged] ** 2, axis=0)
-        st["judged"] += int(judged.sum())
-        settled = t >= self.settled_from
-        if settled.any():
-            st["dhat"] = np.fmax(st["dhat"], np.max(dhat[settled], axis=0))
+        final, judged, settled = np.searchsorted(
+            t, [self.final_from, self.judged_from, self.settled_from])  # t is increasing
+        st["sum_sq"] = st["sum_sq"] + np.sum(squared[final:], axis=0)
+        st["count"] += len(t) - int(final)
+        st["judged_sq"] = st["judged_sq"] + np.sum(squared[judged:], axis=0)
+        st["judged"] += len(t) - int(judged)
+        if settled < len(t):
+            after = slice(int(settled), None)
+            dhat = np.sqrt((s["d_hat_x"][after] - s["d_x"][after]) ** 2
+                           + (s["d_hat_y"][after] - s["d_y"][after]) ** 2)
+            st["dhat"] = np.fmax(st["dhat"], np.max(dhat, axis=0))
             st["settled"] = True
         self._check_divergence(t, s, v, w, position, block)
 
     def _check_divergence(self, t, s, v, w, position, block) -> None:
         """Record, per run, the first grid point where the run leaves its bounds."""
         st = self._state
+        e_scale = np.maximum(st["e0"], 1.0)
+        finite_all = np.isfinite(block).all() if block is not None else None
+        if finite_all and np.all(np.max(v, axis=0) <= DIVERGENCE_FACTOR * st["v_scale"]) and \
+                np.all(np.max(w, axis=0) <= DIVERGENCE_FACTOR * st["w_scale"]) and \
+                np.all(np.max(position, axis=0) <= DIVERGENCE_FACTOR * e_scale):
+            # within even the bounds of the scales so far: no event in this chunk
+            st["v_scale"] = np.maximum(st["v_scale"], np.max(np.abs(s["v_r"]), axis=0))
+            st["w_scale"] = np.maximum(st["w_scale"], np.max(np.abs(s["w_r"]), axis=0))
+            return
         v_scale = np.maximum(st["v_scale"], np.fmax.accumulate(np.abs(s["v_r"]), axis=0))
         w_scale = np.maximum(st["w_scale"], np.fmax.accumulate(np.abs(s["w_r"]), axis=0))
         st["v_scale"], st["w_scale"] = v_scale[-1], w_scale[-1]
-        e_scale = np.maximum(st["e0"], 1.0)
         if block is not None:
             finite = np.isfinite(block).all(axis=1)
         else:
