@@ -47,8 +47,8 @@ def _hidden(out: Path) -> list[str]:
 
 def _a_complete_run(folder: Path) -> float:
     """The three files of one run agree with each other; returns its peak |v|."""
-    assert sorted(p.name for p in folder.iterdir()) == ["metrics.json", "trajectory.csv",
-                                                        "trajectory.npz"]
+    assert sorted(p.name for p in folder.iterdir()) == ["metrics.json", "scenario.json",
+                                                        "trajectory.csv", "trajectory.npz"]
     metrics = json.loads((folder / "metrics.json").read_text())
     with np.load(folder / "trajectory.npz") as data:
         v = data["v"]

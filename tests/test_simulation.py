@@ -117,7 +117,7 @@ def test_written_files_agree(request, run, header, tmp_path):
     assert json.loads((tmp_path / "run" / "metrics.json").read_text()) == {
         **metrics, "status": result.status}
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == [
-        "metrics.json", "trajectory.csv", "trajectory.npz"]
+        "metrics.json", "scenario.json", "trajectory.csv", "trajectory.npz"]
 
 
 def test_diverging_run_is_a_clear_error():

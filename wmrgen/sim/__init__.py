@@ -3,11 +3,13 @@ and sweeps."""
 
 from .._metrics import (METRIC_DEFINITIONS, STATUSES, Divergence, Tracker, compute_metrics,
                         metric_arrays)
-from ._results import OutputError, metrics_document, read_trajectory, run_to_folder, write_run
+from ._results import (OutputError, metrics_document, read_scenario_document, read_trajectory,
+                       run_to_folder, scenario_document, write_run)
 from ._simulate import (SimulationDiverged, SimulationResult, chunk_plan, foreseen_instabilities,
                         simulate)
 
 __all__ = ["Divergence", "METRIC_DEFINITIONS", "OutputError", "STATUSES", "SimulationDiverged",
            "SimulationResult", "Tracker", "chunk_plan", "compute_metrics",
-           "foreseen_instabilities", "metric_arrays", "metrics_document", "read_trajectory",
+           "foreseen_instabilities", "metric_arrays", "metrics_document", "read_scenario_document",
+           "read_trajectory", "scenario_document",
            "run_to_folder", "simulate", "write_run"]

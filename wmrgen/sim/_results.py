@@ -1,4 +1,6 @@
-"""A run on disk: ``trajectory.csv``, ``trajectory.npz`` and ``metrics.json``.
+"""A run on disk: ``trajectory.csv``, ``trajectory.npz``, ``metrics.json`` and
+``scenario.json`` (what was run: the name, description, structure and every value
+that shaped it, for figures and comparisons of any run).
 
 A run is written whole or not at all: its three files go into a staging
 folder beside ``out/<name>/``, which is swapped in with one rename
@@ -12,6 +14,7 @@ disk space the run needs is estimated and checked.
 from __future__ import annotations
 
 import io
+import json
 import shutil
 import warnings
 import zipfile
@@ -28,7 +31,7 @@ from ..scenario import Scenario
 from ._simulate import (SimulationDiverged, SimulationResult, divergence_message, finish,
                         foreseen_instabilities, signal_blocks)
 
-FILES = ("trajectory.csv", "trajectory.npz", "metrics.json")
+FILES = ("trajectory.csv", "trajectory.npz", "metrics.json", "scenario.json")
 #: Bytes a kept value costs on disk while a run is written: about 24 in the CSV
 #: (%.17g and a comma), 8 in the npz and 8 in its staging .npy file.
 BYTES_PER_VALUE = 40
@@ -83,6 +86,26 @@ def npz_bytes(columns: dict[str, np.ndarray]) -> bytes:
     return buffer.getvalue()
 
 
+def scenario_document(scenario: Scenario, every: int = 1) -> dict:
+    """What scenario.json holds: the scenario as it was run (lists for tuples)."""
+    plain = lambda v: list(plain(x) for x in v) if isinstance(v, tuple) else v
+    return {"name": scenario.name, "description": scenario.description,
+            "structure": scenario.structure.as_dict(), "label": scenario.structure.label,
+            "values": {k: plain(v) for k, v in scenario.effective_values().items()},
+            "every": every}
+
+
+def read_scenario_document(directory: Path) -> dict | None:
+    """A run folder's scenario.json, or None for a folder written without one."""
+    path = Path(directory) / "scenario.json"
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: cannot read: {exc}") from None
+
+
 def check_disk(directory: Path, n_values: int) -> None:
     """Refuse, before anything is written, a run the disk cannot hold."""
     need = n_values * BYTES_PER_VALUE * DISK_MARGIN
@@ -105,6 +128,8 @@ def write_run(result: SimulationResult, directory: Path) -> dict:
         atomic_write(staging / "trajectory.csv", header + csv_text(result.signals))
         atomic_write(staging / "trajectory.npz", npz_bytes(result.as_dict()))
         atomic_write(staging / "metrics.json", text)
+        atomic_write(staging / "scenario.json",
+                     json_text(scenario_document(result.scenario, result.every)))
         replace_directory(staging, directory)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -154,6 +179,7 @@ def run_to_folder(scenario: Scenario, directory: Path, library: Library | None =
                     shutil.copyfileobj(source, member, 1 << 20)
                 (staging / f".{name}.npy").unlink()
         atomic_write(staging / "metrics.json", json_text(metrics_document(result)))
+        atomic_write(staging / "scenario.json", json_text(scenario_document(scenario, every)))
         replace_directory(staging, directory)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -174,4 +200,5 @@ def read_trajectory(directory: Path) -> dict[str, np.ndarray]:
 
 
 __all__ = ["FILES", "OutputError", "STATUSES", "check_disk", "csv_text", "metrics_document",
+           "read_scenario_document", "scenario_document",
            "read_trajectory", "run_to_folder", "write_run"]
