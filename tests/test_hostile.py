@@ -43,7 +43,7 @@ MAX_STDERR_LINES = 3
 #: characters, so only the file's path, the key and the allowed values make a line long.
 MAX_LINE = 600
 #: What a run writes into out/<name>/.
-RUN_FILES = {"trajectory.csv", "trajectory.npz", "metrics.json"}
+RUN_FILES = {"trajectory.csv", "trajectory.npz", "metrics.json", "scenario.json"}
 #: Wall-clock limit of one `wmrgen sim` call [s]; the slowest (25 MB) takes about 3 s.
 CALL_TIMEOUT = 120
 DIVERGED = re.compile(r"^wmrgen: error: scenario '(?P<name>[^']+)': the run diverged at "
