@@ -33,7 +33,7 @@ from wmrgen.scenario import Scenario, accepted_parameters, load_scenario
 
 HOSTILE = Path(__file__).resolve().parent / "hostile"
 EXPECTED = tomllib.loads((HOSTILE / "EXPECTED.toml").read_text(encoding="utf-8"))
-CLASSES = ("syntax", "encoding", "type", "shape", "range", "unknown", "name", "size", "blowup",
+CLASSES = ("syntax", "encoding", "type", "shape", "range", "unknown", "name", "size", "path", "blowup",
            "accepted")
 #: The issue asks for at least this many hostile files.
 MIN_CORPUS = 110

@@ -42,13 +42,28 @@ class Values(Mapping):
         return len(self._table)
 
 
+class InvalidValue(ValueError):
+    """A value a component refuses beyond its declaration's rule (``validate``)."""
+
+    def __init__(self, key: str, reason: str):
+        super().__init__(f"{key}: {reason}")
+        self.key, self.reason = key, reason
+
+
 class Component:
-    """Base of every component: a name, a description, its parameters and constraints."""
+    """Base of every component: a name, a description, its parameters and constraints.
+
+    ``validate(value_of)`` may refuse a combination of values that a rule or a
+    constraint cannot state (raise :class:`InvalidValue` naming the key).
+    """
 
     name: str = ""
     description: str = ""
     parameters: tuple[Parameter, ...] = ()
     constraints: tuple[Constraint, ...] = ()
+
+    def validate(self, value_of) -> None:
+        """Check the scenario's values (``value_of(key)``); the default accepts all."""
 
 
 @dataclass(frozen=True)
@@ -164,7 +179,27 @@ class Path(Component):
     """A reference path p_d(t) = (x_d, y_d) [m]; heading and speeds follow by AD.
 
     Parameters are keys of the ``[path]`` table and belong to this kind only.
+    Runtime parameters reach ``position`` through ``p``. Structural ones (the
+    points of a spline, the text of an expression) shape the graph: ``shape``
+    gathers them into a hashable value, which becomes part of the structure
+    (one build per shape), and ``configured(shape)`` returns the component that
+    draws that shape. A setting may stand in for a runtime key: ``resolve``
+    returns the runtime values it implies (the circle's ``speed`` gives its
+    ``omega``).
     """
 
     def position(self, t: ca.SX, p: Values) -> ca.SX:
         raise NotImplementedError
+
+    def shape(self, value_of) -> tuple:
+        """The structural values of this path (empty for a path without any)."""
+        return ()
+
+    def configured(self, shape: tuple) -> "Path":
+        """The component drawing ``shape`` (``self`` for a path without structure)."""
+        return self
+
+    def resolve(self, value_of, given) -> dict:
+        """Runtime values implied by settings: {key: value}; ``given`` holds the keys the
+        scenario sets itself."""
+        return {}

@@ -19,7 +19,7 @@ import numpy as np
 from ..spec import CORE_SIGNALS, Parameter, Signal
 from ._component import Candidate, ComponentError, Law, Path
 from .laws import BoundedFuzzyBackstepping, Composite, ConventionalBackstepping
-from .paths import Circle, Line
+from .paths import Circle, ExpressionPath, Lemniscate, Line, Waypoints
 
 LAW_GROUP = "wmrgen.laws"
 PATH_GROUP = "wmrgen.paths"
@@ -54,7 +54,7 @@ def _check_parameters(component, base: type) -> None:
     params = component.parameters
     if not isinstance(params, tuple) or not all(isinstance(p, Parameter) for p in params):
         _fail("parameters must be a tuple of wmrgen.components.Parameter")
-    symbols = [e.symbol for p in params for e in p.entries()]
+    symbols = [e.symbol for p in params for e in p.entries()]  # runtime ones
     if len(set(symbols)) != len(symbols):
         _fail(f"two parameters share a symbol: {sorted(symbols)}")
     for p in params:
@@ -62,8 +62,11 @@ def _check_parameters(component, base: type) -> None:
             _fail(f"path parameter {p.key} must be in the [path] table (and not be its kind)")
         if base is Law and p.section in RESERVED_SECTIONS:
             _fail(f"law parameter {p.key} may not use the [{p.section}] table")
-        if p.role != "runtime" or p.kind not in ("number", "list"):
-            _fail(f"parameter {p.key} must be a runtime number or list of numbers")
+        if p.role == "runtime" and p.kind not in ("number", "list"):
+            _fail(f"runtime parameter {p.key} must be a number or a list of numbers")
+        if p.role != "runtime" and (base is Law or p.kind == "choice"):
+            _fail(f"parameter {p.key} must be runtime (a path may declare structural keys and "
+                  "settings too, not choices)")
         _probe(p.rule.test, [Parameter(p.key, 1.0)], f"the rule of {p.key}")
     declared = {p.key: p for p in (*_loop_parameters(), *params)}
     for constraint in component.constraints:
@@ -181,4 +184,4 @@ class Registry:
 
 
 LAWS = Registry(Law, LAW_GROUP, (BoundedFuzzyBackstepping, ConventionalBackstepping))
-PATHS = Registry(Path, PATH_GROUP, (Circle, Line))
+PATHS = Registry(Path, PATH_GROUP, (Circle, Line, Lemniscate, Waypoints, ExpressionPath))

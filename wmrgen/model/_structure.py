@@ -39,11 +39,14 @@ class Structure:
     path: str = PATH_KIND.default
     control: str = _time.CONTROL.default
     disturbance: str = DISTURBANCE_MODEL.default
+    #: The path's structural values (waypoints, expressions): ``Path.shape``.
+    path_shape: tuple = ()
 
     @classmethod
     def from_values(cls, value_of) -> "Structure":
         """The structure of a scenario; ``value_of(key)`` gives a key's value."""
-        return cls(**{name: value_of(p.key) for name, p in STRUCTURAL.items()})
+        choices = {name: value_of(p.key) for name, p in STRUCTURAL.items()}
+        return cls(**choices, path_shape=PATHS.get(choices["path"]).shape(value_of))
 
     @property
     def slip(self) -> bool:
@@ -56,6 +59,7 @@ class Structure:
         return f"{law} {self.path} {self.control}" + ("" if self.slip else " no-slip")
 
     def as_dict(self) -> dict:
+        """The structural choices by key (the path's shape is in the scenario's values)."""
         return {p.key: getattr(self, name) for name, p in STRUCTURAL.items()}
 
     def assemble(self) -> "Assembly":
@@ -66,7 +70,8 @@ class Structure:
 def _assemble(structure: Structure) -> "Assembly":
     law = LAWS.get(structure.law)
     composite = Composite() if structure.compensate and not law.own_compensation else None
-    return Assembly(structure, law, PATHS.get(structure.path), composite, NDOB())
+    path = PATHS.get(structure.path).configured(structure.path_shape)
+    return Assembly(structure, law, path, composite, NDOB())
 
 
 def _unique(parameters) -> tuple[Parameter, ...]:
@@ -98,7 +103,7 @@ class Assembly:
     def parameters(self) -> tuple[Parameter, ...]:
         """Runtime parameters in the order of the vector p."""
         plant = (R, DISTURBANCE_SCALE) if self.structure.slip else (R,)
-        own = [p for c in self.components for p in c.parameters]
+        own = [p for c in self.components for p in c.parameters if p.role == "runtime"]
         return _unique([*plant, _time.DT, *own])
 
     @cached_property

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, STRUCTURAL, T_END,
                      Assembly, Structure, n_steps)
+from ..model._component import InvalidValue
 from ..model.laws import Composite
 from ..model._observer import NDOB
 from ..model._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
@@ -109,7 +110,9 @@ class Scenario:
         if not isinstance(self.values, Mapping):
             raise TypeError(f"Scenario values must be a mapping of keys to values, "
                             f"got {type(self.values).__name__}")
-        object.__setattr__(self, "values", _validated(dict(self.values), source))
+        converted, resolved = _validated(dict(self.values), source)
+        object.__setattr__(self, "values", converted)
+        object.__setattr__(self, "_resolved", resolved)
 
     def __hash__(self):
         return hash((self.name, self.description, tuple(sorted(self.values.items()))))
@@ -120,6 +123,8 @@ class Scenario:
             key = key.key
         if key in self.values:
             return self.values[key]
+        if key in self._resolved:
+            return self._resolved[key]
         parameter = self._accepted.get(key)
         if parameter is None:
             raise KeyError(f"{self.source}: no key {key!r}")
@@ -156,7 +161,8 @@ class Scenario:
 
     def effective_values(self) -> dict[str, Any]:
         """Every key that shapes this scenario's runs, with its value (given or default)."""
-        keys = [p.key for p in (*STRUCTURAL.values(), T_END, INITIAL_POSE, *self.assembly.parameters)]
+        keys = [p.key for p in (*STRUCTURAL.values(), T_END, INITIAL_POSE, *self.assembly.parameters,
+                                *self.assembly.path.parameters)]
         return {key: self[key] for key in dict.fromkeys(keys)}
 
     # -- changing ------------------------------------------------------------
@@ -182,8 +188,9 @@ def _is_list(scenario: Scenario, key: str) -> bool:
         return False
 
 
-def _validated(values: dict, source: str) -> dict:
-    """``values`` converted by their declarations, then the constraints checked."""
+def _validated(values: dict, source: str) -> tuple[dict, dict]:
+    """``values`` converted by their declarations, then the components' checks and the
+    constraints; also the runtime values the path resolves from settings."""
     converted = {}
     registries = {LAW.key: LAWS, PATH_KIND.key: PATHS}
     for parameter in (LAW, PATH_KIND):  # these decide which other keys exist
@@ -203,14 +210,23 @@ def _validated(values: dict, source: str) -> dict:
         if parameter is None:
             fail(source, key, unknown_key_message(key, table))
         converted[key] = _convert(parameter, value, source)
-    scenario_value = lambda key: converted[key] if key in converted else table[key].default
-    structure = Structure.from_values(scenario_value)
-    assembly = structure.assemble()
+    given = lambda key: converted[key] if key in converted else table[key].default
+    path = PATHS.get(given(PATH_KIND.key))
+    try:
+        resolved = path.resolve(given, set(converted))
+        value_of = lambda key: resolved[key] if key in resolved else given(key)
+        path.validate(value_of)  # before its shape is taken
+        assembly = Structure.from_values(value_of).assemble()
+        for component in assembly.components:
+            if component is not assembly.path:
+                component.validate(value_of)
+    except InvalidValue as exc:
+        fail(source, exc.key, exc.reason)
     for constraint in assembly.constraints:
-        args = [scenario_value(k) for k in constraint.keys]
+        args = [value_of(k) for k in constraint.keys]
         if not bool(constraint.test(*args)):
             fail(source, constraint.reported, constraint.message(*args))
-    return converted
+    return converted, resolved
 
 
 def _convert(parameter: Parameter, value, source: str):

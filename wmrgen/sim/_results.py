@@ -28,6 +28,7 @@ from .._metrics import STATUSES, Tracker
 from ..codegen import Library, load_library
 from ..model import T_END
 from ..scenario import Scenario
+from ._reference_check import check_reference
 from ._simulate import (SimulationDiverged, SimulationResult, divergence_message, finish,
                         foreseen_instabilities, signal_blocks)
 
@@ -150,6 +151,7 @@ def run_to_folder(scenario: Scenario, directory: Path, library: Library | None =
     names = scenario.assembly.signal_names
     n_kept = -(-(scenario.n_steps + 1) // every)
     check_disk(directory, n_kept * len(names))
+    check_reference(scenario)
     for message in foreseen_instabilities(scenario):
         warnings.warn(message, RuntimeWarning, stacklevel=2)
     staging = staging_directory(directory)

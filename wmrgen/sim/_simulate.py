@@ -20,6 +20,7 @@ from .._metrics import Divergence, Tracker, as_figures
 from ..codegen import Library, load_library
 from ..model import CHUNK_LENGTHS, DT, GAIN, T_END, simulator_name
 from ..scenario import Scenario
+from ._reference_check import check_reference
 
 #: Grid points simulated per block: 100 000 x 19 signals x 8 bytes = 15 MB.
 BLOCK_POINTS = 100_000
@@ -72,6 +73,17 @@ class SimulationResult:
 
     def as_dict(self) -> dict[str, np.ndarray]:
         return {name: self.signals[:, i] for i, name in enumerate(self.names)}
+
+    def plot(self) -> dict:
+        """The run's figures by file stem, as ``wmrgen plot`` draws them (a dict of
+        matplotlib Figures: control, errors, trajectory, ndob_D, ndob_L), titled with
+        the scenario's name and description. Built with matplotlib's object API: no
+        pyplot, no backend switch; a notebook shows them inline."""
+        from ..plots import run_figures, run_title
+
+        s = self.scenario
+        return run_figures(self.as_dict(), run_title(s.name, s.description),
+                           signals=s.assembly.signals)
 
 
 def chunk_plan(n_points: int) -> list[int]:
@@ -143,6 +155,7 @@ def simulate(scenario: Scenario, library: Library | None = None, every: int = 1,
     if library.structure != scenario.structure:
         raise ValueError(f"simulate: the library is built for {library.structure.label}, the "
                          f"scenario needs {scenario.structure.label}")
+    check_reference(scenario)
     for message in foreseen_instabilities(scenario):
         warnings.warn(message, RuntimeWarning, stacklevel=2)
     tracker = Tracker(scenario[T_END])

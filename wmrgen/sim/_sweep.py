@@ -31,6 +31,7 @@ from ..model import DT, T_END
 from ..model._plant import INITIAL_POSE
 from ..scenario import Scenario, ScenarioError
 from ..spec import slices, split_element
+from ._reference_check import check_reference, first_bad_reference
 
 #: Runs per call of the batch simulator: a multiple of the SIMD width (no padded
 #: lanes) whose signals (CHUNK_RUNS x 4001 x 19 doubles = 39 MB) stay small per thread.
@@ -114,6 +115,12 @@ def sweep_inputs(scenario: Scenario, variations: list[Variation], values: np.nda
             rule = entries[index].parameter.rule
             _first_failure(variations, values, ~np.asarray(rule.test(P[:, index]), dtype=bool),
                            v.key, f"must be {rule.text}", first)
+    path_keys = {q.key for q in scenario.assembly.path.parameters}
+    if any(entries[index].parameter.key in path_keys
+           for (target, index) in places if target == "p"):
+        bad = first_bad_reference(scenario, P)
+        if bad is not None:
+            _first_failure(variations, values, np.arange(n) == bad[0], "path", bad[1], first)
     by_key = _columns_by_key(scenario, P)
     value_of = lambda key: by_key.get(key, scenario[key])
     for constraint in scenario.assembly.constraints:
@@ -246,6 +253,7 @@ def run_sweep(scenario: Scenario, variations: list[Variation], n: int, seed: int
         raise ScenarioError("--n must be at least 1")
     if threads < 1:
         raise ScenarioError("--threads must be at least 1")
+    check_reference(scenario)
     for _ in input_chunks(scenario, variations, n, seed, CHECK_CHUNK):
         pass  # a value outside its declaration stops here, before any run
 

@@ -67,7 +67,10 @@ class Parameter:
     """One scenario key, declared by the component that uses it.
 
     The type follows the default: a float is a number, a tuple of floats a list
-    of that many numbers, a bool true/false, a str one of ``choices``.
+    of that many numbers, a bool true/false, a str one of ``choices`` (or free
+    text without them). With ``items`` set, the value is a list of any length
+    from ``min_items`` to ``max_items``: of numbers (``items="number"``) or of
+    points ``[x, y]`` (``items="point"``); such a parameter is never runtime.
     """
 
     key: str  # "section.name" in the TOML file
@@ -79,6 +82,9 @@ class Parameter:
     role: str = "runtime"
     symbol: str = ""  # defaults to the key's last part
     choices: tuple[str, ...] | Callable[[], tuple[str, ...]] = ()
+    items: str = ""  # "number" or "point": a list of any length (see the class docstring)
+    min_items: int = 0
+    max_items: int = 0
 
     def __post_init__(self):
         section, dot, name = self.key.partition(".")
@@ -94,6 +100,9 @@ class Parameter:
                 for v in self.default))
         if not self.symbol:
             object.__setattr__(self, "symbol", name)
+        if self.items and (self.items not in ("number", "point") or self.role == "runtime"):
+            raise ValueError(f"{self.key}: items must be 'number' or 'point', and such a list "
+                             "is structural or a setting, not runtime")
         if not callable(self.choices):  # choices given late (registries) are checked when used
             try:
                 self.convert(self.default)  # a declaration's own default must be valid
@@ -112,7 +121,9 @@ class Parameter:
 
     @property
     def kind(self) -> str:
-        """``number``, ``list``, ``flag`` or ``choice``."""
+        """``number``, ``list``, ``sequence`` (any length), ``flag``, ``choice`` or ``text``."""
+        if self.items:
+            return "sequence"
         if isinstance(self.default, bool):
             return "flag"
         if isinstance(self.default, float):
@@ -139,6 +150,9 @@ class Parameter:
         kind = self.kind
         if kind == "list":
             return f"list of {len(self.default)} numbers"
+        if kind == "sequence":
+            what = "numbers" if self.items == "number" else "points [x, y]"
+            return f"list of {self.min_items} to {self.max_items} {what}"
         if kind == "choice":
             return "one of " + ", ".join(f'"{c}"' for c in self.allowed())
         return {"number": "number", "flag": "true or false", "text": "text"}[kind]
@@ -161,7 +175,22 @@ class Parameter:
             if not isinstance(value, (list, tuple)) or len(value) != len(self.default):
                 raise Rejected(f"must be a list of {len(self.default)} numbers, got {shown(value)}")
             return tuple(self._number(v, i) for i, v in enumerate(value))
+        if kind == "sequence":
+            return self._sequence(value)
         return self._number(value, None)
+
+    def _sequence(self, value) -> tuple:
+        if not isinstance(value, (list, tuple)) or not (
+                self.min_items <= len(value) <= self.max_items):
+            raise Rejected(f"must be a {self.type_text()}, got {shown(value)}")
+        if self.items == "number":
+            return tuple(self._number(v, i) for i, v in enumerate(value))
+        points = []
+        for i, point in enumerate(value):
+            if not isinstance(point, (list, tuple)) or len(point) != 2:
+                raise Rejected(f"must be a point [x, y], got {shown(point)}", i)
+            points.append((self._number(point[0], i), self._number(point[1], i)))
+        return tuple(points)
 
     def _number(self, value, index: int | None) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):

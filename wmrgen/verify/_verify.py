@@ -24,6 +24,7 @@ from ..model import LAWS
 from ..model._observer import GAIN, ndob_rate_function
 from ..model._plant import DISTURBANCE_SCALE, R, input_matrix
 from ..scenario import Scenario
+from ..sim._reference_check import check_reference
 from ._algebra import to_sympy
 from ._certificate import certify
 from ._counterexample import Counterexample, search
@@ -33,12 +34,11 @@ from ._identity import check_identity
 #: Each parameter of the box spans its scenario value times [1 - GAIN_SPREAD, 1 + GAIN_SPREAD].
 GAIN_SPREAD = 0.2
 #: Default ranges of the variables: errors up to the paper's initial errors and
-#: beyond, headings all round, t >= 0, reference speeds around both paths'
-#: (v_r = 1 and 2 m/s; a moving reference, as the scenarios require).
+#: beyond, headings all round, t >= 0 (v_r and w_r come from the scenario's path).
 DEFAULT_RANGES = {
     "e_D": (-20.0, 20.0), "e_L": (-20.0, 20.0), "e_theta": (-math.pi, math.pi),
-    "t": (0.0, 100.0), "v_r": (0.5, 3.0), "w_r": (-2.0, 2.0), "theta_d": (-math.pi, math.pi),
-    "d_hat_x": (-2.0, 2.0), "d_hat_y": (-2.0, 2.0),
+    "t": (0.0, 100.0), "theta_d": (-math.pi, math.pi), "d_hat_x": (-2.0, 2.0),
+    "d_hat_y": (-2.0, 2.0),
 }
 
 
@@ -49,9 +49,13 @@ def configuration_of(scenario: Scenario) -> Configuration:
 
 
 def default_box(scenario: Scenario, config: Configuration) -> dict[str, tuple[float, float]]:
-    """:data:`DEFAULT_RANGES` and each parameter of ``config`` spread by GAIN_SPREAD
-    around the scenario's value."""
+    """:data:`DEFAULT_RANGES`, the ranges of v_r and w_r of the scenario's path over its
+    horizon, and each parameter of ``config`` spread by GAIN_SPREAD around the
+    scenario's value."""
+    profile = check_reference(scenario)
     box = dict(DEFAULT_RANGES)
+    for name in ("v_r", "w_r"):
+        box[name] = (float(np.min(profile[name])), float(np.max(profile[name])))
     for entry in config.entries():
         value = scenario[entry.parameter.key]
         value = value if entry.index is None else value[entry.index]
@@ -182,17 +186,24 @@ def verify_configuration(config: Configuration, box: dict, seed: int = 0) -> Ver
 def configurations(scenarios: list[Scenario]) -> list[tuple[Configuration, dict]]:
     """Distinct configurations with their boxes: first the nominal unicycle (r = 0, no
     slip, no compensation; the setting of Theorem 1) of the built-in laws and of every
-    law the scenarios use, then each scenario's own configuration."""
+    law the scenarios use, then each scenario's own configuration. A configuration
+    that several scenarios share (on different paths, with different gains) gets the
+    hull of their boxes."""
     paper = Scenario()
-    found = {}
+    found: dict[Configuration, dict] = {}
+
+    def add(config: Configuration, scenario: Scenario) -> None:
+        box = default_box(scenario, config)
+        if config in found:
+            box = {k: (min(lo, found[config][k][0]), max(hi, found[config][k][1]))
+                   for k, (lo, hi) in box.items()}
+        found[config] = box
+
     for law in dict.fromkeys([*LAWS.builtin(), *(s.structure.law for s in scenarios)]):
-        config = Configuration(law)
-        source = next((s for s in scenarios if s.structure.law == law), paper)
-        found[config] = default_box(source, config)
+        for scenario in [s for s in scenarios if s.structure.law == law] or [paper]:
+            add(Configuration(law), scenario)
     for scenario in scenarios:
-        config = configuration_of(scenario)
-        if config not in found:
-            found[config] = default_box(scenario, config)
+        add(configuration_of(scenario), scenario)
     return list(found.items())
 
 

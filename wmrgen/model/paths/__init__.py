@@ -1,6 +1,10 @@
-"""The paper's reference paths: the line of section 4.1 and the circle of eq (21)."""
+"""Reference paths: the paper's line (section 4.1) and circle (eq (21)), Gerono's
+lemniscate, splines through waypoints, and expressions of t."""
 
 from ._circle import Circle
+from ._expression_path import ExpressionPath
+from ._lemniscate import Lemniscate
 from ._line import Line
+from ._waypoints import Waypoints
 
-__all__ = ["Circle", "Line"]
+__all__ = ["Circle", "ExpressionPath", "Lemniscate", "Line", "Waypoints"]

@@ -1,0 +1,101 @@
+"""The reference over a run's horizon: checked before any run, and its ranges.
+
+A path gives the heading theta_d = atan2(y_d', x_d'), undefined where the
+reference stands still; so before a run the reference speed v_r is evaluated
+over the horizon (on the grid, or on :data:`PROFILE_POINTS` points of it for a
+longer run) and must stay above :data:`STANDSTILL` of its largest value, and
+every reference signal must be finite. The same profile gives the ranges of
+v_r and w_r that the verification box takes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import T_END
+from ..model._closed_loop import reference_function
+from ..scenario import Scenario, ScenarioError
+
+#: Points of the horizon the reference is evaluated at (at most: a run's grid if shorter).
+PROFILE_POINTS = 20_001
+#: Profiles remembered (a sweep of paths checks each once; the oldest goes first).
+CACHED = 256
+_CHECKED: dict = {}
+#: v_r at or below this fraction of the path's largest speed counts as standing still
+#: (a path that truly stops reaches 0 there; rounding leaves ~1e-16 of the speed).
+STANDSTILL = 1e-9
+
+
+def reference_profile(scenario: Scenario, p: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The reference (t, x_d, y_d, theta_d, v_r, w_r) over the horizon, by CasADi's VM."""
+    n = min(scenario.n_steps + 1, PROFILE_POINTS)
+    t = np.linspace(0.0, scenario[T_END], n)
+    function = reference_function(scenario.assembly).map(n)
+    values = function(t[None, :], scenario.parameter_vector() if p is None else p)
+    profile = {"t": t}
+    profile.update({name: np.asarray(v).ravel() for name, v in
+                    zip(("x_d", "y_d", "theta_d", "v_r", "w_r"), values)})
+    return profile
+
+
+def check_reference(scenario: Scenario) -> dict[str, np.ndarray]:
+    """The profile, after refusing a reference that is not finite or stands still
+    (remembered per structure, parameter vector and horizon: a repeated run is not
+    checked twice)."""
+    key = (scenario.structure, tuple(scenario.parameter_vector()), scenario[T_END],
+           scenario.n_steps)
+    return _checked(key, scenario)
+
+
+def _checked(key, scenario: Scenario) -> dict[str, np.ndarray]:
+    cached = _CHECKED.get(key)
+    if cached is not None:
+        return cached
+    profile = _check(scenario)
+    if len(_CHECKED) >= CACHED:
+        _CHECKED.pop(next(iter(_CHECKED)))
+    _CHECKED[key] = profile
+    return profile
+
+
+def _check(scenario: Scenario) -> dict[str, np.ndarray]:
+    profile = reference_profile(scenario)
+    for name in ("x_d", "y_d", "theta_d", "v_r", "w_r"):
+        bad = ~np.isfinite(profile[name])
+        if bad.any():
+            t = profile["t"][np.argmax(bad)]
+            raise ScenarioError(f"{scenario.source}: path: the reference is not finite at "
+                                f"t = {t:.6g} s ({name} is {profile[name][np.argmax(bad)]})")
+    v_r = profile["v_r"]
+    still = v_r <= STANDSTILL * max(np.max(v_r), 1e-300)
+    if still.any():
+        t = profile["t"][np.argmax(still)]
+        raise ScenarioError(f"{scenario.source}: path: the reference stands still at "
+                            f"t = {t:.6g} s (v_r = {v_r[np.argmax(still)]:.3g} m/s): its heading "
+                            "is undefined there; change the path")
+    return profile
+
+
+#: Points of the horizon at which a sweep checks each run whose path it varies.
+SWEEP_PROFILE_POINTS = 201
+
+
+def first_bad_reference(scenario: Scenario, P: np.ndarray) -> tuple[int, str] | None:
+    """(run, reason) of the first of the runs with parameter rows ``P`` whose reference
+    is not finite or stands still on :data:`SWEEP_PROFILE_POINTS` points of the horizon."""
+    n_runs, n = len(P), min(scenario.n_steps + 1, SWEEP_PROFILE_POINTS)
+    t = np.linspace(0.0, scenario[T_END], n)
+    function = reference_function(scenario.assembly).map(n * n_runs)
+    values = [np.asarray(v).reshape(n_runs, n) for v in
+              function(np.tile(t, n_runs)[None, :], np.repeat(P, n, axis=0).T)]
+    finite = np.all([np.isfinite(v) for v in values], axis=0)
+    v_r = values[3]
+    still = v_r <= STANDSTILL * np.maximum(np.nanmax(np.where(finite, v_r, -np.inf), axis=1,
+                                                     keepdims=True), 1e-300)
+    bad = ~finite | still
+    if not bad.any():
+        return None
+    run = int(np.argmax(bad.any(axis=1)))
+    at = t[np.argmax(bad[run])]
+    reason = ("is not finite" if not finite[run].all() else "stands still (v_r = 0)")
+    return run, f"the reference {reason} at t = {at:.6g} s"
