@@ -73,7 +73,27 @@ def _check(scenario: Scenario) -> dict[str, np.ndarray]:
         raise ScenarioError(f"{scenario.source}: path: the reference stands still at "
                             f"t = {t:.6g} s (v_r = {v_r[np.argmax(still)]:.3g} m/s): its heading "
                             "is undefined there; change the path")
+    turn = turns_back(profile["theta_d"])
+    if turn is not None:
+        t = profile["t"]
+        raise ScenarioError(f"{scenario.source}: path: the reference stands still between "
+                            f"t = {t[turn]:.6g} s and {t[turn + 1]:.6g} s (it turns back: its "
+                            "heading changes by more than 90 degrees from one point to the "
+                            "next); change the path")
     return profile
+
+
+def _turns(theta_d: np.ndarray, axis: int = -1) -> np.ndarray:
+    """True at each step where the heading changes by more than pi/2: the velocity
+    reversed there, so the path passed through zero speed between two samples (a
+    standstill the samples themselves may miss)."""
+    return np.abs(np.angle(np.exp(1j * np.diff(theta_d, axis=axis)))) > np.pi / 2
+
+
+def turns_back(theta_d: np.ndarray) -> int | None:
+    """Index of the first such step of one profile, or None."""
+    turned = _turns(theta_d)
+    return int(np.argmax(turned)) if turned.any() else None
 
 
 #: Points of the horizon at which a sweep checks each run whose path it varies.
@@ -92,7 +112,9 @@ def first_bad_reference(scenario: Scenario, P: np.ndarray) -> tuple[int, str] | 
     v_r = values[3]
     still = v_r <= STANDSTILL * np.maximum(np.nanmax(np.where(finite, v_r, -np.inf), axis=1,
                                                      keepdims=True), 1e-300)
-    bad = ~finite | still
+    reversed_ = np.zeros_like(still)
+    reversed_[:, 1:] = _turns(np.where(finite, values[2], 0.0), axis=1)
+    bad = ~finite | still | reversed_
     if not bad.any():
         return None
     run = int(np.argmax(bad.any(axis=1)))
