@@ -1,4 +1,6 @@
-"""Figures: the plotted data (not pixels) of every figure function, titles, units, files.
+"""Figures: the plotted data (not pixels) of every figure function, labels, palette,
+titles, units, files; the run folders figures are drawn from; ``wmrgen plot`` and
+``SimulationResult.plot()``.
 
 The runs here are synthetic: every signal a structure writes is made up in the
 test, so a figure that plots the wrong signal (or the right one unrotated) is
@@ -8,6 +10,7 @@ normalised error ``e_D_norm``; a BC run (the conventional law) has none.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import struct
@@ -15,20 +18,30 @@ import subprocess
 import sys
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 import pytest
+from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 
+from wmrgen.cli import main
 from wmrgen.paper import CIRCLE, CONVENTIONAL, STRAIGHT, paper_figures
-from wmrgen.plots import (comparison_figure, control_figure, disturbance_figure, error_figure,
-                          save_figures, trajectory_figure)
-from wmrgen.scenario import Scenario
+from wmrgen.paper._figures import PAPER_LAW_SIGNALS
+from wmrgen.plots import (CYCLE, OKABE_ITO, RunError, break_wraps, comparison_figure,
+                          control_figure, disturbance_figure, error_figure, law_signals,
+                          overlay_figure, read_run, run_figures, save_figures, trajectory_figure)
+from wmrgen.scenario import Scenario, load_scenario
+from wmrgen.spec import CORE_SIGNALS, Signal
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: The signals a run of each law writes (the columns of trajectory.npz).
+#: The signals a run of each law writes (the columns of trajectory.npz), and what the
+#: BFLBC declares of its own (e_D_norm, in metres).
 BFLBC_NAMES = Scenario().assembly.signal_names
 BC_NAMES = Scenario(values={"controller.law": "bc"}).assembly.signal_names
+BFLBC_SIGNALS = Scenario().assembly.signals
+CORE = {s.name: s for group in CORE_SIGNALS for s in group}
+SCENARIOS = ROOT / "scenarios"
 #: Rotated disturbance vs the test's own rotation: both are a couple of double
 #: multiplications and an addition of the same inputs (|values| <= ~3), so only
 #: rounding (a few ulp) can separate them.
@@ -46,6 +59,9 @@ STEMS_BY_RUN = {
 ALL_STEMS = set().union(*STEMS_BY_RUN.values()) | {"comparison_circle"}
 TITLE = "circle_proposed (synthetic run)"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+#: Colours a figure may draw with: the Okabe-Ito palette (black for references) and
+#: greys (the axes, the grid, legend proxies).
+PALETTE = {c.lower() for c in OKABE_ITO.values()}
 
 
 def synthetic_run(offset: float = 0.0, n: int = 41, names=BFLBC_NAMES) -> dict[str, np.ndarray]:
@@ -69,8 +85,28 @@ def rotate(run, x_key, y_key):
 
 
 def title_of(fig) -> str:
+    """Every title of the figure, as one line (titles are broken to fit the width)."""
     titles = [fig.get_suptitle()] + [ax.get_title() for ax in fig.axes]
-    return " ".join(t for t in titles if t)
+    return " ".join(t for t in titles if t).replace("\n", " ")
+
+
+def label(name: str) -> str:
+    """The axis label a core signal gets: its mathtext label and unit."""
+    return f"{CORE[name].label} [{CORE[name].unit}]"
+
+
+def finite_points(line) -> tuple[np.ndarray, np.ndarray]:
+    """A line's points without the NaN breaks."""
+    x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+    keep = np.isfinite(x) & np.isfinite(y)
+    return x[keep], y[keep]
+
+
+def wrapping_run(n: int = 401) -> dict[str, np.ndarray]:
+    """A run whose heading error turns three times: the wrapped e_theta jumps by ~2 pi."""
+    run = synthetic_run(n=n)
+    run["e_theta"] = np.angle(np.exp(1j * np.linspace(-1.0, 6 * np.pi, n)))
+    return run
 
 
 def assert_line(line, x, y, atol=0.0):
@@ -108,51 +144,122 @@ def test_control_figure_plots_v_and_w():
     assert len(top.lines) == 1 and len(bottom.lines) == 1
     assert_line(top.lines[0], run["t"], run["v"])
     assert_line(bottom.lines[0], run["t"], run["w"])
-    assert top.get_ylabel() == "v [m/s]" and bottom.get_ylabel() == "w [rad/s]"
-    assert bottom.get_xlabel() == "t [s]"
+    assert top.get_ylabel() == "$v$ [m/s]" == label("v")
+    assert bottom.get_ylabel() == r"$\omega$ [rad/s]" == label("w")
+    assert bottom.get_xlabel() == "$t$ [s]" == label("t")
     assert_units(fig)
     assert title_of(fig) == TITLE
 
 
-def test_error_figure_plots_errors_and_normalised_error():
+ERROR_LABELS = ["$e_D$ [m]", "$e_L$ [m]", r"$e_\theta$ [rad]"]
+
+
+def test_error_figure_plots_errors_and_the_declared_normalised_error_beside_e_D():
+    """The BFLBC declares e_D_norm in metres: it is drawn dashed on the e_D panel,
+    with its mathtext label."""
     run = synthetic_run()
-    fig = error_figure(run, TITLE)
+    fig = error_figure(run, TITLE, signals=BFLBC_SIGNALS)
     assert [len(ax.lines) for ax in fig.axes] == [2, 1, 1]
     assert_line(fig.axes[0].lines[0], run["t"], run["e_D"])
     assert_line(fig.axes[0].lines[1], run["t"], run["e_D_norm"])
+    assert fig.axes[0].lines[1].get_label() == "$n(e_D)$"
+    assert fig.axes[0].lines[1].get_linestyle() == "--"
     assert_line(fig.axes[1].lines[0], run["t"], run["e_L"])
     assert_line(fig.axes[2].lines[0], run["t"], run["e_theta"])
-    assert [ax.get_ylabel() for ax in fig.axes] == ["e_D [m]", "e_L [m]", "e_theta [rad]"]
+    assert [ax.get_ylabel() for ax in fig.axes] == ERROR_LABELS
+    assert ERROR_LABELS == [label(name) for name in ("e_D", "e_L", "e_theta")]
     assert_units(fig)
     assert title_of(fig) == TITLE
+
+
+def test_error_figure_draws_an_undeclared_law_signal_in_a_panel_of_its_own():
+    """Without a declaration (a run saved without signal metadata) e_D_norm's unit is
+    unknown: it gets an extra panel, labelled with its column name."""
+    run = synthetic_run()
+    fig = error_figure(run, TITLE)
+    assert [len(ax.lines) for ax in fig.axes] == [1, 1, 1, 1]
+    assert_line(fig.axes[3].lines[0], run["t"], run["e_D_norm"])
+    assert fig.axes[3].get_ylabel() == "e_D_norm"
+    assert [ax.get_ylabel() for ax in fig.axes[:3]] == ERROR_LABELS
+
+
+def test_error_figure_groups_other_law_signals_by_unit():
+    """Law signals in metres join e_D; every other unit has its own panel with its unit."""
+    run = bc_run()
+    t = run["t"]
+    run.update(rate=np.cos(t), gain=np.sin(t), offset=t / 10)
+    declared = [Signal("rate", "1/s", "a rate", r"$\lambda$"),
+                Signal("gain", "1/s", "a gain", r"$\kappa$"), Signal("offset", "m", "", r"$o$")]
+    fig = error_figure(run, TITLE, signals=declared)
+    assert law_signals(run) == ["rate", "gain", "offset"]
+    assert [len(ax.lines) for ax in fig.axes] == [2, 1, 1, 2]
+    assert_line(fig.axes[0].lines[1], t, run["offset"])
+    assert_line(fig.axes[3].lines[0], t, run["rate"])
+    assert_line(fig.axes[3].lines[1], t, run["gain"])
+    assert fig.axes[3].get_ylabel() == r"$\lambda$, $\kappa$ [1/s]"
+    assert fig.axes[3].get_legend() is not None
+    assert_units(fig)
 
 
 def test_error_figure_of_a_bc_run_has_no_normalised_error():
     """New with per-structure signals: a BC run has no e_D_norm column, so e_D is alone."""
     run = bc_run()
-    fig = error_figure(run, TITLE)
+    fig = error_figure(run, TITLE, signals=BFLBC_SIGNALS)
     assert [len(ax.lines) for ax in fig.axes] == [1, 1, 1]
     assert_line(fig.axes[0].lines[0], run["t"], run["e_D"])
     assert_line(fig.axes[1].lines[0], run["t"], run["e_L"])
     assert_line(fig.axes[2].lines[0], run["t"], run["e_theta"])
-    assert [ax.get_ylabel() for ax in fig.axes] == ["e_D [m]", "e_L [m]", "e_theta [rad]"]
+    assert [ax.get_ylabel() for ax in fig.axes] == ERROR_LABELS
     assert_units(fig)
+
+
+def test_break_wraps_inserts_a_gap_at_each_wrap_and_keeps_every_value():
+    t = np.arange(6.0)
+    angle = np.array([2.9, 3.1, -3.1, -2.9, 3.0, 0.0])  # wraps at 1-2 and 3-4
+    x, y = break_wraps(t, angle)
+    assert np.isnan(y).sum() == 2 and np.isnan(x).sum() == 2
+    np.testing.assert_array_equal(y[np.isfinite(y)], angle)
+    np.testing.assert_array_equal(x[np.isfinite(x)], t)
+    assert np.flatnonzero(np.isnan(y)).tolist() == [2, 5]
+
+
+@pytest.mark.parametrize("make, axis", [
+    (lambda r: error_figure(r), 2),
+    (lambda r: comparison_figure({"a": r, "b": synthetic_run(0.5)}), 2),
+    (lambda r: overlay_figure({"a": r}, ("e_theta",)), 0),
+], ids=["errors", "comparison", "overlay"])
+def test_e_theta_has_no_false_jump_at_the_wrap(make, axis):
+    """The wrapped e_theta jumps by ~2 pi where it wraps; the plotted line never jumps by
+    more than pi between neighbouring points, and shows the recorded values."""
+    run = wrapping_run()
+    assert np.max(np.abs(np.diff(run["e_theta"]))) > 6.0  # the signal does jump
+    line = make(run).axes[axis].lines[0]
+    y = np.asarray(line.get_ydata(), float)
+    steps = np.abs(np.diff(y))
+    assert np.nanmax(steps) < np.pi
+    assert np.isnan(y).sum() == 3  # one break per wrap
+    t, e_theta = finite_points(line)
+    np.testing.assert_array_equal(t, run["t"])
+    np.testing.assert_array_equal(e_theta, run["e_theta"])
 
 
 def test_trajectory_figure_plots_paths_equal_aspect_and_start_points():
     run = synthetic_run()
     fig = trajectory_figure(run, TITLE)
     (ax,) = fig.axes
-    reference, robot, reference_start, robot_start = ax.lines
+    reference, robot, reference_start, robot_start, robot_end = ax.lines
     assert_line(reference, run["x_d"], run["y_d"])
     assert_line(robot, run["x"], run["y"])
     assert_line(reference_start, run["x_d"][:1], run["y_d"][:1])
     assert_line(robot_start, run["x"][:1], run["y"][:1])
-    for start in (reference_start, robot_start):
-        assert start.get_marker() not in (None, "None", "", " ")  # a visible marker
-        assert start.get_linestyle() in ("None", "", " ")  # no line: a point
-    assert ax.get_aspect() == 1.0
-    assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
+    assert_line(robot_end, run["x"][-1:], run["y"][-1:])
+    for mark in (reference_start, robot_start, robot_end):
+        assert mark.get_marker() not in (None, "None", "", " ")  # a visible marker
+        assert mark.get_linestyle() in ("None", "", " ")  # no line: a point
+    assert robot_end.get_marker() != robot_start.get_marker()  # the end is told apart
+    assert reference.get_linestyle() == "--" and to_hex(reference.get_color()) == "#000000"
+    assert ax.get_aspect() == 1.0  # equal axes
+    assert ax.get_xlabel() == "$x$ [m]" == label("x") and ax.get_ylabel() == "$y$ [m]"
     assert title_of(fig) == TITLE
 
 
@@ -167,6 +274,10 @@ def test_disturbance_figure_plots_robot_frame_components(axis, index):
     # the rotation is not the identity on this run: the world-frame component would differ
     assert np.max(np.abs(true.get_ydata() - run[("d_x", "d_y")[index]])) > 0.1
     assert axis in ax.get_ylabel() and "[m/s]" in ax.get_ylabel()
+    # mathtext from the declared labels of d_x and d_hat_x, turned to the robot's axis
+    assert CORE["d_x"].label == "$d_x$" and CORE["d_hat_x"].label == r"$\hat d_x$"
+    assert true.get_label() == f"$d_{axis}$ (true)"
+    assert estimate.get_label() == rf"$\hat d_{axis}$ (NDOB)"
     assert_units(fig)
     assert title_of(fig) == TITLE
 
@@ -185,11 +296,11 @@ def test_comparison_figure_plots_both_runs_on_shared_axes():
         assert_line(first, proposed["t"], proposed[key])
         assert_line(second, conventional["t"], conventional[key])
         assert [line.get_label() for line in ax.lines] == list(labels)
-        assert ax.get_ylabel().startswith(key + " [")
+        assert ax.get_ylabel() == label(key)
     assert_units(fig)
     assert "circle_proposed" in title_of(fig) and "circle_conventional" in title_of(fig)
-    legend = fig.axes[0].get_legend()
-    assert legend is not None and [t.get_text() for t in legend.get_texts()] == list(labels)
+    (legend,) = fig.legends  # one legend for the figure, below the panels
+    assert [t.get_text() for t in legend.get_texts()] == list(labels)
 
 
 @pytest.mark.parametrize("n_runs", [1, 3])
@@ -200,7 +311,8 @@ def test_comparison_figure_draws_one_line_per_run_in_dict_order(n_runs):
     for ax, key in zip(fig.axes, COMPARED):
         assert [line.get_label() for line in ax.lines] == list(runs)
         for line, run in zip(ax.lines, runs.values()):
-            assert_line(line, run["t"], run[key])
+            np.testing.assert_array_equal(finite_points(line)[0], run["t"])
+            np.testing.assert_array_equal(finite_points(line)[1], run[key])
 
 
 @pytest.mark.parametrize("make", [
@@ -213,6 +325,77 @@ def test_figures_are_plain_figure_objects_outside_pyplot(make):
     fig = make(synthetic_run())
     assert isinstance(fig, Figure)
     assert fig.canvas.manager is None
+
+
+ALL_FIGURES = {
+    "control": lambda r: control_figure(r, TITLE), "errors": lambda r: error_figure(r, TITLE),
+    "trajectory": lambda r: trajectory_figure(r, TITLE),
+    "disturbance": lambda r: disturbance_figure(r, "L", TITLE),
+    "comparison": lambda r: comparison_figure({"a": r, "b": bc_run(1.0), "c": bc_run(2.0)}),
+    "run_figures": lambda r: run_figures(r, TITLE)["ndob_D"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(ALL_FIGURES))
+def test_figures_draw_in_the_okabe_ito_palette_set_per_axes(name):
+    """Every line is drawn in a colour of the palette; each axes cycles through it (a
+    line added without a colour takes the next of the palette); and matplotlib's
+    global settings are left as they were."""
+    before = dict(matplotlib.rcParams)
+    fig = ALL_FIGURES[name](synthetic_run())
+    assert dict(matplotlib.rcParams) == before
+    for ax in fig.axes:
+        for line in ax.lines:
+            assert to_hex(line.get_color()) in PALETTE, (name, line.get_label())
+        added = [to_hex(ax.plot([], [])[0].get_color()) for _ in CYCLE]
+        assert set(added) == PALETTE
+
+
+def test_palette_is_okabe_ito():
+    assert {c.lower() for c in CYCLE} == PALETTE == {
+        "#000000", "#e69f00", "#56b4e9", "#009e73", "#f0e442", "#0072b2", "#d55e00", "#cc79a7"}
+
+
+def test_lines_of_a_figure_are_told_apart_by_colour():
+    """The panels and lines of one figure do not share a colour (v and w, the errors)."""
+    for fig in (control_figure(synthetic_run()), error_figure(synthetic_run(),
+                                                              signals=BFLBC_SIGNALS)):
+        colours = [to_hex(line.get_color()) for ax in fig.axes for line in ax.lines]
+        assert len(set(colours)) == len(colours)
+
+
+@pytest.mark.parametrize("make", [control_figure, error_figure, trajectory_figure,
+                                  lambda r: disturbance_figure(r, "D")],
+                         ids=["control", "errors", "trajectory", "disturbance"])
+def test_a_figure_without_a_title_has_none(make):
+    """Titles are only what the caller passes: no scenario or column name of its own."""
+    assert title_of(make(synthetic_run())) == ""
+
+
+def test_run_figures_of_one_run_by_stem_titled_with_what_they_show():
+    run = synthetic_run()
+    figures = run_figures(run, "my run: a description", signals=BFLBC_SIGNALS)
+    assert set(figures) == {"control", "errors", "trajectory", "ndob_D", "ndob_L"}
+    for stem, fig in figures.items():
+        assert title_of(fig).endswith("my run: a description"), stem
+        assert_units(fig)
+    untitled = run_figures(run, signals=BFLBC_SIGNALS)
+    assert title_of(untitled["errors"]) == "Posture errors"
+    for fig in untitled.values():  # no internal names unless passed
+        assert "_" not in title_of(fig)
+
+
+def test_run_figures_without_the_observer_columns_has_no_observer_figures():
+    run = {k: v for k, v in bc_run().items() if not k.startswith("d_")}
+    assert set(run_figures(run)) == {"control", "errors", "trajectory"}
+
+
+def test_long_titles_are_broken_to_fit_the_figure_width():
+    title = " ".join(["word"] * 60)
+    fig = control_figure(synthetic_run(), title)
+    lines = fig.get_suptitle().split("\n")
+    assert len(lines) > 1 and " ".join(lines) == title
+    assert max(map(len, lines)) <= fig.get_figwidth() * 11
 
 
 # ------------------------------------------------------------------ the paper's set
@@ -262,10 +445,37 @@ def test_paper_figure_draws_the_right_run(stem):
 
 
 def test_conventional_errors_figure_has_no_normalised_error():
-    """fig 9 comes from the BC run, which has no e_D_norm (fig 8 from the BFLBC run has it)."""
+    """fig 9 comes from the BC run, which has no e_D_norm (fig 8 from the BFLBC run has it,
+    beside e_D, labelled n(e_D), from runs saved without signal declarations)."""
     figures = paper_figures(paper_runs())
+    assert len(figures["fig09_circle_conventional_errors"].axes) == 3
     assert len(figures["fig09_circle_conventional_errors"].axes[0].lines) == 1
-    assert len(figures["fig08_circle_proposed_errors"].axes[0].lines) == 2
+    assert len(figures["fig08_circle_proposed_errors"].axes) == 3
+    assert [line.get_label() for line in figures["fig08_circle_proposed_errors"].axes[0].lines] \
+        == ["$e_D$", "$n(e_D)$"]
+
+
+def test_paper_declaration_of_the_normalised_error_is_the_laws():
+    """wmrgen.paper repeats the BFLBC's own signal (it draws without CasADi): the same."""
+    own = [s for s in BFLBC_SIGNALS if s.name not in CORE]
+    assert list(PAPER_LAW_SIGNALS) == own
+
+
+def test_paper_figures_are_drawn_by_the_run_figure_functions():
+    """Figs 2-11 and `wmrgen plot` share their drawing: the same lines and labels."""
+    run = synthetic_run()
+    paper = paper_figures({CIRCLE: run})
+    mine = run_figures(run, signals=BFLBC_SIGNALS)
+    for stem, own in (("fig06_circle_proposed_control", "control"),
+                      ("fig08_circle_proposed_errors", "errors"),
+                      ("fig04_circle_proposed_trajectory", "trajectory"),
+                      ("fig10_ndob_D", "ndob_D"), ("fig11_ndob_L", "ndob_L")):
+        a, b = paper[stem], mine[own]
+        assert [ax.get_ylabel() for ax in a.axes] == [ax.get_ylabel() for ax in b.axes]
+        for ax_a, ax_b in zip(a.axes, b.axes):
+            assert [l.get_label() for l in ax_a.lines] == [l.get_label() for l in ax_b.lines]
+            for la, lb in zip(ax_a.lines, ax_b.lines):
+                np.testing.assert_array_equal(la.get_ydata(), lb.get_ydata())
 
 
 @pytest.mark.parametrize("present", [
@@ -333,6 +543,109 @@ def test_save_figures_that_fails_to_render_leaves_the_earlier_file(tmp_path):
     assert staging_files(tmp_path) == []
 
 
+# ------------------------------------------------------------------ run folders
+
+def save_run(directory: Path, run: dict, document: dict | None = None,
+             metrics: dict | None = None) -> Path:
+    """A run folder as `wmrgen sim` writes it (the files the figures read)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    np.savez(directory / "trajectory.npz", **run)
+    if document is not None:
+        (directory / "scenario.json").write_text(json.dumps(document))
+    if metrics is not None:
+        (directory / "metrics.json").write_text(json.dumps(metrics))
+    return directory
+
+
+DOCUMENT = {"name": "my_circle", "description": "A $5 circle, eq (6)",
+            "structure": {"controller.law": "bflbc", "controller.ndob": True,
+                          "time.control": "zoh"},
+            "values": {"robot.r": 0.5}}
+DECLARED = [{"name": "e_D_norm", "unit": "m", "meaning": "normalised", "label": "$n(e_D)$"}]
+
+
+@pytest.mark.parametrize("signals", [DECLARED, {"e_D_norm": {"unit": "m",
+                                                             "label": "$n(e_D)$"}}],
+                         ids=["list", "object"])
+def test_read_run_takes_law_signal_declarations_from_scenario_json(tmp_path, signals):
+    folder = save_run(tmp_path / "run", synthetic_run(), {**DOCUMENT, "signals": signals})
+    run = read_run(folder)
+    assert [(s.name, s.unit, s.label) for s in run.declared] == [("e_D_norm", "m", "$n(e_D)$")]
+    assert (run.name, run.law, run.mode, run.offset) == ("my_circle", "bflbc+ndob", "zoh", 0.5)
+    assert run.title == r"my_circle: A \$5 circle, eq (6)"  # a dollar is not mathtext
+    fig = error_figure(run.signals, run.title, signals=run.declared)
+    assert [line.get_label() for line in fig.axes[0].lines] == ["$e_D$", "$n(e_D)$"]
+
+
+def test_read_run_without_scenario_json_falls_back_to_the_folder_and_column_names(tmp_path):
+    run = read_run(save_run(tmp_path / "old_run", synthetic_run()))
+    assert (run.name, run.law, run.mode, run.offset, run.declared) == ("old_run", "", "", 0.0, ())
+    assert run.legend == "old_run" and run.title == "old_run"
+    assert error_figure(run.signals, signals=run.declared).axes[3].get_ylabel() == "e_D_norm"
+
+
+@pytest.mark.parametrize("damage, file, message", [
+    (lambda d: (d / "trajectory.npz").write_bytes(b"not a zip"), "trajectory.npz",
+     "cannot read a run"),
+    (lambda d: (d / "trajectory.npz").unlink(), "trajectory.npz", "no such file"),
+    (lambda d: (d / "scenario.json").write_text("{"), "scenario.json", "cannot read"),
+    (lambda d: (d / "scenario.json").write_text("[1]"), "scenario.json", "a JSON object"),
+    (lambda d: (d / "scenario.json").write_text(json.dumps({"signals": [{"unit": "m"}]})),
+     "scenario.json", "cannot read its signals"),
+    (lambda d: np.savez(d / "trajectory.npz", t=np.arange(3.0)), "trajectory.npz",
+     "no column x, y"),
+], ids=["not-npz", "no-npz", "bad-json", "not-object", "bad-signals", "columns"])
+def test_a_damaged_run_folder_is_an_error_naming_the_file(tmp_path, damage, file, message):
+    folder = save_run(tmp_path / "run", synthetic_run(), DOCUMENT)
+    damage(folder)
+    with pytest.raises(RunError, match=re.escape(f"{folder / file}: ") + f".*{message}"):
+        read_run(folder)
+
+
+def test_a_missing_run_folder_is_an_error_naming_its_trajectory(tmp_path):
+    with pytest.raises(RunError, match=re.escape(str(tmp_path / "nothing" / "trajectory.npz"))
+                       + ": cannot read a run: no such folder"):
+        read_run(tmp_path / "nothing")
+
+
+def test_plot_command_titles_figures_from_scenario_json(tmp_path, capsys):
+    folder = save_run(tmp_path / "run", synthetic_run(), {**DOCUMENT, "signals": DECLARED})
+    assert main(["plot", str(folder)]) == 0
+    written = {p.name for p in (folder / "figures").iterdir()}
+    assert written == {f"{stem}{suffix}" for stem in ("control", "errors", "trajectory",
+                                                      "ndob_D", "ndob_L")
+                       for suffix in (".png", ".svg")}
+    svg = (folder / "figures" / "errors.svg").read_text()
+    assert "my_circle" in svg and "Posture errors" in svg
+    assert "wrote 10 files" in capsys.readouterr().out
+
+
+def test_plot_command_stops_before_writing_when_one_run_is_damaged(tmp_path, capsys):
+    good = save_run(tmp_path / "good", synthetic_run(), DOCUMENT)
+    bad = save_run(tmp_path / "bad", synthetic_run(), DOCUMENT)
+    (bad / "scenario.json").write_text("{")
+    assert main(["plot", str(good), str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"wmrgen: error: {bad / 'scenario.json'}: cannot read")
+    assert err.count("\n") == 1 and not (good / "figures").exists()
+
+
+# ------------------------------------------------------------------ SimulationResult.plot
+
+def test_simulation_result_plot_returns_the_figures_of_wmrgen_plot():
+    """In memory, the law's declarations come with the scenario: n(e_D) beside e_D."""
+    from wmrgen.sim import simulate
+
+    scenario = load_scenario(SCENARIOS / "circle_bflbc_r0.toml").with_values({"time.t_end": 1.0})
+    figures = simulate(scenario).plot()
+    assert set(figures) == {"control", "errors", "trajectory", "ndob_D", "ndob_L"}
+    for fig in figures.values():
+        assert isinstance(fig, Figure) and fig.canvas.manager is None
+        assert "circle_bflbc_r0: Ablation" in title_of(fig)
+    assert [line.get_label() for line in figures["errors"].axes[0].lines] == ["$e_D$",
+                                                                              "$n(e_D)$"]
+
+
 # ------------------------------------------------------------------ imports
 
 def run_python(code: str, **env) -> subprocess.CompletedProcess:
@@ -360,6 +673,18 @@ BACKEND_PROBE = ("import matplotlib; before = matplotlib.get_backend().lower(); 
 @pytest.mark.parametrize("module", ["wmrgen.plots", "wmrgen.paper"])
 def test_importing_plots_and_paper_keeps_matplotlibs_backend(module):
     done = run_python(BACKEND_PROBE.format(statement=f"import {module}"), MPLBACKEND="svg")
+    assert done.returncode == 0, done.stderr
+
+
+#: A short run's figures in memory, then checks that pyplot was never imported.
+RESULT_PLOT = ("import sys, wmrgen; s = wmrgen.load_scenario('scenarios/straight_conventional.toml')"
+               ".with_values({'time.t_end': 0.5}); figures = wmrgen.simulate(s).plot(); "
+               "[f.savefig(__import__('io').BytesIO(), format='png') for f in figures.values()]; "
+               "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot was imported'")
+
+
+def test_simulation_result_plot_keeps_the_backend_and_pyplot_untouched():
+    done = run_python(BACKEND_PROBE.format(statement=RESULT_PLOT), MPLBACKEND="svg")
     assert done.returncode == 0, done.stderr
 
 

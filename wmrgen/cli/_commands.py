@@ -1,7 +1,8 @@
 """The wmrgen command: generate and compile (codegen), simulate scenarios (sim), the
 reproduction report (report, gallery), check the laws' Lyapunov claims (verify),
 parameter sweeps (sweep), standalone C for a robot (export-c), figures of any
-run (plot), and the scenario keys (keys).
+run (plot), several runs compared (compare), an animation of a run (animate),
+and the scenario keys (keys).
 
 Exit status: 0 on success, 1 when a scenario, a build or a run fails (one line
 ``wmrgen: error: ...``), 2 for a command-line mistake (with the usage).
@@ -127,20 +128,67 @@ def _report(args) -> int:
     return 0
 
 
+def _read_runs(names: list[str], metrics: bool = False) -> list:
+    """The run folders named on the command line, all read before anything is written;
+    a missing or damaged one stops with one line naming its file."""
+    from ..plots import RunError, read_run
+
+    try:
+        return [read_run(Path(name), metrics=metrics) for name in names]
+    except RunError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
 def _plot(args) -> int:
     from ..plots import run_figures, save_figures
-    from ..sim import read_trajectory
 
-    for name in args.runs:
-        directory = Path(name)
-        try:
-            run = read_trajectory(directory)
-        except (OSError, ValueError, EOFError, KeyError) as exc:
-            raise ScenarioError(f"{directory / 'trajectory.npz'}: cannot read a run: "
-                                f"{getattr(exc, 'strerror', None) or exc}") from None
-        target = Path(args.out) / directory.name if args.out else directory / "figures"
-        written = save_figures(run_figures(run, directory.name), target)
+    for run in _read_runs(args.runs):
+        target = Path(args.out) / run.directory.name if args.out else run.directory / "figures"
+        written = save_figures(run_figures(run.signals, run.title, signals=run.declared), target)
         print(f"wrote {len(written)} files to {target}")
+    return 0
+
+
+def _compare(args) -> int:
+    from ..plots import write_comparison
+
+    if len(args.runs) < 2:
+        raise UsageError("give at least two run folders to compare")
+    runs = _read_runs(args.runs, metrics=True)
+    out = Path(args.out)
+    written = write_comparison(runs, out)
+    figures = sum(p.suffix == ".png" for p in written)
+    print(f"compared {len(runs)} runs: wrote {figures} figures (PNG and SVG), "
+          f"{out / 'compare.md'} and {out / 'compare.csv'}")
+    return 0
+
+
+def _animate(args) -> int:
+    import time
+
+    from tqdm import tqdm
+
+    from ..plots import AnimationError, frame_indices, render_animation
+
+    if args.fps <= 0:
+        raise UsageError(f"--fps must be positive, got {args.fps}")
+    for name in ("speed", "duration"):
+        value = getattr(args, name)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UsageError(f"--{name} must be a positive number, got {value}")
+    (run,) = _read_runs([args.run_dir])
+    out = Path(args.out) if args.out else run.directory / "animation.gif"
+    start = time.perf_counter()
+    try:
+        frames = frame_indices(run.signals["t"], args.fps, args.speed or 1.0, args.duration)
+        with tqdm(total=len(frames), desc=out.name, unit="frame", file=sys.stderr,
+                  disable=None, leave=False) as bar:
+            render_animation(run.signals, out, args.fps, offset=run.offset, title=run.title,
+                             frames=frames, progress=bar.update)
+    except AnimationError as exc:
+        raise ScenarioError(str(exc)) from None
+    print(f"wrote {out}: {len(frames)} frames at {args.fps} fps, "
+          f"{out.stat().st_size / 1e6:.2f} MB in {time.perf_counter() - start:.1f} s")
     return 0
 
 
@@ -327,8 +375,32 @@ def parser() -> argparse.ArgumentParser:
                                             "observer (PNG and SVG)")
     plot.add_argument("runs", nargs="+", metavar="RUN_DIR", help="folders written by `wmrgen sim`")
     plot.add_argument("--out", default=None,
-                      help="write into OUT/<run name>/ (default: RUN_DIR/figures/)")
+                      help="write into OUT/<run folder name>/ (default: RUN_DIR/figures/)")
     plot.set_defaults(run=_plot, usage=plot.format_usage)
+
+    compare = commands.add_parser("compare", help="several saved runs overlaid (trajectories, "
+                                                  "errors, inputs) and a table of their metrics")
+    compare.add_argument("runs", nargs="+", metavar="RUN_DIR",
+                         help="two or more folders written by `wmrgen sim`")
+    compare.add_argument("--out", default=str(DEFAULT_OUT / "compare"),
+                         help="where the figures, compare.md and compare.csv go "
+                              "(default: out/compare)")
+    compare.set_defaults(run=_compare, usage=compare.format_usage)
+
+    animate = commands.add_parser("animate", help="an animation of a saved run: the robot, its "
+                                                  "heading, point C and the reference (GIF or MP4)")
+    animate.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `wmrgen sim`")
+    animate.add_argument("--out", default=None, metavar="FILE",
+                         help="FILE.gif, or FILE.mp4 when ffmpeg is on PATH "
+                              "(default: RUN_DIR/animation.gif)")
+    animate.add_argument("--fps", type=int, default=20, help="frames per second (default: 20)")
+    playback = animate.add_mutually_exclusive_group()
+    playback.add_argument("--speed", type=float, default=None,
+                          help="run seconds per animation second (default: 1, real time; "
+                               "2 plays a 40 s run in 20 s)")
+    playback.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                          help="length of the animation, whatever the run's (instead of --speed)")
+    animate.set_defaults(run=_animate, usage=animate.format_usage)
 
     gallery = commands.add_parser("gallery", help="README figures (docs/) and claims table from out/")
     gallery.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")

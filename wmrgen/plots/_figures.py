@@ -1,24 +1,41 @@
-"""Figures of runs: inputs, errors, trajectory, observer, comparisons, sweeps.
+"""Figures of one run: inputs, errors, trajectory, observer; and sweeps.
 
-Plotting only: every function takes runs as dicts of named signal arrays (as
+Plotting only: every function takes a run as a dict of named signal arrays (as
 written to ``trajectory.npz``) and returns a matplotlib Figure whose plotted
 data tests can inspect. Figures are built with matplotlib's object API
 (``matplotlib.figure.Figure``), so nothing here selects a backend or touches
 pyplot's global state: in a notebook the returned figures display inline. No
-CasADi here.
+CasADi here. The paper's figures 2-11 are these same functions with the
+paper's titles (:mod:`wmrgen.paper`).
+
+Labels are the mathtext labels and units of the signal declarations
+(:data:`wmrgen.spec.CORE_SIGNALS`, and the law's own signals passed as
+``signals``, e.g. from a run's scenario.json); a column that is declared
+nowhere is labelled with its name. A title is only what the caller passes.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from .._io import save_figure
+from ..spec import Signal
+from ._style import (CORE, REFERENCE_COLOR, axis_label, color, fit_title, label_of, new_figure,
+                     signal_table, time_series, unit_of, with_unit)
 
 Run = dict[str, np.ndarray]
+Signals = Iterable[Signal] | Mapping[str, Signal] | None
 FIGURE_SIZE = (7.0, 4.2)
+#: Panel height of the errors figure [in].
+PANEL_HEIGHT = 1.85
+#: The posture errors, one panel each; the law's own signals in metres join the first.
+ERRORS = ("e_D", "e_L", "e_theta")
+#: Line style of a law's own signal beside a core one.
+LAW_STYLE = "--"
 
 
 def robot_frame(run: Run, x_key: str, y_key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -27,102 +44,142 @@ def robot_frame(run: Run, x_key: str, y_key: str) -> tuple[np.ndarray, np.ndarra
     return c * run[x_key] + s * run[y_key], -s * run[x_key] + c * run[y_key]
 
 
-def control_figure(run: Run, title: str) -> Figure:
+def law_signals(run: Run) -> list[str]:
+    """The run's columns that are not core signals (the law's own, e.g. ``e_D_norm``),
+    in column order."""
+    return [name for name in run if name not in CORE]
+
+
+def _suptitle(fig: Figure, title: str | None) -> None:
+    if title:
+        fig.suptitle(fit_title(title, fig))
+
+
+def _legend(ax) -> None:
+    """A legend where an axes holds more than one labelled line."""
+    if sum(not line.get_label().startswith("_") for line in ax.lines) > 1:
+        ax.legend(loc="upper right")
+
+
+def control_figure(run: Run, title: str | None = None, *, signals: Signals = None) -> Figure:
     """Forward velocity v [m/s] and angular velocity w [rad/s] against time (figs 2, 6, 7)."""
-    fig = Figure(figsize=FIGURE_SIZE, layout="constrained")
-    top, bottom = fig.subplots(2, 1, sharex=True)
-    top.plot(run["t"], run["v"], label="v")
-    top.set_ylabel("v [m/s]")
-    bottom.plot(run["t"], run["w"], color="C1", label="w")
-    bottom.set_ylabel("w [rad/s]")
-    bottom.set_xlabel("t [s]")
-    for ax in (top, bottom):
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right")
-    fig.suptitle(title)
+    table = signal_table(signals)
+    fig, axes = new_figure(FIGURE_SIZE, 2, 1, sharex=True)
+    for i, (ax, name) in enumerate(zip(axes[:, 0], ("v", "w"))):
+        ax.plot(*time_series(run, name, table), color=color(i), label=label_of(name, table))
+        ax.set_ylabel(axis_label(name, table))
+    axes[-1, 0].set_xlabel(axis_label("t", table))
+    _suptitle(fig, title)
     return fig
 
 
-def error_figure(run: Run, title: str) -> Figure:
-    """Posture errors e_D with e_D_norm beside it, e_L [m] and e_theta [rad] (figs 3, 8, 9)."""
-    fig = Figure(figsize=(7.0, 5.6), layout="constrained")
-    axes = fig.subplots(3, 1, sharex=True)
-    axes[0].plot(run["t"], run["e_D"], label="e_D")
-    if "e_D_norm" in run:  # the BFLBC's normalised error; other laws have none
-        axes[0].plot(run["t"], run["e_D_norm"], "--", label="e_D_norm = n(e_D)")
-    axes[0].set_ylabel("e_D [m]")
-    axes[1].plot(run["t"], run["e_L"], color="C2", label="e_L")
-    axes[1].set_ylabel("e_L [m]")
-    axes[2].plot(run["t"], run["e_theta"], color="C3", label="e_theta")
-    axes[2].set_ylabel("e_theta [rad]")
-    axes[2].set_xlabel("t [s]")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right")
-    fig.suptitle(title)
+def _unit_groups(names: list[str], table) -> dict[str, list[str]]:
+    groups: dict[str, list[str]] = {}
+    for name in names:
+        groups.setdefault(unit_of(name, table), []).append(name)
+    return groups
+
+
+def error_figure(run: Run, title: str | None = None, *, signals: Signals = None) -> Figure:
+    """Posture errors e_D, e_L [m] and e_theta [rad] against time, one panel each (figs 3,
+    8, 9), and the law's own signals.
+
+    A law signal in metres (the BFLBC's n(e_D)) is drawn dashed beside e_D; the
+    others in one extra panel per unit (a signal of unknown unit, one the run does
+    not declare, in a panel of its own kind). e_theta is drawn with its line broken
+    where it wraps at +-pi, never with a vertical jump across the plot.
+    """
+    table = signal_table(signals)
+    groups = _unit_groups(law_signals(run), table)
+    beside_e_D = groups.pop("m", [])
+    panels = [["e_D", *beside_e_D], ["e_L"], ["e_theta"], *groups.values()]
+    fig, axes = new_figure((7.0, PANEL_HEIGHT * len(panels) + 0.5), len(panels), 1, sharex=True)
+    n_colors = 0
+    for ax, names in zip(axes[:, 0], panels):
+        for name in names:
+            ax.plot(*time_series(run, name, table), LAW_STYLE if name not in CORE else "-",
+                    color=color(n_colors), label=label_of(name, table))
+            n_colors += 1
+        if names[0] in CORE:
+            ax.set_ylabel(axis_label(names[0], table))
+        else:
+            labels = ", ".join(label_of(name, table) for name in names)
+            ax.set_ylabel(with_unit(labels, unit_of(names[0], table)))
+        _legend(ax)
+    axes[-1, 0].set_xlabel(axis_label("t", table))
+    _suptitle(fig, title)
     return fig
 
 
-def trajectory_figure(run: Run, title: str) -> Figure:
-    """Robot path against the reference in the plane, start points marked (figs 4, 5)."""
-    fig = Figure(figsize=(6.0, 6.0), layout="constrained")
-    ax = fig.subplots()
-    ax.plot(run["x_d"], run["y_d"], "k--", label="reference")
-    ax.plot(run["x"], run["y"], color="C0", label="robot")
-    ax.plot(run["x_d"][:1], run["y_d"][:1], "ks", label="reference start")
-    ax.plot(run["x"][:1], run["y"][:1], "o", color="C0", label="robot start")
+def trajectory_figure(run: Run, title: str | None = None, *, signals: Signals = None) -> Figure:
+    """The path of point C against the reference in the plane, equal axes, with the
+    start of both and the robot's end marked (figs 4, 5)."""
+    table = signal_table(signals)
+    fig, axes = new_figure((6.0, 6.0))
+    ax = axes[0, 0]
+    robot = color(0)
+    ax.plot(run["x_d"], run["y_d"], "--", color=REFERENCE_COLOR, linewidth=1.0,
+            label="reference")
+    ax.plot(run["x"], run["y"], color=robot, label="robot (point C)")
+    ax.plot(run["x_d"][:1], run["y_d"][:1], "o", color=REFERENCE_COLOR, markerfacecolor="white",
+            linestyle="none", label="reference start")
+    ax.plot(run["x"][:1], run["y"][:1], "o", color=robot, linestyle="none", label="robot start")
+    ax.plot(run["x"][-1:], run["y"][-1:], "s", color=robot, linestyle="none", label="robot end")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(True, alpha=0.3)
+    ax.set_xlabel(axis_label("x", table))
+    ax.set_ylabel(axis_label("y", table))
     ax.legend(loc="best")
-    ax.set_title(title)
+    if title:
+        ax.set_title(fit_title(title, fig))
     return fig
 
 
-def disturbance_figure(run: Run, axis: str, title: str) -> Figure:
+def _component_label(name: str, axis: str, table) -> str:
+    """The label of a world-frame x component turned to the robot's D or L axis, e.g.
+    ``$\\hat d_x$`` -> ``$\\hat d_D$``."""
+    label = label_of(name, table)
+    if label.endswith("_x$"):
+        return label[:-3] + f"_{axis}$"
+    return f"{label} along {axis}"
+
+
+def disturbance_figure(run: Run, axis: str, title: str | None = None, *,
+                       signals: Signals = None) -> Figure:
     """True disturbance and NDOB estimate [m/s] along the robot's D or L axis (figs 10, 11)."""
+    table = signal_table(signals)
     index = {"D": 0, "L": 1}[axis]
     true = robot_frame(run, "d_x", "d_y")[index]
     estimate = robot_frame(run, "d_hat_x", "d_hat_y")[index]
-    fig = Figure(figsize=FIGURE_SIZE, layout="constrained")
-    ax = fig.subplots()
-    ax.plot(run["t"], true, label=f"d_{axis} (true)")
-    ax.plot(run["t"], estimate, "--", label=f"d_hat_{axis} (NDOB)")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel(f"disturbance along {axis} [m/s]")
-    ax.grid(True, alpha=0.3)
+    fig, axes = new_figure(FIGURE_SIZE)
+    ax = axes[0, 0]
+    ax.plot(run["t"], true, color=color(0), label=f"{_component_label('d_x', axis, table)} (true)")
+    ax.plot(run["t"], estimate, "--", color=color(1),
+            label=f"{_component_label('d_hat_x', axis, table)} (NDOB)")
+    ax.set_xlabel(axis_label("t", table))
+    ax.set_ylabel(with_unit(f"disturbance along {axis}", unit_of("d_x", table)))
     ax.legend(loc="upper right")
-    ax.set_title(title)
+    if title:
+        ax.set_title(fit_title(title, fig))
     return fig
 
 
-def comparison_figure(runs: dict[str, Run], title: str) -> Figure:
-    """Errors and velocities of several runs on shared axes; ``runs`` maps a legend
-    label to a run."""
-    rows = (("e_D", "e_D [m]"), ("e_L", "e_L [m]"), ("e_theta", "e_theta [rad]"),
-            ("v", "v [m/s]"), ("w", "w [rad/s]"))
-    fig = Figure(figsize=(7.5, 8.5), layout="constrained")
-    axes = fig.subplots(len(rows), 1, sharex=True)
-    for ax, (key, label) in zip(axes, rows):
-        for legend, run in runs.items():
-            ax.plot(run["t"], run[key], label=legend)
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="upper right")
-    axes[-1].set_xlabel("t [s]")
-    fig.suptitle(title)
-    return fig
-
-
-def run_figures(run: Run, title: str) -> dict[str, Figure]:
-    """The figures of one run by file stem: inputs, errors, trajectory and the observer
-    along the robot's D and L axes (what the paper's figures 2-11 show for its runs)."""
-    return {"control": control_figure(run, f"Control signals: {title}"),
-            "errors": error_figure(run, f"Posture error: {title}"),
-            "trajectory": trajectory_figure(run, f"Trajectory: {title}"),
-            "ndob_D": disturbance_figure(run, "D", f"NDOB estimate along D: {title}"),
-            "ndob_L": disturbance_figure(run, "L", f"NDOB estimate along L: {title}")}
+def run_figures(run: Run, title: str | None = None, *, signals: Signals = None
+                ) -> dict[str, Figure]:
+    """The figures of one run by file stem: the inputs (``control``), ``errors``,
+    ``trajectory`` and the observer along the robot's D and L axes (``ndob_D``,
+    ``ndob_L``, when the run records the disturbance and its estimate): what the
+    paper's figures 2-11 show for its runs. Each is titled with what it shows, then
+    ``title`` (e.g. the run's name and description) when given."""
+    heading = lambda what: f"{what} — {title}" if title else what
+    figures = {"control": control_figure(run, heading("Control inputs"), signals=signals),
+               "errors": error_figure(run, heading("Posture errors"), signals=signals),
+               "trajectory": trajectory_figure(run, heading("Trajectory"), signals=signals)}
+    if {"d_x", "d_y", "d_hat_x", "d_hat_y"} <= set(run):
+        for axis in "DL":
+            figures[f"ndob_{axis}"] = disturbance_figure(
+                run, axis, heading(f"Disturbance and NDOB estimate along {axis}"),
+                signals=signals)
+    return figures
 
 
 def save_figures(figures: dict[str, Figure], directory: Path, dpi: int = 110) -> list[Path]:
@@ -151,20 +208,22 @@ def sweep_figure(values: np.ndarray, keys: list[str], metrics: dict[str, np.ndar
                  title: str) -> Figure:
     """Histograms of final errors and peak velocities, and final position error
     against each varied key (one scatter per key)."""
-    hist_keys = (("final_abs_e_D", "|e_D(t_end)| [m]"), ("final_abs_e_L", "|e_L(t_end)| [m]"),
-                 ("final_abs_e_theta", "|e_theta(t_end)| [rad]"), ("peak_abs_v", "peak |v| [m/s]"),
-                 ("peak_abs_w", "peak |w| [rad/s]"))
+    label = lambda text, name: with_unit(text.format(CORE[name].label), CORE[name].unit)
+    hist_keys = (("final_abs_e_D", label("$|${}$(t_{{end}})|$", "e_D")),
+                 ("final_abs_e_L", label("$|${}$(t_{{end}})|$", "e_L")),
+                 ("final_abs_e_theta", label("$|${}$(t_{{end}})|$", "e_theta")),
+                 ("peak_abs_v", label("peak $|${}$|$", "v")),
+                 ("peak_abs_w", label("peak $|${}$|$", "w")))
     columns = max(len(hist_keys), len(keys))
-    fig = Figure(figsize=(3.0 * columns, 6.0), layout="constrained")
-    axes = fig.subplots(2, columns, squeeze=False)
-    for ax, (key, label) in zip(axes[0], hist_keys):
+    fig, axes = new_figure((3.0 * columns, 6.0), 2, columns)
+    for ax, (key, text) in zip(axes[0], hist_keys):
         data = metrics[key][np.isfinite(metrics[key])]
-        ax.hist(data, **_histogram_bins(data), color="C0")
-        ax.set_xlabel(label)
+        ax.hist(data, **_histogram_bins(data), color=color(0))
+        ax.set_xlabel(text)
         ax.set_ylabel("runs")
     position = np.hypot(metrics["final_abs_e_D"], metrics["final_abs_e_L"])
     for ax, (index, key) in zip(axes[1], enumerate(keys)):
-        ax.plot(values[:, index], position, ".", markersize=3, color="C1")
+        ax.plot(values[:, index], position, ".", markersize=3, color=color(1))
         ax.set_xlabel(key)
         ax.set_ylabel("final position error [m]")
     for ax in list(axes[0][len(hist_keys):]) + list(axes[1][len(keys):]):

@@ -13,6 +13,7 @@ disk space the run needs is estimated and checked.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import shutil
@@ -93,6 +94,7 @@ def scenario_document(scenario: Scenario, every: int = 1) -> dict:
     return {"name": scenario.name, "description": scenario.description,
             "structure": scenario.structure.as_dict(), "label": scenario.structure.label,
             "values": {k: plain(v) for k, v in scenario.effective_values().items()},
+            "signals": [dataclasses.asdict(s) for s in scenario.assembly.signals],
             "every": every}
 
 
