@@ -12,13 +12,14 @@ import pytest
 
 from wmrgen.paper import (CIRCLE, CONVENTIONAL, GALLERY, STRAIGHT, claims_table, paper_figures,
                           update_readme, write_gallery)
-from wmrgen.paper._gallery import END, GALLERY_DPI, START
+from wmrgen.paper._gallery import (ANIMATION, BEYOND, BEYOND_FIGURES, END, GALLERY_DPI, START)
 from wmrgen.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The columns each paper run writes: the BFLBC runs have e_D_norm, the BC run has not.
 COLUMNS = {STRAIGHT: Scenario().assembly.signal_names, CIRCLE: Scenario().assembly.signal_names,
-           CONVENTIONAL: Scenario(values={"controller.law": "bc"}).assembly.signal_names}
+           CONVENTIONAL: Scenario(values={"controller.law": "bc"}).assembly.signal_names,
+           BEYOND: Scenario().assembly.signal_names}
 REPORT = {"claims": [{"claim": "C4", "verdict": "holds: peak |v| = 73", "figures": ["fig07.png"]},
                      {"claim": "C8", "verdict": "not yet checked", "figures": []}]}
 
@@ -27,6 +28,7 @@ def _save_run(directory, name, rng):
     t = np.linspace(0, 2, 21)
     run = {key: rng.normal(size=t.size) for key in COLUMNS[name]}
     run["t"] = t
+    run["theta"] = np.clip(run["theta"], -3, 3)
     (directory / name).mkdir(parents=True)
     np.savez(directory / name / "trajectory.npz", **run)
     return run
@@ -39,17 +41,21 @@ def png_size(data: bytes) -> tuple[int, int]:
 
 def test_gallery_renders_the_chosen_figures(tmp_path, rng):
     runs = {name: _save_run(tmp_path / "out", name, rng)
-            for name in (STRAIGHT, CIRCLE, CONVENTIONAL)}
+            for name in (STRAIGHT, CIRCLE, CONVENTIONAL, BEYOND)}
     written = write_gallery(tmp_path / "out", tmp_path / "docs")
-    assert written == [tmp_path / "docs" / f"{stem}.png" for stem in GALLERY]
-    assert sorted(p.name for p in (tmp_path / "docs").iterdir()) == sorted(p.name for p in written)
+    docs = tmp_path / "docs"
+    assert written == [*(docs / f"{stem}.png" for stem in GALLERY),
+                       *(docs / f"{BEYOND}_{stem}.png" for stem in BEYOND_FIGURES),
+                       docs / ANIMATION]
+    assert sorted(p.name for p in docs.iterdir()) == sorted(p.name for p in written)
     figures = paper_figures(runs)
-    for path in written:
+    for path in written[:len(GALLERY)]:
         data = path.read_bytes()
         assert data[:4] == b"\x89PNG"
         # small files: the paper figure at the gallery's resolution
         width, height = figures[path.stem].get_size_inches() * GALLERY_DPI
         assert png_size(data) == (round(width), round(height)), path.name
+    assert (docs / ANIMATION).read_bytes()[:6] in (b"GIF87a", b"GIF89a")
 
 
 def test_gallery_needs_the_paper_runs(tmp_path, rng):
@@ -90,5 +96,6 @@ def test_the_repository_readme_has_the_markers_and_shows_the_gallery():
     docs/ image it shows is a GALLERY figure."""
     text = (ROOT / "README.md").read_text()
     assert text.count(START) == 1 and text.count(END) == 1 and text.index(START) < text.index(END)
-    shown = set(re.findall(r"\]\(docs/([\w.-]+)\.png\)", text))
-    assert shown == set(GALLERY)
+    shown = set(re.findall(r"\]\(docs/([\w.-]+)\.(?:png|gif)\)", text))
+    assert shown == {*GALLERY, *(f"{BEYOND}_{stem}" for stem in BEYOND_FIGURES),
+                     ANIMATION.removesuffix(".gif")}
