@@ -572,7 +572,8 @@ def test_read_run_takes_law_signal_declarations_from_scenario_json(tmp_path, sig
     run = read_run(folder)
     assert [(s.name, s.unit, s.label) for s in run.declared] == [("e_D_norm", "m", "$n(e_D)$")]
     assert (run.name, run.law, run.mode, run.offset) == ("my_circle", "bflbc+ndob", "zoh", 0.5)
-    assert run.title == r"my_circle: A \$5 circle, eq (6)"  # a dollar is not mathtext
+    assert run.title == r"A \$5 circle, eq (6)"  # a dollar is not mathtext
+    assert run.named_title == r"my_circle: A \$5 circle, eq (6)"
     fig = error_figure(run.signals, run.title, signals=run.declared)
     assert [line.get_label() for line in fig.axes[0].lines] == ["$e_D$", "$n(e_D)$"]
 
@@ -580,7 +581,7 @@ def test_read_run_takes_law_signal_declarations_from_scenario_json(tmp_path, sig
 def test_read_run_without_scenario_json_falls_back_to_the_folder_and_column_names(tmp_path):
     run = read_run(save_run(tmp_path / "old_run", synthetic_run()))
     assert (run.name, run.law, run.mode, run.offset, run.declared) == ("old_run", "", "", 0.0, ())
-    assert run.legend == "old_run" and run.title == "old_run"
+    assert run.legend == "old_run" and run.title == run.named_title == "old_run"
     assert error_figure(run.signals, signals=run.declared).axes[3].get_ylabel() == "e_D_norm"
 
 
@@ -616,7 +617,10 @@ def test_plot_command_titles_figures_from_scenario_json(tmp_path, capsys):
                                                       "ndob_D", "ndob_L")
                        for suffix in (".png", ".svg")}
     svg = (folder / "figures" / "errors.svg").read_text()
-    assert "my_circle" in svg and "Posture errors" in svg
+    assert "5 circle, eq (6)" in svg and "Posture errors" in svg
+    assert "my_circle" not in svg  # the scenario's name only when asked
+    assert main(["plot", str(folder), "--name"]) == 0
+    assert "my_circle: A" in (folder / "figures" / "errors.svg").read_text()
     assert "wrote 10 files" in capsys.readouterr().out
 
 
@@ -637,11 +641,13 @@ def test_simulation_result_plot_returns_the_figures_of_wmrgen_plot():
     from wmrgen.sim import simulate
 
     scenario = load_scenario(SCENARIOS / "circle_bflbc_r0.toml").with_values({"time.t_end": 1.0})
-    figures = simulate(scenario).plot()
+    result = simulate(scenario)
+    figures = result.plot()
     assert set(figures) == {"control", "errors", "trajectory", "ndob_D", "ndob_L"}
     for fig in figures.values():
         assert isinstance(fig, Figure) and fig.canvas.manager is None
-        assert "circle_bflbc_r0: Ablation" in title_of(fig)
+        assert "Ablation" in title_of(fig) and "circle_bflbc_r0" not in title_of(fig)
+    assert "circle_bflbc_r0: Ablation" in title_of(result.plot(with_name=True)["errors"])
     assert [line.get_label() for line in figures["errors"].axes[0].lines] == ["$e_D$",
                                                                               "$n(e_D)$"]
 

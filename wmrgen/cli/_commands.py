@@ -144,7 +144,8 @@ def _plot(args) -> int:
 
     for run in _read_runs(args.runs):
         target = Path(args.out) / run.directory.name if args.out else run.directory / "figures"
-        written = save_figures(run_figures(run.signals, run.title, signals=run.declared), target)
+        title = run.named_title if args.name else run.title
+        written = save_figures(run_figures(run.signals, title, signals=run.declared), target)
         print(f"wrote {len(written)} files to {target}")
     return 0
 
@@ -183,7 +184,8 @@ def _animate(args) -> int:
         frames = frame_indices(run.signals["t"], args.fps, args.speed or 1.0, args.duration)
         with tqdm(total=len(frames), desc=out.name, unit="frame", file=sys.stderr,
                   disable=None, leave=False) as bar:
-            render_animation(run.signals, out, args.fps, offset=run.offset, title=run.title,
+            title = run.named_title if args.name else run.title
+            render_animation(run.signals, out, args.fps, offset=run.offset, title=title,
                              frames=frames, progress=bar.update)
     except AnimationError as exc:
         raise ScenarioError(str(exc)) from None
@@ -376,6 +378,8 @@ def parser() -> argparse.ArgumentParser:
     plot.add_argument("runs", nargs="+", metavar="RUN_DIR", help="folders written by `wmrgen sim`")
     plot.add_argument("--out", default=None,
                       help="write into OUT/<run folder name>/ (default: RUN_DIR/figures/)")
+    plot.add_argument("--name", action="store_true",
+                      help="put the scenario's name in the titles (default: its description only)")
     plot.set_defaults(run=_plot, usage=plot.format_usage)
 
     compare = commands.add_parser("compare", help="several saved runs overlaid (trajectories, "
@@ -394,6 +398,8 @@ def parser() -> argparse.ArgumentParser:
                          help="FILE.gif, or FILE.mp4 when ffmpeg is on PATH "
                               "(default: RUN_DIR/animation.gif)")
     animate.add_argument("--fps", type=int, default=20, help="frames per second (default: 20)")
+    animate.add_argument("--name", action="store_true",
+                         help="put the scenario's name in the titles (default: its description only)")
     playback = animate.add_mutually_exclusive_group()
     playback.add_argument("--speed", type=float, default=None,
                           help="run seconds per animation second (default: 1, real time; "

@@ -32,9 +32,12 @@ REQUIRED = ("t", "x", "y", "theta", "v", "w", "x_d", "y_d", "e_D", "e_L", "e_the
 LEGEND_DESCRIPTION = 60
 
 
-def run_title(name: str, description: str = "") -> str:
-    """``name: description``, for figure titles (shown as written: no mathtext)."""
-    return plain_text(f"{name}: {description}" if description else name)
+def run_title(name: str, description: str = "", with_name: bool = False) -> str:
+    """A figure title (shown as written: no mathtext): the description, or the name
+    where there is none; ``name: description`` when ``with_name``."""
+    if not description:
+        return plain_text(name)
+    return plain_text(f"{name}: {description}" if with_name else description)
 
 
 class RunError(ValueError):
@@ -145,7 +148,13 @@ class RunFolder:
 
     @property
     def title(self) -> str:
+        """The description (the name where there is none), for figure titles."""
         return run_title(self.name, self.description)
+
+    @property
+    def named_title(self) -> str:
+        """``name: description``, for titles that name the scenario."""
+        return run_title(self.name, self.description, with_name=True)
 
     @property
     def legend(self) -> str:

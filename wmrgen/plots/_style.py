@@ -30,7 +30,7 @@ CYCLE = tuple(OKABE_ITO[name] for name in ("blue", "vermillion", "bluish green",
 REFERENCE_COLOR = OKABE_ITO["black"]
 GRID_ALPHA = 0.3
 #: Characters of a title line per inch of figure width at the default 12 pt title font.
-TITLE_CHARS_PER_INCH = 11
+TITLE_CHARS_PER_INCH = 10
 
 #: Every core signal by name (the law's own signals come from a run's scenario).
 CORE = {s.name: s for group in CORE_SIGNALS for s in group}

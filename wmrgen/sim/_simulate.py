@@ -74,15 +74,16 @@ class SimulationResult:
     def as_dict(self) -> dict[str, np.ndarray]:
         return {name: self.signals[:, i] for i, name in enumerate(self.names)}
 
-    def plot(self) -> dict:
+    def plot(self, with_name: bool = False) -> dict:
         """The run's figures by file stem, as ``wmrgen plot`` draws them (a dict of
         matplotlib Figures: control, errors, trajectory, ndob_D, ndob_L), titled with
-        the scenario's name and description. Built with matplotlib's object API: no
-        pyplot, no backend switch; a notebook shows them inline."""
+        the scenario's description (and its name, ``with_name``). Built with
+        matplotlib's object API: no pyplot, no backend switch; a notebook shows them
+        inline."""
         from ..plots import run_figures, run_title
 
         s = self.scenario
-        return run_figures(self.as_dict(), run_title(s.name, s.description),
+        return run_figures(self.as_dict(), run_title(s.name, s.description, with_name),
                            signals=s.assembly.signals)
 
 
