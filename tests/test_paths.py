@@ -192,3 +192,31 @@ def test_a_reference_that_stands_still_is_refused_before_the_run(x, y, match, tm
     with pytest.raises(ScenarioError):
         wmrgen.sim.run_to_folder(scenario, tmp_path / "still")
     assert not (tmp_path / "still").exists()
+
+
+def test_a_fast_turn_sampled_coarsely_is_not_a_standstill():
+    """A long run is profiled on PROFILE_POINTS points, a sweep on SWEEP_PROFILE_POINTS:
+    a circle at 10 rad/s then turns ~2 rad between samples, which its own w_r explains;
+    it is not a reversal."""
+    from wmrgen.sim._reference_check import (PROFILE_POINTS, SWEEP_PROFILE_POINTS,
+                                             check_reference, first_bad_reference)
+
+    long_run = Scenario(values={"path.omega": 10.0, "time.t_end": 4000.0})
+    assert long_run.n_steps + 1 > PROFILE_POINTS
+    profile = check_reference(long_run)
+    step = np.abs(np.angle(np.exp(1j * np.diff(profile["theta_d"]))))
+    assert step.max() > math.pi / 2  # the coarse samples do jump; the check knows why
+    sweep = Scenario(values={"time.t_end": 40.0})
+    P = np.array([sweep.with_values({"path.omega": w}).parameter_vector() for w in (8.0, 12.0)])
+    assert sweep.n_steps + 1 > SWEEP_PROFILE_POINTS
+    assert first_bad_reference(sweep, P) is None
+
+
+def test_a_sweep_checks_for_a_reversal_between_its_samples():
+    from wmrgen.sim._reference_check import first_bad_reference
+
+    scenario = Scenario(values={"path.kind": "expression", "path.x": "sin(t)", "path.y": "0*t",
+                                "time.t_end": 5.0})
+    P = np.tile(scenario.parameter_vector(), (3, 1))
+    run, reason = first_bad_reference(scenario, P)
+    assert run == 0 and reason.startswith("the reference stands still (v_r = 0) at t = 1.5")

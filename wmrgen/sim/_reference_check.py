@@ -73,7 +73,7 @@ def _check(scenario: Scenario) -> dict[str, np.ndarray]:
         raise ScenarioError(f"{scenario.source}: path: the reference stands still at "
                             f"t = {t:.6g} s (v_r = {v_r[np.argmax(still)]:.3g} m/s): its heading "
                             "is undefined there; change the path")
-    turn = turns_back(profile["theta_d"])
+    turn = turns_back(profile["theta_d"], profile["w_r"], profile["t"][1] - profile["t"][0])
     if turn is not None:
         t = profile["t"]
         raise ScenarioError(f"{scenario.source}: path: the reference stands still between "
@@ -83,16 +83,26 @@ def _check(scenario: Scenario) -> dict[str, np.ndarray]:
     return profile
 
 
-def _turns(theta_d: np.ndarray, axis: int = -1) -> np.ndarray:
-    """True at each step where the heading changes by more than pi/2: the velocity
-    reversed there, so the path passed through zero speed between two samples (a
-    standstill the samples themselves may miss)."""
-    return np.abs(np.angle(np.exp(1j * np.diff(theta_d, axis=axis)))) > np.pi / 2
+#: A step whose heading change the reference's own turn rate explains (|w_r| dt at
+#: either end at least this) is a fast turn sampled coarsely, not a reversal.
+RESOLVED_TURN = np.pi / 4
 
 
-def turns_back(theta_d: np.ndarray) -> int | None:
-    """Index of the first such step of one profile, or None."""
-    turned = _turns(theta_d)
+def _turns(theta_d: np.ndarray, w_r: np.ndarray, dt: float, axis: int = -1) -> np.ndarray:
+    """True at each step where the heading changes by more than pi/2 although the turn
+    rate at both ends predicts less than :data:`RESOLVED_TURN`: the velocity reversed
+    there, so the path passed through zero speed between two samples (a standstill the
+    samples themselves may miss). A path that turns fast between coarse samples is not
+    flagged."""
+    change = np.abs(np.angle(np.exp(1j * np.diff(theta_d, axis=axis))))
+    rate = np.abs(w_r)
+    slow = np.maximum(np.delete(rate, 0, axis=axis), np.delete(rate, -1, axis=axis)) * dt
+    return (change > np.pi / 2) & (slow < RESOLVED_TURN)
+
+
+def turns_back(theta_d: np.ndarray, w_r: np.ndarray, dt: float) -> int | None:
+    """Index of the first such step of one profile (samples ``dt`` s apart), or None."""
+    turned = _turns(theta_d, w_r, dt)
     return int(np.argmax(turned)) if turned.any() else None
 
 
@@ -113,7 +123,8 @@ def first_bad_reference(scenario: Scenario, P: np.ndarray) -> tuple[int, str] | 
     still = v_r <= STANDSTILL * np.maximum(np.nanmax(np.where(finite, v_r, -np.inf), axis=1,
                                                      keepdims=True), 1e-300)
     reversed_ = np.zeros_like(still)
-    reversed_[:, 1:] = _turns(np.where(finite, values[2], 0.0), axis=1)
+    reversed_[:, 1:] = _turns(np.where(finite, values[2], 0.0), np.where(finite, values[4], 0.0),
+                              t[1] - t[0], axis=1)
     bad = ~finite | still | reversed_
     if not bad.any():
         return None
