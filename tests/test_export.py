@@ -155,6 +155,10 @@ def test_cmake_builds_the_example(circle_export, tmp_path):
     ("circle_conventional", 18),  # BC has no normalised error: no e_D_norm column
     ("circle_bflbc_r0", 19),  # r = 0, no compensation
     ("circle_proposed_no_disturbance", 19),  # no slip terms in the graph
+    ("lemniscate_proposed", 19),  # each path kind is baked into the C
+    ("lemniscate_conventional", 18),
+    ("waypoints_loop", 19),  # the spline's coefficients are constants of the code
+    ("expression_wave", 19),
 ])
 def test_other_laws_paths_and_slip_models_match_the_simulator(name, n_columns, tmp_path):
     scenario = _zoh(name, t_end=SHORT)
@@ -186,6 +190,12 @@ def _defaults(source: str) -> dict[str, float]:
     ("straight_proposed", {"path_start_0", "path_velocity_1", "gains_kD"},
      {"path_radius", "path_omega", "path_center_0"}),
     ("circle_proposed_no_disturbance", {"robot_r", "gains_kD"}, {"disturbance_scale"}),
+    ("lemniscate_proposed", {"path_half_width", "path_omega", "path_phase", "path_center_1"},
+     {"path_radius"}),
+    # the points, their timing and the expressions are structure: constants of the C
+    ("waypoints_loop", {"gains_kD", "robot_r"},
+     {"path_points_0_0", "path_speed", "path_times_0", "path_closed", "path_radius"}),
+    ("expression_wave", {"gains_kD", "robot_r"}, {"path_x", "path_y", "path_radius"}),
 ])
 def test_struct_fields_are_the_structures_entries(name, present, absent):
     scenario = _zoh(name)

@@ -42,11 +42,8 @@ def _read_csv(path: Path) -> tuple[list[str], list[list[str]]]:
 
 
 def _varied(scenario: Scenario, keys, values) -> Scenario:
-    """``scenario`` with each key set, one with_values call per key (two elements of one
-    list in a single call lose all but the last: a source bug, see the report)."""
-    for key, value in zip(keys, values):
-        scenario = scenario.with_values({key: float(value)})
-    return scenario
+    """``scenario`` with each key set to its value (elements of one list among them)."""
+    return scenario.with_values({key: float(value) for key, value in zip(keys, values)})
 
 
 # --- parse_variation -----------------------------------------------------------------
@@ -433,3 +430,21 @@ def test_cli_sweep_errors(scenario_file, tmp_path, capsys, arguments, status, me
     assert message in err and "Traceback" not in err
     assert ("usage: wmrgen sweep" in err) == (status == 2)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("name, varied", [
+    ("lemniscate_proposed", ["gains.kD=2:4", "path.omega=0.3:0.6", "path.half_width=2:4"]),
+    ("lemniscate_conventional", ["gains.k1=2:6", "path.center[0]=14:16"]),
+    ("waypoints_loop", ["gains.kD=2:4", "robot.initial_pose[1]=8:10"]),  # points: structure
+    ("expression_wave", ["gains.kL=5:15", "robot.initial_pose[2]=-0.5:0.5"]),
+])
+def test_a_sweep_on_each_path_kind_matches_the_scalar_simulator(name, varied, tmp_path):
+    scenario = wmrgen.load_scenario(Path(__file__).resolve().parents[1] / "scenarios"
+                                    / f"{name}.toml").with_values({"time.t_end": 12.0})
+    result = _sweep(tmp_path, n=6, scenario=scenario, varied=varied)
+    keys = [parse_variation(text).key for text in varied]
+    for i, row in enumerate(result.values):
+        expected = compute_metrics(wmrgen.simulate(_varied(scenario, keys, row)).as_dict())
+        for metric, value in expected.items():
+            assert result.metrics[metric][i] == pytest.approx(value, rel=0, abs=METRIC_ATOL), \
+                f"run {i}: {metric}"

@@ -518,3 +518,72 @@ def test_a_parameter_symbol_equal_to_a_variable_name_stays_a_separate_symbol(mon
     wrong = check_identity(config, Candidate("Kanayama", kanayama, time_for_gain_claim))
     assert wrong.claimed and not wrong.proved
     assert {"gains_tau", "t"} <= {s.name for s in wrong.remainder.free_symbols}
+
+
+# -- the box's v_r and w_r come from the path ------------------------------------------
+
+#: Min and max of v_r, w_r on the same grid: AD of the graph against closed forms.
+PROFILE_RTOL = 1e-12
+
+
+def _lemniscate_speeds(s: Scenario, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gerono: x = cx + a sin u, y = cy + a sin u cos u, u = omega t + phi."""
+    a, w = s["path.half_width"], s["path.omega"]
+    u = w * t + s["path.phase"]
+    dx, dy = a * w * np.cos(u), a * w * np.cos(2 * u)
+    ddx, ddy = -a * w**2 * np.sin(u), -2 * a * w**2 * np.sin(2 * u)
+    return np.hypot(dx, dy), (dx * ddy - dy * ddx) / (dx**2 + dy**2)
+
+
+def _wave_speeds(s: Scenario, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x = 5 + t, y = 10 + 2 sin(t / 2) (scenarios/expression_wave.toml)."""
+    assert (s["path.x"], s["path.y"]) == ("5 + t", "10 + 2*sin(0.5*t)")
+    dy, ddy = np.cos(0.5 * t), -0.5 * np.sin(0.5 * t)
+    return np.hypot(1.0, dy), ddy / (1.0 + dy**2)
+
+
+@pytest.mark.parametrize("name, speeds", [("lemniscate_proposed", _lemniscate_speeds),
+                                          ("lemniscate_conventional", _lemniscate_speeds),
+                                          ("expression_wave", _wave_speeds)])
+def test_the_box_takes_v_r_and_w_r_from_the_path_over_its_horizon(name, speeds):
+    from wmrgen.sim._reference_check import PROFILE_POINTS
+    from wmrgen.verify._verify import configuration_of
+
+    s = load_scenario(SCENARIOS / f"{name}.toml")
+    t = np.linspace(0.0, s["time.t_end"], min(s.n_steps + 1, PROFILE_POINTS))
+    v_r, w_r = speeds(s, t)
+    box = default_box(s, configuration_of(s))
+    for got, expected in ((box["v_r"], v_r), (box["w_r"], w_r)):
+        scale = np.max(np.abs(expected))
+        assert got == pytest.approx((expected.min(), expected.max()), rel=0,
+                                    abs=PROFILE_RTOL * scale)
+
+
+def test_a_configuration_on_several_paths_gets_the_hull_of_their_boxes():
+    from wmrgen.verify._verify import configuration_of
+
+    runs = [load_scenario(SCENARIOS / f"{n}.toml") for n in ("circle_proposed",
+                                                            "lemniscate_proposed",
+                                                            "waypoints_loop")]
+    config = configuration_of(runs[0])
+    assert all(configuration_of(s) == config for s in runs)
+    boxes = [default_box(s, config) for s in runs]
+    hull = dict(configurations(runs))[config]
+    for name in ("v_r", "w_r"):
+        assert hull[name] == (min(b[name][0] for b in boxes), max(b[name][1] for b in boxes))
+    assert boxes[0]["v_r"] == pytest.approx((2.0, 2.0))  # the paper's circle: R |omega|
+    assert hull["v_r"][0] < 1.0 < hull["v_r"][1]  # the slower paths widen it
+
+
+@pytest.mark.parametrize("name", ["lemniscate_proposed", "waypoints_loop", "expression_wave",
+                                  "lemniscate_conventional"])
+def test_verify_runs_on_every_path_kind(name, tmp_path, capsys):
+    assert main(["verify", "--out", str(tmp_path), str(SCENARIOS / f"{name}.toml")]) == 0
+    written = json.loads((tmp_path / "verify.json").read_text(), parse_constant=reject_constant)
+    config = written[-1]
+    s = load_scenario(SCENARIOS / f"{name}.toml")
+    law = s.structure.law + ("+ndob" if s.structure.compensate else "")
+    assert config["config"]["label"].startswith(law + " r=1")
+    assert config["counterexample"]["vdot"] > 0  # r = 1: the paper's claim fails on any path
+    lo, hi = config["box"]["v_r"]
+    assert lo < hi and lo <= config["counterexample"]["point"]["v_r"] <= hi  # on this path
