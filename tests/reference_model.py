@@ -33,8 +33,8 @@ CORE_BEFORE: tuple[str, ...] = (
     "e_D", "e_L", "e_theta",
 )
 CORE_AFTER: tuple[str, ...] = ("d_x", "d_y", "d_hat_x", "d_hat_y")
-#: The law's own recorded signals: BFLBC records n(e_D), BC nothing.
-LAW_COLUMNS: dict[str, tuple[str, ...]] = {"bflbc": ("e_D_norm",), "bc": ()}
+#: The law's own recorded signals: BFLBC records n(e_D), BC and the point law nothing.
+LAW_COLUMNS: dict[str, tuple[str, ...]] = {"bflbc": ("e_D_norm",), "bc": (), "point": ()}
 
 
 def columns(law: str) -> tuple[str, ...]:
@@ -63,7 +63,7 @@ class Model:
 
     path: Path
     r: float
-    law: str  # "bflbc" or "bc"
+    law: str  # "bflbc", "bc" or "point"
     compensate: bool
     slip: bool  # False for disturbance.model = "none"
     control: str  # "continuous" or "zoh"
@@ -79,6 +79,7 @@ class Model:
     kL: float = NAN
     ktheta: float = NAN
     T: float = NAN
+    kP: float = NAN
     E: float = NAN
     slope: float = NAN
     cx: float = NAN
@@ -117,9 +118,12 @@ def model_from_scenario(scenario) -> Model:
     elif structure.law == "bc":
         for key in ("k1", "k2", "k3"):
             numbers[key] = scenario[f"gains.{key}"]
+    elif structure.law == "point":
+        numbers["kP"] = scenario["gains.kP"]
+        numbers["E"], numbers["slope"] = scenario["normaliser.E"], scenario["normaliser.slope"]
     else:
         raise ValueError(f"unknown law {structure.law!r}")
-    if structure.compensate:
+    if structure.compensate and structure.law != "point":  # the point law has no C
         numbers["cx"], numbers["cy"] = scenario["observer.C"]
     if slip:
         numbers["scale"] = scenario["disturbance.scale"]
@@ -216,6 +220,21 @@ def bflbc_law(t, e, e_D_norm, v_r, w_r, kD, kL, ktheta, T) -> tuple[float, float
             w_r + kL * v_r * e_L + ktheta * math.sin(e_theta))
 
 
+def point_law(pose, ref, d_hat, compensate: bool, r: float, kP: float, E: float,
+              slope: float) -> np.ndarray:
+    """Point C tracks the path: solve g(theta) u = p_d' + kP n_vec(eps) - d_hat, with
+    eps = p_d - (x, y) and n_vec(eps) = n(|eps|) eps / |eps| (0 at eps = 0), in the
+    world frame. p_d' = v_r (cos theta_d, sin theta_d)."""
+    x_d, y_d, theta_d, v_r, _ = ref
+    eps = np.array([x_d - pose[0], y_d - pose[1]])
+    length = math.hypot(eps[0], eps[1])
+    n_vec = eps * (normalise(length, E, slope) / length) if length > 0 else np.zeros(2)
+    q = v_r * np.array([math.cos(theta_d), math.sin(theta_d)]) + kP * n_vec
+    if compensate:
+        q = q - d_hat
+    return np.linalg.solve(input_matrix(pose[2], r), q)
+
+
 def input_matrix(theta: float, r: float) -> np.ndarray:
     """g(theta) of eq (1)/(7), shape (2, 2)."""
     c, s = math.cos(theta), math.sin(theta)
@@ -228,7 +247,8 @@ def compensation(theta: float, d_hat: np.ndarray, r: float, cx: float, cy: float
 
 
 def control(t: float, pose, d_hat: np.ndarray, m: Model):
-    """u = eta + mu d_hat, eq (11) (eta alone without compensation); eta is eq (6) or eq (5).
+    """u = eta + mu d_hat, eq (11) (eta alone without compensation); eta is eq (6) or eq (5);
+    or the point law.
 
     Returns (u[2], reference (x_d, y_d, theta_d, v_r, w_r), e[3], the law's own
     signals as a tuple in :data:`LAW_COLUMNS` order).
@@ -236,6 +256,8 @@ def control(t: float, pose, d_hat: np.ndarray, m: Model):
     ref = reference(t, m.path)
     x_d, y_d, theta_d, v_r, w_r = ref
     e = posture_error(pose, x_d, y_d, theta_d)
+    if m.law == "point":  # handles its compensation itself (C = I)
+        return point_law(pose, ref, d_hat, m.compensate, m.r, m.kP, m.E, m.slope), ref, e, ()
     if m.law == "bflbc":
         n = normalise(e[0], m.E, m.slope)
         eta, own = bflbc_law(t, e, n, v_r, w_r, m.kD, m.kL, m.ktheta, m.T), (n,)

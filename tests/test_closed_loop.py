@@ -63,6 +63,7 @@ BC_NDOB = {"controller.law": "bc", "controller.ndob": True}
 NO_DISTURBANCE = {"disturbance.model": "none"}
 UNICYCLE = {"robot.r": 0.0, "controller.ndob": False}  # the composite law needs r != 0
 ZOH = {"time.control": "zoh"}
+POINT = {"controller.law": "point", "gains.kP": 2.0}
 
 
 def variant(base: Scenario, *updates: dict) -> Scenario:
@@ -87,6 +88,13 @@ RUNS = {
     "line_bc_ndob_no_disturbance": variant(LINE, BC_NDOB, NO_DISTURBANCE),
     "circle_bflbc_r0": variant(PAPER, UNICYCLE),
     "circle_bc_r0_zoh": variant(PAPER, BC, UNICYCLE, ZOH),
+    "circle_point_ndob": variant(PAPER, POINT),
+    "circle_point_ndob_zoh": variant(PAPER, POINT, ZOH),
+    "circle_point_no_disturbance": variant(PAPER, POINT, NO_DISTURBANCE),
+    "circle_point_no_ndob": variant(PAPER, POINT, {"controller.ndob": False}),
+    "line_point_ndob": variant(LINE, POINT),
+    # the robot starts with point C on the path: eps = 0 exactly at t = 0
+    "line_point_on_the_path": variant(LINE, POINT, {"robot.initial_pose": (10.0, 10.0, 0.3)}),
 }
 
 

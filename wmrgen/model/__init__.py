@@ -6,8 +6,8 @@ of :func:`library_functions` into C.
 """
 
 from ._closed_loop import CHUNK_LENGTHS, simulator_name
-from ._component import (INDEFINITE, SQUARE, Candidate, Component, Law, LawContext, Path,
-                         Reference, Sector, Term, Values)
+from ._component import (INDEFINITE, SQUARE, Candidate, Component, EstimationError, Law,
+                         LawContext, Path, Reference, Sector, Term, Values)
 from ._functions import BLOCKS, library_functions
 from ._lyapunov import lyapunov
 from ._normaliser import BOUND, SLOPE, membership_centre, memberships, normalise, normalised
@@ -22,7 +22,7 @@ from ._tracking import posture_error, posture_error_along, wrap_angle
 
 __all__ = ["Assembly", "BLOCKS", "BOUND", "CHUNK_LENGTHS", "COMPENSATE", "CONTROL",
            "CONTROL_MODES", "Candidate", "Component", "ComponentError", "DISTURBANCE_MODEL",
-           "DISTURBANCE_SCALE", "DT", "GAIN", "INDEFINITE", "INITIAL_POSE", "LAW", "LAWS",
+           "DISTURBANCE_SCALE", "DT", "EstimationError", "GAIN", "INDEFINITE", "INITIAL_POSE", "LAW", "LAWS",
            "LAW_GROUP", "Law", "LawContext", "MAX_STEPS", "NDOB", "PATHS", "PATH_GROUP",
            "PATH_KIND", "Path", "R", "Reference", "SLOPE", "SQUARE", "STRUCTURAL", "Sector",
            "Structure", "T_END", "Term", "Values", "disturbance", "input_matrix",

@@ -119,11 +119,28 @@ class Sector:
     """A factor x f(x) >= 0: f odd and increasing through 0 (certified by intervals).
 
     ``variable`` names the verification variable x (e.g. ``e_D``); ``function``
-    maps an SX x to f(x), with the law's parameters already bound.
+    maps an SX x to f(x), with the law's parameters already bound. With
+    ``argument``, x is that expression of a :class:`LawContext` instead (e.g. the
+    length |(e_D, e_L)|) and ``variable`` is its name in the certificate.
     """
 
     variable: str
     function: Callable[[ca.SX], ca.SX]
+    argument: Callable[["LawContext"], ca.SX] | None = None
+
+
+@dataclass(frozen=True)
+class EstimationError:
+    """A factor w . (d_hat - d): linear in the observer's error, zero where d_hat = d.
+
+    ``weight(c)`` gives w (2 x 1) from a :class:`LawContext`. ``uses_estimate``
+    false: the law ignores d_hat and the factor is w . (0 - d). The verifier checks
+    the factor against its own d and certifies V_dot <= 0 where the estimate is
+    exact (and outright where there is no disturbance: then d = d_hat = 0).
+    """
+
+    weight: Callable[["LawContext"], ca.SX]
+    uses_estimate: bool = True
 
 
 @dataclass(frozen=True)
@@ -131,7 +148,8 @@ class Term:
     """coefficient x factor, one term of a claimed closed form of V_dot.
 
     ``sign`` says why the factor is >= 0: :data:`SQUARE` (checked by intervals),
-    a :class:`Sector` (the factor must be x f(x), checked exactly), or
+    a :class:`Sector` (the factor must be x f(x), checked exactly), an
+    :class:`EstimationError` (zero where the observer's estimate is exact), or
     :data:`INDEFINITE` (no sign, so the claim cannot be certified).
     """
 
@@ -148,12 +166,15 @@ class Candidate:
 
     ``lyapunov(c)`` and ``claim(c)`` read the errors and parameters from a
     :class:`LawContext`; ``claim`` returns the list of :class:`Term` whose sum
-    is the closed form, or is None when the law makes no claim.
+    is the closed form, or is None when the law makes no claim. ``parameters``
+    are those V reads beyond the law's own (eq (14) applied to another law
+    brings kL).
     """
 
     name: str
     lyapunov: Callable[[LawContext], ca.SX]
     claim: Callable[[LawContext], list[Term]] | None = None
+    parameters: tuple[Parameter, ...] = ()
 
 
 class Law(Component):
@@ -164,12 +185,15 @@ class Law(Component):
     ``candidates`` lists its Lyapunov candidates, the first its own.
     With ``controller.ndob = true`` the loop adds the composite compensation
     of eq (13) to u, unless ``own_compensation`` is set: then the law uses
-    ``c.d_hat`` itself when ``c.compensate`` is true.
+    ``c.d_hat`` itself when ``c.compensate`` is true. ``unicycle`` false: the
+    law needs r != 0 (it declares a constraint on ``robot.r``); ``wmrgen verify``
+    then checks it for r in a box around the scenario's value, not at r = 0.
     """
 
     signals: tuple[Signal, ...] = ()
     candidates: tuple[Candidate, ...] = ()
     own_compensation: bool = False
+    unicycle: bool = True
 
     def control(self, c: LawContext) -> ca.SX:
         raise NotImplementedError

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..spec import CORE_SIGNALS, Parameter, Signal
 from ._component import Candidate, ComponentError, Law, Path
-from .laws import BoundedFuzzyBackstepping, Composite, ConventionalBackstepping
+from .laws import BoundedFuzzyBackstepping, Composite, ConventionalBackstepping, PointLaw
 from .paths import Circle, ExpressionPath, Lemniscate, Line, Waypoints
 
 LAW_GROUP = "wmrgen.laws"
@@ -183,5 +183,5 @@ class Registry:
                            f"group {self.group})") from None
 
 
-LAWS = Registry(Law, LAW_GROUP, (BoundedFuzzyBackstepping, ConventionalBackstepping))
+LAWS = Registry(Law, LAW_GROUP, (BoundedFuzzyBackstepping, ConventionalBackstepping, PointLaw))
 PATHS = Registry(Path, PATH_GROUP, (Circle, Line, Lemniscate, Waypoints, ExpressionPath))
