@@ -66,12 +66,14 @@ def test_sim_runs_the_plugin_law(plugin):
 def test_verify_proves_the_plugin_claim_for_the_unicycle(plugin):
     work, _ = plugin
     wmrgen(plugin, "verify", "custom_law/saturated_bc.toml", "--out", "out")
-    rows = {row["config"]["label"]: row for row in
+    rows = {(row["config"]["label"], row["lyapunov_of"]): row for row in
             json.loads((work / "out" / "verify.json").read_text())}
-    nominal = rows["bc_sat r=0 nominal"]
+    nominal = rows["bc_sat r=0 nominal", "the law"]
     assert nominal["identity"] == "proved" and nominal["certificate"] == "proved"
     assert nominal["lyapunov"].startswith("Kanayama")
-    assert rows["bc_sat r=1 disturbed"]["counterexample"]["vdot"] > 0
+    assert rows["bc_sat r=1 disturbed", "the law"]["counterexample"]["vdot"] > 0
+    # and against the paper's eq (14), which refutes only a proof made with that V
+    assert rows["bc_sat r=0 nominal", "the paper, eq (14)"]["identity"] == "no claim"
 
 
 def test_export_c_of_the_plugin_matches_the_simulator(plugin):

@@ -46,6 +46,7 @@ ESTIMATE_TOL = 1e-5
 N_RANDOM = 20
 
 BFLBC = Configuration()
+POINT = Configuration(law="point", r=1.0)  # its nominal setting: r on a box around 1
 R1 = Configuration(r=1.0)
 BC = Configuration(law="bc")
 COMPOSITE = Configuration(law="bflbc", ndob=True, r=1.0, disturbance=True)
@@ -211,11 +212,12 @@ def test_verify_json_layout(verdicts, tmp_path):
 
 def test_table_rows(verdicts):
     header = table_header().split()
-    assert header[:3] == ["configuration", "identity", "certificate"]
+    assert header[:4] == ["configuration", "V", "identity", "certificate"]
     row = table_row(verdicts[BC]).splitlines()
-    assert row == [f"{'bc r=0 nominal':<32} {'proved':<10} {'proved':<12} none (proved on box)"]
+    assert row == [f"{'bc r=0 nominal':<26} {'Kanayama, weight 1/k2':<22} {'proved':<10} "
+                   f"{'proved':<12} none (proved on box)"]
     lines = table_row(verdicts[R1]).splitlines()
-    assert lines[0].split()[:5] == ["bflbc", "r=1", "nominal", "remainder", "failed"]
+    assert lines[0].split()[:7] == ["bflbc", "r=1", "nominal", "eq", "(14)", "remainder", "failed"]
     assert "V_dot = " in lines[0] and " > 0 at e_D=" in lines[0]
     assert lines[1].startswith(f"    near E = 0 (|e| <= {NEAR_EQUILIBRIUM:g}): V_dot = ")
     assert lines[2] == f"    V_dot - closed form = {verdicts[R1].remainder}"
@@ -230,12 +232,21 @@ def test_long_remainder_is_cut_in_the_table(verdicts):
 
 
 def test_verify_runs_the_paper_laws_first_then_the_scenarios():
+    """Each law's nominal setting first (the point law's at r = 1, on a box of r), then
+    the scenarios'; each against its own candidate, then the paper's eq (14); after
+    each configuration's rows, its findings (equilibrium, heading, bound)."""
     rows = []
     scenario = load_scenario(SCENARIOS / "circle_proposed.toml")
     found = verify([scenario], progress=rows.append)
-    assert [v.config for v in found] == [BFLBC, BC, COMPOSITE]
-    assert rows == [table_row(v) for v in found]
-    assert [v.config for v in verify([], progress=None)] == [BFLBC, BC]
+    assert [(v.config, v.lyapunov) for v in found] == [
+        (BFLBC, "eq (14)"), (BC, "Kanayama, weight 1/k2"), (BC, "eq (14)"),
+        (POINT, "|eps|^2 / 2, point C"), (POINT, "eq (14)"), (COMPOSITE, "eq (14)")]
+    assert [v.own for v in found] == [True, True, False, True, False, True]
+    table = [r for r in rows if not r.startswith(" ")]
+    assert table == [table_row(v) for v in found]
+    findings = [r for r in rows if r.startswith("    e = 0 held by some input: ")]
+    assert len(findings) == 4 and len(rows) == len(found) + 4
+    assert [v.config for v in verify([], progress=None)] == [BFLBC, BC, BC, POINT, POINT]
 
 
 def test_verify_applies_the_override_where_the_name_exists():
@@ -253,7 +264,7 @@ def test_default_box_spreads_the_scenario_values():
     assert box["gains.kD"] == pytest.approx((2.0 * (1 - GAIN_SPREAD), 2.0 * (1 + GAIN_SPREAD)))
     assert box["observer.C[1]"] == pytest.approx((0.5 * (1 - GAIN_SPREAD), 0.5 * (1 + GAIN_SPREAD)))
     assert set(box) == set(Setting(COMPOSITE).names)
-    assert [c for c, _ in configurations([scenario])] == [BFLBC, BC, COMPOSITE]
+    assert [c for c, _ in configurations([scenario])] == [BFLBC, BC, POINT, COMPOSITE]
 
 
 @pytest.mark.parametrize(("change", "match"), [
@@ -327,22 +338,28 @@ def test_cli_verify_prints_the_table_and_writes_json(tmp_path, capsys):
     assert main(["verify", "--out", str(tmp_path), str(SCENARIOS / "circle_proposed.toml")]) == 0
     out = capsys.readouterr().out
     lines = out.splitlines()
-    assert lines[0].split()[:3] == ["configuration", "identity", "certificate"]
+    assert lines[0].split()[:4] == ["configuration", "V", "identity", "certificate"]
     assert lines[-3] == "observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: proved"
     assert lines[-2].startswith("observer on a run of circle_proposed:") and " holds " in lines[-2]
-    rows = {line[:32].strip(): line[32:].split()[:2] for line in lines[1:-3]
-            if not line.startswith(" ")}
+    rows = [(line[:26].strip(), line[27:49].strip(), line[50:].split()[:2])
+            for line in lines[1:-3] if not line.startswith(" ")]
     remainders = [line for line in lines if line.startswith("    V_dot - closed form = ")]
     assert len(remainders) == 1 and "see verify.json" in remainders[0]  # the composite law's
-    # changed on purpose: bc is proved against its own (Kanayama) candidate
-    assert rows == {"bflbc r=0 nominal": ["proved", "proved"],
-                    "bc r=0 nominal": ["proved", "proved"],
-                    "bflbc+ndob r=1 disturbed": ["remainder", "failed"]}
+    # changed on purpose: each law against its own candidate and the paper's eq (14);
+    # bc is proved against its own (Kanayama) candidate, the point law against |eps|^2 / 2
+    assert rows == [("bflbc r=0 nominal", "eq (14)", ["proved", "proved"]),
+                    ("bc r=0 nominal", "Kanayama, weight 1/k2", ["proved", "proved"]),
+                    ("bc r=0 nominal", "eq (14)", ["no", "claim"]),
+                    ("point r=1 nominal", "|eps|^2 / 2, point C", ["proved", "proved"]),
+                    ("point r=1 nominal", "eq (14)", ["no", "claim"]),
+                    ("bflbc+ndob r=1 disturbed", "eq (14)", ["remainder", "failed"])]
+    assert out.count("refutes a proof with the paper's V for this law, not its stability") == 2
     assert lines[-1] == f"wrote {tmp_path / 'verify.json'}"
     written = json.loads((tmp_path / "verify.json").read_text(), parse_constant=reject_constant)
-    assert [entry["config"]["label"] for entry in written] == list(rows)
-    assert [entry["lyapunov"] for entry in written] == ["eq (14)", "Kanayama, weight 1/k2",
-                                                        "eq (14)"]
+    assert [(e["config"]["label"], e["lyapunov"]) for e in written] == [r[:2] for r in rows]
+    paper = written[-1]["equilibrium"]
+    assert paper["by_scenario"]["circle_proposed"]["on_box"] == "nowhere"  # no law can
+    assert paper["condition"] == "-w_r + tanh(w_r)/5 = 0"
 
 
 # exit codes changed on purpose: a box outside the model's domain is a run error (1),
@@ -458,8 +475,9 @@ def test_plugin_law_is_verified(plugin_laws):
         "robot.r": 0.0, "gains.saturation": 0.8})
     rows = []
     found = verify([scenario], progress=rows.append)
-    assert [v.config for v in found] == [BFLBC, BC, Configuration(law="satbc")]
-    verdict = found[-1]
+    assert [v.config for v in found] == [BFLBC, BC, BC, POINT, POINT, Configuration(law="satbc"),
+                                         Configuration(law="satbc")]
+    verdict = found[-2]  # its own candidate; the last row is the paper's eq (14)
     steps = verdict.certificate_steps
     assert (verdict.identity, verdict.certificate) == ("proved", "proved"), steps
     assert verdict.lyapunov == "Kanayama, weight 1/k2"
@@ -467,8 +485,8 @@ def test_plugin_law_is_verified(plugin_laws):
     assert verdict.box["gains.saturation"] == pytest.approx((0.8 * (1 - GAIN_SPREAD),
                                                              0.8 * (1 + GAIN_SPREAD)))
     assert verdict.certificate_steps[0].startswith("factor e_D sat(e_D) >= 0: f odd (symbolic)")
-    assert rows[-1] == (f"{'satbc r=0 nominal':<32} {'proved':<10} {'proved':<12} "
-                        "none (proved on box)")
+    assert rows[-3] == (f"{'satbc r=0 nominal':<26} {'Kanayama, weight 1/k2':<22} "
+                        f"{'proved':<10} {'proved':<12} none (proved on box)")
 
 
 def test_plugin_law_with_a_wrong_claim_is_caught(plugin_laws):

@@ -277,17 +277,25 @@ def _verify(args) -> int:
 
     box = _parse_box(args.box)
     scenarios = _scenarios(args)
+    results: dict = {}
+
+    def run(scenario):
+        """The scenario's run (once per scenario), on its compiled library."""
+        if scenario not in results:
+            library = load_library(scenario, root=Path(args.build_root), compiler=args.compiler)
+            results[scenario] = simulate(scenario, library, allow_divergence=True)
+        return results[scenario]
+
     print(table_header())
     try:
-        verdicts = verify(scenarios, seed=args.seed, box_override=box)
+        verdicts = verify(scenarios, seed=args.seed, box_override=box, run=run)
     except ValueError as exc:
         raise ScenarioError(f"verify: {exc}") from None
     observer = "proved" if observer_identity() else "NOT proved"
     print(f"observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: {observer}")
     runs = [s for s in scenarios if s.structure.control == "continuous" and s.structure.slip]
     if runs:
-        library = load_library(runs[0], root=Path(args.build_root), compiler=args.compiler)
-        excess = observer_bound_excess(simulate(runs[0], library))
+        excess = observer_bound_excess(run(runs[0]))
         verdict = "holds" if excess <= OBSERVER_BOUND_SLACK else "VIOLATED"
         print(f"observer on a run of {runs[0].name}: |d_hat - d| <= exp(-L t)|e(0)| + "
               f"(1 - exp(-L t)) max|d'|/L {verdict} (worst excess {excess:.2e} m/s, "

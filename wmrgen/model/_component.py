@@ -198,6 +198,12 @@ class Law(Component):
     def control(self, c: LawContext) -> ca.SX:
         raise NotImplementedError
 
+    def velocity_parts(self, c: LawContext) -> list[tuple[str, ca.SX, ca.SX]] | None:
+        """Optional: (v, r w), the commanded velocity of point C in the robot frame, as
+        a sum of parts (name, 2 x 1 vector, its length). ``wmrgen verify`` proves the
+        sum and the lengths exactly and bounds |v| and |w| a priori from them."""
+        return None
+
 
 class Path(Component):
     """A reference path p_d(t) = (x_d, y_d) [m]; heading and speeds follow by AD.

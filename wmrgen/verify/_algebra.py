@@ -100,7 +100,25 @@ def _iv_square(a):
     return mpmath.iv.mpf([0, (top * top).b])
 
 
+def _iv_truth(always: bool, never: bool):
+    """An indicator over intervals: 1 where the relation holds for every point, 0 where
+    for none, [0, 1] where it depends on the point."""
+    return mpmath.iv.mpf(1 if always else 0 if never else [0, 1])
+
+
+def _iv_eq(a, b):
+    return _iv_truth(a.a == a.b == b.a == b.b, a.b < b.a or b.b < a.a)
+
+
+def _iv_ne(a, b):
+    equal = _iv_eq(a, b)
+    return mpmath.iv.mpf([1 - equal.b, 1 - equal.a])
+
+
 INTERVAL_OPS = {
+    ca.OP_EQ: _iv_eq, ca.OP_NE: _iv_ne,
+    ca.OP_LT: lambda a, b: _iv_truth(a.b < b.a, a.a >= b.b),
+    ca.OP_LE: lambda a, b: _iv_truth(a.b <= b.a, a.a > b.b),
     ca.OP_ADD: lambda a, b: a + b, ca.OP_SUB: lambda a, b: a - b,
     ca.OP_MUL: lambda a, b: a * b, ca.OP_DIV: lambda a, b: a / b,
     ca.OP_NEG: lambda a: -a, ca.OP_SQ: _iv_square, ca.OP_TWICE: lambda a: 2 * a,

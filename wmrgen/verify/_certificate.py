@@ -17,9 +17,10 @@ import casadi as ca
 import mpmath
 import sympy as sp
 
-from ..model import INDEFINITE, SQUARE, Candidate, Sector, Term
+from ..model import INDEFINITE, SQUARE, Candidate, EstimationError, Sector, Term
 from ._algebra import to_interval, to_sympy
 from ._error_dynamics import Configuration, Setting, own_candidate
+from ._identity import check_zero
 
 #: Boxes examined per interval proof before it gives up (undecided = not proved).
 MAX_BOXES = 20000
@@ -91,6 +92,23 @@ def is_odd(function: ca.Function) -> bool:
     return sp.simplify(sp.expand((plus + minus).rewrite(sp.exp))) == 0
 
 
+def argument_range(setting: Setting, sector: Sector, box: Box) -> float:
+    """R = max |x| over the box: the variable's bounds, or an interval enclosure of the
+    sector's argument expression."""
+    if sector.argument is None:
+        return max(abs(box[sector.variable][0]), abs(box[sector.variable][1]))
+    argument = _restricted(setting, sector.argument(setting.context()), "argument")
+    (value,) = to_interval(argument, [[_interval(*box[n])] for n in argument.name_in()])[0]
+    return float(max(abs(value.a), abs(value.b)))
+
+
+def sector_argument(setting: Setting, sector: Sector) -> ca.SX:
+    """x of the sector: its variable, or its argument expression."""
+    if sector.argument is None:
+        return setting.variables[sector.variable]
+    return sector.argument(setting.context())
+
+
 def prove_sector(setting: Setting, sector: Sector, box: Box) -> tuple[bool, str]:
     """x f(x) >= 0 for |x| <= R = max |x| of the box, for every parameter value in the box."""
     x = ca.SX.sym(sector.variable)
@@ -98,7 +116,7 @@ def prove_sector(setting: Setting, sector: Sector, box: Box) -> tuple[bool, str]
     dfdx = _restricted(setting, ca.jacobian(sector.function(x), x), "df", [(sector.variable, x)])
     if not is_odd(f):
         return False, "f is not odd"
-    R = max(abs(box[sector.variable][0]), abs(box[sector.variable][1]))
+    R = argument_range(setting, sector, box)
     params = {n: box[n] for n in f.name_in()[1:]}
     at_zero = float(f(0.0, *(lo for lo, _ in params.values())))
     if at_zero != 0.0:
@@ -120,22 +138,41 @@ def prove_sector(setting: Setting, sector: Sector, box: Box) -> tuple[bool, str]
 class Certificate:
     proved: bool
     steps: list[str] = field(default_factory=list)
+    #: "where d_hat = d" when the proof needs the estimate exact (a disturbed loop whose
+    #: V_dot holds the observer's error); "" for a proof on the whole box.
+    condition: str = ""
 
 
 def _is_sector_product(setting: Setting, term: Term) -> bool:
     """The term's factor equals x f(x) identically (sympy, on the graphs)."""
-    x = setting.variables[term.sign.variable]
-    difference = _restricted(setting, term.factor - x * term.sign.function(x), "difference")
-    symbols = [[sp.Symbol(n, real=True)] for n in difference.name_in()]
-    return sp.simplify(sp.expand(to_sympy(difference, symbols)[0][0])) == 0
+    x = sector_argument(setting, term.sign)
+    return check_zero(setting, term.factor - x * term.sign.function(x))
+
+
+def _estimation_step(setting: Setting, term: Term) -> tuple[bool, str]:
+    """The factor is w . (d_hat - d) for the verifier's own d (exact), so it is zero where
+    the estimate is exact; without disturbance d = 0 and the loop keeps d_hat = 0."""
+    sign, c = term.sign, setting.context()
+    d_hat = c.d_hat if sign.uses_estimate else ca.SX.zeros(2)
+    expected = ca.dot(sign.weight(c), d_hat - setting.disturbance())
+    if not check_zero(setting, term.factor - expected):
+        return False, f"factor {term.name} is not w . (d_hat - d) for the configuration's d"
+    if not setting.config.disturbance:
+        return True, (f"factor {term.name} = w . (d_hat - d) is 0: no disturbance (d = 0) and "
+                      "the observer keeps d_hat = 0")
+    if not sign.uses_estimate:
+        return False, f"factor {term.name} = -w . d: the law does not use the estimate"
+    return True, f"factor {term.name} = w . (d_hat - d) is 0 where d_hat = d"
 
 
 def _factor_step(setting: Setting, term: Term, box: Box) -> tuple[bool, str]:
     """Why the factor of ``term`` is >= 0 on the box, or why that is not proved."""
+    if isinstance(term.sign, EstimationError):
+        return _estimation_step(setting, term)
     if term.sign == INDEFINITE:
         return False, f"factor {term.name} is indefinite: no sign certificate"
     if isinstance(term.sign, Sector):
-        if term.sign.variable not in setting.variables:
+        if term.sign.argument is None and term.sign.variable not in setting.variables:
             return False, f"factor {term.name}: unknown sector variable {term.sign.variable!r}"
         if not _is_sector_product(setting, term):
             return False, (f"factor {term.name} is not {term.sign.variable} f("
@@ -157,11 +194,14 @@ def certify(config: Configuration, box: Box, candidate: Candidate | None = None)
     candidate = candidate or own_candidate(config)
     if candidate.claim is None:
         return Certificate(False, ["the candidate claims no closed form"])
-    steps, proved = [], True
+    steps, proved, condition = [], True, ""
     for index, term in enumerate(candidate.claim(setting.context())):
         ok, step = _factor_step(setting, term, box)
         steps.append(step)
         proved &= ok
+        if isinstance(term.sign, EstimationError):
+            condition = "where d_hat = d" if ok and setting.config.disturbance else condition
+            continue
         if term.sign == INDEFINITE:
             continue
         coefficient = _restricted(setting, term.coefficient, f"coefficient_{index}")
@@ -169,4 +209,4 @@ def certify(config: Configuration, box: Box, candidate: Candidate | None = None)
         steps.append(f"coefficient of {term.name} <= 0 on the box: "
                      + (f"proved ({proof.boxes} boxes)" if proof.proved else proof.reason))
         proved &= proof.proved
-    return Certificate(proved, steps)
+    return Certificate(proved, steps, condition if proved else "")

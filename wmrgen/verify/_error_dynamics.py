@@ -23,13 +23,38 @@ import casadi as ca
 
 from ..model import LAWS, Candidate, Law, LawContext, Reference, Values
 from ..model._closed_loop import law_output
+from ..model._lyapunov import lyapunov
 from ..model.laws import Composite
-from ..model._plant import DISTURBANCE_SCALE, R, plant_rhs
+from ..model.laws._bflbc import KL
+from ..model._plant import DISTURBANCE_SCALE, R, disturbance, plant_rhs
 from ..model._tracking import posture_error
 from ..spec import Entry, entries_of, slices
 
 #: The state-like inputs of every V-dot function, in order (all scalars).
 VARIABLES = ("e_D", "e_L", "e_theta", "t", "v_r", "w_r", "theta_d", "d_hat_x", "d_hat_y")
+
+
+def _paper_lyapunov(c: LawContext):
+    """V = (e_D^2 + e_L^2) / 2 + (1 - cos e_theta) / kL, eq (14)."""
+    return lyapunov(c.e, c.p[KL])
+
+
+#: The paper's candidate, eq (14), checked for every law beside the law's own: a point
+#: with V_dot > 0 refutes a proof with this V, not the law's stability.
+PAPER_CANDIDATE = Candidate("eq (14)", _paper_lyapunov, None, (KL,))
+
+
+def error_rate(pose, u, r, scale, slip: bool, v_r, w_r, theta_d) -> ca.SX:
+    """e' at ``pose`` under input u, along the plant (eq 1-4) and the reference motion
+    s_d' = (v_r cos theta_d, v_r sin theta_d, w_r), the reference at the origin."""
+    s_sym, d_sym = ca.SX.sym("s", 3), ca.SX.sym("s_d", 3)
+    error = posture_error(s_sym, d_sym)
+    error_of = ca.Function("error_of", [s_sym, d_sym],
+                           [ca.jacobian(error, s_sym), ca.jacobian(error, d_sym)])
+    de_ds, de_dsd = error_of(pose, ca.vertcat(0, 0, theta_d))
+    reference_rate = ca.vertcat(v_r * ca.cos(theta_d), v_r * ca.sin(theta_d), w_r)
+    plant = plant_rhs(pose, u, r, scale, slip)
+    return ca.mtimes(de_ds, plant) + ca.mtimes(de_dsd, reference_rate)
 
 
 @dataclass(frozen=True)
@@ -59,10 +84,25 @@ class Configuration:
         """The eq (13) compensation, when the loop adds it to the law's output."""
         return Composite() if self.ndob and not self.component.own_compensation else None
 
+    def candidates(self) -> tuple[Candidate, ...]:
+        """The law's own candidates, then the paper's eq (14) unless it is one of them."""
+        own = tuple(self.component.candidates)
+        if any(c.name == PAPER_CANDIDATE.name for c in own):
+            return own
+        return (*own, PAPER_CANDIDATE)
+
+    @property
+    def offset_varies(self) -> bool:
+        """r is a variable of the box (a law that needs r != 0), not the number ``r``."""
+        return not self.component.unicycle
+
     def parameters(self):
-        """The runtime parameters V-dot depends on: the law's and the compensation's."""
+        """The runtime parameters V-dot depends on: the law's, the compensation's, r for a
+        law that needs r != 0, and those of the candidates checked."""
         extra = self.composite.parameters if self.composite else ()
-        return tuple(dict.fromkeys((*self.component.parameters, *extra)))
+        offset = (R,) if self.offset_varies else ()
+        own = (p for c in self.candidates() for p in c.parameters)
+        return tuple(dict.fromkeys((*self.component.parameters, *extra, *offset, *own)))
 
     def entries(self) -> tuple[Entry, ...]:
         return tuple(entries_of(self.parameters()))
@@ -82,7 +122,7 @@ class Setting:
         for parameter, start, stop in slices(config.parameters()):
             parts = self.entry_symbols[start:stop]
             table[parameter.key] = parts[0] if parameter.kind != "list" else ca.vertcat(*parts)
-        table[R.key] = config.r
+        table.setdefault(R.key, config.r)
         table[DISTURBANCE_SCALE.key] = 1.0 if config.disturbance else 0.0
         self.p = Values(table)
 
@@ -127,19 +167,17 @@ class Setting:
             u = u + self.config.composite.compensation(self.pose[2], c.d_hat, self.p)
         return u
 
+    def disturbance(self) -> ca.SX:
+        """d of eq (2)-(4) under the configuration's u (zero without slip) [m/s]."""
+        if not self.config.disturbance:
+            return ca.SX.zeros(2)
+        return disturbance(self.pose[2], self.control(), self.p[DISTURBANCE_SCALE])
+
     def error_rate(self) -> ca.SX:
         """e' along the plant and the reference motion."""
         v = self.variables
-        s_sym, d_sym = ca.SX.sym("s", 3), ca.SX.sym("s_d", 3)
-        error = posture_error(s_sym, d_sym)
-        error_of = ca.Function("error_of", [s_sym, d_sym],
-                               [ca.jacobian(error, s_sym), ca.jacobian(error, d_sym)])
-        de_ds, de_dsd = error_of(self.pose, ca.vertcat(0, 0, v["theta_d"]))
-        reference_rate = ca.vertcat(v["v_r"] * ca.cos(v["theta_d"]),
-                                    v["v_r"] * ca.sin(v["theta_d"]), v["w_r"])
-        plant = plant_rhs(self.pose, self.control(), self.config.r, self.p[DISTURBANCE_SCALE],
-                          self.config.disturbance)
-        return ca.mtimes(de_ds, plant) + ca.mtimes(de_dsd, reference_rate)
+        return error_rate(self.pose, self.control(), self.p[R], self.p[DISTURBANCE_SCALE],
+                          self.config.disturbance, v["v_r"], v["w_r"], v["theta_d"])
 
     def vdot_terms(self, candidate: Candidate) -> ca.SX:
         """(e_D V_eD e_D', V_eL e_L', V_etheta e_theta') for the candidate's V."""

@@ -54,26 +54,41 @@ def sympy_symbols(setting: Setting) -> list[sp.Symbol]:
     return table
 
 
-def reduce_trig(expr: sp.Expr, angles) -> tuple[sp.Expr, sp.Expr, dict]:
+def reduce_trig(expr: sp.Expr, angles, relations=(), roots: bool = False
+                ) -> tuple[sp.Expr, sp.Expr, dict]:
     """(numerator, denominator, back-substitution) of ``expr`` reduced modulo
-    sin^2 + cos^2 = 1 for each angle in ``angles``."""
-    expr = expr.replace(lambda a: isinstance(a, (sp.sin, sp.cos)), lambda a: sp.expand_trig(a))
+    sin^2 + cos^2 = 1 for each angle in ``angles``, and modulo ``relations`` (each an
+    expression that is zero); ``roots``: also modulo B^2 = x for each sqrt(x) = B."""
+    def trig(e):
+        return e.replace(lambda a: isinstance(a, (sp.sin, sp.cos)), lambda a: sp.expand_trig(a))
+    exprs = [trig(e) for e in (expr, *relations)]
     gens, ideal, back = [], [], {}
     for angle in angles:
         sin_a, cos_a = sp.Symbol(f"sin_{angle}"), sp.Symbol(f"cos_{angle}")
-        expr = expr.subs({sp.sin(angle): sin_a, sp.cos(angle): cos_a})
+        exprs = [e.subs({sp.sin(angle): sin_a, sp.cos(angle): cos_a}) for e in exprs]
         gens += [sin_a, cos_a]
         ideal.append(sin_a**2 + cos_a**2 - 1)
         back.update({sin_a: sp.sin(angle), cos_a: sp.cos(angle)})
-    opaque = {}
-    for atom in sorted(expr.atoms(sp.Function, sp.Pow), key=sp.default_sort_key):
+    opaque, square_roots = {}, {}
+    atoms = set().union(*(e.atoms(sp.Function, sp.Pow) for e in exprs))
+    for atom in sorted(atoms, key=sp.default_sort_key):
         if isinstance(atom, sp.Pow) and atom.exp.is_Integer:
             continue
+        if isinstance(atom, sp.Pow) and atom.exp.is_Rational and atom.exp.q == 2:
+            # x^(k/2) = B^k with B = sqrt(x): 1/sqrt(x) and sqrt(x) share one symbol
+            root = square_roots.setdefault(atom.base, sp.Dummy("root"))
+            opaque[atom] = root ** atom.exp.p
+            continue
         opaque[atom] = sp.Dummy("opaque")
-    expr = expr.xreplace(opaque)
-    back.update({dummy: atom for atom, dummy in opaque.items()})
+    expr, *relations = [e.xreplace(opaque) for e in exprs]
+    if roots:
+        relations += [b**2 - base.xreplace(opaque) for base, b in square_roots.items()]
+    ideal += [sp.fraction(sp.together(sp.expand(r)))[0] for r in relations]
+    back.update({dummy: atom for atom, dummy in opaque.items() if isinstance(dummy, sp.Dummy)})
+    back.update({b: sp.sqrt(base) for base, b in square_roots.items()})
     numerator, denominator = sp.fraction(sp.together(sp.expand(expr)))
-    others = sorted(expr.free_symbols - set(gens), key=sp.default_sort_key)
+    symbols = set().union(expr.free_symbols, *(r.free_symbols for r in relations))
+    others = sorted(symbols - set(gens), key=sp.default_sort_key)
     basis = sp.groebner(ideal, *gens, *others, order="lex")
     _, num = sp.reduced(sp.expand(numerator), list(basis), *gens, *others, order="lex")
     _, den = sp.reduced(sp.expand(denominator), list(basis), *gens, *others, order="lex")
@@ -95,16 +110,66 @@ def residual(config: Configuration, candidate=None) -> tuple[sp.Expr, sp.Expr, l
     return difference[0], closed_form[0], symbols
 
 
+def _is_guard(atom) -> bool:
+    """An indicator 1 where a == b (or a != b), else 0: a guard of a branch-free graph."""
+    return (isinstance(atom, sp.Piecewise) and len(atom.args) == 2
+            and atom.args[0].expr == 1 and atom.args[1] == (0, True)
+            and isinstance(atom.args[0].cond, (sp.Eq, sp.Ne)))
+
+
+def guarded_cases(expr: sp.Expr) -> list[tuple[sp.Expr, list]]:
+    """``expr`` with each guard replaced by 0 and by 1, innermost first: (expression,
+    relations that are zero in that case). A guard 1 where a == b brings a - b = 0;
+    its 0 case brings nothing, so each case covers more points than it holds at (a
+    proof on every case is a proof). Guards that become decided fold away."""
+    guards = [a for a in expr.atoms(sp.Piecewise) if _is_guard(a)]
+    inner = [g for g in guards if not any(o != g and o.has(g) for o in guards)]
+    if not inner:
+        return [(expr, [])]
+    guard = inner[0]
+    relation = guard.args[0].cond.lhs - guard.args[0].cond.rhs
+    holds_at_one = isinstance(guard.args[0].cond, sp.Eq)
+    cases = []
+    for value in (0, 1):
+        for case, relations in guarded_cases(expr.xreplace({guard: sp.Integer(value)})):
+            extra = [relation] if (value == 1) == holds_at_one else []
+            cases.append((case, [*extra, *(r.xreplace({guard: value}) for r in relations)]))
+    return cases
+
+
 def check_identity(config: Configuration, candidate=None) -> IdentityResult:
-    """Prove V_dot(config) == the candidate's closed form, or return the exact remainder."""
+    """Prove V_dot(config) == the candidate's closed form, or return the exact remainder.
+
+    A graph with guards (the branch-free ``x == 0`` of a safe division) is proved case
+    by case, each guard 0 or 1 with the equation it implies, and with B^2 = x for each
+    sqrt(x) = B: exact algebra on every point, the guarded ones included."""
     found = residual(config, candidate)
     if found is None:
         return IdentityResult(False, False, None, None)
     difference, closed, symbols = found
     by_name = {s.name: s for s in symbols}
-    num, den, back = reduce_trig(difference, [by_name["theta_d"], by_name["e_theta"]])
+    angles = [by_name["theta_d"], by_name["e_theta"]]
+    num, den, back = reduce_trig(difference, angles)
     if sp.expand(num) == 0:
+        return IdentityResult(True, True, sp.Integer(0), closed)
+    cases = guarded_cases(difference)
+    if all(sp.expand(reduce_trig(case, angles, relations, roots=True)[0]) == 0
+           for case, relations in cases):
         return IdentityResult(True, True, sp.Integer(0), closed)
     # back-substitute twice: opaque atoms may contain the sin/cos symbols
     remainder = sp.factor_terms(sp.expand((num / den).xreplace(back).xreplace(back)))
     return IdentityResult(True, False, remainder, closed)
+
+
+def check_zero(setting: Setting, expression) -> bool:
+    """``expression`` (an SX of the setting's inputs) is identically zero: exact, guards
+    and square roots handled as in :func:`check_identity`."""
+    graph = setting.function("zero", [expression], ["value"])
+    symbols = sympy_symbols(setting)
+    (value,) = to_sympy(graph, [[s] for s in symbols])[0]
+    if value == 0:
+        return True
+    by_name = {s.name: s for s in symbols}
+    angles = [by_name["theta_d"], by_name["e_theta"]]
+    return all(sp.expand(reduce_trig(case, angles, relations, roots=True)[0]) == 0
+               for case, relations in guarded_cases(value))

@@ -11,25 +11,25 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
-from pathlib import Path
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-import sympy as sp
 
-from .._io import write_json
 from ..spec import NONZERO as NONZERO_RULE
 from ..model import LAWS
-from ..model._observer import GAIN, ndob_rate_function
-from ..model._plant import DISTURBANCE_SCALE, R, input_matrix
+from ..model._plant import DISTURBANCE_SCALE, R
 from ..scenario import Scenario
 from ..sim._reference_check import check_reference
-from ._algebra import to_sympy
 from ._certificate import certify
-from ._counterexample import Counterexample, search
-from ._error_dynamics import Configuration, Setting, own_candidate, vdot_function
+from ._counterexample import search
+from ._equilibrium import equilibrium
+from ._error_dynamics import Configuration, Setting, vdot_function
 from ._identity import check_identity
+from ._input_bound import input_bound
+from ._reachable import Reach, observed_reach
+from ._verdict import NEAR_EQUILIBRIUM, Findings, Verdict, findings_rows, table_row
+from ._zero_dynamics import heading_offset
 
 #: Each parameter of the box spans its scenario value times [1 - GAIN_SPREAD, 1 + GAIN_SPREAD].
 GAIN_SPREAD = 0.2
@@ -46,6 +46,13 @@ def configuration_of(scenario: Scenario) -> Configuration:
     s = scenario.structure
     return Configuration(law=s.law, ndob=s.compensate, r=scenario[R],
                          disturbance=s.slip and scenario[DISTURBANCE_SCALE] != 0)
+
+
+def nominal_configuration(law: str) -> Configuration:
+    """The theorem's setting of a law: no slip, no compensation, the unicycle r = 0 (or
+    the paper's r for a law that needs r != 0, checked on a box around it)."""
+    component = LAWS.get(law)
+    return Configuration(law, r=0.0 if component.unicycle else Scenario()[R])
 
 
 def default_box(scenario: Scenario, config: Configuration) -> dict[str, tuple[float, float]]:
@@ -99,49 +106,17 @@ def check_box(box: dict, config: Configuration) -> None:
                                  f"(fails at {corner})")
 
 
-#: Half-width of the errors' ranges in the near-equilibrium search [m, m, rad]:
-#: a counterexample there shows V_dot > 0 arbitrarily close to E = 0, not only
-#: at the far corners of the box.
-NEAR_EQUILIBRIUM = 0.1
-
-
 def near_equilibrium(box: dict) -> dict:
     """``box`` with e_D, e_L, e_theta narrowed to [-NEAR_EQUILIBRIUM, NEAR_EQUILIBRIUM]."""
     return {**box, **{k: (-NEAR_EQUILIBRIUM, NEAR_EQUILIBRIUM) for k in ("e_D", "e_L", "e_theta")}}
 
 
-@dataclass
-class Verdict:
-    config: Configuration
-    lyapunov: str | None  # the candidate's name; None when the law declares none
-    identity: str
-    remainder: str | None
-    certificate: str
-    certificate_steps: list[str]
-    box: dict
-    counterexample: Counterexample | None
-    terms: dict | None
-    near: Counterexample | None = None  # the same search with errors within NEAR_EQUILIBRIUM
-
-    def as_dict(self) -> dict:
-        def point(ce, terms=None):
-            if ce is None:
-                return None
-            out = {"point": ce.point, "vdot": ce.vdot, "vdot_interval": list(ce.vdot_interval)}
-            return out | ({"terms": terms} if terms is not None else {})
-        return {"config": self.config.as_dict(), "lyapunov": self.lyapunov,
-                "identity": self.identity, "remainder": self.remainder,
-                "certificate": self.certificate, "certificate_steps": self.certificate_steps,
-                "box": {k: list(v) for k, v in self.box.items()},
-                "counterexample": point(self.counterexample, self.terms),
-                "counterexample_near_equilibrium": point(self.near)}
-
-
-def explain_terms(config: Configuration, vdot: ca.Function, point: dict[str, float]) -> dict[str, float]:
+def explain_terms(config: Configuration, vdot: ca.Function, point: dict[str, float],
+                  candidate=None) -> dict[str, float]:
     """V_dot (the function ``vdot`` of ``config``) at ``point`` split into the claimed
     closed form's terms and the remainder."""
     setting = Setting(config)
-    candidate = own_candidate(config)
+    candidate = candidate or config.candidates()[0]
     values = [point[n] for n in setting.names]
     total = float(vdot(*values)[0])
     if candidate.claim is None:
@@ -154,148 +129,148 @@ def explain_terms(config: Configuration, vdot: ca.Function, point: dict[str, flo
     return explained
 
 
-def verify_configuration(config: Configuration, box: dict, seed: int = 0) -> Verdict:
+def _counterexamples(config: Configuration, candidate, box: dict, reach: Reach, seed: int):
+    """(reachable counterexample, its terms, the near-equilibrium one, one found only
+    outside the reachable set)."""
+    setting = Setting(config)
+    vdot = vdot_function(config, candidate)
+    constraint = reach.constraint(setting)
+    admits = lambda point: reach.contains(setting, point)
+    inside = search(vdot, reach.narrowed(box), seed, constraint, admits)
+    if inside is None:
+        return None, None, None, search(vdot, box, seed)
+    near = search(vdot, near_equilibrium(reach.narrowed(box)), seed, constraint, admits)
+    return inside, explain_terms(config, vdot, inside.point, candidate), near, None
+
+
+def verify_configuration(config: Configuration, box: dict, seed: int = 0, candidate=None,
+                         reach: Reach | None = None) -> Verdict:
+    """One row: ``config`` against ``candidate`` (the law's own first one by default)."""
     check_box(box, config)
-    if not config.component.candidates:
-        return Verdict(config, None, "no candidate", None, "not checked",
-                       ["the law declares no Lyapunov candidate: nothing to check"], box, None,
-                       None)
-    candidate = own_candidate(config)
-    identity = check_identity(config)
-    certificate = certify(config, box) if identity.proved else None
+    reach = reach or Reach(config.disturbance)
+    if candidate is None:
+        if not config.component.candidates:
+            return Verdict(config, None, "no candidate", None, "not checked",
+                           ["the law declares no Lyapunov candidate: nothing to check"], box,
+                           None, None)
+        candidate = config.candidates()[0]
+    own = candidate in config.component.candidates
+    identity = check_identity(config, candidate)
+    certificate = certify(config, box, candidate) if identity.proved else None
     proved = certificate is not None and certificate.proved
+    condition = certificate.condition if proved else ""
     if certificate is not None:
         steps = certificate.steps
     elif not identity.claimed:
         steps = ["the candidate claims no closed form: nothing to certify"]
     else:
         steps = ["the identity does not hold: no closed form to certify"]
-    counterexample, terms, near = None, None, None
-    if not proved:
-        vdot = vdot_function(config)
-        counterexample = search(vdot, box, seed)
-        if counterexample is not None:
-            terms = explain_terms(config, vdot, counterexample.point)
-            near = search(vdot, near_equilibrium(box), seed)
+    found = (None, None, None, None)
+    if not proved or condition:
+        found = _counterexamples(config, candidate, box, reach, seed)
+    counterexample, terms, near, unreachable = found
     status = "proved" if identity.proved else ("remainder" if identity.claimed else "no claim")
     return Verdict(config, candidate.name, status,
                    str(identity.remainder) if identity.claimed and not identity.proved else None,
-                   "proved" if proved else "failed", steps, box, counterexample, terms, near)
+                   "proved" if proved else "failed", steps, box, counterexample, terms, near,
+                   own, condition, unreachable)
+
+
+@dataclass
+class Plan:
+    """A configuration to check: its box (the hull over its scenarios), its reachable
+    set, and the scenarios that use it."""
+
+    config: Configuration
+    box: dict
+    reach: Reach
+    scenarios: list[Scenario] = field(default_factory=list)
+
+
+def _plans(scenarios: list[Scenario], run) -> list[Plan]:
+    paper = Scenario()
+    found: dict[Configuration, Plan] = {}
+
+    def add(config: Configuration, scenario: Scenario, own: bool) -> None:
+        box = default_box(scenario, config)
+        reach = Reach(config.disturbance)
+        if config.disturbance and run is not None:
+            reach = observed_reach(scenario, run(scenario))
+        plan = found.get(config)
+        if plan is None:
+            found[config] = Plan(config, box, reach, [scenario] if own else [])
+            return
+        plan.box = {k: (min(lo, plan.box[k][0]), max(hi, plan.box[k][1]))
+                    for k, (lo, hi) in box.items()}
+        plan.reach = plan.reach.hull(reach) if plan.reach.rate is not None else reach
+        plan.scenarios += [scenario] if own else []
+
+    for law in dict.fromkeys([*LAWS.builtin(), *(s.structure.law for s in scenarios)]):
+        config = nominal_configuration(law)
+        for scenario in [s for s in scenarios if s.structure.law == law] or [paper]:
+            add(config, scenario, own=configuration_of(scenario) == config)
+    for scenario in scenarios:
+        add(configuration_of(scenario), scenario, own=True)
+    return list(found.values())
 
 
 def configurations(scenarios: list[Scenario]) -> list[tuple[Configuration, dict]]:
-    """Distinct configurations with their boxes: first the nominal unicycle (r = 0, no
-    slip, no compensation; the setting of Theorem 1) of the built-in laws and of every
-    law the scenarios use, then each scenario's own configuration. A configuration
-    that several scenarios share (on different paths, with different gains) gets the
-    hull of their boxes."""
-    paper = Scenario()
-    found: dict[Configuration, dict] = {}
+    """Distinct configurations with their boxes: first the nominal setting (no slip, no
+    compensation; the unicycle r = 0 for the laws that allow it: the setting of
+    Theorem 1) of the built-in laws and of every law the scenarios use, then each
+    scenario's own configuration. A configuration that several scenarios share (on
+    different paths, with different gains) gets the hull of their boxes."""
+    return [(p.config, p.box) for p in _plans(scenarios, None)]
 
-    def add(config: Configuration, scenario: Scenario) -> None:
-        box = default_box(scenario, config)
-        if config in found:
-            box = {k: (min(lo, found[config][k][0]), max(hi, found[config][k][1]))
-                   for k, (lo, hi) in box.items()}
-        found[config] = box
 
-    for law in dict.fromkeys([*LAWS.builtin(), *(s.structure.law for s in scenarios)]):
-        for scenario in [s for s in scenarios if s.structure.law == law] or [paper]:
-            add(Configuration(law), scenario)
-    for scenario in scenarios:
-        add(configuration_of(scenario), scenario)
-    return list(found.items())
+def _findings(plan: Plan, run) -> Findings:
+    """Equilibrium, heading offset and input bound of a plan, checked against its runs."""
+    config, box = plan.config, plan.box
+    heading = heading_offset(config) if not config.disturbance else None
+    bound = input_bound(config, plan.reach.narrowed(box))
+    if run is not None:
+        for scenario in plan.scenarios:
+            result = run(scenario)
+            if result.status == "diverged":
+                continue
+            if bound is not None and bound.proved:
+                bound.check(scenario.name, float(np.max(np.abs(result.v))),
+                            float(np.max(np.abs(result.w))))
+            if heading is not None and heading.offset is not None:
+                heading.check(scenario, result)
+    by_scenario = {}
+    for scenario in plan.scenarios:
+        own = equilibrium(config, default_box(scenario, config))
+        by_scenario[scenario.name] = {"on_box": own.on_box, "why": own.derivation[-1]}
+    return Findings(equilibrium(config, box), heading, bound, plan.reach.describe(), by_scenario)
 
 
 def verify(scenarios: list[Scenario], seed: int = 0, box_override: dict | None = None,
-           progress=print) -> list[Verdict]:
+           progress=print, run=None) -> list[Verdict]:
+    """Every row (configuration x candidate) of ``scenarios``. ``run(scenario)`` gives a
+    SimulationResult: the runs bound the observer's error (the reachable set) and are
+    checked against the a-priori input bound and the heading offset; without it the
+    estimate of a disturbed loop is left free on the box."""
     verdicts = []
-    found = configurations(scenarios)
-    known = set().union(*(Setting(config).names for config, _ in found))
+    plans = _plans(scenarios, run)
+    known = set().union(*(Setting(p.config).names for p in plans))
     unknown = sorted(set(box_override or {}) - known)
     if unknown:
         raise ValueError(f"box {unknown[0]}: unknown name (known: {', '.join(sorted(known))})")
-    for config, box in found:
-        names = set(Setting(config).names)
-        box = {**box, **{k: v for k, v in (box_override or {}).items() if k in names}}
-        verdicts.append(verify_configuration(config, box, seed))
+    for plan in plans:
+        names = set(Setting(plan.config).names)
+        plan.box = {**plan.box, **{k: v for k, v in (box_override or {}).items() if k in names}}
+        check_box(plan.box, plan.config)
+        findings = _findings(plan, run)
+        candidates = list(plan.config.candidates())
+        if not plan.config.component.candidates:
+            candidates.insert(0, None)
+        for candidate in candidates:
+            verdict = verify_configuration(plan.config, plan.box, seed, candidate, plan.reach)
+            verdict.findings = findings
+            verdicts.append(verdict)
+            if progress:
+                progress(table_row(verdict))
         if progress:
-            progress(table_row(verdicts[-1]))
+            progress(findings_rows(plan.config, findings))
     return verdicts
-
-
-def table_header() -> str:
-    return f"{'configuration':<32} {'identity':<10} {'certificate':<12} counterexample"
-
-
-#: Longest remainder printed in the table; verify.json always has the whole one.
-REMAINDER_SHOWN = 160
-
-
-def table_row(v: Verdict) -> str:
-    """One table line, and the exact remainder under it when the identity fails."""
-    if v.counterexample is not None:
-        p = v.counterexample.point
-        where = ", ".join(f"{k}={p[k]:.3g}" for k in ("e_D", "e_L", "e_theta", "v_r", "w_r", "t"))
-        cell = f"V_dot = {v.counterexample.vdot:.4g} > 0 at {where}"
-    else:
-        cell = "none (proved on box)" if v.certificate == "proved" else "none found"
-    row = f"{v.config.label:<32} {v.identity:<10} {v.certificate:<12} {cell}"
-    if v.near is not None:
-        p = v.near.point
-        where = ", ".join(f"{k}={p[k]:.3g}" for k in ("e_D", "e_L", "e_theta"))
-        row += f"\n{'':<4}near E = 0 (|e| <= {NEAR_EQUILIBRIUM:g}): V_dot = {v.near.vdot:.3g} > 0 at {where}"
-    if v.remainder:
-        shown = v.remainder if len(v.remainder) <= REMAINDER_SHOWN else (
-            v.remainder[:REMAINDER_SHOWN] + f" ... ({len(v.remainder)} characters, see verify.json)")
-        row += f"\n{'':<4}V_dot - closed form = {shown}"
-    return row
-
-
-def write_verdicts(verdicts: list[Verdict], path: Path) -> Path:
-    return write_json(path, [v.as_dict() for v in verdicts])
-
-
-def observer_identity() -> bool:
-    """d_hat' == L (d - d_hat) exactly, on the sympy translation of the generated ndob_rate graph."""
-    z = sp.symbols("z_x z_y", real=True)
-    xi = sp.symbols("x y", real=True)
-    theta, r, L = sp.symbols("theta r L", real=True)
-    u = sp.symbols("v w", real=True)
-    d = sp.symbols("d_x d_y", real=True)
-    z_dot, d_hat = to_sympy(ndob_rate_function(), [list(z), list(xi), [theta], list(u), [r], [L]])
-    g_graph = ca.Function("g", [th := ca.SX.sym("th"), rr := ca.SX.sym("rr")],
-                          [ca.reshape(input_matrix(th, rr), 4, 1)])
-    (g_flat,) = to_sympy(g_graph, [[theta], [r]])
-    g = sp.Matrix(2, 2, g_flat).T  # column-major nonzeros
-    xi_dot = g * sp.Matrix(u) + sp.Matrix(d)
-    d_hat_m = sp.Matrix(d_hat)
-    rate = d_hat_m.jacobian(z) * sp.Matrix(z_dot) + d_hat_m.jacobian(xi) * xi_dot
-    difference = sp.simplify(rate - L * (sp.Matrix(d) - d_hat_m))
-    return difference == sp.zeros(2, 1)
-
-
-#: Slack of the run check of the observer bound [m/s]: d' is taken by central
-#: differences at dt = 0.01 s and the run itself is RK4 (errors ~1e-7 measured).
-OBSERVER_BOUND_SLACK = 1e-5
-
-
-def observer_bound_excess(result) -> float:
-    """max over the run of (|d_hat - d| - bound), per component; <= slack means it holds.
-
-    Only for a ``continuous`` run: the bound is that of the continuous observer."""
-    d = np.c_[result.d_x, result.d_y]
-    d_hat = np.c_[result.d_hat_x, result.d_hat_y]
-    error, bound = estimation_error_bound(result.t, d, d_hat, result.scenario[GAIN])
-    return float(np.max(error - bound))
-
-
-def estimation_error_bound(t: np.ndarray, d: np.ndarray, d_hat: np.ndarray, L: float):
-    """(error, bound) per component: |e(t)| <= exp(-L t) |e(0)| + (1 - exp(-L t)) max|d'| / L,
-    the bound of e' = -L e - d' (e = d_hat - d); d' by central differences."""
-    error = d_hat - d
-    rate = np.gradient(d, t, axis=0)
-    sup_rate = np.maximum.accumulate(np.abs(rate), axis=0)
-    decay = np.exp(-L * t)[:, None]
-    bound = decay * np.abs(error[0]) + (1 - decay) * sup_rate / L
-    return np.abs(error), bound

@@ -40,33 +40,23 @@ NEEDS_OFFSET = Constraint((R.key,), lambda r: r != 0,
                           reported="controller.law")
 
 
+def _at_zero(e_D, e_L):
+    """1 where eps = 0 exactly, else 0: the one guard of the law's divisions."""
+    return e_D**2 + e_L**2 == 0
+
+
 def error_length(e_D, e_L):
     """|eps| = |(e_D, e_L)| [m], with a derivative that stays finite at eps = 0."""
-    squared = e_D**2 + e_L**2
-    at_zero = squared == 0
-    return (1 - at_zero) * ca.sqrt(squared + at_zero)
+    at_zero = _at_zero(e_D, e_L)
+    return (1 - at_zero) * ca.sqrt(e_D**2 + e_L**2 + at_zero)
 
 
-def ratio(length, p):
-    """rho = n(|eps|) / |eps| [-], and n'(0) = 1 at |eps| = 0, without a branch: the
-    same guard as the observer's sinc."""
-    at_zero = length == 0
-    safe = length + at_zero
+def ratio(e_D, e_L, p):
+    """rho = n(|eps|) / |eps| [-], and n'(0) = 1 at eps = 0, without a branch (the
+    observer's sinc guards its division the same way)."""
+    at_zero = _at_zero(e_D, e_L)
+    safe = error_length(e_D, e_L) + at_zero
     return at_zero + (1 - at_zero) * normalised(safe, p) / safe
-
-
-def commanded_velocity(c: LawContext):
-    """(p_d' + kP n_vec(eps) - d_hat) in the robot frame [m/s], and |eps|."""
-    e_D, e_L = c.e[0], c.e[1]
-    length = error_length(e_D, e_L)
-    gain = c.p[KP] * ratio(length, c.p)
-    q = ca.vertcat(c.ref.v_r * c.cos_e + gain * e_D, c.ref.v_r * c.sin_e + gain * e_L)
-    if c.compensate:
-        theta = c.pose[2]
-        cos_t, sin_t = ca.cos(theta), ca.sin(theta)
-        d_hat = c.d_hat
-        q -= ca.vertcat(cos_t * d_hat[0] + sin_t * d_hat[1], -sin_t * d_hat[0] + cos_t * d_hat[1])
-    return q, length
 
 
 def _lyapunov(c: LawContext):
@@ -108,5 +98,21 @@ class PointLaw(Law):
     unicycle = False
 
     def control(self, c: LawContext):
-        q, _ = commanded_velocity(c)
+        q = sum((vector for _, vector, _ in self.velocity_parts(c)), ca.SX.zeros(2))
         return ca.vertcat(q[0], q[1] / c.p[R])
+
+    def velocity_parts(self, c: LawContext):
+        """(v, r w) = v_r (cos e_theta, sin e_theta) + kP rho (e_D, e_L) - R^T d_hat, of
+        lengths v_r, kP n(|eps|) and |d_hat|."""
+        length = error_length(c.e[0], c.e[1])
+        parts = [("p_d'", c.ref.v_r * ca.vertcat(c.cos_e, c.sin_e), c.ref.v_r),
+                 ("kP n_vec(eps)", c.p[KP] * ratio(c.e[0], c.e[1], c.p) * c.e[0:2],
+                  c.p[KP] * normalised(length, c.p))]
+        if c.compensate:
+            theta = c.pose[2]
+            cos_t, sin_t = ca.cos(theta), ca.sin(theta)
+            d_hat = c.d_hat
+            rotated = ca.vertcat(cos_t * d_hat[0] + sin_t * d_hat[1],
+                                 -sin_t * d_hat[0] + cos_t * d_hat[1])
+            parts.append(("-d_hat", -rotated, ca.norm_2(d_hat)))
+        return parts
