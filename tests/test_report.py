@@ -541,14 +541,18 @@ def test_c8_is_not_yet_checked_without_verify_json(claims, out):
 #: config and counterexample; the real-verify test below checks them against the real rows.
 #: "lyapunov" (the candidate's name) is new: each law is checked against its own candidate.
 ROW_KEYS = {"config", "lyapunov", "identity", "remainder", "certificate", "certificate_steps",
-            "box", "counterexample", "counterexample_near_equilibrium"}
+            "box", "counterexample", "counterexample_near_equilibrium",
+            # new: whose V, the condition of a proof, points outside the reachable set,
+            # and the configuration's findings
+            "lyapunov_of", "certificate_condition", "counterexample_unreachable", "equilibrium",
+            "heading_offset", "input_bound", "reachable"}
 CONFIG_KEYS = {"law", "ndob", "r", "disturbance", "label"}
 COUNTEREXAMPLE_KEYS = {"point", "vdot", "vdot_interval", "terms"}
 #: The labels of the configurations the paper's circle scenario makes `wmrgen verify` check.
-NOMINAL_BFLBC, NOMINAL_BC, PAPER_CONFIG = (
-    "bflbc r=0 nominal", "bc r=0 nominal", "bflbc+ndob r=1 disturbed")
+NOMINAL_BFLBC, NOMINAL_BC, NOMINAL_POINT, PAPER_CONFIG = (
+    "bflbc r=0 nominal", "bc r=0 nominal", "point r=1 nominal", "bflbc+ndob r=1 disturbed")
 #: Each law's Lyapunov candidate, by name (eq (14) for the BFLBC, Kanayama's for the BC).
-LYAPUNOV = {law: own_candidate(Configuration(law)).name for law in ("bflbc", "bc")}
+LYAPUNOV = {law: own_candidate(Configuration(law)).name for law in ("bflbc", "bc", "point")}
 
 
 def _row(label, certificate, counterexample=True):
@@ -601,8 +605,8 @@ def test_c8_verdict_from_verify_rows(rows, kind):
                  r["counterexample_near_equilibrium"]["vdot"]
                  for r in rows if r["certificate"] != "proved" and r.get("counterexample_near_equilibrium")}
     assert {k: v for k, v in evidence.items() if k.startswith("vdot_")} == expected
-    if kind == "holds only when":
-        proved_part, _, failed_part = verdict.partition("counterexamples for")
+    if kind == "holds only when":  # the proved ones first, then the others
+        proved_part, _, failed_part = verdict.partition("; ")
         assert all(label in proved_part for label in proved), verdict
         assert all(label in failed_part and label not in proved_part for label in failed), verdict
 
@@ -623,10 +627,13 @@ def test_c8_from_the_real_verify_of_the_paper_circle(reproduction, tmp_path):
     for row in rows:
         assert set(row) == ROW_KEYS and set(row["config"]) == CONFIG_KEYS
         assert row["counterexample"] is None or set(row["counterexample"]) == COUNTEREXAMPLE_KEYS
-        assert row["lyapunov"] == LYAPUNOV[row["config"]["law"]]
+        if row["lyapunov_of"] == "the law":
+            assert row["lyapunov"] == LYAPUNOV[row["config"]["law"]]
+        else:
+            assert row["lyapunov"] == "eq (14)" and row["config"]["law"] != "bflbc"
     assert LYAPUNOV["bc"] != LYAPUNOV["bflbc"]  # each law has its own candidate
-    by_label = {row["config"]["label"]: row for row in rows}
-    assert set(by_label) == {NOMINAL_BFLBC, NOMINAL_BC, PAPER_CONFIG}
+    by_label = {row["config"]["label"]: row for row in rows if row["lyapunov_of"] == "the law"}
+    assert set(by_label) == {NOMINAL_BFLBC, NOMINAL_BC, NOMINAL_POINT, PAPER_CONFIG}
     assert by_label[NOMINAL_BFLBC]["certificate"] == "proved"
     assert by_label[NOMINAL_BC]["certificate"] == "proved"
     paper = by_label[PAPER_CONFIG]
@@ -637,13 +644,21 @@ def test_c8_from_the_real_verify_of_the_paper_circle(reproduction, tmp_path):
     c8 = {c["claim"]: c for c in json.loads((run_dir / "report.json").read_text())["claims"]}["C8"]
     verdict = c8["verdict"]
     assert verdict.startswith("holds only when"), verdict
-    proved_part, _, failed_part = verdict.partition("certified counterexamples for")
+    proved_part, _, rest = verdict.partition("; certified counterexamples the closed loop can "
+                                             "reach for ")
+    failed_part, _, paper_v = rest.partition("; the paper's eq (14) applied to the other laws "
+                                             "fails for ")
     assert NOMINAL_BFLBC in proved_part and NOMINAL_BC in proved_part, verdict
+    assert NOMINAL_POINT in proved_part, verdict
     assert PAPER_CONFIG not in proved_part and PAPER_CONFIG in failed_part, verdict
     assert NOMINAL_BC not in failed_part, verdict
-    assert c8["evidence"]["configurations_checked"] == len(rows)
-    assert c8["evidence"]["configurations_proved"] == sum(r["certificate"] == "proved" for r in rows)
-    assert c8["evidence"]["configurations_proved"] == 2
+    # the paper's V applied to BC and to the point law refutes only a proof made with it
+    assert "refutes the proof made with that V, not the loop's stability" in failed_part
+    assert NOMINAL_BC in paper_v and NOMINAL_POINT in paper_v, verdict
+    own = [r for r in rows if r["lyapunov_of"] == "the law"]
+    assert c8["evidence"]["configurations_checked"] == len(own)
+    assert c8["evidence"]["configurations_proved"] == sum(r["certificate"] == "proved" for r in own)
+    assert c8["evidence"]["configurations_proved"] == 3  # BFLBC and BC at r = 0, the point law
     assert c8["evidence"][f"vdot_counterexample[{PAPER_CONFIG}]"] == paper["counterexample"]["vdot"]
     assert c8["evidence"][f"vdot_counterexample[{PAPER_CONFIG}]"] > 0
 
@@ -656,7 +671,7 @@ def test_write_reproduction_writes_every_paper_figure(reproduction):
              "fig05_circle_conventional_trajectory", "fig06_circle_proposed_control",
              "fig07_circle_conventional_control", "fig08_circle_proposed_errors",
              "fig09_circle_conventional_errors", "fig10_ndob_D", "fig11_ndob_L",
-             "comparison_circle"}
+             "comparison_circle", "beyond_circle"}
     expected = {out / "figures" / (s + x) for s in stems for x in (".png", ".svg")}
     assert {p.name for p in (out / "figures").iterdir()} == {p.name for p in expected}
     assert set(written) == expected | {out / "report.md", out / "report.json"}

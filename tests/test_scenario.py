@@ -258,7 +258,7 @@ ERRORS = [
                  id="unknown-top-level"),
     # (installed plug-ins may add their gains, laws and kinds to the lists below)
     pytest.param("[gains]\nk4 = 1.0\n", r"gains\.k4: unknown key \(allowed: T, k1, k2, k3, kD, "
-                                         r"kL, ktheta", id="unknown-gain"),
+                                         r"kL, kP, ktheta", id="unknown-gain"),
     pytest.param("[time]\nsteps = 10\n", r"time\.steps: unknown key", id="unknown-time-key"),
     *(pytest.param(f'[path]\nkind = "line"\n{key} = {value}\n',
                    rf"path\.{key}: unknown key \(allowed: kind, start, velocity\)",

@@ -23,7 +23,7 @@ from .laws import COMPENSATE, Composite
 from ._observer import NDOB
 from ._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, R
 
-LAW = choice("controller.law", "bflbc", LAWS.names, "the control law eta", "eq (5), (6)")
+LAW = choice("controller.law", "bflbc", LAWS.names, "the control law eta", "eq (5), (6), point law")
 PATH_KIND = choice("path.kind", "circle", PATHS.names, "shape of the reference path")
 #: Structural parameters, each a field of :class:`Structure`.
 STRUCTURAL = {"law": LAW, "compensate": COMPENSATE, "path": PATH_KIND, "control": _time.CONTROL,

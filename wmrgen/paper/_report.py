@@ -17,6 +17,7 @@ import numpy as np
 from .._io import atomic_write, write_json
 from .._metrics import METRIC_DEFINITIONS, TIME_SLACK, Tracker, as_figures, compute_metrics
 from ..plots import robot_frame
+from ._beyond import beyond_findings, beyond_markdown, equilibrium_finding, table_rows
 from ._figures import CIRCLE, CONVENTIONAL, STRAIGHT
 
 Run = dict[str, np.ndarray]
@@ -184,7 +185,7 @@ def claim_c5(runs):
     return f"does not hold: |e_D_norm - e_D| reaches {gap:.3g} m over the last 10 s", evidence
 
 
-def claim_c6(runs):
+def claim_c6(runs, verify: list | None = None):
     evidence = {**_errors_evidence(CIRCLE, runs[CIRCLE]),
                 **_errors_evidence(CONVENTIONAL, runs[CONVENTIONAL])}
     proposed, conventional = converged(runs[CIRCLE]), converged(runs[CONVENTIONAL])
@@ -201,7 +202,19 @@ def claim_c6(runs):
     if not proposed and r_explains_offset(runs):
         text += (f"; the same law without slip or compensation stays off the circle for r = 1 "
                  f"({R_TWINS[0]}) and converges for the unicycle r = 0 ({R_TWINS[1]}): with the "
-                 "paper's r = 1 the error dynamics gain the term -r w e_L that eq (16) omits")
+                 "paper's r = 1, e_L' gains the term -r w that eq (16) omits (and V_dot the "
+                 "term -r w e_L)")
+    attainable = equilibrium_finding(verify)
+    if not proposed and attainable["verdict"].startswith("holds"):
+        rows = [r for r in verify if CIRCLE in r["equilibrium"].get("by_scenario", {})]
+        condition = rows[0]["equilibrium"]["condition"]
+        why = rows[0]["equilibrium"]["by_scenario"][CIRCLE]["why"]
+        text += (f". No control law can do it: at e = 0 the error dynamics give e_theta' = "
+                 f"w_r - w and e_L' = -r w (plus the slip's tanh(w)/5), zero together only "
+                 f"where {condition}, and on the circle, {why}: e = 0 is not an equilibrium "
+                 f"for any input; on the line (w_r = 0) it is (`wmrgen verify`, equilibrium)")
+        evidence["equilibrium.circle"] = attainable["evidence"][CIRCLE]
+        evidence["equilibrium.line"] = attainable["evidence"][STRAIGHT]
     return text, evidence
 
 
@@ -233,24 +246,51 @@ def claim_c7(runs):
     return f"does not hold: the estimation error after 10 s reaches {ratio:.1%} of |d|", evidence
 
 
+def _is_own(row: dict) -> bool:
+    """A row of the law's own candidate (verify.json before the paper's V was added to
+    every law has only those)."""
+    return row.get("lyapunov_of", "the law") == "the law"
+
+
+def _proved_label(row: dict) -> str:
+    condition = row.get("certificate_condition")
+    return row["config"]["label"] + (f" ({condition})" if condition else "")
+
+
 def claim_c8(verify: list | None):
+    """Each law against its own candidate; a point where V_dot > 0 refutes the proof made
+    with that V, not the stability of the loop. The paper's eq (14) applied to the other
+    laws is reported apart."""
     if not verify:
         return "not yet checked: run `wmrgen verify` (out/verify.json is missing)", {}
-    failed = [row for row in verify if row["certificate"] != "proved"]
-    evidence = {"configurations_checked": len(verify), "configurations_proved": len(verify) - len(failed)}
+    own = [row for row in verify if _is_own(row)]
+    failed = [row for row in own if row["certificate"] != "proved"]
+    evidence = {"configurations_checked": len(own), "configurations_proved": len(own) - len(failed)}
     for row in failed:
         if row.get("counterexample"):
             evidence[f"vdot_counterexample[{row['config']['label']}]"] = row["counterexample"]["vdot"]
         if row.get("counterexample_near_equilibrium"):
             evidence[f"vdot_near_equilibrium[{row['config']['label']}]"] = \
                 row["counterexample_near_equilibrium"]["vdot"]
+    paper_v = [row["config"]["label"] for row in verify
+               if not _is_own(row) and row.get("counterexample")]
+    coda = ("; a point with V_dot > 0 refutes the proof made with that V, not the loop's "
+            "stability")
+    if paper_v:
+        coda += f"; the paper's eq (14) applied to the other laws fails for {', '.join(paper_v)}"
     if not failed:
-        return "holds", evidence
-    proved = [row["config"]["label"] for row in verify if row["certificate"] == "proved"]
+        return "holds" + coda, evidence
+    proved = [_proved_label(row) for row in own if row["certificate"] == "proved"]
+    with_point = [r["config"]["label"] for r in failed if r.get("counterexample")]
+    without = [r["config"]["label"] for r in failed if not r.get("counterexample")]
+    parts = ([f"certified counterexamples the closed loop can reach for {', '.join(with_point)}"]
+             if with_point else []) + (
+        [f"not proved, and no reachable counterexample found, for {', '.join(without)}"]
+        if without else [])
     if proved:
-        return (f"holds only when the configuration is one of: {', '.join(proved)}; certified "
-                f"counterexamples for {', '.join(r['config']['label'] for r in failed)}"), evidence
-    return "does not hold", evidence
+        return (f"holds only when the configuration is one of: {', '.join(proved)}; "
+                + "; ".join(parts) + coda), evidence
+    return "does not hold: " + "; ".join(parts) + coda, evidence
 
 
 CLAIMS = {"C1": (claim_c1, ["fig02_straight_control", "fig06_circle_proposed_control"]),
@@ -276,7 +316,8 @@ def inconsistencies(runs: dict[str, Run]) -> list[dict]:
               "e_D: with the law as stated, V_dot's first term is -kD (1 - exp(-t/T)) e_D n(e_D)",
               "evidence": {}},
              {"where": "eq (16)", "issue": "the error dynamics are those of the unicycle r = 0; with "
-              "the paper's r = 1 they gain terms in r w, so Theorem 1 does not cover the simulated robot",
+              "the paper's r = 1, e_L' gains the term -r w (V_dot the term -r w e_L), so Theorem 1 "
+              "does not cover the simulated robot, and on a curved path no input holds e = 0",
               "evidence": {}},
              {"where": "Theorem 1", "issue": "asymptotic stability is concluded from a negative "
               "semi-definite V_dot that does not involve e_L (needs an invariance/Barbalat argument "
@@ -328,21 +369,25 @@ def run_metrics(run: Run, saved: dict | None = None) -> dict:
 
 
 def build_report(runs: dict[str, Run], verify: list | None = None,
-                 saved: dict[str, dict] | None = None) -> dict:
-    """Claims and inconsistencies as a JSON-ready dict; needs the paper's three runs.
-    ``saved`` holds the runs' metrics.json documents by name, where there are any."""
+                 saved: dict[str, dict] | None = None, values: dict[str, dict] | None = None
+                 ) -> dict:
+    """Claims, inconsistencies and the findings beyond the paper as a JSON-ready dict;
+    needs the paper's three runs. ``saved`` holds the runs' metrics.json documents by
+    name, where there are any; ``values`` their scenario.json values."""
     missing = [name for name in (STRAIGHT, CIRCLE, CONVENTIONAL) if name not in runs]
     if missing:
         raise ValueError(f"the report needs the paper's scenarios; missing runs: {', '.join(missing)}")
     claims = []
     for claim, (check, figures) in CLAIMS.items():
-        verdict, evidence = check(runs)
+        verdict, evidence = check(runs, verify) if claim == "C6" else check(runs)
         claims.append({"claim": claim, "statement": CLAIM_TEXT[claim], "verdict": verdict,
                        "evidence": evidence, "figures": [f + ".png" for f in figures]})
     verdict, evidence = claim_c8(verify)
     claims.append({"claim": "C8", "statement": CLAIM_TEXT["C8"], "verdict": verdict,
                    "evidence": evidence, "figures": []})
     return {"claims": claims, "inconsistencies": inconsistencies(runs),
+            "beyond": beyond_findings(runs, verify, values or {}),
+            "beyond_table": table_rows(runs),
             "metrics": {name: run_metrics(run, (saved or {}).get(name))
                         for name, run in sorted(runs.items())},
             "metric_definitions": METRIC_DEFINITIONS,
@@ -376,6 +421,7 @@ def report_markdown(report: dict) -> str:
     for c in report["claims"]:
         out += [f"### {c['claim']}: {c['statement']}", "", f"Verdict: **{c['verdict']}**", ""]
         out += [f"- `{k}` = {_number(v)}" for k, v in c["evidence"].items()] + [""]
+    out += beyond_markdown(report.get("beyond_table", []), report.get("beyond", []))
     out += ["## Readings of the paper (README, \"How the paper is read\")", "",
             "R1 xi = (x, y); R2 p(xi) = L xi, z(0) = -L xi(0); R3 the composite law needs r != 0; "
             "R4 reference velocities from the path by AD; R5 Takagi-Sugeno normaliser with logistic "
@@ -437,13 +483,30 @@ def load_verify(directory: Path) -> list | None:
         raise ValueError(f"{path}: cannot read: {exc}") from None
 
 
+def load_values(directory: Path) -> dict[str, dict]:
+    """The scenario values of the runs under ``directory`` (scenario.json), by run name."""
+    values = {}
+    for path in sorted(directory.glob("*/scenario.json")):
+        try:
+            values[path.parent.name] = json.loads(path.read_text()).get("values", {})
+        except (OSError, ValueError, AttributeError) as exc:
+            raise ValueError(f"{path}: cannot read: {exc}") from None
+    return values
+
+
 def write_reproduction(directory: Path) -> list[Path]:
     """Figures (``figures/``) and both reports from the runs saved under ``directory``."""
     from ..plots import save_figures
+    from ._beyond import beyond_figure
     from ._figures import paper_figures
 
     runs = load_runs(directory)
-    report = build_report(runs, load_verify(directory), load_saved_metrics(directory))
+    report = build_report(runs, load_verify(directory), load_saved_metrics(directory),
+                          load_values(directory))
     # (build_report raises before anything is written)
-    written = save_figures(paper_figures(runs), directory / "figures")
+    figures = paper_figures(runs)
+    beyond = beyond_figure(runs)
+    if beyond is not None:
+        figures["beyond_circle"] = beyond
+    written = save_figures(figures, directory / "figures")
     return written + list(write_report(report, directory))

@@ -169,16 +169,16 @@ def equilibrium(config: Configuration, box: dict) -> Equilibrium:
     used = [n for n in ranges if condition.has(symbols[n])]
     exact = {n: sp.nsimplify(ranges[n][0]) for n in used if ranges[n][0] == ranges[n][1]}
     value = sp.simplify(condition.subs({symbols[n]: v for n, v in exact.items()}))
-    at = f" ({', '.join(f'{n} = {sp.sstr(v)}' for n, v in exact.items())})" if exact else ""
+    at = ", ".join(f"{n} = {sp.sstr(v)}" for n, v in exact.items())
     if value.is_number:  # the box fixes every symbol of the condition: decide exactly
         on_box = "everywhere" if value == 0 else "nowhere"
         shown = sp.sstr(value) if value == 0 or value.is_Rational else f"{float(value):.4g}"
-        steps.append(f"on the box{at}: {sp.sstr(condition)} = {shown}"
-                     + ("" if value == 0 else " != 0"))
+        steps.append(f"at {at}: {sp.sstr(condition)} = {shown}" + ("" if value == 0 else " != 0"))
     else:
         interval = _interval_of(value, symbols, ranges)
         lo, hi = float(interval.a), float(interval.b)
         on_box = "nowhere" if lo > 0 or hi < 0 else "somewhere"
-        steps.append(f"on the box{at}, {sp.sstr(value)} lies in [{lo:.4g}, {hi:.4g}] "
-                     f"(intervals): {'never 0' if on_box == 'nowhere' else 'may be 0'}")
+        steps.append(f"on the box{f' ({at})' if at else ''}, {sp.sstr(value)} lies in "
+                     f"[{lo:.4g}, {hi:.4g}] (intervals): "
+                     f"{'never 0' if on_box == 'nowhere' else 'may be 0'}")
     return Equilibrium("where", f"{sp.sstr(condition)} = 0", on_box, steps)

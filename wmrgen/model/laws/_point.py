@@ -90,7 +90,9 @@ class PointLaw(Law):
     """u = g(theta)^-1 (p_d' + kP n_vec(p_d - xi) - d_hat): point C tracks the path."""
 
     name = "point"
-    description = "point C tracks the path: g(theta) u = p_d' + kP n_vec(eps) - d_hat"
+    description = ("point C tracks the path: g(theta) u = p_d' + kP n_vec(eps) - d_hat; with "
+                   "controller.ndob = true it subtracts the estimate itself (C = I, observer.C "
+                   "unused)")
     parameters = (KP, *NORMALISER_PARAMETERS)
     constraints = (REACHABLE, NEEDS_OFFSET)
     candidates = (Candidate("|eps|^2 / 2, point C", _lyapunov, _claim),)
