@@ -159,6 +159,8 @@ def test_cmake_builds_the_example(circle_export, tmp_path):
     ("lemniscate_conventional", 18),
     ("waypoints_loop", 19),  # the spline's coefficients are constants of the code
     ("expression_wave", 19),
+    ("circle_point", 18),  # the point law records no signal of its own
+    ("straight_point_no_disturbance", 18),
 ])
 def test_other_laws_paths_and_slip_models_match_the_simulator(name, n_columns, tmp_path):
     scenario = _zoh(name, t_end=SHORT)

@@ -63,6 +63,10 @@ PARAM_CASES = [
      CONSTRAINT, "path_velocity_0"),
     ("velocity=inf", "straight_proposed", {"path_velocity_1": "INFINITY"}, NOT_FINITE,
      "path_velocity_1"),
+    # the point law inverts g(theta) itself: r = 0 is refused with or without compensation
+    ("point,r=0", "circle_point_zoh", {"robot_r": "0.0"}, CONSTRAINT, "robot_r"),
+    ("point,kP=0", "circle_point_zoh", {"gains_kP": "0.0"}, RANGE, "gains_kP"),
+    ("point,kP=2", "circle_point_zoh", {"gains_kP": "2.0"}, OK, NONE),
 ]
 
 #: The scenarios whose exports are probed.

@@ -749,3 +749,45 @@ def test_write_reproduction_without_paper_runs_names_them(tmp_path):
     with pytest.raises(ValueError, match="straight_proposed.*circle_proposed.*circle_conventional"):
         write_reproduction(tmp_path)
     assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------------ beyond the paper
+
+def test_report_json_has_the_beyond_findings_and_table(report_json, out):
+    """Every finding is {finding, verdict, evidence}; the table has one row per (path,
+    law, slip) run present; the point law's targets are judged (the short runs here
+    miss some, which the verdict must say, with by how much)."""
+    beyond = report_json["beyond"]
+    assert all(set(f) == {"finding", "verdict", "evidence"} for f in beyond)
+    targets = [f for f in beyond if f["finding"].startswith("point law: ") and " <= " in
+               f["finding"] and "bound" not in f["finding"]]
+    assert len(targets) == 6
+    assert all(f["verdict"].startswith(("met: ", "missed: ")) for f in targets)
+    for f in targets:
+        if f["verdict"].startswith("missed: "):
+            assert ", above the target " in f["verdict"] and " by " in f["verdict"]
+    # no verify.json in this directory: the equilibrium finding says so
+    assert beyond[0]["verdict"].startswith("not yet checked")
+    table = report_json["beyond_table"]
+    assert [r["scenario"] for r in table] == [
+        f"{path}_{law}{suffix}" for path in ("circle", "straight")
+        for suffix in ("", "_no_disturbance") for law in ("proposed", "conventional", "point")]
+    for row in table:
+        assert row["peak_abs_v"] == report_json["metrics"][row["scenario"]]["peak_abs_v"]
+    markdown = (out / "report.md").read_text()
+    assert "## Beyond the paper" in markdown
+    assert "![the three laws on the circle](figures/beyond_circle.png)" in markdown
+    assert markdown.count("| circle_point | point law + NDOB | circle, eq (21) | yes |") == 1
+
+
+def test_time_within_one_centimetre():
+    from wmrgen.paper._beyond import time_within
+
+    t = np.linspace(0.0, 4.0, 5)
+    run = {"t": t, "x": np.array([0.0, 0.5, 0.005, 0.02, 0.001]), "y": np.zeros(5),
+           "x_d": np.zeros(5), "y_d": np.zeros(5)}
+    assert time_within(run) == 4.0  # 2 cm at t = 3: only the last sample is inside
+    run["x"][3] = 0.009
+    assert time_within(run) == 2.0
+    run["x"][-1] = 0.5
+    assert time_within(run) is None
