@@ -12,16 +12,25 @@ import pytest
 
 from wmrgen.paper import (CIRCLE, CONVENTIONAL, GALLERY, STRAIGHT, claims_table, paper_figures,
                           update_readme, write_gallery)
-from wmrgen.paper._gallery import (ANIMATION, BEYOND, BEYOND_FIGURES, END, GALLERY_DPI, START)
+from wmrgen.paper._beyond import table_markdown
+from wmrgen.paper._gallery import (ANIMATION, BEYOND, BEYOND_END, BEYOND_FIGURES, BEYOND_START,
+                                   COMPARISON, END, GALLERY_DPI, START)
 from wmrgen.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The columns each paper run writes: the BFLBC runs have e_D_norm, the BC run has not.
 COLUMNS = {STRAIGHT: Scenario().assembly.signal_names, CIRCLE: Scenario().assembly.signal_names,
            CONVENTIONAL: Scenario(values={"controller.law": "bc"}).assembly.signal_names,
-           BEYOND: Scenario().assembly.signal_names}
+           BEYOND: Scenario().assembly.signal_names,
+           "circle_point": Scenario(values={"controller.law": "point"}).assembly.signal_names}
+ROW = {"scenario": "circle_point", "law": "point law + NDOB", "path": "circle, eq (21)",
+       "slip": True, "rms_pos_err_last10s": 0.0126, "final_abs_e_D": 0.008,
+       "final_abs_e_L": 0.0097, "final_abs_e_theta": 0.43, "peak_abs_v": 3.54,
+       "peak_abs_w": 2.07, "time_within_1cm_s": None}
 REPORT = {"claims": [{"claim": "C4", "verdict": "holds: peak |v| = 73", "figures": ["fig07.png"]},
-                     {"claim": "C8", "verdict": "not yet checked", "figures": []}]}
+                     {"claim": "C8", "verdict": "not yet checked", "figures": []}],
+          "beyond_table": [ROW]}
+MARKED = f"{START}\nold table\n{END}\nmiddle\n{BEYOND_START}\nold\n{BEYOND_END}\n"
 
 
 def _save_run(directory, name, rng):
@@ -41,12 +50,12 @@ def png_size(data: bytes) -> tuple[int, int]:
 
 def test_gallery_renders_the_chosen_figures(tmp_path, rng):
     runs = {name: _save_run(tmp_path / "out", name, rng)
-            for name in (STRAIGHT, CIRCLE, CONVENTIONAL, BEYOND)}
+            for name in (STRAIGHT, CIRCLE, CONVENTIONAL, BEYOND, "circle_point")}
     written = write_gallery(tmp_path / "out", tmp_path / "docs")
     docs = tmp_path / "docs"
     assert written == [*(docs / f"{stem}.png" for stem in GALLERY),
                        *(docs / f"{BEYOND}_{stem}.png" for stem in BEYOND_FIGURES),
-                       docs / ANIMATION]
+                       docs / ANIMATION, docs / f"{COMPARISON}.png"]
     assert sorted(p.name for p in docs.iterdir()) == sorted(p.name for p in written)
     figures = paper_figures(runs)
     for path in written[:len(GALLERY)]:
@@ -67,25 +76,28 @@ def test_gallery_needs_the_paper_runs(tmp_path, rng):
 
 def test_readme_table_is_replaced_between_the_markers(tmp_path):
     readme = tmp_path / "README.md"
-    readme.write_text(f"intro\n{START}\nold table\n{END}\noutro\n")
+    readme.write_text(f"intro\n{MARKED}outro\n")
     report = tmp_path / "report.json"
     report.write_text(json.dumps(REPORT))
     update_readme(readme, report)
     text = readme.read_text()
     assert text.startswith("intro\n") and text.endswith("\noutro\n") and "old table" not in text
     assert "| C4 | holds: peak \\|v\\| = 73 | fig07.png |" in text
-    assert text == f"intro\n{START}\n{claims_table(REPORT)}\n{END}\noutro\n"
+    assert "| circle_point | point law + NDOB | circle, eq (21) | yes | 0.0126 |" in text
+    assert text == (f"intro\n{START}\n{claims_table(REPORT)}\n{END}\nmiddle\n{BEYOND_START}\n"
+                    f"{table_markdown([ROW])}\n{BEYOND_END}\noutro\n")
     update_readme(readme, report)
     assert readme.read_text() == text  # idempotent
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no staging file
 
 
 @pytest.mark.parametrize("text", ["no markers here\n", f"only the start {START}\n",
-                                  f"only the end {END}\n"], ids=["none", "start", "end"])
+                                  f"only the end {END}\n", f"{START}\n{END}\n"],
+                         ids=["none", "start", "end", "no-beyond-markers"])
 def test_readme_without_markers_is_an_error(tmp_path, text):
     readme = tmp_path / "README.md"
     readme.write_text(text)
-    (tmp_path / "report.json").write_text(json.dumps({"claims": []}))
+    (tmp_path / "report.json").write_text(json.dumps({"claims": [], "beyond_table": []}))
     with pytest.raises(ValueError, match="markers"):
         update_readme(readme, tmp_path / "report.json")
     assert readme.read_text() == text
@@ -96,6 +108,7 @@ def test_the_repository_readme_has_the_markers_and_shows_the_gallery():
     docs/ image it shows is a GALLERY figure."""
     text = (ROOT / "README.md").read_text()
     assert text.count(START) == 1 and text.count(END) == 1 and text.index(START) < text.index(END)
+    assert text.count(BEYOND_START) == 1 and text.index(BEYOND_START) < text.index(BEYOND_END)
     shown = set(re.findall(r"\]\(docs/([\w.-]+)\.(?:png|gif)\)", text))
     assert shown == {*GALLERY, *(f"{BEYOND}_{stem}" for stem in BEYOND_FIGURES),
-                     ANIMATION.removesuffix(".gif")}
+                     ANIMATION.removesuffix(".gif"), COMPARISON}

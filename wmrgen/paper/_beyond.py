@@ -261,8 +261,8 @@ def beyond_figure(runs: dict[str, Run]) -> Figure | None:
     return fig
 
 
-def beyond_markdown(rows: list[dict], findings: list[dict]) -> list[str]:
-    """The report's section: the table, the figure, the findings."""
+def table_markdown(rows: list[dict]) -> str:
+    """The comparison table in Markdown (the report's and the README's)."""
     def cell(value) -> str:
         if value is None:
             return "never"
@@ -275,12 +275,17 @@ def beyond_markdown(rows: list[dict], findings: list[dict]) -> list[str]:
             "within 1 cm from [s]"]
     keys = ["scenario", "law", "path", "slip", "rms_pos_err_last10s", "final_abs_e_D",
             "final_abs_e_L", "final_abs_e_theta", "peak_abs_v", "peak_abs_w", "time_within_1cm_s"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(cell(r[k]) for k in keys) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def beyond_markdown(rows: list[dict], findings: list[dict]) -> list[str]:
+    """The report's section: the table, the figure, the findings."""
     out = ["## Beyond the paper", "",
            "With r != 0 no input holds e = 0 on a curved path; point C on the path is what "
            "can be attained, and the point law (`controller.law = \"point\"`) steers it there. "
-           "Final errors are absolute values at the end of the run.", "",
-           "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    out += ["| " + " | ".join(cell(r[k]) for k in keys) + " |" for r in rows]
-    out += ["", "![the three laws on the circle](figures/beyond_circle.png)", ""]
+           "Final errors are absolute values at the end of the run.", "", table_markdown(rows),
+           "", "![the three laws on the circle](figures/beyond_circle.png)", ""]
     out += [f"- **{f['finding']}**: {f['verdict']}" for f in findings]
     return out + [""]

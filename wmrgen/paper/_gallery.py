@@ -1,6 +1,7 @@
 """The README gallery: small PNGs of the main figures under ``docs/``, a run on a
-path beyond the paper's (the lemniscate) with its animation, and the claims
-table of the last report, all regenerated from ``out/``."""
+path beyond the paper's (the lemniscate) with its animation, the three laws on
+the circle beyond the paper, and the claims and comparison tables of the last
+report, all regenerated from ``out/``."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 
 from .._io import atomic_write, save_figure
 from ..plots import read_run, render_animation, run_figures
+from ._beyond import beyond_figure, table_markdown
 from ._figures import paper_figures
 from ._report import claims_table, load_runs
 
@@ -25,6 +27,9 @@ BEYOND_FIGURES = ("trajectory", "errors")
 ANIMATION = "animation_lemniscate.gif"
 ANIMATION_FPS, ANIMATION_SPEED = 10, 2.0
 START, END = "<!-- claims-table:start -->", "<!-- claims-table:end -->"
+BEYOND_START, BEYOND_END = "<!-- beyond-table:start -->", "<!-- beyond-table:end -->"
+#: The comparison figure of the three laws on the circle (report's figures/beyond_circle).
+COMPARISON = "beyond_circle"
 
 
 def write_gallery(out: Path, docs: Path) -> list[Path]:
@@ -43,15 +48,25 @@ def write_gallery(out: Path, docs: Path) -> list[Path]:
                 for stem in BEYOND_FIGURES]
     written.append(render_animation(beyond.signals, docs / ANIMATION, ANIMATION_FPS,
                                     offset=beyond.offset, speed=ANIMATION_SPEED))
+    comparison = beyond_figure(load_runs(out))
+    if comparison is not None:
+        written.append(save_figure(comparison, docs / f"{COMPARISON}.png", dpi=GALLERY_DPI))
     return written
 
 
+def _between(text: str, start: str, end: str, content: str, where: Path) -> str:
+    if start not in text or end not in text:
+        raise ValueError(f"{where}: markers {start} ... {end} not found")
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{start}\n{content}\n{end}{tail}"
+
+
 def update_readme(readme: Path, report_json: Path) -> None:
-    """Replace the text between the claims-table markers of ``readme`` with the table."""
-    text = readme.read_text()
-    if START not in text or END not in text:
-        raise ValueError(f"{readme}: markers {START} ... {END} not found")
-    table = claims_table(json.loads(report_json.read_text()))
-    head, rest = text.split(START, 1)
-    _, tail = rest.split(END, 1)
-    atomic_write(readme, f"{head}{START}\n{table}\n{END}{tail}")
+    """Replace the text between the claims-table markers of ``readme`` with the claims
+    table, and between the beyond-table markers with the comparison table."""
+    report = json.loads(report_json.read_text())
+    text = _between(readme.read_text(), START, END, claims_table(report), readme)
+    text = _between(text, BEYOND_START, BEYOND_END, table_markdown(report["beyond_table"]),
+                    readme)
+    atomic_write(readme, text)
