@@ -8,15 +8,16 @@ The built-in components are here too, so that a plug-in can reuse their
 parameters or build on them.
 """
 
-from .model import (INDEFINITE, SQUARE, Candidate, Law, LawContext, Path, Reference, Sector, Term,
-                    Values)
-from .model.laws import BoundedFuzzyBackstepping, ConventionalBackstepping
+from .model import (INDEFINITE, SQUARE, Candidate, EstimationError, Law, LawContext, Path,
+                    Reference, Sector, Term, Values)
+from .model.laws import BoundedFuzzyBackstepping, ConventionalBackstepping, PointLaw
 from .model.paths import Circle, Line
 from .model._lyapunov import lyapunov
 from .model._normaliser import normalise, normalised
 from .spec import FINITE, NONNEGATIVE, NONZERO, POSITIVE, Constraint, Parameter, Rule, Signal
 
 __all__ = ["BoundedFuzzyBackstepping", "Candidate", "Circle", "Constraint",
-           "ConventionalBackstepping", "FINITE", "INDEFINITE", "Law", "LawContext", "Line",
-           "NONNEGATIVE", "NONZERO", "POSITIVE", "Parameter", "Path", "Reference", "Rule", "SQUARE",
-           "Sector", "Signal", "Term", "Values", "lyapunov", "normalise", "normalised"]
+           "ConventionalBackstepping", "EstimationError", "FINITE", "INDEFINITE", "Law",
+           "LawContext", "Line", "NONNEGATIVE", "NONZERO", "POSITIVE", "Parameter", "Path",
+           "PointLaw", "Reference", "Rule", "SQUARE", "Sector", "Signal", "Term", "Values",
+           "lyapunov", "normalise", "normalised"]
