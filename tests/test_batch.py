@@ -19,7 +19,9 @@ import pytest
 
 import wmrgen
 from wmrgen.codegen import _batch, _walk, load_library
+from wmrgen.codegen._templates import render
 from wmrgen.codegen._batch import BATCH_GENERATOR, LANES, emit_simulator, load_batch
+from wmrgen.codegen import _build
 from wmrgen.codegen._build import cache_key
 from wmrgen.model import CONTROL_MODES, Structure
 from wmrgen.sim._sweep import map_chunks
@@ -201,7 +203,9 @@ def test_second_build_with_nothing_changed_is_reused(fresh_batch, batch_root):
     assert not fresh_batch.build.reused and again.build.reused
     assert again.build.key == fresh_batch.build.key
     assert again.build.library == fresh_batch.build.library
-    assert [p.name for p in batch_root.iterdir()] == [fresh_batch.build.key]  # no staging left
+    # no staging left (and the key remembered for a warm start)
+    assert sorted(p.name for p in batch_root.iterdir()) == sorted(
+        [fresh_batch.build.key, _build.KNOWN_KEYS])
 
 
 def test_load_batch_is_cached_per_structure_and_root(fresh_batch, batch_root):
@@ -224,7 +228,9 @@ def _digest(text: str) -> str:
 
 
 def test_generator_identity_is_a_digest_of_the_emitter_and_the_walker():
-    expected = _digest(Path(_batch.__file__).read_text() + Path(_walk.__file__).read_text())
+    expected = _digest(Path(_batch.__file__).read_text() + Path(_walk.__file__).read_text()
+                       + inspect.getsource(_batch.hoisted)
+                       + inspect.getsource(_batch.with_fast_tanh) + render("tanh.c.in"))
     assert expected in BATCH_GENERATOR.identity
     assert f"lanes={LANES}" in BATCH_GENERATOR.identity
 
@@ -237,8 +243,8 @@ def test_editing_the_emitter_changes_the_cache_key(monkeypatch, module):
                         lambda obj: original(obj) + ("\n# edited\n" if obj is module else ""))
     after = _batch._emitter_digest()
     assert after != before
-    step = _batch.step_of(FRESH)
-    key = lambda digest: cache_key([step], "cc", list(_batch.BATCH_FLAGS),
+    functions = _batch.batch_functions(FRESH)
+    key = lambda digest: cache_key(functions, "cc", list(_batch.BATCH_FLAGS),
                                    f"wmrgen-batch {digest} lanes={LANES}")
     assert key(after) != key(before)
 

@@ -39,7 +39,7 @@ REBUILT_ATOL = 1e-12
 
 
 def _folders(root: Path) -> list[str]:
-    return sorted(p.name for p in root.iterdir())
+    return sorted(p.name for p in root.iterdir() if p.name != _build.KNOWN_KEYS)
 
 
 def _truncate(library: Path, rng) -> str:
@@ -111,7 +111,7 @@ def test_damaged_library_is_rebuilt_before_it_is_loaded(tmp_path, rng, damage):
 @pytest.mark.parametrize("damage", [_truncate, _garbage], ids=["truncated", "garbage"])
 def test_damaged_batch_library_is_rebuilt(tmp_path, rng, damage):
     # built, not loaded: this process must never map the file it then damages
-    first = build_library([_batch.step_of(SMALL)], tmp_path, None, _batch.BATCH_FLAGS,
+    first = build_library(_batch.batch_functions(SMALL), tmp_path, None, _batch.BATCH_FLAGS,
                           _batch.BATCH_GENERATOR)
     problem = damage(first.library, rng)
     with pytest.warns(RuntimeWarning, match=rf"{first.key} is damaged: {problem}"):

@@ -259,7 +259,8 @@ def test_readme_parameter_rows_have_five_cells(circle_export):
 RENDERED_TO = {"wmr.h.in": "wmr.h", "wmr.c.in": "wmr.c", "main.c.in": "main.c",
                "unit.c.in": "wmr_generated_unit.c", "Makefile.in": "Makefile",
                "CMakeLists.txt.in": "CMakeLists.txt", "README.md.in": "README.md",
-               "runner.c.in": None, "size.md.in": None}
+               "runner.c.in": None, "size.md.in": None,
+               "tanh.c.in": None}  # the code generator's own, for every build (test_fast_tanh)
 
 
 def _template_pattern(name: str) -> re.Pattern:
@@ -282,8 +283,9 @@ def test_every_template_is_used_and_renders_a_written_file(tmp_path, monkeypatch
     monkeypatch.setattr(_export, "render", recording)
     scenario = _zoh("circle_proposed", t_end=SHORT)
     export_c(scenario, tmp_path / "out")
-    assert sorted(set(used)) == templates
+    assert sorted(set(used)) == [t for t in templates if t != "tanh.c.in"]
     written = {p.name: p.read_text() for p in (tmp_path / "out").iterdir()}
+    assert sum(bool(_template_pattern("tanh.c.in").search(text)) for text in written.values()) == 1
     for template, target in RENDERED_TO.items():
         if target is not None:
             assert _template_pattern(template).fullmatch(written[target]), template

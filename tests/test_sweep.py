@@ -17,7 +17,7 @@ from wmrgen.cli import main
 from wmrgen.sim import METRIC_DEFINITIONS, compute_metrics
 from wmrgen.scenario import Scenario, ScenarioError
 from wmrgen.sim._sweep import (PERCENTILES, SUMMARY_METRICS, Variation, draw, parse_variation,
-                               run_sweep, sweep_inputs, varied_columns)
+                               sweep_inputs, varied_columns)
 
 #: Sweep metrics (batch simulator) vs compute_metrics of wmrgen.simulate: the
 #: signals agree to ~1e-12 (-ffast-math reassociation, libmvec <= 4 ulp, see
@@ -186,12 +186,12 @@ def test_draw_is_seeded_and_within_the_ranges():
     np.testing.assert_array_equal(constant, 2.0)
 
 
-# --- run_sweep ------------------------------------------------------------------------
+# --- wmrgen.sweep ----------------------------------------------------------------------
 
 def _sweep(out: Path, seed: int = SEED, threads: int = 1, n: int = N_RUNS, scenario=SHORT,
            varied=VARIED):
     variations = [parse_variation(text) for text in varied]
-    return run_sweep(scenario, variations, n, seed=seed, threads=threads, out=out, progress=False)
+    return wmrgen.sweep(scenario, variations, n, seed=seed, threads=threads, out=out)
 
 
 @pytest.fixture(scope="module")
@@ -316,8 +316,11 @@ def test_bad_key_is_rejected_before_anything_is_written(tmp_path, key):
     assert not any(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("n, threads, message", [(0, 1, "--n must be at least 1"),
-                                                 (4, 0, "--threads must be at least 1")])
+# changed on purpose: wmrgen.sweep names its own arguments (the CLI says --n, --threads)
+@pytest.mark.parametrize("n, threads, message", [
+    (0, 1, "sweep: n must be a whole number >= 1, got 0"),
+    (4, 0, "sweep: threads must be a whole number >= 1, got 0"),
+    (2.5, 1, "sweep: n must be a whole number >= 1, got 2.5")])
 def test_bad_counts(tmp_path, n, threads, message):
     with pytest.raises(ScenarioError, match=message):
         _sweep(tmp_path, n=n, threads=threads)
@@ -448,3 +451,71 @@ def test_a_sweep_on_each_path_kind_matches_the_scalar_simulator(name, varied, tm
         for metric, value in expected.items():
             assert result.metrics[metric][i] == pytest.approx(value, rel=0, abs=METRIC_ATOL), \
                 f"run {i}: {metric}"
+
+
+# --- the public API and the in-kernel reductions ---------------------------------------
+
+def test_api_returns_arrays_and_writes_nothing_without_out(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = wmrgen.sweep(SHORT, vary={"gains.kD": (2.0, 4.0), "observer.L": (20, 30)}, n=9,
+                          seed=SEED)
+    assert result.directory is None and not any(tmp_path.iterdir())
+    assert result.keys == ["gains.kD", "observer.L"] and result.values.shape == (9, 2)
+    assert set(result.metrics) == {*METRIC_DEFINITIONS, "status"}
+    assert all(result.metrics[k].shape == (9,) for k in result.metrics)
+    assert list(result.statuses) == ["ok"] * 9
+    lows, highs = result.values.min(axis=0), result.values.max(axis=0)
+    assert lows[0] >= 2.0 and highs[0] <= 4.0 and lows[1] >= 20 and highs[1] <= 30
+
+
+def test_api_takes_a_scenario_file_and_checks_its_arguments(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('name = "from_file"\n[time]\nt_end = 12.0\n')
+    assert wmrgen.sweep(path, {"gains.kD": (2, 3)}, n=2).values.shape == (2, 1)
+    with pytest.raises(ScenarioError, match=r"vary\['gains.kD'\] must be \(low, high\)"):
+        wmrgen.sweep(path, {"gains.kD": 2.0}, n=2)
+    with pytest.raises(ScenarioError, match="sweep: threads must be a whole number"):
+        wmrgen.sweep(path, {"gains.kD": (2, 3)}, n=2, threads=True)
+
+
+#: In-kernel sums run in time order, the Tracker's numpy sums pairwise: the sums of
+#: 1000 squares differ by a few ulp of the sum; 1e-12 relative covers it 100 times.
+REDUCTION_RTOL = 1e-12
+
+
+@pytest.mark.parametrize("name", ["circle_proposed", "circle_conventional", "straight_point"])
+def test_kernel_reductions_equal_the_tracker_on_the_batch_signals(rng, name):
+    """The same batch graph, judged two ways: reduced in C during the run, and by the
+    Tracker over the recorded signals of the same runs."""
+    from wmrgen.codegen._batch import load_batch
+    from wmrgen.sim._sweep import chunk_metrics, kernel_metrics
+
+    scenario = wmrgen.load_scenario(Path(__file__).parents[1] / "scenarios" / f"{name}.toml")
+    simulator = load_batch(scenario.structure)
+    poses = rng.uniform([-1.0, -1.0, -np.pi], [1.0, 2.0, np.pi], (11, 3))
+    P = np.tile(scenario.parameter_vector(), (11, 1))
+    initial = wmrgen.load_library(scenario).function("initial_state")
+    X0 = np.array([initial(pose, p)[0].ravel() for pose, p in zip(poses, P)])
+    n_points, t_end = scenario.n_steps + 1, scenario["time.t_end"]
+    expected, expected_status = chunk_metrics(simulator.run(X0, P, n_points),
+                                              scenario.assembly.signal_names, t_end)
+    got, status = kernel_metrics(simulator, poses, P, n_points, scenario.dt, t_end)
+    assert list(status) == list(expected_status)
+    for key in METRIC_DEFINITIONS:
+        np.testing.assert_allclose(got[key], expected[key], rtol=REDUCTION_RTOL, atol=0,
+                                   err_msg=key)
+
+
+def test_kernel_flags_divergence_like_the_tracker():
+    from wmrgen.codegen._batch import load_batch
+    from wmrgen.sim._sweep import kernel_metrics
+
+    scenario = DIVERGING.with_values({"gains.k1": 1e4})
+    with pytest.warns(RuntimeWarning):
+        expected = wmrgen.simulate(scenario, allow_divergence=True)
+    poses = np.array([scenario.initial_pose, (0.0, 0.0, 0.0)], dtype=float)
+    P = np.tile(scenario.parameter_vector(), (2, 1))
+    metrics, status = kernel_metrics(load_batch(scenario.structure), poses, P,
+                                     scenario.n_steps + 1, scenario.dt, scenario["time.t_end"])
+    assert expected.status == status[0] == "diverged"
+    assert all(np.isnan(metrics[k][0]) for k in METRIC_DEFINITIONS)

@@ -8,6 +8,8 @@ Public surface::
     result.t, result.e_D, ...                   # arrays named like the CSV columns
     lib = wmrgen.load_library(scenario)
     lib.plant([0, 0, 0], [1, 0], 1.0, 1.0)      # any generated function
+    sweep = wmrgen.sweep(scenario, vary={"gains.kD": (2.0, 4.0)}, n=1000, seed=1)
+    sweep.values, sweep.metrics["rms_pos_err_last10s"], sweep.statuses
 
 Sub-packages, in the order they build on each other: ``spec`` (parameters as
 data), ``model`` (components and the closed loop as CasADi graphs),
@@ -29,6 +31,7 @@ _EXPORTS = {
     "Structure": "model",
     "Scenario": "scenario", "ScenarioError": "scenario", "load_scenario": "scenario",
     "SimulationDiverged": "sim", "SimulationResult": "sim", "simulate": "sim",
+    "SweepResult": "sim", "sweep": "sim",
 }
 __all__ = sorted(_EXPORTS)
 

@@ -173,20 +173,9 @@ class Tracker:
     def metric_arrays(self) -> dict[str, np.ndarray]:
         """The :data:`METRIC_DEFINITIONS` figures, each of shape () or (n_runs,); NaN where
         a figure has no samples in its window or its run diverged."""
-        st = self._state
-        if st is None:
+        if self._state is None:
             raise ValueError("no signals were given")
-        with np.errstate(invalid="ignore", divide="ignore"):
-            rms = np.sqrt(st["sum_sq"] / st["count"]) if st["count"] else np.full_like(
-                st["sum_sq"], np.nan)
-        figures = {"peak_abs_v": st["peak_v"], "peak_abs_w": st["peak_w"], "v0": st["v0"],
-                   "w0": st["w0"], "final_abs_e_D": st["last"]["e_D"],
-                   "final_abs_e_L": st["last"]["e_L"], "final_abs_e_theta": st["last"]["e_theta"],
-                   "rms_pos_err_last10s": rms,
-                   "max_dhat_err_after10s": (st["dhat"] if st["settled"]
-                                             else np.full_like(st["dhat"], np.nan))}
-        lost = self.diverged()
-        return {k: np.where(lost | ~np.isfinite(v), np.nan, v) for k, v in figures.items()}
+        return figures(self._state, self.diverged())
 
     def diverged(self) -> np.ndarray:
         d = self._state["diverged"]
@@ -203,12 +192,53 @@ class Tracker:
 
     def statuses(self) -> np.ndarray:
         """``ok``, ``not converged`` or ``diverged`` per run (the rule of the module docstring)."""
-        st = self._state
-        with np.errstate(invalid="ignore"):
-            rms = np.sqrt(st["judged_sq"] / max(st["judged"], 1))
-        limit = np.maximum(NOT_CONVERGED_FRACTION * st["e0"], TRACKING_FLOOR)
-        status = np.where(rms > limit, "not converged", "ok").astype(object)
-        return np.where(self.diverged(), "diverged", status)
+        return statuses(self._state, self.diverged())
+
+    def windows(self, dt: float, n_points: int) -> tuple[int, int, int]:
+        """First grid points (t = k dt) of the final, judged and settled windows."""
+        t = np.arange(n_points) * dt  # the graphs' own t = k dt, the same doubles
+        return tuple(int(k) for k in np.searchsorted(
+            t, [self.final_from, self.judged_from, self.settled_from]))
+
+    def state_from(self, reductions: dict[str, np.ndarray], n_points: int,
+                   windows: tuple[int, int, int]) -> dict:
+        """The state of a tracker that saw whole runs, from the reductions the batch
+        metrics kernel made of them in C (:data:`wmrgen.codegen._batch.REDUCTIONS`)."""
+        final, judged, settled = windows
+        r = reductions
+        return {"v0": r["v0"], "w0": r["w0"], "e0": r["e0"], "peak_v": r["peak_v"],
+                "peak_w": r["peak_w"], "sum_sq": r["sum_sq"], "count": n_points - final,
+                "judged_sq": r["judged_sq"], "judged": n_points - judged, "dhat": r["dhat"],
+                "settled": settled < n_points,
+                "last": {"e_D": r["last_e_D"], "e_L": r["last_e_L"],
+                         "e_theta": r["last_e_theta"]}}
+
+
+def figures(state: dict, lost: np.ndarray) -> dict[str, np.ndarray]:
+    """The :data:`METRIC_DEFINITIONS` figures of a tracker's state; NaN where a run is
+    ``lost`` (diverged), a window has no samples or a figure is not finite."""
+    st = state
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = np.sqrt(st["sum_sq"] / st["count"]) if st["count"] else np.full_like(
+            st["sum_sq"], np.nan)
+    values = {"peak_abs_v": st["peak_v"], "peak_abs_w": st["peak_w"], "v0": st["v0"],
+              "w0": st["w0"], "final_abs_e_D": st["last"]["e_D"],
+              "final_abs_e_L": st["last"]["e_L"], "final_abs_e_theta": st["last"]["e_theta"],
+              "rms_pos_err_last10s": rms,
+              "max_dhat_err_after10s": (st["dhat"] if st["settled"]
+                                        else np.full_like(st["dhat"], np.nan))}
+    with np.errstate(invalid="ignore"):
+        return {k: np.where(lost | ~np.isfinite(v), np.nan, v) for k, v in values.items()}
+
+
+def statuses(state: dict, lost: np.ndarray) -> np.ndarray:
+    """``ok``, ``not converged`` or ``diverged`` per run of a tracker's state."""
+    st = state
+    with np.errstate(invalid="ignore"):
+        rms = np.sqrt(st["judged_sq"] / max(st["judged"], 1))
+    limit = np.maximum(NOT_CONVERGED_FRACTION * st["e0"], TRACKING_FLOOR)
+    status = np.where(rms > limit, "not converged", "ok").astype(object)
+    return np.where(lost, "diverged", status)
 
 
 def metric_arrays(signals: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -208,8 +208,7 @@ def _gallery(args) -> int:
 
 
 def _sweep(args) -> int:
-    from ..sim._sweep import (PERCENTILES, SUMMARY_METRICS, parse_variation, run_sweep,
-                              varied_columns)
+    from ..sim._sweep import PERCENTILES, SUMMARY_METRICS, parse_variation, sweep, varied_columns
 
     if not args.vary:
         raise UsageError("give at least one --vary KEY=LO:HI")
@@ -226,8 +225,8 @@ def _sweep(args) -> int:
     scenario = load_scenario(args.scenario)
     varied_columns(scenario, variations)  # an unknown key stops here, before the header
     print(f"sweep {scenario.name}: {args.n} runs, seed {args.seed}, {args.threads} thread(s)")
-    result = run_sweep(scenario, variations, args.n, args.seed, args.threads, Path(args.out),
-                       root=Path(args.build_root), compiler=args.compiler)
+    result = sweep(scenario, variations, args.n, args.seed, args.threads, Path(args.out),
+                   progress=True, root=Path(args.build_root), compiler=args.compiler)
     table = result.summary["percentiles"]
     print(f"{'metric':<22}" + "".join(f"{'p' + str(q):>12}" for q in PERCENTILES))
     for name in SUMMARY_METRICS:

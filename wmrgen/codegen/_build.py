@@ -39,17 +39,23 @@ import warnings
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import TypeVar
 
 import casadi as ca
 
+from .._io import atomic_write
 from ._generate import CODEGEN_OPTIONS, generate_sources
 
 SOURCE_NAME = "wmrgen_generated"
 #: Optimisation flags; -O3 without -ffast-math keeps results bit-comparable
-#: with CasADi's own evaluation to about 1e-15.
-DEFAULT_FLAGS = ("-O3", "-fPIC", "-shared")
+#: with CasADi's own evaluation to about 1e-15. -fno-math-errno lets sqrt be one
+#: instruction (no errno to set: same value). Hidden visibility, with CasADi's
+#: export macro switched on for its API, lets GCC inline CasADi's helpers
+#: (casadi_sq was called through the PLT 14 times per step).
+DEFAULT_FLAGS = ("-O3", "-fno-math-errno", "-fvisibility=hidden", "-DGCC_HASCLASSVISIBILITY",
+                 "-fPIC", "-shared")
 COMPILER_CANDIDATES = ("cc", "gcc", "clang")
 LIBRARY_NAME = "lib" + SOURCE_NAME + ".so"
 MANIFEST_NAME = "manifest.json"
@@ -161,6 +167,7 @@ def environment_flags() -> list[str]:
                          f"{exc}") from None
 
 
+@lru_cache(maxsize=None)
 def compiler_identity(compiler: str) -> str:
     """The compiler's path, the first line of ``--version`` and the CPU it targets
     (flags such as -march=native make a library specific to the processor)."""
@@ -182,9 +189,15 @@ def _processor() -> str:
 
 def build_library(functions, root: Path, compiler: str | None = None,
                   flags: tuple[str, ...] = DEFAULT_FLAGS,
-                  generator: Generator = CASADI_GENERATOR, about: dict | None = None) -> Build:
+                  generator: Generator = CASADI_GENERATOR, about: dict | None = None,
+                  source: str | None = None) -> Build:
     """Generate and compile ``functions`` unless a good build with the same key exists;
     ``about`` (e.g. the structure) is recorded in the manifest for people.
+
+    ``functions`` may be a callable that makes them. ``source``, when given, is a
+    digest of everything that makes them (the code and the choices): the key it
+    led to last time is remembered under ``<root>/.keys/``, so a warm start skips
+    building the graphs; a changed source, compiler, flag or generator misses.
 
     The compiler is ``compiler``, else the environment variable CC, else cc, gcc or
     clang; the flags are ``flags`` followed by those of the environment variable
@@ -196,14 +209,28 @@ def build_library(functions, root: Path, compiler: str | None = None,
     start = time.perf_counter()
     compiler = find_compiler(compiler)
     flags = [*flags, *environment_flags()]
-    key = cache_key(functions, compiler_identity(compiler), flags, generator.identity)
+    identity = compiler_identity(compiler)
+    known = None if source is None else _known_key_path(root, source, identity, flags, generator)
+    key = _recall(known)
+    if key is not None and os.path.lexists(root / key):
+        try:
+            sha = verify_build(root / key, generator.library_name)
+            return Build(root / key, root / key / generator.library_name, key, True,
+                         time.perf_counter() - start, sha)
+        except DamagedBuild:
+            pass  # the full path below sets it aside and builds it again
+    if callable(functions):
+        functions = functions()
+    key = cache_key(functions, identity, flags, generator.identity)
     directory = root / key
     done = lambda sha, reused: Build(directory, directory / generator.library_name, key, reused,
                                      time.perf_counter() - start, sha)
     damage = None
     if os.path.lexists(directory):
         try:
-            return done(verify_build(directory, generator.library_name), True)
+            build = done(verify_build(directory, generator.library_name), True)
+            _remember(known, key)
+            return build
         except DamagedBuild as exc:
             damage = exc.problem
 
@@ -223,10 +250,39 @@ def build_library(functions, root: Path, compiler: str | None = None,
                                 "bytes": library.stat().st_size}}
         (staging / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2, allow_nan=False) + "\n")
         staging.chmod(0o755)
-        return done(_install(staging, directory, generator.library_name, sha), False)
+        build = done(_install(staging, directory, generator.library_name, sha), False)
+        _remember(known, key)
+        return build
     finally:
         if staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
+
+
+#: Folder of the remembered keys in a build root (see build_library's ``source``).
+KNOWN_KEYS = ".keys"
+
+
+def _known_key_path(root: Path, source: str, identity: str, flags, generator: Generator) -> Path:
+    text = json.dumps([source, identity, flags, generator.identity, ca.__version__,
+                       CODEGEN_OPTIONS], sort_keys=True)
+    return root / KNOWN_KEYS / hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _recall(path: Path | None) -> str | None:
+    try:
+        key = path.read_text().strip() if path else None
+    except OSError:
+        return None
+    return key if key and re.fullmatch(r"[0-9a-f]{16}", key) else None
+
+
+def _remember(path: Path | None, key: str) -> None:
+    if path is None:
+        return
+    try:
+        atomic_write(path, key + "\n")
+    except OSError:
+        pass  # only a faster next start is lost
 
 
 def _compile(functions, staging: Path, compiler: str, flags: list[str],

@@ -191,6 +191,12 @@ class CompiledFunction(_Checked):
         an output of None is not computed."""
         arrays = self._inputs(inputs)  # referenced until the call returns: no stale pointer
         self._outputs(outputs, arrays)
+        self.call_checked(arrays, outputs)
+
+    def call_checked(self, arrays, outputs) -> None:
+        """:meth:`call_into` without the checks, for callers whose buffers are
+        float64, contiguous, of the right sizes and distinct by construction (the
+        simulators' own loop); anything else is undefined behaviour in C."""
         try:
             for i, array in enumerate(arrays):
                 self._arg[i] = array.ctypes.data
@@ -234,6 +240,9 @@ class VirtualFunction(_Checked):
     def call_into(self, inputs, outputs) -> None:
         arrays = self._inputs(inputs)
         self._outputs(outputs, arrays)
+        self.call_checked(arrays, outputs)
+
+    def call_checked(self, arrays, outputs) -> None:
         for target, value in zip(outputs, self._evaluate(arrays)):
             if target is not None:  # same memory layout as the C call: column-major
                 np.ravel(target, order="K")[:] = value.ravel(order="F")

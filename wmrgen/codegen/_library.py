@@ -10,6 +10,7 @@ loaded, and rebuilt.
 
 from __future__ import annotations
 
+import hashlib
 import inspect
 import keyword
 import threading
@@ -130,8 +131,30 @@ def about(structure: Structure, kind: str = "library") -> dict:
 def ensure_build(structure: Structure, root: Path | None = None,
                  compiler: str | None = None) -> Build:
     """Generate and compile ``structure``'s library unless an identical build exists."""
-    return build_library(library_functions(structure), root=Path(root or default_build_root()),
-                         compiler=compiler, about=about(structure))
+    return build_library(lambda: library_functions(structure),
+                         root=Path(root or default_build_root()), compiler=compiler,
+                         about=about(structure), source=source_digest(structure))
+
+
+def source_digest(structure: Structure) -> str | None:
+    """A digest of what makes ``structure``'s graphs: its choices and every module of
+    wmrgen; None when a component comes from a plug-in, whose code is not all
+    known here (its builds always hash the graphs)."""
+    from ..model._registry import LAWS, PATHS
+
+    components = (LAWS.get(structure.law), PATHS.get(structure.path))
+    if not all(type(c).__module__.startswith("wmrgen.") for c in components):
+        return None
+    return hashlib.sha256((repr(structure) + _package_digest()).encode()).hexdigest()
+
+
+@lru_cache(maxsize=None)
+def _package_digest() -> str:
+    digest = hashlib.sha256()
+    package = Path(__file__).resolve().parents[1]
+    for path in sorted(package.rglob("*.py")):
+        digest.update(str(path.relative_to(package)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
 
 
 def load_library(scenario=None, backend: str = "compiled", root: Path | None = None,

@@ -122,24 +122,41 @@ def step_function(a: Assembly) -> ca.Function:
     return ca.Function("step", [X, k, p], outputs, ["X", "k", "p"], ["X_next", "y"])
 
 
+def hoisted(step_fn: ca.Function) -> tuple[ca.Function, ca.Function]:
+    """``(derived(p) -> q, step_core(X, k, p, q) -> (X_next, y))``: ``step_fn`` with
+    its parameter-only subexpressions (the normaliser centre's atanh, dt / 6, ...)
+    moved into ``derived``, evaluated once per horizon instead of once per step.
+
+    The same operations on the same values: the simulators stay bit-identical.
+    """
+    X, k, p = step_fn.sx_in()
+    outputs, symbols, parametric = ca.extract_parametric(step_fn.call([X, k, p]), p)
+    q = ca.vertcat(*symbols) if symbols else ca.SX(0, 1)
+    derived = ca.Function("derived", [p], [ca.densify(ca.vertcat(*parametric))
+                                           if parametric else ca.SX(0, 1)], ["p"], ["q"])
+    core = ca.Function("step_core", [X, k, p, q], outputs, ["X", "k", "p", "q"],
+                       ["X_next", "y"])
+    return derived, core
+
+
 def simulator_function(inner: ca.Function, n: int, m: int, name: str) -> ca.Function:
-    """``name(X0, k0, p) -> (X[n_states x n], y[n_signals x n])`` from ``inner``,
-    the m-step simulator (or the step itself, m = 1), called n / m times.
+    """``name(X0, k0, p, q) -> (X[n_states x n], y[n_signals x n])`` from ``inner``,
+    the m-step simulator (or the step core, m = 1), called n / m times.
 
     Column j of y holds the signals at grid point k0 + j; column j of X the
     state at grid point k0 + j + 1. Every call reads the one parameter vector
-    p: no per-step copy or broadcast of it.
+    p and its derived values q: no per-step copy or broadcast of them.
     """
     X0 = ca.MX.sym("X0", inner.size1_in(0))
-    k0, p = ca.MX.sym("k0"), ca.MX.sym("p", inner.size1_in(2))
+    k0, p, q = ca.MX.sym("k0"), ca.MX.sym("p", inner.size1_in(2)), ca.MX.sym("q", inner.size1_in(3))
     X, states, outputs = X0, [], []
     for j in range(n // m):
-        chunk_states, chunk_signals = inner(X, k0 + j * m, p)
+        chunk_states, chunk_signals = inner(X, k0 + j * m, p, q)
         X = chunk_states[:, -1]
         states.append(chunk_states)
         outputs.append(chunk_signals)
-    return ca.Function(name, [X0, k0, p], [ca.horzcat(*states), ca.horzcat(*outputs)],
-                       ["X0", "k0", "p"], ["X", "y"])
+    return ca.Function(name, [X0, k0, p, q], [ca.horzcat(*states), ca.horzcat(*outputs)],
+                       ["X0", "k0", "p", "q"], ["X", "y"])
 
 
 def simulator_name(n: int) -> str:
@@ -147,15 +164,29 @@ def simulator_name(n: int) -> str:
     return f"simulate_{n}"
 
 
-def simulator_functions(step_fn: ca.Function) -> list[ca.Function]:
-    """The horizon simulators of :data:`CHUNK_LENGTHS`, longest first, each
-    nesting the next shorter one (1, 10, 100, 1000 steps), so the generated code
-    holds each level once."""
-    simulators, inner, m = {}, step_fn, 1
+def simulator_functions(step_fn: ca.Function, hoist: bool = True) -> list[ca.Function]:
+    """The horizon simulators ``simulate_n(X0, k0, p) -> (X, y)`` of
+    :data:`CHUNK_LENGTHS`, longest first. Each evaluates the derived parameters
+    once and runs a core that nests the next shorter one (1, 10, 100, 1000
+    steps), so the generated code holds each level once. (``hoist=False`` keeps
+    every parameter-only subexpression in the step: the benchmark's lever.)"""
+    if hoist:
+        derived, inner = hoisted(step_fn)
+    else:
+        X, k, p = step_fn.sx_in()
+        derived = ca.Function("derived", [p], [ca.SX(0, 1)])
+        inner = ca.Function("step_core", [X, k, p, ca.SX.sym("q", 0)], step_fn.call([X, k, p]))
+    cores, m = {}, 1
     for n in sorted(CHUNK_LENGTHS):
-        inner = simulators[n] = simulator_function(inner, n, m, simulator_name(n))
+        inner = cores[n] = simulator_function(inner, n, m, f"{simulator_name(n)}_core")
         m = n
-    return [simulators[n] for n in CHUNK_LENGTHS]
+    X0, k0, p = ca.MX.sym("X0", step_fn.size1_in(0)), ca.MX.sym("k0"), ca.MX.sym("p", step_fn.size1_in(2))
+    public = []
+    for n in CHUNK_LENGTHS:
+        X, y = cores[n](X0, k0, p, derived(p))
+        public.append(ca.Function(simulator_name(n), [X0, k0, p], [X, y], ["X0", "k0", "p"],
+                                  ["X", "y"]))
+    return public
 
 
 def initial_state_function(a: Assembly) -> ca.Function:

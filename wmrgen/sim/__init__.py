@@ -7,9 +7,10 @@ from ._results import (OutputError, metrics_document, read_scenario_document, re
                        run_to_folder, scenario_document, write_run)
 from ._simulate import (SimulationDiverged, SimulationResult, chunk_plan, foreseen_instabilities,
                         simulate)
+from ._sweep import SweepResult, sweep
 
 __all__ = ["Divergence", "METRIC_DEFINITIONS", "OutputError", "STATUSES", "SimulationDiverged",
-           "SimulationResult", "Tracker", "chunk_plan", "compute_metrics",
+           "SimulationResult", "SweepResult", "Tracker", "chunk_plan", "compute_metrics",
            "foreseen_instabilities", "metric_arrays", "metrics_document", "read_scenario_document",
            "read_trajectory", "scenario_document",
-           "run_to_folder", "simulate", "write_run"]
+           "run_to_folder", "simulate", "sweep", "write_run"]

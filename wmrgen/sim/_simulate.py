@@ -121,19 +121,22 @@ def foreseen_instabilities(scenario: Scenario) -> list[str]:
 
 def signal_blocks(scenario: Scenario, library: Library, block: int = BLOCK_POINTS):
     """Yield (first grid index, signals (m, n_signals)) blocks covering the whole run."""
-    p = scenario.parameter_vector()
+    p = np.ascontiguousarray(scenario.parameter_vector(), dtype=np.float64)
     n_points = scenario.n_steps + 1
     (X,) = library.function("initial_state")(np.array(scenario.initial_pose), p)
     n_signals, n_states = len(scenario.assembly.signals), scenario.assembly.n_states
+    states = {n: np.empty((n, n_states)) for n in CHUNK_LENGTHS}  # column-major n_states x n
     for start in range(0, n_points, block):
         length = min(block, n_points - start)
         signals = np.empty((length, n_signals))
         offset = 0
         for chunk in chunk_plan(length):
-            states = np.empty((chunk, n_states))  # column-major n_states x chunk
-            library.function(simulator_name(chunk)).call_into(
-                [X, float(start + offset), p], [states, signals[offset:offset + chunk]])
-            X = states[-1]
+            # every buffer is made here, float64 and contiguous: the checks of
+            # call_into would only repeat what this loop guarantees
+            library.function(simulator_name(chunk)).call_checked(
+                [X, np.array([float(start + offset)]), p],
+                [states[chunk], signals[offset:offset + chunk]])
+            X = states[chunk][-1].copy()
             offset += chunk
         yield start, signals
 

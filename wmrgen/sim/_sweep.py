@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from .._io import replace_directory, save_figure, staging_directory, write_json
-from .._metrics import METRIC_DEFINITIONS, STATUSES, Tracker
-from ..codegen import load_library
+from .._metrics import METRIC_DEFINITIONS, STATUSES, Tracker, figures
+from .._metrics import statuses as judged_statuses
 from ..codegen._batch import LANES, BatchSimulator, load_batch
 from ..model import DT, T_END
 from ..model._plant import INITIAL_POSE
@@ -159,12 +159,21 @@ def _first_failure(variations, values, bad: np.ndarray, key: str, message: str,
 
 @dataclass
 class SweepResult:
-    directory: Path
-    values: np.ndarray  # (n, n_varied) drawn values
-    metrics: dict[str, np.ndarray]  # name -> (n,)
-    statuses: np.ndarray  # (n,) "ok", "not converged" or "diverged"
+    """A sweep's runs: ``values`` (n, n_varied) drawn values in ``keys`` order;
+    ``metrics`` the metrics.json figures, each (n,), and ``"status"``; the files'
+    folder (None when nothing was written)."""
+
+    keys: list[str]
+    values: np.ndarray
+    metrics: dict[str, np.ndarray]
     seconds: float
+    directory: Path | None = None
     summary: dict = field(default_factory=dict)  # as written to summary.json
+
+    @property
+    def statuses(self) -> np.ndarray:
+        """(n,) "ok", "not converged" or "diverged"."""
+        return self.metrics["status"]
 
     @property
     def diverged(self) -> np.ndarray:
@@ -173,7 +182,8 @@ class SweepResult:
 
 def chunk_metrics(signals: np.ndarray, names, t_end: float):
     """(metrics, statuses) of a chunk of runs, signals (n_points, n_signals, n_runs);
-    a diverged run has NaN metrics."""
+    a diverged run has NaN metrics. (The sweep reduces inside its C kernel instead;
+    this is the same judgement on recorded signals.)"""
     tracker = Tracker(t_end)
     tracker.update({name: signals[:, j, :] for j, name in enumerate(names)}, signals)
     return tracker.metric_arrays(), tracker.statuses()
@@ -193,36 +203,46 @@ def input_chunks(scenario: Scenario, variations: list[Variation], n: int, seed: 
         yield (a, b), values, poses, P
 
 
-def map_chunks(simulator: BatchSimulator, chunks, n_points: int, reduce, threads: int = 1):
-    """Yield ``((a, b), reduce(signals))`` for the chunks ``((a, b), X0, P)``, in order.
+def kernel_metrics(simulator: BatchSimulator, poses: np.ndarray, P: np.ndarray,
+                   n_points: int, dt: float, t_end: float):
+    """(metrics, statuses) of whole runs from their initial poses, reduced inside the
+    batch kernel: the Tracker's figures and rule, without a signal in memory."""
+    tracker = Tracker(t_end)
+    windows = tracker.windows(dt, n_points)
+    reductions = simulator.reductions(poses, P, n_points, windows)
+    state = tracker.state_from(reductions, n_points, windows)
+    lost = reductions["diverged"] > 0
+    return figures(state, lost), judged_statuses(state, lost)
 
-    ``signals`` has shape (n_points, n_signals, b - a). The chunks run on
-    ``threads`` threads (ctypes releases the GIL), at most two per thread ahead of
-    the one being yielded, so the inputs are built as the runs go. Each call
-    allocates its own buffers, and the C is pure: nothing is shared between threads.
-    """
+
+def ordered(function, items, threads: int = 1):
+    """Yield ``(bounds, function(*args))`` for the items ``(bounds, *args)`` in order,
+    computed on ``threads`` threads (ctypes releases the GIL), at most two per thread
+    ahead of the one being yielded, so the inputs are built as the runs go."""
     threads = max(1, threads)
     pending = deque()
-    chunks = iter(chunks)
+    items = iter(items)
     with ThreadPoolExecutor(threads) as pool:
         while True:
             while len(pending) < 2 * threads:
-                item = next(chunks, None)
+                item = next(items, None)
                 if item is None:
                     break
-                bounds, X0, P = item
-                pending.append((bounds, pool.submit(
-                    lambda X0=X0, P=P: reduce(simulator.run(X0, P, n_points)))))
+                bounds, *args = item
+                pending.append((bounds, pool.submit(function, *args)))
             if not pending:
                 return
             bounds, future = pending.popleft()
             yield bounds, future.result()
 
 
-def _initial_states(library, poses: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """X0 (n, n_states) of the runs, the structure's initial_state mapped over them."""
-    mapped = library.symbolic("initial_state").map(len(poses))
-    return np.array(mapped(poses.T, P.T)).T
+def map_chunks(simulator: BatchSimulator, chunks, n_points: int, reduce, threads: int = 1):
+    """Yield ``((a, b), reduce(signals))`` for the chunks ``((a, b), X0, P)``, in order.
+
+    ``signals`` has shape (n_points, n_signals, b - a). Each call allocates its
+    own buffers, and the C is pure: nothing is shared between threads.
+    """
+    return ordered(lambda X0, P: reduce(simulator.run(X0, P, n_points)), chunks, threads)
 
 
 def _progress(done: int, total: int, start: float, stream=None) -> None:
@@ -238,69 +258,113 @@ def _progress(done: int, total: int, start: float, stream=None) -> None:
     stream.flush()
 
 
-def run_sweep(scenario: Scenario, variations: list[Variation], n: int, seed: int = 0,
-              threads: int = 1, out: Path = Path("out"), simulator: BatchSimulator | None = None,
-              progress: bool = True, root: Path | None = None,
-              compiler: str | None = None) -> SweepResult:
-    """Run the sweep and write runs.csv, summary.json and sweep.png into out/<name>-sweep/.
+def variations_of(vary) -> list[Variation]:
+    """``vary`` as Variations: a dict ``{key: (low, high)}``, or Variations already."""
+    if isinstance(vary, dict):
+        out = []
+        for key, bounds in vary.items():
+            try:
+                low, high = (float(b) for b in bounds)
+            except (TypeError, ValueError):
+                raise ScenarioError(f"sweep: vary[{key!r}] must be (low, high), got "
+                                    f"{bounds!r}") from None
+            out.append(parse_variation(f"{key}={low!r}:{high!r}"))
+        return out
+    return list(vary)
 
-    Every drawn value is checked before the first run; then the runs go chunk by
-    chunk, their inputs drawn again from the same seed. The folder is written
-    whole beside its target and swapped in at the end, so a killed sweep leaves
-    the previous complete one in place.
+
+def sweep(scenario, vary, n: int, seed: int = 0, threads: int = 1, out: Path | None = None, *,
+          progress: bool = False, simulator: BatchSimulator | None = None,
+          root: Path | None = None, compiler: str | None = None) -> SweepResult:
+    """``n`` runs of ``scenario`` (a Scenario or a TOML path), each key of ``vary``
+    drawn uniformly in its range from one seeded generator, on the SIMD batch
+    simulator of the structure over ``threads`` threads::
+
+        result = wmrgen.sweep("scenarios/circle_proposed.toml",
+                              vary={"gains.kD": (2.0, 4.0)}, n=1000, seed=1)
+        result.values[:, 0], result.metrics["rms_pos_err_last10s"], result.statuses
+
+    Every drawn value is checked before the first run. Each run is reduced to its
+    metrics inside the C kernel (no signal is kept), so memory does not grow with
+    n beyond the result's arrays. Files (runs.csv, summary.json, sweep.png in
+    ``out/<name>-sweep``) are written only when ``out`` is given, whole beside
+    their folder and swapped in at the end: a killed sweep leaves the previous one.
+    The same seed gives the same values and metrics whatever ``threads``.
     """
-    if n < 1:
-        raise ScenarioError("--n must be at least 1")
-    if threads < 1:
-        raise ScenarioError("--threads must be at least 1")
+    from ..scenario import load_scenario
+
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    variations = variations_of(vary)
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ScenarioError(f"sweep: n must be a whole number >= 1, got {n!r}")
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise ScenarioError(f"sweep: threads must be a whole number >= 1, got {threads!r}")
+    varied_columns(scenario, variations)
     check_reference(scenario)
     for _ in input_chunks(scenario, variations, n, seed, CHECK_CHUNK):
         pass  # a value outside its declaration stops here, before any run
 
     simulator = simulator or load_batch(scenario.structure, root, compiler)
-    library = load_library(scenario, root=root, compiler=compiler)
-    n_points, t_end = scenario.n_steps + 1, scenario[T_END]
-    names = scenario.assembly.signal_names
-    directory = out / f"{scenario.name}-sweep"
+    n_points, t_end, dt = scenario.n_steps + 1, scenario[T_END], scenario[DT]
     values = np.empty((n, len(variations)))
     metrics = {k: np.empty(n) for k in METRIC_DEFINITIONS}
     statuses = np.empty(n, dtype=object)
-
-    def runs():
-        for (a, b), drawn, poses, P in input_chunks(scenario, variations, n, seed):
-            values[a:b] = drawn
-            yield (a, b), _initial_states(library, poses, P), P
-
-    staging = staging_directory(directory)
+    chunks = ((((a, b), drawn), poses, P) for (a, b), drawn, poses, P
+              in input_chunks(scenario, variations, n, seed))
+    work = lambda poses, P: kernel_metrics(simulator, poses, P, n_points, dt, t_end)
+    keys = [v.key for v in variations]
+    directory = None if out is None else Path(out) / f"{scenario.name}-sweep"
+    staging = None if directory is None else staging_directory(directory)
+    writer = None
     try:
+        writer = _CsvRows(staging / "runs.csv", keys) if staging else None
         start = time.perf_counter()
-        with open(staging / "runs.csv", "w", newline="") as handle:
-            writer = csv.writer(handle, lineterminator="\n")
-            writer.writerow(["run", *(v.key for v in variations), *METRIC_DEFINITIONS, "status"])
-            for (a, b), (m, status) in map_chunks(simulator, runs(), n_points,
-                                                  lambda y: chunk_metrics(y, names, t_end),
-                                                  threads):
-                for k in metrics:
-                    metrics[k][a:b] = m[k]
-                statuses[a:b] = status
-                for i in range(a, b):
-                    writer.writerow([i, *(repr(float(x)) for x in values[i]),
-                                     *(repr(float(metrics[k][i])) for k in METRIC_DEFINITIONS),
-                                     statuses[i]])
-                if progress:
-                    _progress(b, n, start)
-        result = SweepResult(directory, values, metrics, statuses.astype(str),
-                             time.perf_counter() - start)
+        for ((a, b), drawn), (m, status) in ordered(work, chunks, threads):
+            values[a:b] = drawn
+            for k in metrics:
+                metrics[k][a:b] = m[k]
+            statuses[a:b] = status
+            if writer:
+                writer.rows(a, values[a:b], {k: metrics[k][a:b] for k in metrics}, status)
+            if progress:
+                _progress(b, n, start)
+        if writer:
+            writer.close()  # before the folder is swapped in
+        metrics["status"] = statuses.astype(str)
+        result = SweepResult(keys, values, metrics, time.perf_counter() - start, directory)
         result.summary = summary(result, variations, scenario, seed)
-        write_json(staging / "summary.json", result.summary)
-        from ..plots import sweep_figure
-        figure = sweep_figure(values, [v.key for v in variations], metrics,
-                              f"Sweep of {scenario.name}: {n} runs, seed {seed}")
-        save_figure(figure, staging / "sweep.png", dpi=110)
-        replace_directory(staging, directory)
+        if staging:
+            write_json(staging / "summary.json", result.summary)
+            from ..plots import sweep_figure
+            figure = sweep_figure(values, keys, metrics,
+                                  f"Sweep of {scenario.name}: {n} runs, seed {seed}")
+            save_figure(figure, staging / "sweep.png", dpi=110)
+            replace_directory(staging, directory)
     finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        if writer:
+            writer.close()
+        if staging:
+            shutil.rmtree(staging, ignore_errors=True)
     return result
+
+
+class _CsvRows:
+    """runs.csv: a header, then one row per run as the chunks come."""
+
+    def __init__(self, path: Path, keys):
+        self._handle = open(path, "w", newline="")
+        self._writer = csv.writer(self._handle, lineterminator="\n")
+        self._writer.writerow(["run", *keys, *METRIC_DEFINITIONS, "status"])
+
+    def rows(self, first: int, values, metrics, statuses) -> None:
+        for i in range(len(values)):
+            self._writer.writerow([first + i, *(repr(float(x)) for x in values[i]),
+                                   *(repr(float(metrics[k][i])) for k in METRIC_DEFINITIONS),
+                                   statuses[i]])
+
+    def close(self) -> None:
+        self._handle.close()  # a second close does nothing
 
 
 def summary(result: SweepResult, variations, scenario: Scenario, seed: int) -> dict:
