@@ -34,8 +34,11 @@ from ._library import about, source_digest
 
 #: Runs per SIMD block: 8 doubles fill an AVX-512 register (two AVX2 ones).
 LANES = 8
-#: -ffast-math lets GCC use libmvec for sin, cos, exp, tanh, atan2 (glibc >= 2.35).
-BATCH_FLAGS = ("-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-fPIC")
+#: -ffast-math lets GCC use libmvec for sin, cos, exp, atan2 (glibc >= 2.35); 512-bit
+#: vectors hold the 8 lanes in one register where the CPU has AVX-512 (-march=native
+#: keys the build by CPU; elsewhere GCC ignores the preference).
+BATCH_FLAGS = ("-O3", "-march=native", "-mprefer-vector-width=512", "-ffast-math",
+               "-fopenmp-simd", "-fPIC")
 SOURCE_NAME = "wmrgen_batch"
 SYMBOL = "simulate_batch"
 METRICS_SYMBOL = "sweep_batch"
@@ -86,14 +89,39 @@ def _element(array: str, nonzero: int) -> str:
     return array.format(nonzero) if "{" in array else f"{array}[{nonzero}][i]"
 
 
-def _lanes(function: ca.Function, inputs, outputs, work: str = "w", indent: int = 6) -> str:
-    """Every instruction of ``function`` as a SIMD loop over the lanes."""
-    pad = " " * indent
-    lines = (_statement(function, ins, inputs, outputs, work)
-             for ins in _walk.instructions(function))
-    return "\n".join(f'{pad}_Pragma("omp simd") for (int i = 0; i < LANES; ++i) {line}'
-                     for line in lines if line)
+#: Opcodes that become calls of the vector math library: each gets a loop of its own
+#: (a loop holding sin and cos of one argument is merged into a sincos that GCC
+#: does not vectorise; a call clobbers every vector register anyway).
+CALLS = frozenset({ca.OP_SIN, ca.OP_COS, ca.OP_TAN, ca.OP_ASIN, ca.OP_ACOS, ca.OP_ATAN,
+                   ca.OP_ATAN2, ca.OP_SINH, ca.OP_COSH, ca.OP_TANH, ca.OP_ASINH,
+                   ca.OP_ATANH, ca.OP_EXP, ca.OP_LOG, ca.OP_POW, ca.OP_CONSTPOW, ca.OP_FMOD})
 
+
+def _lanes(function: ca.Function, inputs, outputs, work: str = "w", indent: int = 6) -> str:
+    """The instructions of ``function`` as SIMD loops over the lanes: each run of
+    arithmetic between two library calls in one loop (its values pass from one
+    statement to the next in registers), each call in a loop of its own."""
+    pad = " " * indent
+    loops, run = [], []
+
+    def close():
+        if run:
+            body = "\n".join(f"{pad}  {line}" for line in run)
+            loops.append(f'{pad}_Pragma("omp simd") for (int i = 0; i < LANES; ++i) {{\n'
+                         f"{body}\n{pad}}}")
+            run.clear()
+
+    for ins in _walk.instructions(function):
+        line = _statement(function, ins, inputs, outputs, work)
+        if not line:
+            continue
+        if ins.op in CALLS:
+            close()
+            loops.append(f'{pad}_Pragma("omp simd") for (int i = 0; i < LANES; ++i) {line}')
+        else:
+            run.append(line)
+    close()
+    return "\n".join(loops)
 
 
 def emit_simulator(step: ca.Function, symbol: str = SYMBOL) -> str:
