@@ -1,9 +1,12 @@
-"""Benchmarks (``make bench``): the generated simulator against what users would
-pick instead, sweeps, and build cost. Ratios only, all from this one run.
+"""Benchmarks (``make bench``): the generated simulator against the best a capable
+user would write instead, sweeps, the levers of the generated code, scaling and
+build cost. Ratios only, all from this one run; times are minima over rounds.
 
-Workload: the circle scenario with the proposed controller, ``continuous``
-mode, RK4 at dt = 0.01 s, 4000 steps. Every baseline's final state is checked
-against the generated one first, so none is fast by being wrong.
+Workload: the circle scenario with the proposed controller, ``continuous`` mode,
+RK4 at dt = 0.01 s, 4000 steps; the batch varies the initial pose. Every
+baseline's result is checked against the generated one first, so none is fast
+by being wrong. JAX, diffrax and numba are optional (``pip install -e
+'.[bench]'`` installs them); a missing one is skipped, never faked.
 """
 
 from __future__ import annotations
@@ -20,12 +23,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import baselines
+import careful
+import levers
+import peers
 import wmrgen
 from layout import hand_vector
 from numpy_batch import simulate_batch
+from wmrgen._metrics import Tracker
 from wmrgen.codegen._batch import load_batch
-from wmrgen.sim._sweep import CHUNK_RUNS, chunk_metrics, map_chunks
+from wmrgen.sim._sweep import chunk_metrics, map_chunks
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "circle_proposed.toml"
@@ -34,11 +40,29 @@ FIXED_STEP_ATOL = 1e-9
 #: Adaptive baselines (rtol 1e-8, atol 1e-10) against RK4 at dt = 0.01, whose own
 #: global error is ~2e-8 here (measured by halving dt): 1e-6 covers both.
 ADAPTIVE_ATOL = 1e-6
+#: LSODA at the same rtol is further off: 1e-7 to 1.03e-6 over five initial poses,
+#: where DOP853 and Radau agree with RK4 to 2e-8 (its own error, not the RHS's).
+LSODA_ATOL = 2e-6
 #: The batch workload: varied initial poses, as a robustness study would.
 BATCH_RUNS = 2000
-#: SIMD batch against the scalar simulator: -ffast-math reassociation, libmvec ulps.
-BATCH_ATOL = 1e-9
-TARGETS = {"hand_c": 1.3, "scipy_lsoda": 1 / 10, "casadi_vm": 1 / 4}
+BATCH_SEED = 2026
+POSE_RANGES = {"robot.initial_pose[0]": (-2.0, 2.0), "robot.initial_pose[1]": (-1.0, 2.0),
+               "robot.initial_pose[2]": (-0.5, 0.5)}
+#: Two SIMD batches under -ffast-math (the sweep's and the careful C's), each within
+#: 1e-12 of the scalar run (tests/test_sweep.py): 1e-9 relative is far above both.
+BATCH_RTOL = 1e-9
+#: The sweep whose peak memory is recorded, and the batch sizes of the scaling figure.
+MEMORY_RUNS = 100_000
+SCALING_RUNS = (8, 64, 512, 4096)
+CHUNK_SIZES = (8, 64, 512)
+TARGETS = {"careful_c": ("generated / careful_c", 1.2, "<="),
+           "careful_batch": ("sweep per run, 1 thread / careful batch", 1.5, "<="),
+           "jax_vmap": ("JAX vmap per run / sweep per run, 1 thread", 5.0, ">="),
+           "numba_batch": ("numba batch per run, 1 thread / sweep per run, 1 thread", 5.0, ">="),
+           "efficiency": ("2-thread parallel efficiency of the sweep", 0.9, ">="),
+           "memory": (f"peak RSS of a {MEMORY_RUNS}-run sweep [MB]", 500.0, "<="),
+           "cold": ("cold `wmrgen codegen` [s]", 20.0, "<="),
+           "warm": ("warm `wmrgen codegen` [s]", 0.5, "<=")}
 
 
 @pytest.fixture(scope="module")
@@ -47,85 +71,191 @@ def scenario():
 
 
 @pytest.fixture(scope="module")
-def generated_final(scenario):
-    return wmrgen.simulate(scenario).signals[-1, 1:4]
+def generated(scenario):
+    return wmrgen.simulate(scenario).signals
+
+
+@pytest.fixture(scope="module")
+def careful_c(tmp_path_factory):
+    return careful.build(tmp_path_factory.mktemp("careful"))
 
 
 def _record(results, name, benchmark):
     results["per_sim_s"][name] = benchmark.stats.stats.min
 
 
+# --- one simulation ----------------------------------------------------------------------
+
 def test_generated(benchmark, results, scenario):
     library = wmrgen.load_library(scenario)
-    result = benchmark.pedantic(wmrgen.simulate, (scenario, library), rounds=40, warmup_rounds=3)
+    result = benchmark.pedantic(wmrgen.simulate, (scenario, library), rounds=100, warmup_rounds=5)
     assert result.backend == "compiled"
     _record(results, "generated", benchmark)
 
 
-def test_hand_c(benchmark, results, scenario, hand_c, generated_final):
-    p = hand_vector(scenario)
-    X0 = baselines.initial_state(scenario)
-    y = np.empty((scenario.n_steps + 1, 19))
+def test_careful_c(benchmark, results, scenario, careful_c, generated):
+    p, X0 = hand_vector(scenario), peers.initial_state(scenario)
+    y = benchmark.pedantic(careful_c.simulate, (X0, p, len(generated)), rounds=100,
+                           warmup_rounds=5)
+    np.testing.assert_allclose(y, generated, rtol=0, atol=FIXED_STEP_ATOL)
+    _record(results, "careful_c", benchmark)
+
+
+def test_hand_c(benchmark, results, scenario, hand_c, generated):
+    """The earlier, naive hand C (both laws, recomputed trigonometry): kept for the record."""
+    p, X0 = hand_vector(scenario), peers.initial_state(scenario)
+    y = np.empty_like(generated)
     run = lambda: hand_c.hand_simulate(X0.ctypes.data, p.ctypes.data, len(y), y.ctypes.data)
     benchmark.pedantic(run, rounds=40, warmup_rounds=3)
-    np.testing.assert_allclose(y[-1, 1:4], generated_final, rtol=0, atol=FIXED_STEP_ATOL)
+    np.testing.assert_allclose(y[-1, 1:4], generated[-1, 1:4], rtol=0, atol=FIXED_STEP_ATOL)
     _record(results, "hand_c", benchmark)
 
 
-def test_casadi_vm(benchmark, results, scenario, generated_final):
+def test_casadi_vm(benchmark, results, scenario, generated):
     library = wmrgen.load_library(scenario, "casadi-vm")
     result = benchmark.pedantic(wmrgen.simulate, (scenario, library), rounds=10, warmup_rounds=1)
-    np.testing.assert_allclose(result.signals[-1, 1:4], generated_final, rtol=0, atol=FIXED_STEP_ATOL)
+    np.testing.assert_allclose(result.signals[-1, 1:4], generated[-1, 1:4], rtol=0,
+                               atol=FIXED_STEP_ATOL)
     _record(results, "casadi_vm", benchmark)
 
 
-@pytest.mark.parametrize("name, atol", [("python_rk4", FIXED_STEP_ATOL),
-                                        ("scipy_lsoda", ADAPTIVE_ATOL),
-                                        ("python_control", ADAPTIVE_ATOL)])
-def test_python_baselines(benchmark, results, scenario, generated_final, name, atol):
-    final = benchmark.pedantic(getattr(baselines, name), (scenario,), rounds=3)
-    np.testing.assert_allclose(final[:3], generated_final, rtol=0, atol=atol)
+@pytest.mark.parametrize("name, atol, rounds, package", [
+    ("python_rk4", FIXED_STEP_ATOL, 5, None), ("scipy_lsoda", LSODA_ATOL, 5, "scipy"),
+    ("scipy_rk45", ADAPTIVE_ATOL, 5, "scipy"), ("python_control", ADAPTIVE_ATOL, 3, "control"),
+    ("numba_rk4", FIXED_STEP_ATOL, 20, "numba"), ("jax_rk4", FIXED_STEP_ATOL, 20, "jax"),
+    ("diffrax_single", FIXED_STEP_ATOL, 10, "diffrax")])
+def test_peer(benchmark, results, scenario, generated, name, atol, rounds, package):
+    if package and not peers.available(package):
+        pytest.skip(f"{package} is not installed (pip install -e '.[bench]')")
+    function = getattr(peers, name)
+    function(scenario)  # compiled (numba, jax) before the clock starts
+    final = benchmark.pedantic(function, (scenario,), rounds=rounds)
+    np.testing.assert_allclose(final[:3], generated[-1, 1:4], rtol=0, atol=atol)
     _record(results, name, benchmark)
 
 
+# --- many simulations ------------------------------------------------------------------
+
+def _sweep(scenario, n=BATCH_RUNS, threads=1, **options):
+    return wmrgen.sweep(scenario, POSE_RANGES, n, seed=BATCH_SEED, threads=threads, **options)
+
+
 @pytest.fixture(scope="module")
-def batch_inputs(scenario):
-    rng = np.random.default_rng(2026)
-    poses = np.column_stack([rng.uniform(-2, 2, BATCH_RUNS), rng.uniform(-1, 2, BATCH_RUNS),
-                             rng.uniform(-0.5, 0.5, BATCH_RUNS)])
-    p = scenario.parameter_vector()
-    initial = wmrgen.load_library(scenario).function("initial_state")
-    X0 = np.array([initial(pose, p)[0].ravel() for pose in poses])
-    return poses, X0, np.tile(p, (BATCH_RUNS, 1))
+def batch_reference(scenario):
+    """The batch's poses (drawn by the sweep) and the sweep's metrics of them."""
+    return _sweep(scenario)
 
 
-def _sweep(scenario, X0, P, threads):
-    simulator = load_batch(scenario.structure)
-    n_points = scenario.n_steps + 1
-    names, t_end = scenario.assembly.signal_names, scenario["time.t_end"]
-    chunks = (((a, a + CHUNK_RUNS), X0[a:a + CHUNK_RUNS], P[a:a + CHUNK_RUNS])
-              for a in range(0, len(X0), CHUNK_RUNS))
-    return [m for _, (m, _) in map_chunks(simulator, chunks, n_points,
-                                          lambda y: chunk_metrics(y, names, t_end), threads)]
+def _first_run_final(scenario, pose) -> np.ndarray:
+    return wmrgen.simulate(scenario.with_values({"robot.initial_pose": tuple(pose)})).signals[-1]
 
 
 @pytest.mark.parametrize("threads", [1, 2])
-def test_batch_sweep(benchmark, results, scenario, batch_inputs, threads):
-    poses, X0, P = batch_inputs
-    chunks = benchmark.pedantic(_sweep, (scenario, X0, P, threads), rounds=5, warmup_rounds=1)
-    first = wmrgen.simulate(scenario.with_values({"robot.initial_pose": tuple(poses[0])}))
-    assert abs(chunks[0]["final_abs_e_L"][0] - abs(first.e_L[-1])) < BATCH_ATOL
+def test_sweep(benchmark, results, scenario, batch_reference, threads):
+    result = benchmark.pedantic(_sweep, (scenario, BATCH_RUNS, threads), rounds=5, warmup_rounds=1)
+    for key in ("rms_pos_err_last10s", "peak_abs_w"):  # threads change nothing
+        np.testing.assert_array_equal(result.metrics[key], batch_reference.metrics[key])
+    scalar = wmrgen.simulate(scenario.with_values(
+        {"robot.initial_pose": tuple(result.values[0])})).metrics
+    assert result.metrics["peak_abs_w"][0] == pytest.approx(scalar["peak_abs_w"], rel=BATCH_RTOL)
     results["batch"][f"per_sim_s_{threads}t"] = benchmark.stats.stats.min / BATCH_RUNS
 
 
-def test_numpy_batch(benchmark, results, scenario, batch_inputs):
-    poses, _, _ = batch_inputs
+def test_careful_batch(benchmark, results, scenario, careful_c, batch_reference):
+    poses = batch_reference.values
+    X0s, p = peers.initial_states(scenario, poses), hand_vector(scenario)
+    n_points = scenario.n_steps + 1
+    k_first = Tracker(scenario["time.t_end"]).windows(scenario.dt, n_points)[0]
+    metrics = benchmark.pedantic(careful_c.batch, (X0s, p, n_points, k_first), rounds=5,
+                                 warmup_rounds=1)
+    for j, name in enumerate(careful.METRIC_NAMES):
+        np.testing.assert_allclose(metrics[:, j], batch_reference.metrics[name], rtol=BATCH_RTOL,
+                                   err_msg=name)
+    results["batch"]["careful_batch_per_sim_s"] = benchmark.stats.stats.min / BATCH_RUNS
+
+
+@pytest.mark.parametrize("name, package, threads", [
+    ("numba_batch", "numba", 1), ("numba_batch", "numba", 2), ("jax_batch", "jax", None),
+    ("diffrax_batch", "diffrax", None)])
+def test_peer_batch(benchmark, results, scenario, batch_reference, name, package, threads):
+    if not peers.available(package):
+        pytest.skip(f"{package} is not installed (pip install -e '.[bench]')")
+    X0s = peers.initial_states(scenario, batch_reference.values)
+    function = getattr(peers, name)
+    args = (scenario, X0s) + ((threads,) if threads else ())
+    function(*args)  # compiled for this batch shape before the clock starts
+    finals = benchmark.pedantic(function, args, rounds=3)
+    np.testing.assert_allclose(finals[0, :3], _first_run_final(scenario, batch_reference.values[0])
+                               [1:4], rtol=0, atol=FIXED_STEP_ATOL)
+    key = {"numba_batch": f"numba_batch_per_sim_s_{threads}t", "jax_batch": "jax_vmap_per_sim_s",
+           "diffrax_batch": "diffrax_vmap_per_sim_s"}[name]
+    results["batch"][key] = benchmark.stats.stats.min / BATCH_RUNS
+
+
+def test_numpy_batch(benchmark, results, scenario, batch_reference):
+    poses = batch_reference.values
     out = benchmark.pedantic(simulate_batch, (hand_vector(scenario), poses, scenario.n_steps + 1),
                              rounds=2)
-    first = wmrgen.simulate(scenario.with_values({"robot.initial_pose": tuple(poses[0])}))
-    np.testing.assert_allclose(out["X"][:3, 0], first.signals[-1, 1:4], rtol=0, atol=FIXED_STEP_ATOL)
+    np.testing.assert_allclose(out["X"][:3, 0], _first_run_final(scenario, poses[0])[1:4],
+                               rtol=0, atol=FIXED_STEP_ATOL)
     results["batch"]["numpy_batch_per_sim_s"] = benchmark.stats.stats.min / BATCH_RUNS
 
+
+# --- the levers, one by one ------------------------------------------------------------
+
+def test_scalar_levers(results, scenario, generated, tmp_path):
+    p = np.ascontiguousarray(scenario.parameter_vector())
+    (X0,) = wmrgen.load_library(scenario).function("initial_state")(
+        np.array(scenario.initial_pose), p)
+    rows = {}
+    for name, simulators in levers.scalar_variants(scenario.structure, tmp_path).items():
+        y = levers.run_scalar(simulators, X0, p, len(generated))
+        np.testing.assert_allclose(y, generated, rtol=0, atol=FIXED_STEP_ATOL, err_msg=name)
+        rows[name] = levers.best_of(lambda: levers.run_scalar(simulators, X0, p, len(y)), 60)
+    results["levers"]["scalar_s"] = rows
+    results["levers"]["calls_per_step"] = {
+        "glibc tanh": levers.calls_per_step(scenario.structure, tmp_path / "s1", False),
+        "wmrgen_tanh": levers.calls_per_step(scenario.structure, tmp_path / "s2", True)}
+
+
+def test_batch_levers(results, scenario, batch_reference, tmp_path):
+    n, n_points = 256, scenario.n_steps + 1
+    poses = batch_reference.values[:n]
+    P = np.tile(scenario.parameter_vector(), (n, 1))
+    tracker = Tracker(scenario["time.t_end"])
+    windows = tracker.windows(scenario.dt, n_points)
+    simulator = load_batch(scenario.structure)
+    initial = wmrgen.load_library(scenario).function("initial_state")
+    X0 = np.array([initial(pose, p)[0].ravel() for pose, p in zip(poses, P)])
+    names = scenario.assembly.signal_names
+
+    def signals_and_tracker():
+        chunks = (((a, a + 64), X0[a:a + 64], P[a:a + 64]) for a in range(0, n, 64))
+        return list(map_chunks(simulator, chunks, n_points,
+                               lambda y: chunk_metrics(y, names, scenario["time.t_end"])))
+    rows = {"signals in memory, judged by the Tracker in numpy": levers.best_of(
+        signals_and_tracker, 3) / n}
+    for name, kernel in levers.batch_variants(scenario.structure, tmp_path).items():
+        out = kernel(poses, P, n_points, windows)
+        np.testing.assert_allclose(out[:, 3], batch_reference.metrics["peak_abs_v"][:n],
+                                   rtol=BATCH_RTOL, err_msg=name)
+        rows[name] = levers.best_of(lambda: kernel(poses, P, n_points, windows), 5) / n
+    results["levers"]["batch_s"] = rows
+    results["levers"]["chunk_s"] = {size: levers.best_of(
+        lambda: _sweep(scenario, 1024, 1, chunk_runs=size), 3) / 1024 for size in CHUNK_SIZES}
+
+
+def test_scaling(results, scenario):
+    table = {}
+    for threads in (1, 2):
+        for n in SCALING_RUNS:
+            rounds = 5 if n <= 512 else 2
+            table[f"{threads}:{n}"] = levers.best_of(lambda: _sweep(scenario, n, threads),
+                                                     rounds) / n
+    results["scaling"] = table
+
+
+# --- memory and build cost --------------------------------------------------------------
 
 #: Runs a command as its only child and prints that child's peak RSS [kB]:
 #: RUSAGE_CHILDREN of this process would be the peak over every earlier child.
@@ -149,14 +279,18 @@ def _peak_rss_mb(command) -> float:
 def test_codegen_cost(results, tmp_path):
     command = [sys.executable, "-m", "wmrgen", "codegen", "--build-root", str(tmp_path)]
     results["codegen_s"]["cold"] = _timed(command)
-    results["codegen_s"]["warm"] = _timed(command)
+    results["codegen_s"]["warm"] = min(_timed(command) for _ in range(3))
 
 
 def test_sweep_memory(results, tmp_path):
-    command = [sys.executable, "-m", "wmrgen", "sweep", str(SCENARIO), "--n", str(BATCH_RUNS),
-               "--vary", "robot.initial_pose[0]=-2:2", "--vary", "robot.initial_pose[1]=-1:2",
+    command = [sys.executable, "-m", "wmrgen", "sweep", str(SCENARIO), "--n", str(MEMORY_RUNS),
+               *(a for key, (lo, hi) in POSE_RANGES.items() for a in ("--vary", f"{key}={lo}:{hi}")),
                "--threads", "2", "--out", str(tmp_path)]
+    start = time.perf_counter()
     results["sweep_peak_rss_mb"] = _peak_rss_mb(command)
+    results["sweep_memory_s"] = time.perf_counter() - start
+    rows = sum(1 for _ in open(tmp_path / "circle_proposed-sweep" / "runs.csv")) - 1
+    assert rows == MEMORY_RUNS
 
 
 #: A run of 1e7 steps (t_end = 1e5 s at dt = 0.01 s), files keeping every LONG_EVERY-th
@@ -176,6 +310,8 @@ def test_long_run_memory(results, tmp_path):
     assert rows == LONG_RUN_STEPS // LONG_EVERY + 1
 
 
+# --- the report -------------------------------------------------------------------------
+
 def _machine() -> str:
     model = platform.processor() or platform.machine()
     try:
@@ -186,6 +322,36 @@ def _machine() -> str:
     except OSError:
         pass
     return f"{model}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+
+
+def _versions() -> dict:
+    import casadi
+    out = {"casadi": casadi.__version__, "numpy": np.__version__}
+    for name in ("scipy", "control", "numba", "jax", "diffrax"):
+        if peers.available(name):
+            out[name] = getattr(__import__(name), "__version__", "?")
+    return out
+
+
+def targets(report: dict) -> list[dict]:
+    """Each target of the benchmark with its measured value and whether it is met."""
+    per_sim, batch, codegen = report["per_sim_s"], report["batch"], report["codegen_s"]
+    sweep_1t = batch.get("per_sim_s_1t")
+    ratio = lambda a, b: a / b if a is not None and b else None
+    measured = {
+        "careful_c": ratio(per_sim.get("generated"), per_sim.get("careful_c")),
+        "careful_batch": ratio(sweep_1t, batch.get("careful_batch_per_sim_s")),
+        "jax_vmap": ratio(batch.get("jax_vmap_per_sim_s"), sweep_1t),
+        "numba_batch": ratio(batch.get("numba_batch_per_sim_s_1t"), sweep_1t),
+        "efficiency": batch.get("parallel_efficiency_2t"),
+        "memory": report.get("sweep_peak_rss_mb"),
+        "cold": codegen.get("cold"), "warm": codegen.get("warm")}
+    rows = []
+    for key, (what, bound, sense) in TARGETS.items():
+        value = measured[key]
+        met = None if value is None else (value <= bound if sense == "<=" else value >= bound)
+        rows.append({"target": what, "bound": f"{sense} {bound:g}", "measured": value, "met": met})
+    return rows
 
 
 def test_write_report(results):
@@ -199,45 +365,124 @@ def test_write_report(results):
     if {"numpy_batch_per_sim_s", "per_sim_s_2t"} <= set(batch):
         batch["speedup_2t_over_numpy_batch"] = batch["numpy_batch_per_sim_s"] / batch["per_sim_s_2t"]
     report = {"machine": _machine(), "date": datetime.date.today().isoformat(),
+              "versions": _versions(),
               "scenario": "circle_proposed (continuous, dt = 0.01 s, 4000 steps)",
               "per_sim_s": per_sim, "ratios": ratios, "batch": batch,
               "codegen_s": results["codegen_s"], "sweep_peak_rss_mb": results.get("sweep_peak_rss_mb"),
+              "sweep_memory_runs": MEMORY_RUNS, "sweep_memory_s": results.get("sweep_memory_s"),
               "long_run": {"steps": LONG_RUN_STEPS, "every": LONG_EVERY,
                            "peak_rss_mb": results.get("long_run_peak_rss_mb"),
-                           "seconds": results.get("long_run_s")}}
+                           "seconds": results.get("long_run_s")},
+              "levers": results["levers"], "scaling": results.get("scaling", {})}
+    report["targets"] = targets(report)
     out = ROOT / "out" / "bench.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(report, indent=2) + "\n")
+    if report["scaling"]:
+        scaling_figure(report["scaling"]).savefig(ROOT / "docs" / "bench_scaling.png", dpi=110)
     (ROOT / "docs" / "BENCHMARKS.md").write_text(markdown(report))
     print("\n" + markdown(report))
+
+
+def scaling_figure(scaling: dict):
+    """Time per run [ms] against the sweep's size, on 1 and 2 threads."""
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(6.4, 4.0), layout="constrained")
+    axes = figure.add_subplot()
+    for threads in (1, 2):
+        sizes = [n for n in SCALING_RUNS if f"{threads}:{n}" in scaling]
+        axes.plot(sizes, [scaling[f"{threads}:{n}"] * 1e3 for n in sizes], "o-",
+                  label=f"{threads} thread{'s' if threads > 1 else ''}")
+    axes.set_xscale("log")
+    axes.set_xlabel("runs in the sweep")
+    axes.set_ylabel("wall time per run [ms]")
+    axes.set_title("wmrgen.sweep of circle_proposed (4000 RK4 steps per run)")
+    axes.set_ylim(bottom=0)
+    axes.grid(True, alpha=0.3)
+    axes.legend()
+    return figure
 
 
 def _fmt(value, digits=3):
     return "n/a" if value is None else f"{value:.{digits}g}"
 
 
+def _ms(value):
+    return "n/a" if value is None else f"{value * 1e3:.3f}"
+
+
+#: What each single-run implementation is, for the table.
+DESCRIPTIONS = {
+    "generated": "`wmrgen.simulate` (generated C, signals and metrics of every point)",
+    "careful_c": "careful hand C (benchmarks/careful.c): one law, shared sincos, tanh and the "
+                 "normaliser by exp, constants hoisted, reference reused across steps",
+    "hand_c": "earlier hand C (benchmarks/hand_written.c): both laws, trigonometry recomputed",
+    "casadi_vm": "the same graphs on CasADi's virtual machine",
+    "python_rk4": "scalar Python RK4, `math` on floats",
+    "scipy_lsoda": "scipy solve_ivp LSODA, rtol 1e-8, scalar RHS",
+    "scipy_rk45": "scipy solve_ivp RK45, rtol 1e-8, scalar RHS",
+    "python_control": "python-control nlsys + input_output_response, rtol 1e-8",
+    "numba_rk4": "numba @njit RK4", "jax_rk4": "JAX jit RK4 (lax.fori_loop)",
+    "diffrax_single": "diffrax diffeqsolve, RK4, constant step",
+}
+
+
 def markdown(report: dict) -> str:
-    per_sim, ratios, batch = report["per_sim_s"], report["ratios"], report["batch"]
+    per_sim, ratios, batch, lev = (report["per_sim_s"], report["ratios"], report["batch"],
+                                   report["levers"])
+    versions = ", ".join(f"{k} {v}" for k, v in report["versions"].items())
     lines = ["# Benchmarks", "", f"Machine: {report['machine']}. Date: {report['date']}.",
+             f"Versions: {versions}.", "",
              f"Workload: {report['scenario']}. Written by `make bench` (out/bench.json); "
-             "times are the minimum over rounds, ratios are against `generated` in the same run.", "",
-             "| implementation | time per simulation [ms] | ratio to generated | target |",
-             "|---|---|---|---|"]
-    targets = {"hand_c": "generated within 1.3x (ratio >= 0.77)",
-               "scipy_lsoda": "generated >= 10x faster", "casadi_vm": "generated >= 4x faster"}
-    for name, seconds in per_sim.items():
-        lines.append(f"| {name} | {seconds * 1e3:.3f} | {ratios[name]:.2f} | {targets.get(name, '')} |")
-    lines += ["", f"Batch of {batch.get('n')} simulations (varied initial poses):", "",
-              "| measure | value | target |", "|---|---|---|",
-              f"| per simulation, 1 thread [ms] | {_fmt(batch.get('per_sim_s_1t', 0) * 1e3)} | |",
-              f"| per simulation, 2 threads [ms] | {_fmt(batch.get('per_sim_s_2t', 0) * 1e3)} | |",
-              f"| numpy RK4 vectorised over the batch, per simulation [ms] | "
-              f"{_fmt(batch.get('numpy_batch_per_sim_s', 0) * 1e3)} | |",
-              f"| speed-up of 2 threads over the numpy batch | {_fmt(batch.get('speedup_2t_over_numpy_batch'))} | >= 2 |",
-              f"| 2-thread parallel efficiency | {_fmt(batch.get('parallel_efficiency_2t'))} | >= 0.85 |",
-              f"| peak RSS of the 2000-run sweep [MB] | {_fmt(report.get('sweep_peak_rss_mb'))} | <= 500 |",
-              f"| peak RSS of a 1e7-step `wmrgen sim` (files: every {LONG_EVERY}th point) [MB] | "
-              f"{_fmt(report['long_run'].get('peak_rss_mb'))} | <= 500 |",
-              f"| cold `wmrgen codegen` [s] | {_fmt(report['codegen_s'].get('cold'))} | <= 20 |",
-              f"| warm `wmrgen codegen` [s] | {_fmt(report['codegen_s'].get('warm'))} | <= 1 |"]
+             "times are the minimum over rounds, every ratio is between two numbers of the "
+             "same run, and each baseline's result was checked against the generated one.", "",
+             "## Targets", "", "| target | bound | measured | met |", "|---|---|---|---|"]
+    for row in report["targets"]:
+        met = {True: "yes", False: "**no**", None: "not measured"}[row["met"]]
+        lines.append(f"| {row['target']} | {row['bound']} | {_fmt(row['measured'])} | {met} |")
+    lines += ["", "## One simulation", "",
+              "| implementation | time [ms] | ratio to generated |", "|---|---|---|"]
+    for name, seconds in sorted(per_sim.items(), key=lambda item: item[1]):
+        lines.append(f"| {DESCRIPTIONS.get(name, name)} | {seconds * 1e3:.3f} | "
+                     f"{ratios[name]:.2f} |")
+    lines += ["", f"## Many simulations ({batch.get('n')} initial poses)", "",
+              "| implementation | time per run [ms] |", "|---|---|"]
+    batch_rows = [("`wmrgen.sweep`, 1 thread", "per_sim_s_1t"),
+                  ("`wmrgen.sweep`, 2 threads", "per_sim_s_2t"),
+                  ("careful hand C batch, 8 lanes, 512-bit libmvec, reference tabulated, 1 thread",
+                   "careful_batch_per_sim_s"),
+                  ("numba prange batch, 1 thread", "numba_batch_per_sim_s_1t"),
+                  ("numba prange batch, 2 threads", "numba_batch_per_sim_s_2t"),
+                  ("JAX jit(vmap(RK4))", "jax_vmap_per_sim_s"),
+                  ("diffrax jit(vmap(diffeqsolve))", "diffrax_vmap_per_sim_s"),
+                  ("numpy RK4 vectorised over the batch", "numpy_batch_per_sim_s")]
+    lines += [f"| {what} | {_ms(batch.get(key))} |" for what, key in batch_rows if key in batch]
+    lines += ["", f"2-thread parallel efficiency: {_fmt(batch.get('parallel_efficiency_2t'))}. "
+              f"Peak RSS of a {report['sweep_memory_runs']}-run sweep on 2 threads (runs.csv "
+              f"written): {_fmt(report.get('sweep_peak_rss_mb'))} MB in "
+              f"{_fmt(report.get('sweep_memory_s'))} s. Peak RSS of a 1e7-step `wmrgen sim` "
+              f"(files: every {LONG_EVERY}th point): {_fmt(report['long_run'].get('peak_rss_mb'))} MB.",
+              "", "## Levers, one at a time", "",
+              "One simulation (the generated chunk simulators alone, no Python around them):", "",
+              "| variant | time [ms] |", "|---|---|"]
+    lines += [f"| {name} | {_ms(s)} |" for name, s in lev.get("scalar_s", {}).items()]
+    calls = lev.get("calls_per_step", {})
+    for name, counts in calls.items():
+        text = ", ".join(f"{c} {op}" for op, c in counts.items())
+        lines.append(f"\nlibm calls per RK4 step with {name}: {text}.")
+    lines += ["", "Sweep kernel (256 runs, 1 thread):", "", "| variant | time per run [ms] |",
+              "|---|---|"]
+    lines += [f"| {name} | {_ms(s)} |" for name, s in lev.get("batch_s", {}).items()]
+    lines += ["", "Runs per task of `wmrgen.sweep` (1024 runs, 1 thread):", "",
+              "| runs per task | time per run [ms] |", "|---|---|"]
+    lines += [f"| {size} | {_ms(s)} |" for size, s in lev.get("chunk_s", {}).items()]
+    if report["scaling"]:
+        lines += ["", "## Scaling", "", "![time per run against sweep size](bench_scaling.png)", "",
+                  "| runs | 1 thread [ms per run] | 2 threads [ms per run] |", "|---|---|---|"]
+        for n in SCALING_RUNS:
+            lines.append(f"| {n} | {_ms(report['scaling'].get(f'1:{n}'))} | "
+                         f"{_ms(report['scaling'].get(f'2:{n}'))} |")
+    lines += ["", f"Cold `wmrgen codegen`: {_fmt(report['codegen_s'].get('cold'))} s; warm: "
+              f"{_fmt(report['codegen_s'].get('warm'))} s."]
     return "\n".join(lines) + "\n"

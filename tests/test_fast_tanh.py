@@ -75,3 +75,17 @@ def test_generator_reroutes_tanh_and_leaves_atanh():
     assert "a[0]=wmrgen_tanh(a[1])" in out and "a[2]=atanh(a[3])" in out
     assert out.index("static inline double wmrgen_tanh") > out.index("#include <math.h>")
     assert with_fast_tanh("int g(void) { return 0; }\n") == "int g(void) { return 0; }\n"
+
+
+def test_the_rewrite_enters_the_cache_key(monkeypatch):
+    """A build made before a change of the tanh is not reused after it."""
+    import inspect
+
+    from wmrgen.codegen import _build
+
+    before = _build._rewrite_digest()
+    assert before in _build.CASADI_GENERATOR.identity
+    original = inspect.getsource
+    monkeypatch.setattr(inspect, "getsource", lambda obj: original(obj) + (
+        "\n# edited\n" if obj is with_fast_tanh else ""))
+    assert _build._rewrite_digest() != before

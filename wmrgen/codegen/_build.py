@@ -22,6 +22,7 @@ from __future__ import annotations
 import errno
 import fcntl
 import hashlib
+import inspect
 import json
 import os
 import platform
@@ -46,7 +47,8 @@ from typing import TypeVar
 import casadi as ca
 
 from .._io import atomic_write
-from ._generate import CODEGEN_OPTIONS, generate_sources
+from ._generate import CODEGEN_OPTIONS, generate_sources, with_fast_tanh
+from ._templates import render
 
 SOURCE_NAME = "wmrgen_generated"
 #: Optimisation flags; -O3 without -ffast-math keeps results bit-comparable
@@ -90,7 +92,13 @@ class Generator:
     separate_link: bool = False
 
 
-CASADI_GENERATOR = Generator("casadi-codegen",
+def _rewrite_digest() -> str:
+    """Hash of what wmrgen does to CasADi's C after it is written (the tanh)."""
+    text = inspect.getsource(with_fast_tanh) + render("tanh.c.in")
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+CASADI_GENERATOR = Generator(f"casadi-codegen tanh={_rewrite_digest()}",
                              lambda fs, d: generate_sources(fs, d, SOURCE_NAME)[0], LIBRARY_NAME)
 
 

@@ -33,8 +33,10 @@ from ..scenario import Scenario, ScenarioError
 from ..spec import slices, split_element
 from ._reference_check import check_reference, first_bad_reference
 
-#: Runs per call of the batch simulator: a multiple of the SIMD width (no padded
-#: lanes) whose signals (CHUNK_RUNS x 4001 x 19 doubles = 39 MB) stay small per thread.
+#: Runs per task of a sweep: a multiple of the SIMD width (no padded lanes), small
+#: enough that the progress moves and both threads have work from 128 runs on
+#: (make bench measures 8, 64 and 512: the kernel keeps no signals, so it is not
+#: the cache that decides).
 CHUNK_RUNS = 8 * LANES
 #: Runs per chunk of the check of every drawn value before the first run (the same
 #: draws as the runs', whatever the chunk: one seeded generator, read in order).
@@ -275,7 +277,8 @@ def variations_of(vary) -> list[Variation]:
 
 def sweep(scenario, vary, n: int, seed: int = 0, threads: int = 1, out: Path | None = None, *,
           progress: bool = False, simulator: BatchSimulator | None = None,
-          root: Path | None = None, compiler: str | None = None) -> SweepResult:
+          root: Path | None = None, compiler: str | None = None,
+          chunk_runs: int = CHUNK_RUNS) -> SweepResult:
     """``n`` runs of ``scenario`` (a Scenario or a TOML path), each key of ``vary``
     drawn uniformly in its range from one seeded generator, on the SIMD batch
     simulator of the structure over ``threads`` threads::
@@ -289,7 +292,8 @@ def sweep(scenario, vary, n: int, seed: int = 0, threads: int = 1, out: Path | N
     n beyond the result's arrays. Files (runs.csv, summary.json, sweep.png in
     ``out/<name>-sweep``) are written only when ``out`` is given, whole beside
     their folder and swapped in at the end: a killed sweep leaves the previous one.
-    The same seed gives the same values and metrics whatever ``threads``.
+    The same seed gives the same values and metrics whatever ``threads`` (and
+    ``chunk_runs``, the runs per task: a multiple of the SIMD width).
     """
     from ..scenario import load_scenario
 
@@ -310,8 +314,10 @@ def sweep(scenario, vary, n: int, seed: int = 0, threads: int = 1, out: Path | N
     values = np.empty((n, len(variations)))
     metrics = {k: np.empty(n) for k in METRIC_DEFINITIONS}
     statuses = np.empty(n, dtype=object)
+    # a small sweep is cut finer, so that every thread has a share of it
+    chunk_runs = min(chunk_runs, LANES * -(-n // (LANES * threads)))
     chunks = ((((a, b), drawn), poses, P) for (a, b), drawn, poses, P
-              in input_chunks(scenario, variations, n, seed))
+              in input_chunks(scenario, variations, n, seed, chunk_runs))
     work = lambda poses, P: kernel_metrics(simulator, poses, P, n_points, dt, t_end)
     keys = [v.key for v in variations]
     directory = None if out is None else Path(out) / f"{scenario.name}-sweep"
