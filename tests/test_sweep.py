@@ -163,12 +163,21 @@ def test_the_message_lists_the_runtime_keys_of_the_structure():
     assert "gains.k1," not in text and "gains.k2" not in text
 
 
-def test_a_varied_time_step_is_refused(tmp_path):
-    """The runs of one sweep share one grid: --vary time.dt is refused before any run."""
-    with pytest.raises(ScenarioError, match=r"^--vary time\.dt: the runs of a sweep share one "
-                                            r"time grid"):
-        _sweep(tmp_path, n=1, varied=["time.dt=0.02:0.02"])
+def test_a_drawn_time_step_must_divide_the_run(tmp_path):
+    """changed on purpose: time.dt may vary (issue 14); a drawn dt that leaves no whole
+    number of steps is refused, with the run and the value named, before any run."""
+    with pytest.raises(ScenarioError, match=r"^sweep run 0 \(time\.dt=0\.0\d+\): time\.dt: must "
+                                            r"divide time\.t_end = 12\.0 into whole steps"):
+        _sweep(tmp_path, n=4, varied=["time.dt=0.011:0.019"])
     assert not (tmp_path / f"{SHORT.name}-sweep").exists()
+
+
+def test_a_varied_time_step_runs_on_its_own_grid(tmp_path, library):
+    result = _sweep(tmp_path, n=3, varied=["time.dt=0.02:0.02"])
+    expected = wmrgen.simulate(SHORT.with_values({"time.dt": 0.02}))
+    for name in METRIC_DEFINITIONS:
+        assert result.metrics[name][0] == pytest.approx(expected.metrics[name], rel=0,
+                                                        abs=METRIC_ATOL), name
 
 
 # --- draw -----------------------------------------------------------------------------
@@ -211,9 +220,10 @@ def test_runs_csv_has_one_row_per_run_in_order(sweep):
     np.testing.assert_array_equal(values, draw([parse_variation(t) for t in VARIED], N_RUNS, SEED))
     np.testing.assert_array_equal(values, result.values)
     assert [row[-1] for row in rows] == ["ok"] * N_RUNS and not result.diverged.any()
-    # changed on purpose: the figure is written as PNG only (no sweep.svg); no staging left
+    # changed on purpose: the figure is written as PNG only (no sweep.svg); no staging left;
+    # runs.parquet beside runs.csv (issue 14)
     assert sorted(p.name for p in result.directory.iterdir()) == [
-        "runs.csv", "summary.json", "sweep.png"]
+        "runs.csv", "runs.parquet", "summary.json", "sweep.png"]
 
 
 def test_each_row_matches_the_scalar_simulator(sweep, library):
@@ -404,7 +414,7 @@ def test_cli_sweep_prints_the_percentile_table(scenario_file, tmp_path, capsys):
     directory = out / "cli_circle-sweep"
     summary = json.loads((directory / "summary.json").read_text())
     assert summary["runs"] == 24 and summary["seed"] == 5
-    assert lines[0] == "sweep cli_circle: 24 runs, seed 5, 2 thread(s)"
+    assert lines[0] == "sweep cli_circle: 24 draws, seed 5, on 2 thread(s)"  # changed on purpose: grids
     assert lines[1].split() == ["metric", *(f"p{q}" for q in PERCENTILES)]
     for line, name in zip(lines[2:], SUMMARY_METRICS):
         row = summary["percentiles"][name]
@@ -426,7 +436,7 @@ def test_cli_sweep_shows_a_progress_bar(scenario_file, tmp_path, capsys):
     (["--vary", "gains.kD"], 2, "wmrgen sweep: error: --vary 'gains.kD': expected KEY=LO:HI"),
     (["--vary", "gains.kD=4:2"], 2, "wmrgen sweep: error: --vary 'gains.kD=4:2': need finite "
                                     "LO <= HI"),
-    ([], 2, "wmrgen sweep: error: give at least one --vary KEY=LO:HI"),
+    ([], 2, "wmrgen sweep: error: nothing to vary: give --vary KEY=LO:HI or --grid KEY=LO:HI:N"),
     (["--vary", "gains.kD=2:4", "--n", "0"], 2, "wmrgen sweep: error: --n must be at least 1"),
     (["--vary", "gains.nope=1:2"], 1, "wmrgen: error: --vary gains.nope: not a number of this "
                                       "scenario's graph"),

@@ -208,25 +208,44 @@ def _gallery(args) -> int:
 
 
 def _sweep(args) -> int:
-    from ..sim._sweep import PERCENTILES, SUMMARY_METRICS, parse_variation, sweep, varied_columns
+    from ..sim._sweep import PERCENTILES, SUMMARY_METRICS, parse_grid, parse_variation, sweep
 
-    if not args.vary:
-        raise UsageError("give at least one --vary KEY=LO:HI")
-    if args.n < 1:
+    if not args.vary and not args.grid:
+        raise UsageError("nothing to vary: give --vary KEY=LO:HI or --grid KEY=LO:HI:N")
+    if args.n is not None and args.n < 1:
         raise UsageError(f"--n must be at least 1, got {args.n}")
+    if args.n is not None and not args.vary:
+        raise UsageError(f"--n {args.n} without --vary would repeat identical runs; give --vary "
+                         "for random draws (a grid alone runs each cell once)")
     if args.threads < 1:
         raise UsageError(f"--threads must be at least 1, got {args.threads}")
     if args.seed < 0:
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
     try:
         variations = [parse_variation(text) for text in args.vary]
+        grid = [parse_grid(text) for text in args.grid]
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    n = (args.n or 100) if variations else None
     scenario = load_scenario(args.scenario)
-    varied_columns(scenario, variations)  # an unknown key stops here, before the header
-    print(f"sweep {scenario.name}: {args.n} runs, seed {args.seed}, {args.threads} thread(s)")
-    result = sweep(scenario, variations, args.n, args.seed, args.threads, Path(args.out),
-                   progress=True, root=Path(args.build_root), compiler=args.compiler)
+    where = "on " + (f"the Dask scheduler {args.dask}" if args.dask not in (None, "local")
+                     else f"a local Dask cluster of {args.threads} workers" if args.dask
+                     else f"{args.threads} thread(s)")
+    print(f"sweep {scenario.name}: " + (f"{n} draws" if n else "") + (" x " if n and grid else "")
+          + (" x ".join(f"{len(a.values)} {a.key}" for a in grid)) + f", seed {args.seed}, {where}")
+    client = cluster = None
+    if args.dask:
+        from ..sim._sweep_dask import connect
+        client, cluster = connect(None if args.dask == "local" else args.dask, args.threads)
+    try:
+        result = sweep(scenario, variations, n, args.seed, args.threads, Path(args.out),
+                       grid=grid, client=client, keep=False, progress=True,
+                       root=Path(args.build_root), compiler=args.compiler)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
     table = result.summary["percentiles"]
     print(f"{'metric':<22}" + "".join(f"{'p' + str(q):>12}" for q in PERCENTILES))
     for name in SUMMARY_METRICS:
@@ -234,8 +253,8 @@ def _sweep(args) -> int:
         print(f"{name:<22}" + "".join(f"{row.get('p' + str(q), float('nan')):>12.4g}"
                                       for q in PERCENTILES))
     counts = ", ".join(f"{count} {status}" for status, count in result.summary["statuses"].items())
-    print(f"{counts}; {result.seconds:.2f} s; wrote {result.directory}/runs.csv, summary.json, "
-          "sweep.png")
+    print(f"{counts}; {result.seconds:.2f} s; wrote {result.directory}/runs.csv, runs.parquet, "
+          "summary.json, sweep.png")
     return 0
 
 
@@ -358,12 +377,20 @@ def parser() -> argparse.ArgumentParser:
     report.add_argument("--out", default=str(DEFAULT_OUT), help="directory of the runs (default: out)")
     report.set_defaults(run=_report, usage=report.format_usage)
 
-    sweep = commands.add_parser("sweep", help="many runs with seeded random parameters")
+    sweep = commands.add_parser("sweep", help="many runs: seeded random draws, a grid, or both")
     sweep.add_argument("scenario", help="scenario .toml file")
-    sweep.add_argument("--n", type=int, default=100, help="number of runs (default: 100)")
+    sweep.add_argument("--n", type=int, default=None,
+                       help="random draws (per grid cell; default: 100 with --vary)")
     sweep.add_argument("--vary", action="append", default=[], metavar="KEY=LO:HI",
                        help="draw KEY uniformly in [LO, HI], e.g. robot.initial_pose[0]=-2:2 "
                             "(repeatable)")
+    sweep.add_argument("--grid", action="append", default=[], metavar="KEY=LO:HI:N|KEY=V1,V2",
+                       help="a grid axis: N evenly spaced values, or a list (numbers or names, "
+                            "e.g. controller.law=bc,point); any key, time.dt included; "
+                            "repeatable: the runs are the product, times --n draws")
+    sweep.add_argument("--dask", nargs="?", const="local", default=None, metavar="ADDRESS",
+                       help="run on Dask: a scheduler's ADDRESS, or without one a local "
+                            "cluster of --threads worker processes (needs wmrgen[dask])")
     sweep.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     sweep.add_argument("--threads", type=int, default=os.cpu_count() or 1,
                        help="threads (default: all cores)")

@@ -1,18 +1,18 @@
-"""Parameter sweeps: many runs of one scenario with seeded random variations.
+"""Parameter sweeps: many runs of one scenario, drawn at random, on a grid, or both.
 
-``wmrgen sweep SCENARIO --n N --vary KEY=LO:HI ...`` draws each varied key
-uniformly in [LO, HI] (a runtime number of the scenario's structure, e.g.
-``gains.kD`` or ``observer.C[1]``, or an element of ``robot.initial_pose``),
-checks every drawn value against its declaration before the first run, runs
-the batch on the SIMD simulator of the structure across threads, and streams
-one row of metrics per run to ``out/<name>-sweep/runs.csv``. The same seed
-gives the same CSV, whatever the number of threads.
+``wmrgen sweep SCENARIO --n N --vary KEY=LO:HI ... --grid KEY=LO:HI:N ...``
+and :func:`sweep` run the cells of the grid (:mod:`._sweep_plan`), each with
+N seeded random draws of the ``--vary`` keys, every value checked before the
+first run. The runs go chunk by chunk to the SIMD batch kernel of each cell's
+structure, which reduces each run to its metrics in C; the chunks run on the
+threads of this machine (ctypes releases the GIL) or on a Dask cluster
+(:mod:`._sweep_dask`), and come back in run order. With ``out``, one row per
+run streams to runs.csv and runs.parquet (:mod:`._sweep_files`). The same
+seed gives byte-identical files on any number of threads or workers.
 """
 
 from __future__ import annotations
 
-import csv
-import math
 import shutil
 import sys
 import time
@@ -24,150 +24,40 @@ from pathlib import Path
 import numpy as np
 
 from .._io import replace_directory, save_figure, staging_directory, write_json
-from .._metrics import METRIC_DEFINITIONS, STATUSES, Tracker, figures
+from .._metrics import METRIC_DEFINITIONS, Tracker, figures
 from .._metrics import statuses as judged_statuses
 from ..codegen._batch import LANES, BatchSimulator, load_batch
 from ..model import DT, T_END
-from ..model._plant import INITIAL_POSE
+from ..model._time import n_steps as grid_steps
 from ..scenario import Scenario, ScenarioError
-from ..spec import slices, split_element
-from ._reference_check import check_reference, first_bad_reference
+from ._sweep_files import (PERCENTILES, SUMMARY_METRICS, RunsWriter, figure_rows, read_column,
+                           summary_of)
+from ._sweep_plan import (CHECK_CHUNK, GridAxis, Variation, chunks, draw, parse_grid,
+                          parse_variation, plan, sweep_inputs, varied_columns)
+
+__all__ = ["CHUNK_RUNS", "PERCENTILES", "SUMMARY_METRICS", "GridAxis", "SweepResult",
+           "Variation", "chunk_metrics", "draw", "kernel_metrics", "map_chunks", "ordered",
+           "parse_grid", "parse_variation", "run_chunk", "sweep", "sweep_inputs",
+           "varied_columns"]
 
 #: Runs per task of a sweep: a multiple of the SIMD width (no padded lanes), small
 #: enough that the progress moves and both threads have work from 128 runs on
 #: (make bench measures 8, 64 and 512: the kernel keeps no signals, so it is not
 #: the cache that decides).
 CHUNK_RUNS = 8 * LANES
-#: Runs per chunk of the check of every drawn value before the first run (the same
-#: draws as the runs', whatever the chunk: one seeded generator, read in order).
-CHECK_CHUNK = 1 << 16
-#: Percentiles of the summary.
-PERCENTILES = (5, 50, 95)
-SUMMARY_METRICS = ("final_abs_e_D", "final_abs_e_L", "final_abs_e_theta",
-                   "rms_pos_err_last10s", "peak_abs_v", "peak_abs_w")
-
-
-@dataclass(frozen=True)
-class Variation:
-    """One varied key and its uniform range."""
-
-    key: str
-    low: float
-    high: float
-
-
-def parse_variation(text: str) -> Variation:
-    """``KEY=LO:HI`` -> Variation; raises ValueError naming the argument."""
-    key, eq, bounds = text.partition("=")
-    low, colon, high = bounds.partition(":")
-    if not (eq and colon and key):
-        raise ValueError(f"--vary {text!r}: expected KEY=LO:HI, e.g. gains.kD=2:4")
-    try:
-        lo, hi = float(low), float(high)
-    except ValueError:
-        raise ValueError(f"--vary {text!r}: LO and HI must be numbers") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-        raise ValueError(f"--vary {text!r}: need finite LO <= HI")
-    return Variation(key, lo, hi)
-
-
-def varied_columns(scenario: Scenario, variations: list[Variation]) -> list[tuple[str, int]]:
-    """Where each varied key goes: (``"p"``, entry index) or (``"pose"``, element index)."""
-    names = [e.name for e in scenario.assembly.entries]
-    places = []
-    for v in variations:
-        if v.key == DT.key:
-            raise ScenarioError(f"--vary {v.key}: the runs of a sweep share one time grid")
-        if v.key in names:
-            places.append(("p", names.index(v.key)))
-            continue
-        base, index = split_element(v.key)
-        if base == INITIAL_POSE.key and index is not None and index < len(INITIAL_POSE.default):
-            places.append(("pose", index))
-            continue
-        raise ScenarioError(f"--vary {v.key}: not a number of this scenario's graph (its runtime "
-                            f"keys: {', '.join(names)}; and robot.initial_pose[0..2])")
-    return places
-
-
-def draw(variations: list[Variation], n: int, seed: int) -> np.ndarray:
-    """(n, len(variations)) uniform draws from a seeded generator."""
-    rng = np.random.default_rng(seed)
-    lows = np.array([v.low for v in variations])
-    highs = np.array([v.high for v in variations])
-    return rng.uniform(lows, highs, size=(n, len(variations)))
-
-
-def sweep_inputs(scenario: Scenario, variations: list[Variation], values: np.ndarray,
-                 first: int = 0):
-    """(poses (n, 3), P (n, n_p)) of every run, each drawn value checked by its
-    declaration's rule and the structure's constraints (all runs at once)."""
-    places = varied_columns(scenario, variations)
-    n = len(values)
-    P = np.tile(scenario.parameter_vector(), (n, 1))
-    poses = np.tile(np.array(scenario.initial_pose, dtype=float), (n, 1))
-    entries = scenario.assembly.entries
-    for (target, index), column in zip(places, values.T):
-        if target == "p":
-            P[:, index] = column
-        else:
-            poses[:, index] = column
-    for (target, index), v in zip(places, variations):
-        if target == "p":
-            rule = entries[index].parameter.rule
-            _first_failure(variations, values, ~np.asarray(rule.test(P[:, index]), dtype=bool),
-                           v.key, f"must be {rule.text}", first)
-    path_keys = {q.key for q in scenario.assembly.path.parameters}
-    if any(entries[index].parameter.key in path_keys
-           for (target, index) in places if target == "p"):
-        bad = first_bad_reference(scenario, P)
-        if bad is not None:
-            _first_failure(variations, values, np.arange(n) == bad[0], "path", bad[1], first)
-    by_key = _columns_by_key(scenario, P)
-    value_of = lambda key: by_key.get(key, scenario[key])
-    for constraint in scenario.assembly.constraints:
-        if not any(key in by_key for key in constraint.keys):
-            continue
-        args = [value_of(k) for k in constraint.keys]
-        bad = ~np.broadcast_to(np.asarray(constraint.test(*args), dtype=bool), (n,))
-        if bad.any():
-            i = int(np.argmax(bad))
-            message = constraint.message(*(_row(a, i) for a in args))
-            _first_failure(variations, values, bad, constraint.reported, message, first)
-    return poses, P
-
-
-def _columns_by_key(scenario: Scenario, P: np.ndarray) -> dict:
-    """Each runtime parameter's values over the runs: a column, or a tuple of columns."""
-    return {parameter.key: tuple(P[:, start:stop].T) if parameter.kind == "list" else P[:, start]
-            for parameter, start, stop in slices(scenario.assembly.parameters)}
-
-
-def _row(value, i):
-    if isinstance(value, tuple):
-        return tuple(_row(v, i) for v in value)
-    return float(value[i]) if np.ndim(value) else value
-
-
-def _first_failure(variations, values, bad: np.ndarray, key: str, message: str,
-                   first: int = 0) -> None:
-    if not bad.any():
-        return
-    i = int(np.argmax(bad))
-    drawn = ", ".join(f"{v.key}={x:g}" for v, x in zip(variations, values[i]))
-    raise ScenarioError(f"sweep run {first + i} ({drawn}): {key}: {message}; narrow the --vary "
-                        "range")
 
 
 @dataclass
 class SweepResult:
-    """A sweep's runs: ``values`` (n, n_varied) drawn values in ``keys`` order;
+    """A sweep's runs: ``values`` (n, len(keys)) grid and drawn values in ``keys``
+    order (grid axes first; an object array when an axis holds names);
     ``metrics`` the metrics.json figures, each (n,), and ``"status"``; the files'
-    folder (None when nothing was written)."""
+    folder (None when nothing was written). Without ``keep``, values and metrics
+    are None and the files hold the runs."""
 
     keys: list[str]
-    values: np.ndarray
-    metrics: dict[str, np.ndarray]
+    values: np.ndarray | None
+    metrics: dict[str, np.ndarray] | None
     seconds: float
     directory: Path | None = None
     summary: dict = field(default_factory=dict)  # as written to summary.json
@@ -191,20 +81,6 @@ def chunk_metrics(signals: np.ndarray, names, t_end: float):
     return tracker.metric_arrays(), tracker.statuses()
 
 
-def input_chunks(scenario: Scenario, variations: list[Variation], n: int, seed: int,
-                 chunk: int = CHUNK_RUNS):
-    """Yield ((a, b), values, poses, P) for consecutive chunks of runs a:b, drawn from one
-    seeded generator (the same values whatever the chunk size) and checked."""
-    rng = np.random.default_rng(seed)
-    lows = np.array([v.low for v in variations])
-    highs = np.array([v.high for v in variations])
-    for a in range(0, n, chunk):
-        b = min(a + chunk, n)
-        values = rng.uniform(lows, highs, size=(b - a, len(variations)))
-        poses, P = sweep_inputs(scenario, variations, values, first=a)
-        yield (a, b), values, poses, P
-
-
 def kernel_metrics(simulator: BatchSimulator, poses: np.ndarray, P: np.ndarray,
                    n_points: int, dt: float, t_end: float):
     """(metrics, statuses) of whole runs from their initial poses, reduced inside the
@@ -215,6 +91,25 @@ def kernel_metrics(simulator: BatchSimulator, poses: np.ndarray, P: np.ndarray,
     state = tracker.state_from(reductions, n_points, windows)
     lost = reductions["diverged"] > 0
     return figures(state, lost), judged_statuses(state, lost)
+
+
+def run_chunk(structure, poses: np.ndarray, P: np.ndarray, dt_column: int, t_end: float,
+              root: Path | None = None, compiler: str | None = None):
+    """(metrics, statuses) of a chunk of runs of ``structure``, its batch library built
+    (or reused) where this runs: a thread here or a Dask worker. Runs whose time
+    grids differ (a varied ``time.dt``) go to the kernel in groups of one grid."""
+    simulator = load_batch(structure, root, compiler)
+    dts = P[:, dt_column]
+    lengths = np.array([grid_steps(t_end, dt) + 1 for dt in dts])
+    metrics = {k: np.empty(len(P)) for k in METRIC_DEFINITIONS}
+    statuses = np.empty(len(P), dtype=object)
+    for n_points, dt in sorted(set(zip(lengths.tolist(), dts.tolist()))):
+        rows = (lengths == n_points) & (dts == dt)
+        m, status = kernel_metrics(simulator, poses[rows], P[rows], n_points, dt, t_end)
+        for k in metrics:
+            metrics[k][rows] = m[k]
+        statuses[rows] = status
+    return metrics, statuses
 
 
 def ordered(function, items, threads: int = 1):
@@ -262,6 +157,8 @@ def _progress(done: int, total: int, start: float, stream=None) -> None:
 
 def variations_of(vary) -> list[Variation]:
     """``vary`` as Variations: a dict ``{key: (low, high)}``, or Variations already."""
+    if vary is None:
+        return []
     if isinstance(vary, dict):
         out = []
         for key, bounds in vary.items():
@@ -275,77 +172,118 @@ def variations_of(vary) -> list[Variation]:
     return list(vary)
 
 
-def sweep(scenario, vary, n: int, seed: int = 0, threads: int = 1, out: Path | None = None, *,
-          progress: bool = False, simulator: BatchSimulator | None = None,
-          root: Path | None = None, compiler: str | None = None,
+def axes_of(grid) -> list[GridAxis]:
+    """``grid`` as GridAxes: a dict ``{key: [values]}``, or GridAxes already."""
+    if grid is None:
+        return []
+    if isinstance(grid, dict):
+        out = []
+        for key, values in grid.items():
+            if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
+                raise ScenarioError(f"sweep: grid[{key!r}] must be a list of values, got "
+                                    f"{values!r}")
+            text = ",".join(v if isinstance(v, str) else repr(float(v)) for v in values)
+            try:
+                out.append(parse_grid(f"{key}={text}"))
+            except (TypeError, ValueError) as exc:
+                raise ScenarioError(f"sweep: grid[{key!r}]: {exc}") from None
+        return out
+    return list(grid)
+
+
+def _whole(value, name: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ScenarioError(f"sweep: {name} must be a whole number >= 1, got {value!r}")
+
+
+def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int = 1,
+          out: Path | None = None, *, grid=None, client=None, keep: bool = True,
+          progress: bool = False, root: Path | None = None, compiler: str | None = None,
           chunk_runs: int = CHUNK_RUNS) -> SweepResult:
-    """``n`` runs of ``scenario`` (a Scenario or a TOML path), each key of ``vary``
-    drawn uniformly in its range from one seeded generator, on the SIMD batch
-    simulator of the structure over ``threads`` threads::
+    """Runs of ``scenario`` (a Scenario or a TOML path) over the cells of ``grid`` (a
+    dict ``{key: [values]}``: any scenario key, ``time.dt`` and structural ones
+    included), each cell with ``n`` draws of the keys of ``vary`` (a dict ``{key:
+    (low, high)}`` of runtime numbers, drawn uniformly from one seeded generator)::
 
         result = wmrgen.sweep("scenarios/circle_proposed.toml",
                               vary={"gains.kD": (2.0, 4.0)}, n=1000, seed=1)
         result.values[:, 0], result.metrics["rms_pos_err_last10s"], result.statuses
+        wmrgen.sweep(scenario, grid={"time.dt": [0.01, 0.02], "controller.law": ["bc", "point"]})
 
-    Every drawn value is checked before the first run. Each run is reduced to its
-    metrics inside the C kernel (no signal is kept), so memory does not grow with
-    n beyond the result's arrays. Files (runs.csv, summary.json, sweep.png in
+    Every value is checked before the first run. Each run is reduced to its metrics
+    inside the C kernel (no signal is kept). The chunks of ``chunk_runs`` runs go
+    to ``threads`` threads, or to the workers of the Dask ``client`` when one is
+    given. Files (runs.csv, runs.parquet, summary.json, sweep.png in
     ``out/<name>-sweep``) are written only when ``out`` is given, whole beside
     their folder and swapped in at the end: a killed sweep leaves the previous one.
-    The same seed gives the same values and metrics whatever ``threads`` (and
-    ``chunk_runs``, the runs per task: a multiple of the SIMD width).
+    ``keep=False`` keeps no runs in memory (the files hold them). The same seed
+    gives the same values, metrics and files whatever the threads or workers.
     """
     from ..scenario import load_scenario
 
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    variations = variations_of(vary)
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ScenarioError(f"sweep: n must be a whole number >= 1, got {n!r}")
-    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
-        raise ScenarioError(f"sweep: threads must be a whole number >= 1, got {threads!r}")
-    varied_columns(scenario, variations)
-    check_reference(scenario)
-    for _ in input_chunks(scenario, variations, n, seed, CHECK_CHUNK):
+    variations, axes = variations_of(vary), axes_of(grid)
+    if n is not None:
+        _whole(n, "n")
+    _whole(threads, "threads")
+    if variations and n is None:
+        raise ScenarioError("sweep: give n, the number of draws (per grid cell)")
+    if out is None and not keep:
+        raise ScenarioError("sweep: keep=False without out would keep the runs nowhere")
+    cells = plan(scenario, axes, variations, n)
+    for _ in chunks(cells, variations, seed, CHECK_CHUNK):
         pass  # a value outside its declaration stops here, before any run
+    total = sum(cell.n for cell in cells)
+    workers = _worker_count(client) if client is not None else threads
+    size = min(chunk_runs, LANES * -(-total // (LANES * workers)))  # every worker gets work
+    keys = [a.key for a in axes] + [v.key for v in variations]
+    numeric = [a.numeric for a in axes] + [True] * len(variations)
 
-    simulator = simulator or load_batch(scenario.structure, root, compiler)
-    n_points, t_end, dt = scenario.n_steps + 1, scenario[T_END], scenario[DT]
-    values = np.empty((n, len(variations)))
-    metrics = {k: np.empty(n) for k in METRIC_DEFINITIONS}
-    statuses = np.empty(n, dtype=object)
-    # a small sweep is cut finer, so that every thread has a share of it
-    chunk_runs = min(chunk_runs, LANES * -(-n // (LANES * threads)))
-    chunks = ((((a, b), drawn), poses, P) for (a, b), drawn, poses, P
-              in input_chunks(scenario, variations, n, seed, chunk_runs))
-    work = lambda poses, P: kernel_metrics(simulator, poses, P, n_points, dt, t_end)
-    keys = [v.key for v in variations]
+    def tasks():
+        for chunk in chunks(cells, variations, seed, size):
+            cell = chunk.cell.scenario
+            column = [e.name for e in cell.assembly.entries].index(DT.key)
+            yield ((chunk.first, chunk.cell, chunk.values),
+                   cell.structure, chunk.poses, chunk.P, column, cell[T_END], root, compiler)
+
+    if client is not None:
+        from ._sweep_dask import dask_ordered
+        results = dask_ordered(client, run_chunk, tasks())
+    else:
+        results = ordered(run_chunk, tasks(), threads)
+    values = np.empty((total, len(keys)), dtype=float if all(numeric) else object) if keep \
+        else None
+    kept = {k: np.empty(total) for k in METRIC_DEFINITIONS} if keep else None
+    statuses = np.empty(total, dtype=object) if keep else None
     directory = None if out is None else Path(out) / f"{scenario.name}-sweep"
     staging = None if directory is None else staging_directory(directory)
     writer = None
     try:
-        writer = _CsvRows(staging / "runs.csv", keys) if staging else None
+        writer = RunsWriter(staging, keys, numeric) if staging else None
         start = time.perf_counter()
-        for ((a, b), drawn), (m, status) in ordered(work, chunks, threads):
-            values[a:b] = drawn
-            for k in metrics:
-                metrics[k][a:b] = m[k]
-            statuses[a:b] = status
+        for (first, cell, drawn), (m, status) in results:
+            rows = _row_values(cell, drawn, all(numeric))
+            b = first + len(status)
+            if keep:
+                values[first:b] = rows
+                for k in kept:
+                    kept[k][first:b] = m[k]
+                statuses[first:b] = status
             if writer:
-                writer.rows(a, values[a:b], {k: metrics[k][a:b] for k in metrics}, status)
+                writer.rows(first, rows, m, status)
             if progress:
-                _progress(b, n, start)
+                _progress(b, total, start)
         if writer:
-            writer.close()  # before the folder is swapped in
-        metrics["status"] = statuses.astype(str)
-        result = SweepResult(keys, values, metrics, time.perf_counter() - start, directory)
-        result.summary = summary(result, variations, scenario, seed)
+            writer.close()  # before the files are read back and the folder swapped in
+        seconds = time.perf_counter() - start
+        if keep:
+            kept["status"] = statuses.astype(str)
+        result = SweepResult(keys, values, kept, seconds, directory)
+        result.summary = _summary(result, staging, variations, axes, scenario, seed)
         if staging:
             write_json(staging / "summary.json", result.summary)
-            from ..plots import sweep_figure
-            figure = sweep_figure(values, keys, metrics,
-                                  f"Sweep of {scenario.name}: {n} runs, seed {seed}")
-            save_figure(figure, staging / "sweep.png", dpi=110)
+            _figure(result, staging, keys, numeric, scenario, total, seed)
             replace_directory(staging, directory)
     finally:
         if writer:
@@ -355,35 +293,45 @@ def sweep(scenario, vary, n: int, seed: int = 0, threads: int = 1, out: Path | N
     return result
 
 
-class _CsvRows:
-    """runs.csv: a header, then one row per run as the chunks come."""
-
-    def __init__(self, path: Path, keys):
-        self._handle = open(path, "w", newline="")
-        self._writer = csv.writer(self._handle, lineterminator="\n")
-        self._writer.writerow(["run", *keys, *METRIC_DEFINITIONS, "status"])
-
-    def rows(self, first: int, values, metrics, statuses) -> None:
-        for i in range(len(values)):
-            self._writer.writerow([first + i, *(repr(float(x)) for x in values[i]),
-                                   *(repr(float(metrics[k][i])) for k in METRIC_DEFINITIONS),
-                                   statuses[i]])
-
-    def close(self) -> None:
-        self._handle.close()  # a second close does nothing
+def _worker_count(client) -> int:
+    return max(1, len(client.scheduler_info().get("workers", {})))
 
 
-def summary(result: SweepResult, variations, scenario: Scenario, seed: int) -> dict:
-    """Counts per status, and percentiles of the figures over the runs that did not diverge."""
-    kept = ~result.diverged
-    table = {}
-    for name in SUMMARY_METRICS:
-        values = result.metrics[name][kept]
-        values = values[np.isfinite(values)]
-        table[name] = ({f"p{q}": float(np.percentile(values, q)) for q in PERCENTILES}
-                       if values.size else None)
-    counts = {status: int(np.sum(result.statuses == status)) for status in STATUSES}
-    return {"scenario": scenario.name, "runs": int(len(kept)), "statuses": counts,
-            "diverged": counts["diverged"], "seed": seed,
+def _row_values(cell, drawn: np.ndarray, numeric: bool) -> np.ndarray:
+    """Each run's grid values then drawn values, (m, n_keys)."""
+    point = [v for _, v in cell.point]
+    rows = np.empty((len(drawn), len(point) + drawn.shape[1]), dtype=float if numeric else object)
+    rows[:, :len(point)] = point if point else rows[:, :0]
+    rows[:, len(point):] = drawn
+    return rows
+
+
+def _summary(result: SweepResult, staging, variations, axes, scenario: Scenario,
+             seed: int) -> dict:
+    if result.metrics is not None:
+        counts = summary_of(lambda name: result.metrics[name], result.statuses)
+    else:
+        path = staging / "runs.parquet"
+        counts = summary_of(lambda name: read_column(path, name), read_column(path, "status"))
+    return {"scenario": scenario.name, **counts, "seed": seed,
             "varied": {v.key: [v.low, v.high] for v in variations},
-            "seconds": result.seconds, "percentiles": table}
+            "grid": {a.key: list(a.values) for a in axes},
+            "seconds": result.seconds}
+
+
+def _figure(result: SweepResult, staging: Path, keys, numeric, scenario, total: int,
+            seed: int) -> None:
+    from ..plots import sweep_figure
+
+    rows = figure_rows(total)
+    if result.metrics is not None:
+        values, metrics = result.values[rows], {k: result.metrics[k][rows] for k in METRIC_DEFINITIONS}
+    else:
+        path = staging / "runs.parquet"
+        metrics = {k: read_column(path, k)[rows] for k in METRIC_DEFINITIONS}
+        values = np.column_stack([read_column(path, k)[rows] for k in keys]) if keys \
+            else np.empty((len(rows), 0))
+    shown = f" ({len(rows)} shown)" if len(rows) < total else ""
+    figure = sweep_figure(values, keys, metrics,
+                          f"Sweep of {scenario.name}: {total} runs{shown}, seed {seed}")
+    save_figure(figure, staging / "sweep.png", dpi=110)

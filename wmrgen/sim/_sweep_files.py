@@ -1,0 +1,123 @@
+"""A sweep's files, written as the runs come: runs.csv and runs.parquet (one row
+per run: the run number, the grid and drawn values, the metrics.json figures and
+the status), then summary.json and sweep.png read back from the parquet file one
+column at a time, so a sweep of any size is written without its runs in memory.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from .._metrics import METRIC_DEFINITIONS, STATUSES
+
+#: Rows per parquet row group (64k rows of ~14 columns: a few MB buffered).
+ROW_GROUP = 1 << 16
+#: Runs drawn in sweep.png at most (every k-th run beyond that).
+FIGURE_RUNS = 20_000
+#: Percentiles of the summary.
+PERCENTILES = (5, 50, 95)
+SUMMARY_METRICS = ("final_abs_e_D", "final_abs_e_L", "final_abs_e_theta",
+                   "rms_pos_err_last10s", "peak_abs_v", "peak_abs_w")
+
+
+class RunsWriter:
+    """runs.csv and runs.parquet in ``directory``, one row per run in run order.
+
+    ``columns`` are the varied keys (grid axes first); ``numeric[i]`` says whether
+    column i holds numbers (else names, e.g. a grid of laws).
+    """
+
+    def __init__(self, directory: Path, columns: list[str], numeric: list[bool]):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        self._pa = pa
+        self.columns, self.numeric = columns, numeric
+        self._csv_file = open(directory / "runs.csv", "w", newline="")
+        self._csv = csv.writer(self._csv_file, lineterminator="\n")
+        self._csv.writerow(["run", *columns, *METRIC_DEFINITIONS, "status"])
+        fields = [pa.field("run", pa.int64())]
+        fields += [pa.field(c, pa.float64() if num else pa.string())
+                   for c, num in zip(columns, numeric)]
+        fields += [pa.field(m, pa.float64()) for m in METRIC_DEFINITIONS]
+        fields += [pa.field("status", pa.string())]
+        self._schema = pa.schema(fields)
+        self._parquet = pq.ParquetWriter(directory / "runs.parquet", self._schema)
+        self._buffer: list[dict] = []
+        self._buffered = 0
+
+    def rows(self, first: int, values, metrics: dict, statuses) -> None:
+        """Runs first, first + 1, ...: values (m, n_columns), metrics name -> (m,)."""
+        m = len(statuses)
+        for i in range(m):
+            self._csv.writerow([first + i, *(_text(x, num) for x, num in
+                                             zip(values[i], self.numeric)),
+                                *(repr(float(metrics[k][i])) for k in METRIC_DEFINITIONS),
+                                statuses[i]])
+        block = {"run": np.arange(first, first + m, dtype=np.int64)}
+        for j, (column, num) in enumerate(zip(self.columns, self.numeric)):
+            block[column] = (np.array([float(v[j]) for v in values]) if num
+                             else [str(v[j]) for v in values])
+        block.update({k: np.asarray(metrics[k], dtype=float) for k in METRIC_DEFINITIONS})
+        block["status"] = [str(s) for s in statuses]
+        self._buffer.append(block)
+        self._buffered += m
+        if self._buffered >= ROW_GROUP:
+            self._flush()
+
+    def _flush(self) -> None:
+        if not self._buffer:
+            return
+        pa = self._pa
+        arrays = []
+        for field in self._schema:
+            parts = [b[field.name] for b in self._buffer]
+            if pa.types.is_string(field.type):
+                arrays.append(pa.array([x for part in parts for x in part], pa.string()))
+            else:
+                arrays.append(pa.array(np.concatenate(parts), field.type))
+        self._parquet.write_table(pa.Table.from_arrays(arrays, schema=self._schema))
+        self._buffer, self._buffered = [], 0
+
+    def close(self) -> None:
+        """Flush and close both files (a second call does nothing)."""
+        if self._csv_file.closed:
+            return
+        self._flush()
+        self._parquet.close()
+        self._csv_file.close()
+
+
+def _text(value, numeric: bool) -> str:
+    return repr(float(value)) if numeric else str(value)
+
+
+def read_column(path: Path, name: str) -> np.ndarray:
+    """One column of runs.parquet as a numpy array."""
+    import pyarrow.parquet as pq
+
+    column = pq.read_table(path, columns=[name]).column(name)
+    return column.to_numpy(zero_copy_only=False)
+
+
+def summary_of(metric_column, statuses: np.ndarray) -> dict:
+    """Counts per status, and percentiles of the figures over the runs that did not
+    diverge; ``metric_column(name)`` gives one metric's values over the runs."""
+    kept = statuses != "diverged"
+    table = {}
+    for name in SUMMARY_METRICS:
+        values = np.asarray(metric_column(name))[kept]
+        values = values[np.isfinite(values)]
+        table[name] = ({f"p{q}": float(np.percentile(values, q)) for q in PERCENTILES}
+                       if values.size else None)
+    counts = {status: int(np.sum(statuses == status)) for status in STATUSES}
+    return {"runs": int(len(statuses)), "statuses": counts, "diverged": counts["diverged"],
+            "percentiles": table}
+
+
+def figure_rows(n: int) -> np.ndarray:
+    """The runs sweep.png draws: all of them up to FIGURE_RUNS, else every k-th."""
+    return np.arange(0, n, max(1, -(-n // FIGURE_RUNS)))

@@ -1,0 +1,273 @@
+"""What a sweep runs: seeded random draws (``--vary KEY=LO:HI``), grid axes
+(``--grid KEY=LO:HI:N`` or ``KEY=V1,V2,...``) and their product, every value
+checked before the first run.
+
+The runs are the cells of the grid (its Cartesian product, the first axis
+slowest), each with ``n`` random draws of the varied keys from one seeded
+generator read in run order; without ``--vary`` each cell is one run. A grid
+axis may be any scenario key, structural ones (``controller.law``,
+``time.control``) and ``time.dt`` included: a cell is a scenario of its own,
+validated as a file would be, and the runs are grouped by its structure and
+time grid.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model._plant import INITIAL_POSE
+from ..scenario import Scenario, ScenarioError
+from ..spec import slices, split_element
+from ._reference_check import check_reference, first_bad_reference
+
+#: Runs per chunk of the check of every drawn value before the first run (the same
+#: draws as the runs', whatever the chunk: one seeded generator, read in order).
+CHECK_CHUNK = 1 << 16
+#: Most cells a grid may have (a typo in N should not plan a billion builds).
+MAX_CELLS = 100_000
+
+
+@dataclass(frozen=True)
+class Variation:
+    """One varied key and its uniform range."""
+
+    key: str
+    low: float
+    high: float
+
+
+def parse_variation(text: str) -> Variation:
+    """``KEY=LO:HI`` -> Variation; raises ValueError naming the argument."""
+    key, eq, bounds = text.partition("=")
+    low, colon, high = bounds.partition(":")
+    if not (eq and colon and key):
+        raise ValueError(f"--vary {text!r}: expected KEY=LO:HI, e.g. gains.kD=2:4")
+    try:
+        lo, hi = float(low), float(high)
+    except ValueError:
+        raise ValueError(f"--vary {text!r}: LO and HI must be numbers") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+        raise ValueError(f"--vary {text!r}: need finite LO <= HI")
+    return Variation(key, lo, hi)
+
+
+def varied_columns(scenario: Scenario, variations: list[Variation]) -> list[tuple[str, int]]:
+    """Where each varied key goes: (``"p"``, entry index) or (``"pose"``, element index)."""
+    names = [e.name for e in scenario.assembly.entries]
+    places = []
+    for v in variations:
+        if v.key in names:
+            places.append(("p", names.index(v.key)))
+            continue
+        base, index = split_element(v.key)
+        if base == INITIAL_POSE.key and index is not None and index < len(INITIAL_POSE.default):
+            places.append(("pose", index))
+            continue
+        raise ScenarioError(f"--vary {v.key}: not a number of this scenario's graph (its runtime "
+                            f"keys: {', '.join(names)}; and robot.initial_pose[0..2])")
+    return places
+
+
+def draw(variations: list[Variation], n: int, seed: int) -> np.ndarray:
+    """(n, len(variations)) uniform draws from a seeded generator."""
+    rng = np.random.default_rng(seed)
+    lows = np.array([v.low for v in variations])
+    highs = np.array([v.high for v in variations])
+    return rng.uniform(lows, highs, size=(n, len(variations)))
+
+
+def sweep_inputs(scenario: Scenario, variations: list[Variation], values: np.ndarray,
+                 first: int = 0):
+    """(poses (n, 3), P (n, n_p)) of every run, each drawn value checked by its
+    declaration's rule and the structure's constraints (all runs at once)."""
+    places = varied_columns(scenario, variations)
+    n = len(values)
+    P = np.tile(scenario.parameter_vector(), (n, 1))
+    poses = np.tile(np.array(scenario.initial_pose, dtype=float), (n, 1))
+    entries = scenario.assembly.entries
+    for (target, index), column in zip(places, values.T):
+        if target == "p":
+            P[:, index] = column
+        else:
+            poses[:, index] = column
+    for (target, index), v in zip(places, variations):
+        if target == "p":
+            rule = entries[index].parameter.rule
+            _first_failure(variations, values, ~np.asarray(rule.test(P[:, index]), dtype=bool),
+                           v.key, f"must be {rule.text}", first)
+    path_keys = {q.key for q in scenario.assembly.path.parameters}
+    if any(entries[index].parameter.key in path_keys
+           for (target, index) in places if target == "p"):
+        bad = first_bad_reference(scenario, P)
+        if bad is not None:
+            _first_failure(variations, values, np.arange(n) == bad[0], "path", bad[1], first)
+    by_key = _columns_by_key(scenario, P)
+    value_of = lambda key: by_key.get(key, scenario[key])
+    for constraint in scenario.assembly.constraints:
+        if not any(key in by_key for key in constraint.keys):
+            continue
+        args = [value_of(k) for k in constraint.keys]
+        bad = ~np.broadcast_to(np.asarray(constraint.test(*args), dtype=bool), (n,))
+        if bad.any():
+            i = int(np.argmax(bad))
+            message = constraint.message(*(_row(a, i) for a in args))
+            _first_failure(variations, values, bad, constraint.reported, message, first)
+    return poses, P
+
+
+def _columns_by_key(scenario: Scenario, P: np.ndarray) -> dict:
+    """Each runtime parameter's values over the runs: a column, or a tuple of columns."""
+    return {parameter.key: tuple(P[:, start:stop].T) if parameter.kind == "list" else P[:, start]
+            for parameter, start, stop in slices(scenario.assembly.parameters)}
+
+
+def _row(value, i):
+    if isinstance(value, tuple):
+        return tuple(_row(v, i) for v in value)
+    return float(value[i]) if np.ndim(value) else value
+
+
+def _first_failure(variations, values, bad: np.ndarray, key: str, message: str,
+                   first: int = 0) -> None:
+    if not bad.any():
+        return
+    i = int(np.argmax(bad))
+    drawn = ", ".join(f"{v.key}={x:g}" for v, x in zip(variations, values[i]))
+    where = f"sweep run {first + i}" + (f" ({drawn})" if drawn else "")
+    raise ScenarioError(f"{where}: {key}: {message}; narrow the --vary range")
+
+
+@dataclass(frozen=True)
+class GridAxis:
+    """One grid key and its values (numbers or names)."""
+
+    key: str
+    values: tuple
+
+    @property
+    def numeric(self) -> bool:
+        return all(isinstance(v, float) for v in self.values)
+
+
+def parse_grid(text: str) -> GridAxis:
+    """``KEY=LO:HI:N`` (N evenly spaced numbers, ends included) or ``KEY=V1,V2,...``
+    (numbers or names) -> GridAxis; raises ValueError naming the argument."""
+    key, eq, spec = text.partition("=")
+    usage = f"--grid {text!r}: expected KEY=LO:HI:N or KEY=V1,V2,..., e.g. time.dt=0.01:0.05:5"
+    if not (eq and key and spec):
+        raise ValueError(usage)
+    parts = spec.split(":")
+    if len(parts) == 3:
+        try:
+            low, high = float(parts[0]), float(parts[1])
+            count = int(parts[2])
+        except ValueError:
+            raise ValueError(f"--grid {text!r}: LO and HI must be numbers and N a whole "
+                             "number") from None
+        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+            raise ValueError(f"--grid {text!r}: need finite LO <= HI")
+        if count < 1 or (count == 1 and low != high):
+            raise ValueError(f"--grid {text!r}: N must be >= 2 (or 1 with LO = HI)")
+        return GridAxis(key, tuple(float(x) for x in np.linspace(low, high, count)))
+    if len(parts) != 1:
+        raise ValueError(usage)
+    values = tuple(_grid_value(v.strip()) for v in spec.split(","))
+    if any(v == "" for v in values):
+        raise ValueError(f"--grid {text!r}: an empty value")
+    if len(set(values)) != len(values):
+        raise ValueError(f"--grid {text!r}: a value appears twice")
+    return GridAxis(key, values)
+
+
+def _grid_value(text: str):
+    try:
+        value = float(text)
+    except ValueError:
+        return text
+    if not math.isfinite(value):
+        raise ValueError(f"--grid: {text!r} is not a finite number")
+    return value
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One point of the grid: its values, its scenario, and its runs first:first + n."""
+
+    point: tuple  # ((key, value), ...) in grid order
+    scenario: Scenario
+    first: int
+    n: int
+
+    def label(self) -> str:
+        return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                         for k, v in self.point)
+
+
+def plan(scenario: Scenario, grid: list[GridAxis], variations: list[Variation],
+         n: int | None) -> list[Cell]:
+    """The cells of the sweep, each scenario validated (a bad grid value stops here, with
+    the key and the cell named) and its varied keys checked."""
+    keys = [a.key for a in grid] + [v.key for v in variations]
+    twice = sorted({k for k in keys if keys.count(k) > 1})
+    if twice:
+        raise ScenarioError(f"sweep: {twice[0]} is given twice (grid axes and --vary keys "
+                            "must differ)")
+    if not grid and not variations:
+        raise ScenarioError("sweep: nothing to vary; give --vary KEY=LO:HI or --grid KEY=...")
+    if not variations and n not in (None, 1):
+        raise ScenarioError(f"sweep: --n {n} without --vary would repeat identical runs; give "
+                            "--vary for random draws, or leave --n out for one run per cell")
+    runs = n if variations else 1
+    count = math.prod(len(a.values) for a in grid)
+    if count > MAX_CELLS:
+        raise ScenarioError(f"sweep: the grid has {count} cells, more than {MAX_CELLS}")
+    cells = []
+    for values in itertools.product(*(a.values for a in grid)):
+        point = tuple(zip((a.key for a in grid), values))
+        cell = Cell(point, scenario, len(cells) * runs, runs)
+        try:
+            cell_scenario = scenario.with_values(dict(point)) if point else scenario
+            varied_columns(cell_scenario, variations)
+            check_reference(cell_scenario)
+        except ScenarioError as exc:
+            if not point:
+                raise
+            raise ScenarioError(f"sweep cell {cell.label()}: {exc}") from None
+        cells.append(Cell(point, cell_scenario, cell.first, runs))
+    return cells
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Runs first:first + len(values) of one cell: their drawn values, poses and p."""
+
+    first: int
+    cell: Cell
+    values: np.ndarray  # (m, n_varied)
+    poses: np.ndarray   # (m, 3)
+    P: np.ndarray       # (m, n_p)
+
+
+def chunks(cells: list[Cell], variations: list[Variation], seed: int, size: int):
+    """The checked chunks of every cell in run order, drawn from one seeded generator
+    (the same values whatever ``size``)."""
+    rng = np.random.default_rng(seed)
+    lows = np.array([v.low for v in variations])
+    highs = np.array([v.high for v in variations])
+    for cell in cells:
+        for a in range(0, cell.n, size):
+            m = min(size, cell.n - a)
+            values = rng.uniform(lows, highs, size=(m, len(variations)))
+            try:
+                poses, P = sweep_inputs(cell.scenario, variations, values, first=cell.first + a)
+            except ScenarioError as exc:
+                if not cell.point:
+                    raise
+                raise ScenarioError(f"sweep cell {cell.label()}: {exc}") from None
+            yield Chunk(cell.first + a, cell, values, poses, P)
+
+
