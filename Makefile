@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out
 
-.PHONY: all setup codegen sim verify report gallery docs test bench clean
+.PHONY: all setup codegen sim verify report gallery docs test bench sample-times clean
 
 all: sim
 
@@ -36,6 +36,11 @@ verify: codegen
 
 report: $(STAMP)
 	$(PY) -m wmrgen report --out $(OUT)
+
+# The largest zoh sample time at which each law still tracks the paper's circle:
+# a grid sweep per law, out/sample_times.json and docs/sample_times.png (README)
+sample-times: codegen
+	$(PY) -m wmrgen sample-times --out $(OUT) --figure docs/sample_times.png
 
 # docs/SCENARIOS.md from the parameters the built-in components declare
 docs: $(STAMP)

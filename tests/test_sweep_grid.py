@@ -146,3 +146,37 @@ def test_cli_grid_sweep_and_its_errors(tmp_path, capsys):
     assert "--n 10 without --vary would repeat identical runs" in capsys.readouterr().err
     assert main(["sweep", str(path), "--grid", "gains.kD=2:4"]) == 2
     assert "--grid 'gains.kD=2:4': expected KEY=LO:HI:N" in capsys.readouterr().err
+
+
+# --- the sample-time study ---------------------------------------------------------------
+
+def test_largest_tracking_stops_at_the_first_run_that_does_not_track():
+    from wmrgen.sim._sample_times import largest_tracking
+
+    dts = [0.04, 0.01, 0.02, 0.08, 0.1]
+    assert largest_tracking(dts, ["ok"] * 5, [0.12, 0.1, 0.11, 0.19, 0.5]) == 0.08
+    assert largest_tracking(dts, ["ok", "ok", "ok", "diverged", "ok"], [0.1] * 5) == 0.04
+    assert largest_tracking(dts, ["ok", "ok", "not converged", "ok", "ok"], [0.1] * 5) == 0.01
+    assert largest_tracking(dts, ["ok"] * 5, [0.1, None, 0.1, 0.1, 0.1]) is None
+
+
+def test_cli_sample_times_writes_the_study_and_its_figure(tmp_path, capsys):
+    import json
+
+    from wmrgen.sim import _sample_times
+
+    study = _sample_times.sample_time_study(Path(__file__).parents[1] / "scenarios",
+                                            sample_times=(0.01, 0.05, 0.1))
+    assert set(study) == set(_sample_times.LAW_SCENARIOS)
+    for row in study.values():
+        assert row["dt"] == [0.01, 0.05, 0.1] and len(row["status"]) == 3
+        scalar = wmrgen.simulate(wmrgen.load_scenario(
+            Path(__file__).parents[1] / "scenarios" / f"{row['scenario']}.toml").with_values(
+            {"time.dt": 0.05, "time.control": "zoh"}), allow_divergence=True)
+        assert row["status"][1] == scalar.status
+    figure = tmp_path / "sample_times.png"
+    assert main(["sample-times", "--out", str(tmp_path), "--figure", str(figure),
+                 "--threads", "1"]) == 0
+    written = json.loads((tmp_path / "sample_times.json").read_text())
+    assert "tracks up to dt" in capsys.readouterr().out
+    assert figure.stat().st_size > 0 and set(written) == set(_sample_times.LAW_SCENARIOS)

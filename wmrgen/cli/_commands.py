@@ -258,6 +258,26 @@ def _sweep(args) -> int:
     return 0
 
 
+def _sample_times(args) -> int:
+    from .._io import save_figure, write_json
+    from ..sim._sample_times import sample_time_figure, sample_time_study
+
+    if args.threads < 1:
+        raise UsageError(f"--threads must be at least 1, got {args.threads}")
+    folder = Path(args.scenarios) if args.scenarios else bundled_scenarios()
+    print(f"sample-time study of the paper's circle (zoh), scenarios from {_relative(folder)}")
+    study = sample_time_study(folder, args.threads)
+    out = Path(args.out)
+    write_json(out / "sample_times.json", study)
+    save_figure(sample_time_figure(study), Path(args.figure), dpi=110)
+    for law, row in study.items():
+        best = row["largest_tracking_dt"]
+        print(f"{law:<26} tracks up to dt = {best:g} s" if best is not None
+              else f"{law:<26} does not track at dt = {row['dt'][0]:g} s")
+    print(f"wrote {out / 'sample_times.json'} and {args.figure}")
+    return 0
+
+
 def _export(args) -> int:
     from ..codegen._export import ExportError, export_c, export_structure
 
@@ -397,6 +417,16 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
     build_options(sweep)
     sweep.set_defaults(run=_sweep, usage=sweep.format_usage)
+
+    sample = commands.add_parser("sample-times", help="the largest zoh sample time at which each "
+                                                      "law still tracks the paper's circle")
+    sample.add_argument("--scenarios", default=None,
+                        help="folder of circle_proposed/conventional/point.toml (default: the "
+                             "bundled ones)")
+    sample.add_argument("--out", default=str(DEFAULT_OUT), help="where sample_times.json goes")
+    sample.add_argument("--figure", default="docs/sample_times.png", help="the figure to write")
+    sample.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="threads")
+    sample.set_defaults(run=_sample_times, usage=sample.format_usage)
 
     export = commands.add_parser("export-c", help="standalone C99 controller + observer folder")
     export.add_argument("scenario", help="scenario .toml file")

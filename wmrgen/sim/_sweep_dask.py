@@ -57,5 +57,5 @@ def connect(address: str | None, workers: int):
     if address:
         return distributed.Client(address), None
     cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
+                                       dashboard_address=":0")  # any free port: no clash, no warning
     return distributed.Client(cluster), cluster
