@@ -16,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))  # the independent numpy model lives with the tests
 
-RESULTS: dict = {"per_sim_s": {}, "batch": {}, "codegen_s": {}, "levers": {}}
+RESULTS: dict = {"per_sim_s": {}, "batch": {}, "codegen_s": {}, "levers": {}, "dask": {}}
 
 
 @pytest.fixture(scope="session")

@@ -55,12 +55,17 @@ BATCH_RTOL = 1e-9
 MEMORY_RUNS = 100_000
 SCALING_RUNS = (8, 64, 512, 4096)
 CHUNK_SIZES = (8, 64, 512)
+#: The sweep run on a LocalCluster of 2 worker processes and on 2 threads.
+DASK_RUNS = 200_000
 TARGETS = {"careful_c": ("generated / careful_c", 1.2, "<="),
            "careful_batch": ("sweep per run, 1 thread / careful batch", 1.5, "<="),
            "jax_vmap": ("JAX vmap per run / sweep per run, 1 thread", 5.0, ">="),
            "numba_batch": ("numba batch per run, 1 thread / sweep per run, 1 thread", 5.0, ">="),
            "efficiency": ("2-thread parallel efficiency of the sweep", 0.9, ">="),
            "memory": (f"peak RSS of a {MEMORY_RUNS}-run sweep [MB]", 500.0, "<="),
+           "dask_throughput": (f"Dask LocalCluster(2) throughput / 2 threads ({DASK_RUNS} runs)",
+                               0.9, ">="),
+           "dask_memory": ("peak RSS of the Dask sweep's client [MB]", 500.0, "<="),
            "cold": ("cold `wmrgen codegen` [s]", 20.0, "<="),
            "warm": ("warm `wmrgen codegen` [s]", 0.5, "<=")}
 
@@ -293,6 +298,47 @@ def test_sweep_memory(results, tmp_path):
     assert rows == MEMORY_RUNS
 
 
+#: Runs one 200 000-run sweep (threads or a LocalCluster of 2 workers) with its files
+#: (keep=False) and prints its seconds and this client process's own peak RSS [kB].
+_DASK_SWEEP = """
+import resource, sys, time
+from pathlib import Path
+import wmrgen
+def main():
+    mode, out = sys.argv[1], Path(sys.argv[2])
+    vary = {"robot.initial_pose[0]": (-2.0, 2.0), "robot.initial_pose[1]": (-1.0, 2.0)}
+    options = dict(out=out, keep=False, seed=1)
+    if mode == "dask":
+        from wmrgen.sim._sweep_dask import connect
+        client, cluster = connect(None, 2)
+        wmrgen.sweep(sys.argv[3], vary, 256, client=client, **options)  # workers warm
+        start = time.perf_counter()
+        wmrgen.sweep(sys.argv[3], vary, int(sys.argv[4]), client=client, **options)
+        seconds = time.perf_counter() - start
+        client.close(); cluster.close()
+    else:
+        start = time.perf_counter()
+        wmrgen.sweep(sys.argv[3], vary, int(sys.argv[4]), threads=2, **options)
+        seconds = time.perf_counter() - start
+    print(seconds, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+if __name__ == "__main__":
+    main()
+"""
+
+
+@pytest.mark.parametrize("mode", ["threads", "dask"])
+def test_dask_sweep(results, tmp_path, mode):
+    if mode == "dask" and not peers.available("distributed"):
+        pytest.skip("dask[distributed] is not installed (pip install -e '.[dask]')")
+    script = tmp_path / "sweep.py"
+    script.write_text(_DASK_SWEEP)
+    out = subprocess.run([sys.executable, str(script), mode, str(tmp_path / "out"), str(SCENARIO),
+                          str(DASK_RUNS)], check=True, capture_output=True, text=True, cwd=ROOT)
+    seconds, rss_kb = out.stdout.split()[-2:]
+    results["dask"][mode] = {"seconds": float(seconds), "client_peak_rss_mb": int(rss_kb) / 1024,
+                             "runs": DASK_RUNS}
+
+
 #: A run of 1e7 steps (t_end = 1e5 s at dt = 0.01 s), files keeping every LONG_EVERY-th
 #: point: its memory must not grow with its length (the outputs stream to disk).
 LONG_RUN_STEPS = 10_000_000
@@ -345,6 +391,9 @@ def targets(report: dict) -> list[dict]:
         "numba_batch": ratio(batch.get("numba_batch_per_sim_s_1t"), sweep_1t),
         "efficiency": batch.get("parallel_efficiency_2t"),
         "memory": report.get("sweep_peak_rss_mb"),
+        "dask_throughput": ratio(report["dask"].get("threads", {}).get("seconds"),
+                                 report["dask"].get("dask", {}).get("seconds")),
+        "dask_memory": report["dask"].get("dask", {}).get("client_peak_rss_mb"),
         "cold": codegen.get("cold"), "warm": codegen.get("warm")}
     rows = []
     for key, (what, bound, sense) in TARGETS.items():
@@ -373,7 +422,8 @@ def test_write_report(results):
               "long_run": {"steps": LONG_RUN_STEPS, "every": LONG_EVERY,
                            "peak_rss_mb": results.get("long_run_peak_rss_mb"),
                            "seconds": results.get("long_run_s")},
-              "levers": results["levers"], "scaling": results.get("scaling", {})}
+              "levers": results["levers"], "scaling": results.get("scaling", {}),
+              "dask": results["dask"]}
     report["targets"] = targets(report)
     out = ROOT / "out" / "bench.json"
     out.parent.mkdir(exist_ok=True)
@@ -483,6 +533,16 @@ def markdown(report: dict) -> str:
         for n in SCALING_RUNS:
             lines.append(f"| {n} | {_ms(report['scaling'].get(f'1:{n}'))} | "
                          f"{_ms(report['scaling'].get(f'2:{n}'))} |")
+    if report["dask"]:
+        lines += ["", f"## A {DASK_RUNS}-run sweep on Dask and on threads", "",
+                  "| where | seconds | runs per second | client peak RSS [MB] |",
+                  "|---|---|---|---|"]
+        for mode, what in (("threads", "2 threads"), ("dask", "LocalCluster, 2 worker processes")):
+            row = report["dask"].get(mode)
+            if row:
+                lines.append(f"| {what} | {_fmt(row['seconds'])} | "
+                             f"{_fmt(row['runs'] / row['seconds'])} | "
+                             f"{_fmt(row['client_peak_rss_mb'])} |")
     lines += ["", f"Cold `wmrgen codegen`: {_fmt(report['codegen_s'].get('cold'))} s; warm: "
               f"{_fmt(report['codegen_s'].get('warm'))} s."]
     return "\n".join(lines) + "\n"
