@@ -212,7 +212,9 @@ def test_report_without_runs_says_what_to_run_and_writes_nothing(tmp_path, capsy
 # -- sweep (usage only; test_sweep runs sweeps) ----------------------------------
 
 @pytest.mark.parametrize("extra, message", [
-    pytest.param([], "give at least one --vary KEY=LO:HI", id="without-vary"),
+    # changed on purpose: a grid alone is a sweep too (issue 14)
+    pytest.param([], "nothing to vary: give --vary KEY=LO:HI or --grid KEY=LO:HI:N",
+                 id="without-vary"),
     pytest.param(["--vary", "gains.kD"], "--vary 'gains.kD': expected KEY=LO:HI", id="no-range"),
     pytest.param(["--vary", "gains.kD=1:2", "--n", "0"], "--n must be at least 1, got 0",
                  id="no-runs"),

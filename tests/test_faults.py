@@ -95,7 +95,8 @@ def test_a_killed_run_leaves_the_old_or_the_new_complete_folder(tmp_path, rng):
 
 def _a_complete_sweep(folder: Path) -> int:
     """runs.csv, summary.json and sweep.png of one sweep; returns its run count."""
-    assert sorted(p.name for p in folder.iterdir()) == ["runs.csv", "summary.json", "sweep.png"]
+    assert sorted(p.name for p in folder.iterdir()) == ["runs.csv", "runs.parquet",
+                                                        "summary.json", "sweep.png"]
     summary = json.loads((folder / "summary.json").read_text())
     rows = (folder / "runs.csv").read_text().splitlines()
     assert len(rows) == summary["runs"] + 1

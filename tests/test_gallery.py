@@ -110,5 +110,7 @@ def test_the_repository_readme_has_the_markers_and_shows_the_gallery():
     assert text.count(START) == 1 and text.count(END) == 1 and text.index(START) < text.index(END)
     assert text.count(BEYOND_START) == 1 and text.index(BEYOND_START) < text.index(BEYOND_END)
     shown = set(re.findall(r"\]\(docs/([\w.-]+)\.(?:png|gif)\)", text))
+    # changed on purpose: the sample-time study's figure, written by `make sample-times`
     assert shown == {*GALLERY, *(f"{BEYOND}_{stem}" for stem in BEYOND_FIGURES),
-                     ANIMATION.removesuffix(".gif"), COMPARISON}
+                     ANIMATION.removesuffix(".gif"), COMPARISON, "sample_times"}
+    assert (ROOT / "docs" / "sample_times.png").is_file()
