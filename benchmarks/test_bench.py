@@ -326,14 +326,20 @@ if __name__ == "__main__":
 """
 
 
+_FRESH = "import subprocess, sys; sys.exit(subprocess.run(sys.argv[1:]).returncode)"
+
+
 @pytest.mark.parametrize("mode", ["threads", "dask"])
 def test_dask_sweep(results, tmp_path, mode):
     if mode == "dask" and not peers.available("distributed"):
         pytest.skip("dask[distributed] is not installed (pip install -e '.[dask]')")
     script = tmp_path / "sweep.py"
     script.write_text(_DASK_SWEEP)
-    out = subprocess.run([sys.executable, str(script), mode, str(tmp_path / "out"), str(SCENARIO),
-                          str(DASK_RUNS)], check=True, capture_output=True, text=True, cwd=ROOT)
+    # started from a fresh small interpreter: a child forked straight from this large
+    # pytest process would count this process's pages in its own peak RSS
+    out = subprocess.run([sys.executable, "-c", _FRESH, sys.executable, str(script), mode,
+                          str(tmp_path / "out"), str(SCENARIO), str(DASK_RUNS)], check=True,
+                         capture_output=True, text=True, cwd=ROOT)
     seconds, rss_kb = out.stdout.split()[-2:]
     results["dask"][mode] = {"seconds": float(seconds), "client_peak_rss_mb": int(rss_kb) / 1024,
                              "runs": DASK_RUNS}

@@ -45,6 +45,9 @@ __all__ = ["CHUNK_RUNS", "PERCENTILES", "SUMMARY_METRICS", "GridAxis", "SweepRes
 #: (make bench measures 8, 64 and 512: the kernel keeps no signals, so it is not
 #: the cache that decides).
 CHUNK_RUNS = 8 * LANES
+#: Runs per task on Dask: each task costs the scheduler and the client about a
+#: millisecond, so a task there does about 0.3 s of work (1024 runs of 40 s).
+DASK_CHUNK_RUNS = 16 * CHUNK_RUNS
 
 
 @dataclass
@@ -199,7 +202,7 @@ def _whole(value, name: str) -> None:
 def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int = 1,
           out: Path | None = None, *, grid=None, client=None, keep: bool = True,
           progress: bool = False, root: Path | None = None, compiler: str | None = None,
-          chunk_runs: int = CHUNK_RUNS) -> SweepResult:
+          chunk_runs: int | None = None) -> SweepResult:
     """Runs of ``scenario`` (a Scenario or a TOML path) over the cells of ``grid`` (a
     dict ``{key: [values]}``: any scenario key, ``time.dt`` and structural ones
     included), each cell with ``n`` draws of the keys of ``vary`` (a dict ``{key:
@@ -211,9 +214,9 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
         wmrgen.sweep(scenario, grid={"time.dt": [0.01, 0.02], "controller.law": ["bc", "point"]})
 
     Every value is checked before the first run. Each run is reduced to its metrics
-    inside the C kernel (no signal is kept). The chunks of ``chunk_runs`` runs go
-    to ``threads`` threads, or to the workers of the Dask ``client`` when one is
-    given. Files (runs.csv, runs.parquet, summary.json, sweep.png in
+    inside the C kernel (no signal is kept). The chunks of ``chunk_runs`` runs
+    (default :data:`CHUNK_RUNS`, on Dask :data:`DASK_CHUNK_RUNS`) go to
+    ``threads`` threads, or to the workers of the Dask ``client`` when one is given. Files (runs.csv, runs.parquet, summary.json, sweep.png in
     ``out/<name>-sweep``) are written only when ``out`` is given, whole beside
     their folder and swapped in at the end: a killed sweep leaves the previous one.
     ``keep=False`` keeps no runs in memory (the files hold them). The same seed
@@ -236,6 +239,8 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
         pass  # a value outside its declaration stops here, before any run
     total = sum(cell.n for cell in cells)
     workers = _worker_count(client) if client is not None else threads
+    if chunk_runs is None:
+        chunk_runs = CHUNK_RUNS if client is None else DASK_CHUNK_RUNS
     size = min(chunk_runs, LANES * -(-total // (LANES * workers)))  # every worker gets work
     keys = [a.key for a in axes] + [v.key for v in variations]
     numeric = [a.numeric for a in axes] + [True] * len(variations)
