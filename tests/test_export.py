@@ -260,7 +260,8 @@ RENDERED_TO = {"wmr.h.in": "wmr.h", "wmr.c.in": "wmr.c", "main.c.in": "main.c",
                "unit.c.in": "wmr_generated_unit.c", "Makefile.in": "Makefile",
                "CMakeLists.txt.in": "CMakeLists.txt", "README.md.in": "README.md",
                "runner.c.in": None, "size.md.in": None,
-               "tanh.c.in": None}  # the code generator's own, for every build (test_fast_tanh)
+               "tanh.c.in": None,  # the code generator's own, for every build (test_fast_tanh)
+               "fmu.c.in": None}  # export-fmu's (test_fmu)
 
 
 def _template_pattern(name: str) -> re.Pattern:
@@ -283,7 +284,7 @@ def test_every_template_is_used_and_renders_a_written_file(tmp_path, monkeypatch
     monkeypatch.setattr(_export, "render", recording)
     scenario = _zoh("circle_proposed", t_end=SHORT)
     export_c(scenario, tmp_path / "out")
-    assert sorted(set(used)) == [t for t in templates if t != "tanh.c.in"]
+    assert sorted(set(used)) == [t for t in templates if t not in ("tanh.c.in", "fmu.c.in")]
     written = {p.name: p.read_text() for p in (tmp_path / "out").iterdir()}
     assert sum(bool(_template_pattern("tanh.c.in").search(text)) for text in written.values()) == 1
     for template, target in RENDERED_TO.items():

@@ -291,6 +291,21 @@ def _export(args) -> int:
     return 0
 
 
+def _export_fmu(args) -> int:
+    from ..codegen._export import ExportError
+    from ..codegen._fmu import export_fmu
+
+    scenario = load_scenario(args.scenario)
+    try:
+        path = export_fmu(scenario, Path(args.out), args.closed_loop, args.compiler)
+    except (ExportError, OSError) as exc:
+        raise BuildError(f"export-fmu: {exc}") from None
+    kind = "controller and example plant" if args.closed_loop else "controller"
+    print(f"wrote {path} ({path.stat().st_size // 1024} kB): FMI 2.0 co-simulation FMU of the "
+          f"{kind} of {scenario.name}, communication step {scenario.dt:g} s")
+    return 0
+
+
 def _parse_box(items: list[str]) -> dict:
     box = {}
     for item in items:
@@ -436,6 +451,15 @@ def parser() -> argparse.ArgumentParser:
                         help="write into a non-empty folder export-c did not write (files of "
                              "the export's names are replaced, the others kept)")
     export.set_defaults(run=_export, usage=export.format_usage)
+
+    fmu = commands.add_parser("export-fmu", help="FMI 2.0 co-simulation FMU of the sampled "
+                                                 "controller (or, --closed-loop, with the plant)")
+    fmu.add_argument("scenario", help="scenario .toml file")
+    fmu.add_argument("--out", required=True, help="the .fmu file to write")
+    fmu.add_argument("--closed-loop", action="store_true",
+                     help="the controller with the example plant: outputs the signals of sim")
+    fmu.add_argument("--compiler", default=None, help="C compiler of the binary")
+    fmu.set_defaults(run=_export_fmu, usage=fmu.format_usage)
 
     plot = commands.add_parser("plot", help="figures of any saved run: inputs, errors, trajectory, "
                                             "observer (PNG and SVG)")
