@@ -57,6 +57,8 @@ INPUTS = (("x", "m", "measured pose x"), ("y", "m", "measured pose y"),
 #: The C files of export-c that the binary is compiled from.
 SOURCES = ("wmr.c", "wmr.h", "wmr_generated.c", "wmr_generated.h", "wmr_generated_unit.c")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+#: The translation units of the binary (SourceFiles: an importer can rebuild it elsewhere).
+COMPILED = ("fmu.c", "wmr.c", "wmr_generated_unit.c")
 FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared")
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 #: Units the description leaves out (FMI: no unit is a dimensionless number).
@@ -147,7 +149,11 @@ def model_description(scenario: Scenario, closed_loop: bool, identifier: str,
   <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="false"
     canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false"
     canNotUseMemoryManagementFunctions="false" canGetAndSetFMUstate="false"
-    canSerializeFMUstate="false" providesDirectionalDerivative="false"/>
+    canSerializeFMUstate="false" providesDirectionalDerivative="false">
+    <SourceFiles>
+{chr(10).join(f'      <File name="{name}"/>' for name in COMPILED)}
+    </SourceFiles>
+  </CoSimulation>
   <UnitDefinitions>
 {unit_list}
   </UnitDefinitions>
@@ -213,8 +219,7 @@ def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
         library = binaries / (identifier + (".dll" if platform.system() == "Windows" else
                                             ".dylib" if platform.system() == "Darwin" else ".so"))
         command = [find_compiler(compiler), *FLAGS, "-I", str(sources), "-o", str(library),
-                   str(sources / "fmu.c"), str(sources / "wmr.c"),
-                   str(sources / "wmr_generated_unit.c"), "-lm"]
+                   *(str(sources / name) for name in COMPILED), "-lm"]
         result = subprocess.run(command, capture_output=True, text=True, check=False)
         if result.returncode != 0:
             raise ExportError(f"export-fmu: compiling the FMU failed ({' '.join(command)}):\n"
