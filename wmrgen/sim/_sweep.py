@@ -30,8 +30,8 @@ from ..codegen._batch import LANES, BatchSimulator, load_batch
 from ..model import DT, T_END
 from ..model._time import n_steps as grid_steps
 from ..scenario import Scenario, ScenarioError
-from ._sweep_files import (PERCENTILES, SUMMARY_METRICS, RunsWriter, figure_rows, read_column,
-                           summary_of)
+from ._sweep_files import (PERCENTILES, SUMMARY_METRICS, RunsWriter, figure_rows,
+                           read_arrow_column, read_column, summary_of)
 from ._sweep_plan import (CHECK_CHUNK, GridAxis, Variation, chunks, draw, parse_grid,
                           parse_variation, plan, sweep_inputs, varied_columns)
 
@@ -317,7 +317,8 @@ def _summary(result: SweepResult, staging, variations, axes, scenario: Scenario,
         counts = summary_of(lambda name: result.metrics[name], result.statuses)
     else:
         path = staging / "runs.parquet"
-        counts = summary_of(lambda name: read_column(path, name), read_column(path, "status"))
+        counts = summary_of(lambda name: read_column(path, name),
+                            read_arrow_column(path, "status"))
     return {"scenario": scenario.name, **counts, "seed": seed,
             "varied": {v.key: [v.low, v.high] for v in variations},
             "grid": {a.key: list(a.values) for a in axes},

@@ -103,19 +103,37 @@ def read_column(path: Path, name: str) -> np.ndarray:
     return column.to_numpy(zero_copy_only=False)
 
 
-def summary_of(metric_column, statuses: np.ndarray) -> dict:
+def summary_of(metric_column, statuses) -> dict:
     """Counts per status, and percentiles of the figures over the runs that did not
-    diverge; ``metric_column(name)`` gives one metric's values over the runs."""
-    kept = statuses != "diverged"
+    diverge; ``metric_column(name)`` gives one metric's values over the runs, and
+    ``statuses`` is an array of them or the status column of runs.parquet."""
+    kept, counts = _status_counts(statuses)
     table = {}
     for name in SUMMARY_METRICS:
         values = np.asarray(metric_column(name))[kept]
         values = values[np.isfinite(values)]
         table[name] = ({f"p{q}": float(np.percentile(values, q)) for q in PERCENTILES}
                        if values.size else None)
-    counts = {status: int(np.sum(statuses == status)) for status in STATUSES}
-    return {"runs": int(len(statuses)), "statuses": counts, "diverged": counts["diverged"],
+    return {"runs": int(len(kept)), "statuses": counts, "diverged": counts["diverged"],
             "percentiles": table}
+
+
+def _status_counts(statuses) -> tuple[np.ndarray, dict[str, int]]:
+    """(runs that did not diverge, count per status), from an array of statuses or a
+    pyarrow column (compared there: a million statuses never become Python strings)."""
+    if isinstance(statuses, np.ndarray):
+        return statuses != "diverged", {s: int(np.sum(statuses == s)) for s in STATUSES}
+    import pyarrow.compute as pc
+
+    kept = pc.not_equal(statuses, "diverged").to_numpy(zero_copy_only=False)
+    return kept, {s: int(pc.sum(pc.equal(statuses, s)).as_py() or 0) for s in STATUSES}
+
+
+def read_arrow_column(path: Path, name: str):
+    """One column of runs.parquet as a pyarrow ChunkedArray."""
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path, columns=[name]).column(name)
 
 
 def figure_rows(n: int) -> np.ndarray:
