@@ -329,18 +329,21 @@ def _jax_solvers(dt: float, n_steps: int):
     return jax.jit(run), jax.jit(jax.vmap(run, in_axes=(0, None)))
 
 
+def _final(solver, scenario, X0) -> np.ndarray:
+    """A jitted solver's final state(s) from ``X0`` (5,) or (n, 5), waited for."""
+    out = solver(np.asarray(X0, dtype=float), _jax_params(params(scenario)))
+    return np.asarray(out.block_until_ready())
+
+
 def jax_rk4(scenario) -> np.ndarray:
     """One run: jitted RK4 in ``lax.fori_loop`` (float64); final state (5,)."""
-    single, _ = _jax_solvers(scenario.dt, scenario.n_steps)
-    out = single(initial_state(scenario), _jax_params(params(scenario)))
-    return np.asarray(out.block_until_ready())
+    return _final(_jax_solvers(scenario.dt, scenario.n_steps)[0], scenario,
+                  initial_state(scenario))
 
 
 def jax_batch(scenario, X0s) -> np.ndarray:
     """``jit(vmap(RK4))`` over the rows of ``X0s`` (n, 5); final states (n, 5)."""
-    _, batch = _jax_solvers(scenario.dt, scenario.n_steps)
-    out = batch(np.asarray(X0s, dtype=float), _jax_params(params(scenario)))
-    return np.asarray(out.block_until_ready())
+    return _final(_jax_solvers(scenario.dt, scenario.n_steps)[1], scenario, X0s)
 
 
 # --------------------------------------------------------------------------- diffrax
@@ -388,16 +391,13 @@ def _diffrax_solvers(dt: float, n_steps: int):
 
 def diffrax_single(scenario) -> np.ndarray:
     """One run of ``diffrax.diffeqsolve`` with RK4 at dt0 = dt; final state (5,)."""
-    single, _ = _diffrax_solvers(scenario.dt, scenario.n_steps)
-    out = single(initial_state(scenario), _jax_params(params(scenario)))
-    return np.asarray(out.block_until_ready())
+    return _final(_diffrax_solvers(scenario.dt, scenario.n_steps)[0], scenario,
+                  initial_state(scenario))
 
 
 def diffrax_batch(scenario, X0s) -> np.ndarray:
     """``jit(vmap(diffeqsolve))`` over the rows of ``X0s`` (n, 5); final states (n, 5)."""
-    _, batch = _diffrax_solvers(scenario.dt, scenario.n_steps)
-    out = batch(np.asarray(X0s, dtype=float), _jax_params(params(scenario)))
-    return np.asarray(out.block_until_ready())
+    return _final(_diffrax_solvers(scenario.dt, scenario.n_steps)[1], scenario, X0s)
 
 
 # --------------------------------------------------------------------------- warm-up

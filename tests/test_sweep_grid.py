@@ -5,6 +5,7 @@ no runs in memory."""
 from __future__ import annotations
 
 import csv
+import re
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ import wmrgen
 from wmrgen.cli import main
 from wmrgen.scenario import Scenario, ScenarioError
 from wmrgen.sim import METRIC_DEFINITIONS
-from wmrgen.sim._sweep import parse_grid, parse_variation
+from wmrgen.sim._sweep import parse_grid
 from wmrgen.sim._sweep_files import read_column
 
 #: As in test_sweep: the batch kernel against the scalar simulator, 100x the ~1e-12 seen.
@@ -47,7 +48,7 @@ def test_parse_grid(text, key, values):
     ("gains.kD=1,inf", "'inf' is not a finite number"),
 ])
 def test_bad_grids_give_one_line_errors(text, message):
-    with pytest.raises(ValueError, match=rf"^(--grid {text!r}: )?.*{__import__('re').escape(message)}"):
+    with pytest.raises(ValueError, match=rf"^(--grid {text!r}: )?.*{re.escape(message)}"):
         parse_grid(text)
 
 

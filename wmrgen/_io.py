@@ -60,6 +60,18 @@ def json_text(value) -> str:
     return json.dumps(value, indent=2, allow_nan=False) + "\n"
 
 
+def read_json_if_present(path: Path):
+    """The JSON value in ``path``, or None when there is no such file; ValueError
+    naming the file when it cannot be read."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: cannot read: {exc}") from None
+
+
 def write_json(path: Path, value) -> Path:
     return atomic_write(path, json_text(value))
 

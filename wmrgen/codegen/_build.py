@@ -136,7 +136,7 @@ def cache_key(functions, compiler_identity: str, flags: list[str], generator: st
     digest = hashlib.sha256()
     header = {"casadi": ca.__version__, "options": CODEGEN_OPTIONS, "generator": generator,
               "compiler": compiler_identity, "flags": flags}
-    digest.update(json.dumps(header, sort_keys=True).encode())
+    digest.update(json.dumps(header, sort_keys=True, allow_nan=False).encode())
     for f in functions:
         digest.update(f.name().encode())
         digest.update(f.serialize().encode())
@@ -272,7 +272,7 @@ KNOWN_KEYS = ".keys"
 
 def _known_key_path(root: Path, source: str, identity: str, flags, generator: Generator) -> Path:
     text = json.dumps([source, identity, flags, generator.identity, ca.__version__,
-                       CODEGEN_OPTIONS], sort_keys=True)
+                       CODEGEN_OPTIONS], sort_keys=True, allow_nan=False)
     return root / KNOWN_KEYS / hashlib.sha256(text.encode()).hexdigest()[:24]
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write, write_json
+from .._io import atomic_write, read_json_if_present, write_json
 from .._metrics import METRIC_DEFINITIONS, TIME_SLACK, Tracker, as_figures, compute_metrics
 from ..plots import robot_frame
 from ._beyond import beyond_findings, beyond_markdown, equilibrium_finding, table_rows
@@ -474,13 +474,8 @@ def load_saved_metrics(directory: Path) -> dict[str, dict]:
 
 
 def load_verify(directory: Path) -> list | None:
-    path = directory / "verify.json"
-    if not path.is_file():
-        return None
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"{path}: cannot read: {exc}") from None
+    """verify.json of ``directory``, or None when verify has not run there."""
+    return read_json_if_present(Path(directory) / "verify.json")
 
 
 def load_values(directory: Path) -> dict[str, dict]:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import json
 import shutil
 import warnings
 import zipfile
@@ -24,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write, json_text, replace_directory, staging_directory
+from .._io import (atomic_write, json_text, read_json_if_present, replace_directory,
+                   staging_directory)
 from .._metrics import STATUSES, Tracker
 from ..codegen import Library, load_library
 from ..model import T_END
@@ -100,13 +100,7 @@ def scenario_document(scenario: Scenario, every: int = 1) -> dict:
 
 def read_scenario_document(directory: Path) -> dict | None:
     """A run folder's scenario.json, or None for a folder written without one."""
-    path = Path(directory) / "scenario.json"
-    if not path.is_file():
-        return None
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"{path}: cannot read: {exc}") from None
+    return read_json_if_present(Path(directory) / "scenario.json")
 
 
 def check_disk(directory: Path, n_values: int) -> None:

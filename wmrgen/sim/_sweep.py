@@ -306,7 +306,8 @@ def _row_values(cell, drawn: np.ndarray, numeric: bool) -> np.ndarray:
     """Each run's grid values then drawn values, (m, n_keys)."""
     point = [v for _, v in cell.point]
     rows = np.empty((len(drawn), len(point) + drawn.shape[1]), dtype=float if numeric else object)
-    rows[:, :len(point)] = point if point else rows[:, :0]
+    if point:
+        rows[:, :len(point)] = point
     rows[:, len(point):] = drawn
     return rows
 

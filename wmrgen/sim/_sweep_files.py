@@ -97,10 +97,7 @@ def _text(value, numeric: bool) -> str:
 
 def read_column(path: Path, name: str) -> np.ndarray:
     """One column of runs.parquet as a numpy array."""
-    import pyarrow.parquet as pq
-
-    column = pq.read_table(path, columns=[name]).column(name)
-    return column.to_numpy(zero_copy_only=False)
+    return read_arrow_column(path, name).to_numpy()
 
 
 def summary_of(metric_column, statuses) -> dict:
