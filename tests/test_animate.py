@@ -191,7 +191,7 @@ def test_bad_options_are_clear_errors(run_dir, tmp_path, monkeypatch, capsys, op
 
 
 def test_the_command_defaults_to_the_library_frame_rate():
-    from wmrgen.cli._commands import parser
+    from wmrgen.cli import parser
 
     args = parser().parse_args(["animate", "somewhere"])
     assert (args.fps, args.speed, args.duration, args.out) == (DEFAULT_FPS, None, None, None)

@@ -32,6 +32,7 @@ _EXPORTS = {
     "Scenario": "scenario", "ScenarioError": "scenario", "load_scenario": "scenario",
     "SimulationDiverged": "sim", "SimulationResult": "sim", "simulate": "sim",
     "SweepResult": "sim", "sweep": "sim",
+    "WmrgenError": "errors",
 }
 __all__ = sorted(_EXPORTS)
 

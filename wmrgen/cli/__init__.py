@@ -1,5 +1,5 @@
 """The ``wmrgen`` command (``python -m wmrgen``)."""
 
-from ._commands import main, parser
+from ._main import main, parser
 
 __all__ = ["main", "parser"]

@@ -46,6 +46,7 @@ from typing import TypeVar
 
 import casadi as ca
 
+from ..errors import BuildError, CompilerNotFound, DamagedBuild
 from .._io import atomic_write
 from ._generate import CODEGEN_OPTIONS, generate_sources, with_fast_tanh
 from ._templates import render
@@ -100,22 +101,6 @@ def _rewrite_digest() -> str:
 
 CASADI_GENERATOR = Generator(f"casadi-codegen tanh={_rewrite_digest()}",
                              lambda fs, d: generate_sources(fs, d, SOURCE_NAME)[0], LIBRARY_NAME)
-
-
-class BuildError(RuntimeError):
-    """The C compiler failed; the message carries its own output."""
-
-
-class CompilerNotFound(BuildError):
-    """No C compiler could be found or run."""
-
-
-class DamagedBuild(BuildError):
-    """A cached build folder whose library does not match its manifest."""
-
-    def __init__(self, directory: Path, problem: str):
-        super().__init__(f"cached build {directory}: {problem}")
-        self.directory, self.problem = directory, problem
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from ..errors import ExportError
 from .._io import atomic_write, json_text
 from ..model import DT, Structure
 from ..model import _closed_loop as loop
@@ -44,10 +45,6 @@ GENERATED = "wmr_generated"
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion")
 #: Largest finite double: the exported check refuses NaN and infinities with it.
 DBL_MAX = 1.7976931348623157e308
-
-
-class ExportError(RuntimeError):
-    """The export cannot be written (bad scenario, unwritable folder, failed measurement)."""
 
 
 def export_structure(scenario: Scenario) -> Structure:

@@ -70,7 +70,7 @@ def platform_folder() -> str:
     system = {"Linux": "linux", "Darwin": "darwin", "Windows": "win"}.get(platform.system())
     bits = "64" if platform.architecture()[0] == "64bit" else "32"
     if system is None:
-        raise ExportError(f"export-fmu: no FMI 2.0 binaries folder for {platform.system()}")
+        raise ExportError(f"no FMI 2.0 binaries folder for {platform.system()}")
     return system + bits
 
 
@@ -181,7 +181,7 @@ def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
     """Write the FMU of ``scenario`` to ``path`` (a ``.fmu`` file, replaced whole)."""
     path = Path(path)
     if path.suffix != ".fmu":
-        raise ExportError(f"export-fmu: {path}: the file must end in .fmu")
+        raise ExportError(f"{path}: the file must end in .fmu")
     a = export_structure(scenario).assemble()
     identifier = "wmr_closed_loop" if closed_loop else "wmr_controller"
     outputs = _outputs(a, closed_loop)
@@ -222,7 +222,7 @@ def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
                    *(str(sources / name) for name in COMPILED), "-lm"]
         result = subprocess.run(command, capture_output=True, text=True, check=False)
         if result.returncode != 0:
-            raise ExportError(f"export-fmu: compiling the FMU failed ({' '.join(command)}):\n"
+            raise ExportError(f"compiling the FMU failed ({' '.join(command)}):\n"
                               f"{result.stderr or result.stdout}")
         path.parent.mkdir(parents=True, exist_ok=True)
         partial = path.with_name(f".{path.name}.part")

@@ -9,14 +9,11 @@ from pathlib import Path
 import casadi as ca
 
 from ._templates import render
+from ..errors import CodegenError
 
 #: CodeGenerator options. casadi_int stays at its default (long long): a
 #: library built with casadi_int=int crashes casadi.external (CasADi #2616).
 CODEGEN_OPTIONS: dict = {"with_header": True, "casadi_real": "double"}
-
-
-class CodegenError(RuntimeError):
-    """CasADi produced C that cannot be compiled (for example an ``#error`` line)."""
 
 
 def generate_sources(functions, directory: Path, name: str,

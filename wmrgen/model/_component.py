@@ -14,10 +14,7 @@ from typing import Callable, Mapping
 import casadi as ca
 
 from ..spec import Constraint, Parameter, Signal
-
-
-class ComponentError(TypeError):
-    """A component that does not follow the protocol of ``docs/EXTENDING.md``."""
+from ..errors import ComponentError, InvalidValue  # noqa: F401 (the components' API)
 
 
 class Values(Mapping):
@@ -40,14 +37,6 @@ class Values(Mapping):
 
     def __len__(self):
         return len(self._table)
-
-
-class InvalidValue(ValueError):
-    """A value a component refuses beyond its declaration's rule (``validate``)."""
-
-    def __init__(self, key: str, reason: str):
-        super().__init__(f"{key}: {reason}")
-        self.key, self.reason = key, reason
 
 
 class Component:

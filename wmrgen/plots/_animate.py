@@ -30,6 +30,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 from PIL import Image
 
+from ..errors import AnimationError
 from .._io import FILE_MODE
 from ._figures import Run
 from ._style import (OKABE_ITO, REFERENCE_COLOR, axis_label, color, fit_title, new_figure,
@@ -60,10 +61,6 @@ MARGIN = 0.08
 BODY = np.array([[0.75, 0.0], [-0.35, 0.42], [-0.35, -0.42]])
 WHEELS = np.array([[-0.2, 0.5], [0.2, 0.5], [np.nan, np.nan], [-0.2, -0.5], [0.2, -0.5]])
 FORMATS = (".gif", ".mp4")
-
-
-class AnimationError(ValueError):
-    """An animation that cannot be written (format, frame rate, missing ffmpeg)."""
 
 
 def frame_indices(t: np.ndarray, fps: float, speed: float = 1.0,

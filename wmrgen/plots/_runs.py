@@ -25,6 +25,7 @@ import numpy as np
 
 from ..spec import Signal
 from ._style import plain_text
+from ..errors import RunError
 
 #: Columns every figure needs (the disturbance columns are drawn when present).
 REQUIRED = ("t", "x", "y", "theta", "v", "w", "x_d", "y_d", "e_D", "e_L", "e_theta")
@@ -38,10 +39,6 @@ def run_title(name: str, description: str = "", with_name: bool = False) -> str:
     if not description:
         return plain_text(name)
     return plain_text(f"{name}: {description}" if with_name else description)
-
-
-class RunError(ValueError):
-    """A run folder that cannot be read; the message names the file."""
 
 
 def _json(path: Path, required: bool) -> dict | None:

@@ -25,15 +25,12 @@ from ..model.laws import Composite
 from ..model._observer import NDOB
 from ..model._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
 from ..spec import Parameter, Rejected, shown, split_element
+from ..errors import ScenarioError
 
 #: Keys of the loop itself, whatever the components.
 CORE = (T_END, DT, CONTROL, R, INITIAL_POSE, DISTURBANCE_MODEL, DISTURBANCE_SCALE, LAW, COMPENSATE,
         PATH_KIND)
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be run; the message names the file (or source) and the key."""
 
 
 #: Longest key echoed in a message (a hostile file may hold a key of any length).

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import OutputError
 from .._io import (atomic_write, json_text, read_json_if_present, replace_directory,
                    staging_directory)
 from .._metrics import STATUSES, Tracker
@@ -39,10 +40,6 @@ FILES = ("trajectory.csv", "trajectory.npz", "metrics.json", "scenario.json")
 BYTES_PER_VALUE = 40
 #: Free space kept beyond the estimate (the file system's own needs, rounding).
 DISK_MARGIN = 1.1
-
-
-class OutputError(RuntimeError):
-    """Outputs that cannot be written (not enough disk space); nothing was written."""
 
 
 def csv_text(signals: np.ndarray) -> str:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import SimulationDiverged
 from .._metrics import Divergence, Tracker, as_figures
 from ..codegen import Library, load_library
 from ..model import CHUNK_LENGTHS, DT, GAIN, T_END, simulator_name
@@ -28,15 +29,6 @@ BLOCK_POINTS = 100_000
 RK4_STABILITY = 2.785293563405282
 #: rate x dt beyond which a feedback held over the step (zoh) is unstable, as forward Euler.
 HELD_STABILITY = 2.0
-
-
-class SimulationDiverged(RuntimeError):
-    """The run diverged (see :mod:`wmrgen._metrics`); the message names the time and
-    the signal, ``result`` holds the run for inspection."""
-
-    def __init__(self, message: str, result: "SimulationResult | None" = None):
-        super().__init__(message)
-        self.result = result
 
 
 @dataclass(frozen=True)

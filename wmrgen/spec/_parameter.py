@@ -13,6 +13,8 @@ import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from ..errors import Rejected
+
 #: What a parameter is to the generated code.
 #: ``runtime``: a number in the parameter vector p (changing it never rebuilds);
 #: ``structural``: a choice that shapes the graph (one build per combination);
@@ -204,14 +206,6 @@ class Parameter:
         if not self.rule.holds(number):
             raise Rejected(f"must be {self.rule.text}, got {shown(value)}", index)
         return number
-
-
-class Rejected(ValueError):
-    """A value a parameter does not accept: ``reason``, and the list ``index`` it concerns."""
-
-    def __init__(self, reason: str, index: int | None = None):
-        super().__init__(reason)
-        self.reason, self.index = reason, index
 
 
 def choice(key: str, default: str, choices, meaning: str, equation: str = "") -> Parameter:

@@ -27,6 +27,8 @@ from typing import NamedTuple
 
 import casadi as ca
 
+from ...errors import ExpressionError
+
 #: Longest accepted text [characters]: a hand-written coordinate fits in a few
 #: lines; the cap bounds parse time and the size of the generated C.
 MAX_LENGTH = 1000
@@ -60,18 +62,6 @@ _REFUSED = {
     "=": "'=' is not allowed: no keyword arguments, assignments or comparisons",
     "^": "'^' is not allowed: write powers as **",
 }
-
-
-class ExpressionError(ValueError):
-    """Text outside the grammar: ``key`` (e.g. ``"path.x"``), the 1-based
-    ``column`` of the fault and the ``reason``; str() is "column N: reason"."""
-
-    def __init__(self, key: str, column: int, reason: str):
-        super().__init__(key, column, reason)  # args as given, so it pickles
-        self.key, self.column, self.reason = key, column, reason
-
-    def __str__(self) -> str:
-        return f"column {self.column}: {self.reason}"
 
 
 class _Token(NamedTuple):

@@ -1,0 +1,53 @@
+"""``wmrgen export-c`` and ``export-fmu``: the controller as standalone C and as an FMU."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import ExportError
+from ..scenario import load_scenario
+
+def _export(args) -> int:
+    from ..codegen._export import export_c, export_structure
+
+    scenario = load_scenario(args.scenario)
+    try:
+        files = export_c(scenario, Path(args.out), args.compiler, force=args.force)
+    except (ExportError, OSError) as exc:  # the command's name, then the cause
+        raise ExportError(f"export-c: {exc}") from None
+    print(f"wrote {len(files)} files to {args.out}/ for {scenario.name} "
+          f"({export_structure(scenario).label}); `make -C {args.out} run` builds the example")
+    return 0
+
+def add_export_c(commands) -> None:
+    sub = commands.add_parser("export-c", help="standalone C99 controller + observer folder")
+    sub.add_argument("scenario", help="scenario .toml file")
+    sub.add_argument("--out", required=True, help="folder to write")
+    sub.add_argument("--compiler", default=None, help="C compiler for the size measurement")
+    sub.add_argument("--force", action="store_true",
+                     help="write into a non-empty folder export-c did not write (files of "
+                          "the export's names are replaced, the others kept)")
+    sub.set_defaults(run=_export, usage=sub.format_usage)
+
+def _export_fmu(args) -> int:
+    from ..codegen._fmu import export_fmu
+
+    scenario = load_scenario(args.scenario)
+    try:
+        path = export_fmu(scenario, Path(args.out), args.closed_loop, args.compiler)
+    except (ExportError, OSError) as exc:  # the command's name, then the cause
+        raise ExportError(f"export-fmu: {exc}") from None
+    kind = "controller and example plant" if args.closed_loop else "controller"
+    print(f"wrote {path} ({path.stat().st_size // 1024} kB): FMI 2.0 co-simulation FMU of the "
+          f"{kind} of {scenario.name}, communication step {scenario.dt:g} s")
+    return 0
+
+def add_export_fmu(commands) -> None:
+    sub = commands.add_parser("export-fmu", help="FMI 2.0 co-simulation FMU of the sampled "
+                                                 "controller (or, --closed-loop, with the plant)")
+    sub.add_argument("scenario", help="scenario .toml file")
+    sub.add_argument("--out", required=True, help="the .fmu file to write")
+    sub.add_argument("--closed-loop", action="store_true",
+                     help="the controller with the example plant: outputs the signals of sim")
+    sub.add_argument("--compiler", default=None, help="C compiler of the binary")
+    sub.set_defaults(run=_export_fmu, usage=sub.format_usage)

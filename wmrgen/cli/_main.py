@@ -1,0 +1,56 @@
+"""The wmrgen command: generate and compile (codegen), simulate scenarios (sim), the
+reproduction report (report, gallery), check the laws' Lyapunov claims (verify),
+parameter sweeps (sweep), standalone C and FMUs for a robot (export-c, export-fmu),
+figures of any run (plot), several runs compared (compare), an animation of a run
+(animate), and the scenario keys (keys).
+
+Exit status: 0 on success, 1 when a scenario, a build or a run fails (one line
+``wmrgen: error: ...``), 2 for a command-line mistake (with the usage).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+
+from ..errors import UsageError, WmrgenError
+from . import _build, _export, _figures, _runs, _verify
+
+#: The commands in the order ``wmrgen --help`` lists them.
+COMMANDS = (_build.add_codegen, _runs.add_sim, _figures.add_report, _runs.add_sweep,
+            _runs.add_sample_times, _export.add_export_c, _export.add_export_fmu,
+            _figures.add_plot, _figures.add_compare, _figures.add_animate, _figures.add_gallery,
+            _verify.add_verify, _build.add_keys)
+
+
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(prog="wmrgen", description=__doc__,
+                                  formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = top.add_subparsers(dest="command", required=True)
+    for add in COMMANDS:
+        add(commands)
+    return top
+
+
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    return f"wmrgen: warning: {message}\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    if args.command in ("codegen", "verify") and args.scenarios:
+        args.paper = False  # named scenarios replace the default set
+    warnings.formatwarning = _one_line_warning  # the command speaks in one-line messages
+    try:
+        return args.run(args)
+    except UsageError as exc:
+        print(f"{args.usage()}wmrgen {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except WmrgenError as exc:
+        print(f"wmrgen: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # an output folder that cannot be created or written
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"wmrgen: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 1

@@ -1,0 +1,144 @@
+"""``wmrgen sim``, ``sweep`` and ``sample-times``: runs of scenarios on the compiled code."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .._locations import bundled_scenarios
+from ..codegen import BACKENDS, load_library
+from ..errors import UsageError
+from ..scenario import load_scenario
+from ._common import DEFAULT_OUT, build_options, relative, scenario_arguments, scenarios_of
+
+def _sim(args) -> int:
+    from ..sim import run_to_folder
+
+    if args.every < 1:
+        raise UsageError(f"--every must be at least 1, got {args.every}")
+    scenarios = scenarios_of(args)
+    width = max(len(s.name) for s in scenarios)
+    for scenario in scenarios:
+        library = load_library(scenario, args.backend, Path(args.build_root), args.compiler)
+        directory = Path(args.out) / scenario.name
+        result = run_to_folder(scenario, directory, library, args.every)
+        m = result.metrics
+        print(f"{scenario.name:<{width}}  {scenario.structure.label:<34}  {result.status:<13}  "
+              f"peak|v|={m['peak_abs_v']:7.3f} m/s  v0={m['v0']:6.3f}  "
+              f"final |e_D|={m['final_abs_e_D']:.2e} |e_L|={m['final_abs_e_L']:.2e} "
+              f"|e_th|={m['final_abs_e_theta']:.2e}  rms10={m['rms_pos_err_last10s']:.3e} m"
+              f"  -> {directory}")
+    return 0
+
+def add_sim(commands) -> None:
+    sub = commands.add_parser("sim", help="simulate scenario files and write out/<name>/")
+    scenario_arguments(sub, default_paper=False)
+    sub.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
+    sub.add_argument("--backend", choices=BACKENDS, default="compiled",
+                     help="compiled C (default) or CasADi's virtual machine")
+    sub.add_argument("--every", type=int, default=1, metavar="K",
+                     help="keep every K-th grid point in the files (metrics use all; default 1)")
+    build_options(sub)
+    sub.set_defaults(run=_sim, usage=sub.format_usage)
+
+def _sweep(args) -> int:
+    from ..sim._sweep import PERCENTILES, SUMMARY_METRICS, parse_grid, parse_variation, sweep
+
+    if not args.vary and not args.grid:
+        raise UsageError("nothing to vary: give --vary KEY=LO:HI or --grid KEY=LO:HI:N")
+    if args.n is not None and args.n < 1:
+        raise UsageError(f"--n must be at least 1, got {args.n}")
+    if args.n is not None and not args.vary:
+        raise UsageError(f"--n {args.n} without --vary would repeat identical runs; give --vary "
+                         "for random draws (a grid alone runs each cell once)")
+    if args.threads < 1:
+        raise UsageError(f"--threads must be at least 1, got {args.threads}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    try:
+        variations = [parse_variation(text) for text in args.vary]
+        grid = [parse_grid(text) for text in args.grid]
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    n = (args.n or 100) if variations else None
+    scenario = load_scenario(args.scenario)
+    where = "on " + (f"the Dask scheduler {args.dask}" if args.dask not in (None, "local")
+                     else f"a local Dask cluster of {args.threads} workers" if args.dask
+                     else f"{args.threads} thread(s)")
+    print(f"sweep {scenario.name}: " + (f"{n} draws" if n else "") + (" x " if n and grid else "")
+          + (" x ".join(f"{len(a.values)} {a.key}" for a in grid)) + f", seed {args.seed}, {where}")
+    client = cluster = None
+    if args.dask:
+        from ..sim._sweep_dask import connect
+        client, cluster = connect(None if args.dask == "local" else args.dask, args.threads)
+    try:
+        result = sweep(scenario, variations, n, args.seed, args.threads, Path(args.out),
+                       grid=grid, client=client, keep=False, progress=True,
+                       root=Path(args.build_root), compiler=args.compiler)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    table = result.summary["percentiles"]
+    print(f"{'metric':<22}" + "".join(f"{'p' + str(q):>12}" for q in PERCENTILES))
+    for name in SUMMARY_METRICS:
+        row = table[name] or {}
+        print(f"{name:<22}" + "".join(f"{row.get('p' + str(q), float('nan')):>12.4g}"
+                                      for q in PERCENTILES))
+    counts = ", ".join(f"{count} {status}" for status, count in result.summary["statuses"].items())
+    print(f"{counts}; {result.seconds:.2f} s; wrote {result.directory}/runs.csv, runs.parquet, "
+          "summary.json, sweep.png")
+    return 0
+
+def add_sweep(commands) -> None:
+    sub = commands.add_parser("sweep", help="many runs: seeded random draws, a grid, or both")
+    sub.add_argument("scenario", help="scenario .toml file")
+    sub.add_argument("--n", type=int, default=None,
+                     help="random draws (per grid cell; default: 100 with --vary)")
+    sub.add_argument("--vary", action="append", default=[], metavar="KEY=LO:HI",
+                     help="draw KEY uniformly in [LO, HI], e.g. robot.initial_pose[0]=-2:2 "
+                          "(repeatable)")
+    sub.add_argument("--grid", action="append", default=[], metavar="KEY=LO:HI:N|KEY=V1,V2",
+                     help="a grid axis: N evenly spaced values, or a list (numbers or names, "
+                          "e.g. controller.law=bc,point); any key, time.dt included; "
+                          "repeatable: the runs are the product, times --n draws")
+    sub.add_argument("--dask", nargs="?", const="local", default=None, metavar="ADDRESS",
+                     help="run on Dask: a scheduler's ADDRESS, or without one a local "
+                          "cluster of --threads worker processes (needs wmrgen[dask])")
+    sub.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    sub.add_argument("--threads", type=int, default=os.cpu_count() or 1,
+                     help="threads (default: all cores)")
+    sub.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
+    build_options(sub)
+    sub.set_defaults(run=_sweep, usage=sub.format_usage)
+
+def _sample_times(args) -> int:
+    from .._io import save_figure, write_json
+    from ..sim._sample_times import sample_time_figure, sample_time_study
+
+    if args.threads < 1:
+        raise UsageError(f"--threads must be at least 1, got {args.threads}")
+    folder = Path(args.scenarios) if args.scenarios else bundled_scenarios()
+    print(f"sample-time study of the paper's circle (zoh), scenarios from {relative(folder)}")
+    study = sample_time_study(folder, args.threads)
+    out = Path(args.out)
+    write_json(out / "sample_times.json", study)
+    save_figure(sample_time_figure(study), Path(args.figure), dpi=110)
+    for law, row in study.items():
+        best = row["largest_tracking_dt"]
+        print(f"{law:<26} tracks up to dt = {best:g} s" if best is not None
+              else f"{law:<26} does not track at dt = {row['dt'][0]:g} s")
+    print(f"wrote {out / 'sample_times.json'} and {args.figure}")
+    return 0
+
+def add_sample_times(commands) -> None:
+    sub = commands.add_parser("sample-times", help="the largest zoh sample time at which each "
+                                                   "law still tracks the paper's circle")
+    sub.add_argument("--scenarios", default=None,
+                     help="folder of circle_proposed/conventional/point.toml (default: the "
+                          "bundled ones)")
+    sub.add_argument("--out", default=str(DEFAULT_OUT), help="where sample_times.json goes")
+    sub.add_argument("--figure", default="docs/sample_times.png", help="the figure to write")
+    sub.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="threads")
+    sub.set_defaults(run=_sample_times, usage=sub.format_usage)

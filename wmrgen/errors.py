@@ -1,0 +1,104 @@
+"""Every error wmrgen raises on purpose, under one base, :class:`WmrgenError`.
+
+A message is one sentence a user can act on: it names the file, the key or
+the cause. ``except wmrgen.errors.WmrgenError`` catches them all; each class
+also derives from the built-in exception its kind of fault has always been
+(a bad value is a ``ValueError``, a failed build a ``RuntimeError``), so code
+that catches those keeps working. No imports: every layer may raise these.
+"""
+
+from __future__ import annotations
+
+
+class WmrgenError(Exception):
+    """Base of every error wmrgen raises on purpose."""
+
+
+# -- specification, components, scenarios -------------------------------------------
+class Rejected(WmrgenError, ValueError):
+    """A value a parameter does not accept: ``reason``, and the list ``index`` it concerns."""
+
+    def __init__(self, reason: str, index: int | None = None):
+        super().__init__(reason)
+        self.reason, self.index = reason, index
+
+
+class ComponentError(WmrgenError, TypeError):
+    """A component that does not follow the protocol of ``docs/EXTENDING.md``."""
+
+
+class InvalidValue(WmrgenError, ValueError):
+    """A value a component refuses beyond its declaration's rule (``validate``)."""
+
+    def __init__(self, key: str, reason: str):
+        super().__init__(f"{key}: {reason}")
+        self.key, self.reason = key, reason
+
+
+class ExpressionError(WmrgenError, ValueError):
+    """Text outside the grammar of a path expression: ``key`` (e.g. ``"path.x"``), the
+    1-based ``column`` of the fault and the ``reason``; str() is "column N: reason"."""
+
+    def __init__(self, key: str, column: int, reason: str):
+        super().__init__(key, column, reason)  # args as given, so it pickles
+        self.key, self.column, self.reason = key, column, reason
+
+    def __str__(self) -> str:
+        return f"column {self.column}: {self.reason}"
+
+
+class ScenarioError(WmrgenError, ValueError):
+    """A scenario that cannot be run; the message names the file (or source) and the key."""
+
+
+# -- code generation, builds, exports -------------------------------------------------
+class CodegenError(WmrgenError, RuntimeError):
+    """CasADi produced C that cannot be compiled (for example an ``#error`` line)."""
+
+
+class BuildError(WmrgenError, RuntimeError):
+    """The C compiler failed; the message carries its own output."""
+
+
+class CompilerNotFound(BuildError):
+    """No C compiler could be found or run."""
+
+
+class DamagedBuild(BuildError):
+    """A cached build folder whose library does not match its manifest."""
+
+    def __init__(self, directory, problem: str):
+        super().__init__(f"cached build {directory}: {problem}")
+        self.directory, self.problem = directory, problem
+
+
+class ExportError(WmrgenError, RuntimeError):
+    """An export (C folder or FMU) that cannot be written: bad scenario, unwritable
+    folder, failed compile or measurement."""
+
+
+# -- runs and their files ---------------------------------------------------------------
+class SimulationDiverged(WmrgenError, RuntimeError):
+    """The run diverged (see :mod:`wmrgen._metrics`); the message names the time and
+    the signal, ``result`` holds the run for inspection."""
+
+    def __init__(self, message: str, result=None):
+        super().__init__(message)
+        self.result = result
+
+
+class OutputError(WmrgenError, RuntimeError):
+    """Outputs that cannot be written (not enough disk space); nothing was written."""
+
+
+class RunError(WmrgenError, ValueError):
+    """A run folder that cannot be read; the message names the file."""
+
+
+class AnimationError(WmrgenError, ValueError):
+    """An animation that cannot be written (format, frame rate, missing ffmpeg)."""
+
+
+# -- the command line ---------------------------------------------------------------------
+class UsageError(WmrgenError):
+    """A command-line mistake: printed with the command's usage, exit status 2."""
