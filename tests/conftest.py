@@ -3,18 +3,10 @@ session), the same functions on CasADi's VM, and a seeded RNG."""
 
 from __future__ import annotations
 
-import subprocess
-
 import numpy as np
 import pytest
 
 from wmrgen.codegen import load_library
-
-# A fresh-clone run once failed to start a subprocess (`wmrgen sim` of a hostile
-# file) with EFAULT, "Bad address", from exec. CPython starts children with vfork,
-# whose child shares this process's memory, with its threads running, until exec;
-# the tests start theirs with fork, which copies it.
-subprocess._USE_VFORK = False
 
 
 @pytest.fixture(scope="session")

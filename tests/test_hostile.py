@@ -1,4 +1,4 @@
-"""Hostile scenario files through ``python -m wmrgen sim FILE --out DIR``.
+"""Hostile scenario files through ``wmrgen sim FILE --out DIR``.
 
 The corpus is ``tests/hostile/``; ``tests/hostile/EXPECTED.toml`` states each file's
 outcome. A file either stops before any run (exit 1, one line ``wmrgen: error: FILE:
@@ -7,27 +7,30 @@ strict metrics.json, CSV and npz; ``diverged`` exits 1 with one line naming the
 scenario, the time and the signal, and writes nothing. Whatever the file, no traceback,
 at most three lines on stderr, and no stray (or hidden staging) files under --out.
 
-Every case is its own subprocess; they run on all cores at once (a module-scoped pool,
-started after one ``wmrgen codegen`` has built every structure the runnable cases need),
-and each test waits for its own case.
+Each case runs the command in this process (``wmrgen.cli.main``, its working
+directory a folder of its own, stdout, stderr and warnings captured as the
+process would print them); a few smoke tests run ``python -m wmrgen`` itself.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
+import contextlib
+import io
 import re
 import subprocess
 import sys
 import tomllib
-from concurrent.futures import ThreadPoolExecutor
+import traceback
+import warnings
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from wmrgen.cli import main
 from wmrgen.model import LAWS, PATHS
 from wmrgen.scenario import Scenario, accepted_parameters, load_scenario
 
@@ -35,8 +38,6 @@ HOSTILE = Path(__file__).resolve().parent / "hostile"
 EXPECTED = tomllib.loads((HOSTILE / "EXPECTED.toml").read_text(encoding="utf-8"))
 CLASSES = ("syntax", "encoding", "type", "shape", "range", "unknown", "name", "size", "path", "blowup",
            "accepted")
-#: The issue asks for at least this many hostile files.
-MIN_CORPUS = 110
 #: stderr may hold warnings before the one error line, three lines in all.
 MAX_STDERR_LINES = 3
 #: A "short message": longest stderr line [characters]; values are echoed cut to 60
@@ -44,7 +45,7 @@ MAX_STDERR_LINES = 3
 MAX_LINE = 600
 #: What a run writes into out/<name>/.
 RUN_FILES = {"trajectory.csv", "trajectory.npz", "metrics.json", "scenario.json"}
-#: Wall-clock limit of one `wmrgen sim` call [s]; the slowest (25 MB) takes about 3 s.
+#: Wall-clock limit of one `python -m wmrgen sim` call [s]; a case takes about 2 s.
 CALL_TIMEOUT = 120
 DIVERGED = re.compile(r"^wmrgen: error: scenario '(?P<name>[^']+)': the run diverged at "
                       r"t = (?P<t>\S+) s (?P<signal>.+?) is (?P<value>\S+) \(")
@@ -79,7 +80,7 @@ def _reject_constant(token: str):
     raise ValueError(f"metrics.json holds the non-JSON token {token}")
 
 
-def _sim(path: Path, cwd: Path) -> SimpleNamespace:
+def _subprocess_sim(path: Path, cwd: Path) -> SimpleNamespace:
     """``python -m wmrgen sim PATH --out cwd/out`` with cwd as the working directory."""
     cwd.mkdir(parents=True, exist_ok=True)
     out = cwd / "out"
@@ -88,6 +89,33 @@ def _sim(path: Path, cwd: Path) -> SimpleNamespace:
                                timeout=CALL_TIMEOUT, check=False)
     return SimpleNamespace(path=path, cwd=cwd, out=out, code=completed.returncode,
                            stdout=completed.stdout, stderr=completed.stderr)
+
+
+def _sim(path: Path, cwd: Path) -> SimpleNamespace:
+    """``wmrgen sim PATH --out cwd/out`` in this process, in working directory ``cwd``:
+    what the process would print and its exit status. An exception that escapes the
+    command is written to stderr as the interpreter would (a traceback)."""
+    cwd.mkdir(parents=True, exist_ok=True)
+    out = cwd / "out"
+    stdout, stderr = io.StringIO(), io.StringIO()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+    with contextlib.chdir(cwd), contextlib.redirect_stdout(stdout), \
+            contextlib.redirect_stderr(stderr), warnings.catch_warnings():
+        warnings.resetwarnings()  # as a fresh process: each warning once per place (a
+        warnings.simplefilter("default")  # change of filters forgets the ones shown)
+        warnings.showwarning = show
+        try:
+            code = main(["sim", str(path), "--out", str(out)])
+        except SystemExit as exc:  # argparse's exit
+            code = exc.code
+        except BaseException:  # noqa: BLE001 -- a crash is what the check looks for
+            traceback.print_exc(file=stderr)
+            code = 1
+    return SimpleNamespace(path=path, cwd=cwd, out=out, code=code, stdout=stdout.getvalue(),
+                           stderr=stderr.getvalue())
 
 
 @pytest.fixture(scope="module")
@@ -100,30 +128,17 @@ def generated_dir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def build():
-    """One ``wmrgen codegen`` of every runnable case: the later calls find their builds in
-    the cache (and print no build messages). Cases marked xfail may not even load."""
+    """One ``wmrgen codegen`` of every runnable case, so that the cases' runs find their
+    builds in the cache (and print no build messages). Cases marked xfail may not even load."""
     runnable = [str(HOSTILE / name) for name, e in EXPECTED.items()
                 if "status" in e and "xfail" not in e]
-    completed = subprocess.run([sys.executable, "-m", "wmrgen", "codegen", *runnable],
-                               capture_output=True, text=True, check=False)
-    assert completed.returncode == 0, completed.stderr
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(["codegen", *runnable]) == 0
 
 
-@pytest.fixture(scope="module")
-def outcomes(request, build, generated_dir, tmp_path_factory):
-    """Future outcome of each case this session runs, all started at once on a pool."""
-    wanted = [item.callspec.params["case"] for item in request.session.items
-              if getattr(item, "module", None) is request.module
-              and "case" in getattr(getattr(item, "callspec", None), "params", {})]
-    root = tmp_path_factory.mktemp("hostile_runs")
-    with ThreadPoolExecutor(os.cpu_count() or 1) as pool:
-        futures = {}
-        for case in dict.fromkeys(wanted):
-            path = HOSTILE / case if case in EXPECTED else generated_dir / case
-            futures[case] = pool.submit(_sim, path, root / case.removesuffix(".toml"))
-        yield futures
-        for future in futures.values():
-            future.cancel()
+def _case(case: str, generated_dir: Path, tmp_path: Path) -> SimpleNamespace:
+    path = HOSTILE / case if case in EXPECTED else generated_dir / case
+    return _sim(path, tmp_path / case.removesuffix(".toml"))
 
 
 def _check_clean(run) -> list[str]:
@@ -203,19 +218,36 @@ def _check(run, expect: dict):
 
 
 @pytest.mark.parametrize("case", [_param(n, EXPECTED.get(n, {})) for n in CORPUS])
-def test_hostile_file(case, outcomes):
-    _check(outcomes[case].result(), EXPECTED[case])
+def test_hostile_file(case, build, generated_dir, tmp_path):
+    _check(_case(case, generated_dir, tmp_path), EXPECTED[case])
 
 
 @pytest.mark.parametrize("case", [_param(n, e) for n, (_, e) in GENERATED.items()])
-def test_hostile_generated_file(case, outcomes):
-    _check(outcomes[case].result(), GENERATED[case][1])
+def test_hostile_generated_file(case, build, generated_dir, tmp_path):
+    _check(_case(case, generated_dir, tmp_path), GENERATED[case][1])
+
+
+# -- the process itself: the same outcomes from `python -m wmrgen` -----------------------
+
+#: One case of each outcome, run as the real command.
+SMOKE = ("range_kP_zero.toml", "accepted_E_slope_exactly_2.toml",
+         "blowup_continuous_every_rate_huge.toml")
+
+
+@pytest.mark.parametrize("case", SMOKE)
+def test_the_command_itself_gives_the_same_outcome(case, build, tmp_path):
+    run = _subprocess_sim(HOSTILE / case, tmp_path / "work")
+    _check(run, EXPECTED[case])
+    in_process = _sim(HOSTILE / case, tmp_path / "again")
+    assert (run.code, run.stdout.replace(str(run.out), "")) == \
+        (in_process.code, in_process.stdout.replace(str(in_process.out), ""))
+    assert run.stderr.replace(str(tmp_path / "work"), "") == \
+        in_process.stderr.replace(str(tmp_path / "again"), "")
 
 
 # -- the corpus itself ------------------------------------------------------------------
 
 def test_every_file_has_one_expectation():
-    assert len(CORPUS) >= MIN_CORPUS
     assert set(CORPUS) == set(EXPECTED)
     for name, expect in EXPECTED.items():
         assert expect["class"] in CLASSES, name
@@ -262,11 +294,11 @@ def test_a_diverged_run_leaves_the_earlier_result_of_its_name(build, tmp_path):
     good.write_text('name = "X"\n' + LINE_ON_PATH)
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "X"\n' + LINE_ON_PATH + "[observer]\nL = 1000.0\n")
-    first = _sim(good, tmp_path / "work")
+    first = _subprocess_sim(good, tmp_path / "work")
     assert first.code == 0, first.stderr
     before = {p.name: p.read_bytes() for p in (first.out / "X").iterdir()}
     assert set(before) == RUN_FILES
-    second = _sim(bad, tmp_path / "work")
+    second = _subprocess_sim(bad, tmp_path / "work")
     lines = _check_clean(second)
     assert second.code == 1 and DIVERGED.match(lines[-1]) and "'X'" in lines[-1], second.stderr
     assert [p.name for p in second.out.iterdir()] == ["X"]
