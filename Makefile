@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out
 
-.PHONY: all setup codegen sim verify report gallery docs test bench sample-times clean
+.PHONY: all setup codegen sim verify report gallery docs test test-fast bench sample-times clean
 
 all: sim
 
@@ -46,8 +46,13 @@ sample-times: codegen
 docs: $(STAMP)
 	$(PY) -m wmrgen keys --builtin --write docs/SCENARIOS.md
 
+# Every test, the slow tier included, on every core (what CI runs).
 test: codegen
-	$(PY) -m pytest --benchmark-skip -q
+	$(PY) -m pytest --benchmark-skip -q -n logical
+
+# The edit loop: every test but the slow tier (`pytest -m slow --co` lists it).
+test-fast: codegen
+	$(PY) -m pytest --benchmark-skip -q -n logical -m "not slow"
 
 BENCH_STAMP := $(VENV)/.bench-stamp
 $(BENCH_STAMP): $(STAMP)

@@ -72,7 +72,18 @@ def test_sim_of_a_users_file_builds_into_the_user_cache(installed):
     assert any(cache.glob("*/manifest.json"))
 
 
-def test_verify_and_sim_paper_need_no_scenario_files(installed):
+def _seeded(installed, tmp_path):
+    """``installed`` with a user cache that starts as a copy of the checkout's builds
+    (builds are keyed by content, so the installed package reuses those it shares).
+    Building from an empty cache is the test above; this one is about the files."""
+    site, env, work = installed
+    cache = tmp_path / "cache"
+    shutil.copytree(ROOT / "generated", cache / "wmrgen", ignore=shutil.ignore_patterns("README.md"))
+    return site, dict(env, XDG_CACHE_HOME=str(cache)), work
+
+
+def test_verify_and_sim_paper_need_no_scenario_files(installed, tmp_path):
+    installed = _seeded(installed, tmp_path)
     _, _, work = installed
     completed = wmrgen(installed, "verify", "--out", "v")
     assert "bflbc+ndob r=1 disturbed" in completed.stdout
