@@ -20,9 +20,12 @@ import pytest
 
 from reference_model import model_from_scenario, path_position, simulate_numpy
 from wmrgen.codegen import instructions, load_library
+from wmrgen.errors import ComponentError
 from wmrgen.model import Structure, library_functions
+from wmrgen.model import _closed_loop as loop
 from wmrgen.scenario import Scenario
 from wmrgen.sim import simulate
+from wmrgen.spec import NORMALISED_ERROR, Signal, elements
 
 # ----------------------------------------------------------------------------- tolerances
 
@@ -365,3 +368,28 @@ def test_discrete_observer_is_unbiased(library, w):
     np.testing.assert_allclose(errors[1:], a * errors[:-1], rtol=0,
                                atol=DISCRETE_OBSERVER_TOLERANCE)
     assert np.max(np.abs(errors[-1])) < DISCRETE_OBSERVER_TOLERANCE
+
+
+# ----------------------------------------------------------------------------- signals
+
+def test_a_signal_is_read_from_its_declared_source():
+    values = {"t": ca.SX.sym("t"), "ref": ca.SX.sym("ref", 5)}
+    assert str(loop.read(Signal("v_r", "m/s", "", source="ref", index=3), values, {})) == "ref_3"
+    assert loop.read(Signal("t", "s", "", source="t"), values, {}) is values["t"]
+    recorded = {"e_D_norm": ca.SX.sym("n")}
+    assert loop.read(NORMALISED_ERROR, values, recorded) is recorded["e_D_norm"]
+    with pytest.raises(ComponentError, match="signal w_x is element 5 of ref, which has 5"):
+        loop.read(Signal("w_x", "rad/s", "", source="ref", index=5), values, {})
+
+
+@pytest.mark.parametrize("structure", [Structure(), Structure(law="bc", disturbance="none")],
+                         ids=lambda s: s.label)
+def test_the_declared_sources_have_the_sizes_of_the_loops_quantities(structure):
+    a = structure.assemble()
+    control = loop.control_function(a)
+    for source in ("u", "e"):
+        assert control.size1_out(control.index_out(source)) == len(elements(a.signals, source))
+    assert loop.reference_function(a).n_out() == len(elements(a.signals, "ref"))
+    assert len(elements(a.signals, "pose")) == 3  # the pose (x, y, theta) of X
+    assert len(elements(a.signals, "d")) == len(elements(a.signals, "d_hat")) == 2
+    assert [s.name for s in a.signals if s.source == "law"] == [s.name for s in a.law.signals]

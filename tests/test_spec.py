@@ -20,9 +20,13 @@ from wmrgen.spec import (
     Constraint,
     Entry,
     Parameter,
+    SCALAR_SOURCES,
+    SOURCES,
     Rejected,
     Signal,
     choice,
+    core_signals,
+    elements,
     entries_of,
     shown,
 )
@@ -249,6 +253,30 @@ def test_a_signal_name_must_be_an_identifier_and_its_label_defaults_to_it():
     assert Signal("e_D_norm", "m", "normalised error").label == "e_D_norm"
     with pytest.raises(ValueError, match=r"signal name 'e D' must be an identifier"):
         Signal("e D", "m", "error")
+
+
+def test_a_signal_names_its_source_and_takes_the_index_its_source_needs():
+    own = Signal("e_D_norm", "m", "normalised error")
+    assert (own.source, own.index) == ("law", None)  # a law's own, recorded by name
+    with pytest.raises(ValueError, match=r"signal x: source must be one of t, pose, u, .*, "
+                                         r"got 'plant'"):
+        Signal("x", "m", "", source="plant")
+    with pytest.raises(ValueError, match=r"signal v_r: source 'ref' takes an index >= 0, got None"):
+        Signal("v_r", "m/s", "", source="ref")
+    with pytest.raises(ValueError, match=r"signal t: source 't' takes no index, got 0"):
+        Signal("t", "s", "", source="t", index=0)
+
+
+def test_the_core_signals_are_every_element_of_their_sources_once():
+    signals = core_signals()
+    assert {s.source for s in signals} == set(SOURCES) - {"law"}
+    for source in set(SOURCES) - set(SCALAR_SOURCES):
+        assert [s.index for s in elements(signals, source)] == list(range(len(
+            elements(signals, source))))
+    assert [s.name for s in elements(signals, "ref")] == ["x_d", "y_d", "theta_d", "v_r", "w_r"]
+    gap = [Signal("a", "m", "", source="ref", index=0), Signal("b", "m", "", source="ref", index=2)]
+    with pytest.raises(ValueError, match=r"the signals of ref are elements \[0, 2\], not 0, 1"):
+        elements(gap, "ref")
 
 
 # -- the generated reference -------------------------------------------------

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ..spec import Signal
 from . import _time
 from ._component import ComponentError, LawContext, Values
 from ._structure import Assembly
@@ -79,18 +80,31 @@ def rk4(f, t, x, dt):
 
 
 def signals(a: Assembly, t, X, prm: Values):
-    """Signals at one grid point, in ``a.signals`` order, and the control u."""
+    """Signals at one grid point, in ``a.signals`` order (each read from its declared
+    source, :func:`read`), and the control u."""
     pose, z = X[0:3], X[3:]
     d_hat = a.observer.estimate(z, pose[0:2], prm, a.structure.control, prm[_time.DT])
     c = control(a, t, pose, d_hat, prm)
     d = (disturbance(pose[2], c["u"], prm[DISTURBANCE_SCALE]) if a.structure.slip
          else ca.SX.zeros(2))
-    ref = c["ref"].vector()
-    named = {"t": t, "x": pose[0], "y": pose[1], "theta": pose[2], "v": c["u"][0],
-             "w": c["u"][1], "x_d": ref[0], "y_d": ref[1], "theta_d": ref[2], "v_r": ref[3],
-             "w_r": ref[4], "e_D": c["e"][0], "e_L": c["e"][1], "e_theta": c["e"][2],
-             "d_x": d[0], "d_y": d[1], "d_hat_x": d_hat[0], "d_hat_y": d_hat[1], **c["recorded"]}
-    return ca.vertcat(*(named[name] for name in a.signal_names)), c["u"]
+    values = {"t": t, "pose": pose, "u": c["u"], "ref": c["ref"].vector(), "e": c["e"],
+              "d": d, "d_hat": d_hat}
+    return ca.vertcat(*(read(s, values, c["recorded"]) for s in a.signals)), c["u"]
+
+
+def read(signal: Signal, values: dict, recorded: dict):
+    """The expression of ``signal``: element ``index`` of ``values[source]`` (the
+    closed loop's quantities by :data:`~wmrgen.spec.SOURCES` name), the scalar
+    ``values["t"]``, or the law's value recorded under the signal's name."""
+    if signal.source == "law":
+        return recorded[signal.name]
+    value = values[signal.source]
+    if signal.index is None:
+        return value
+    if signal.index >= value.numel():
+        raise ComponentError(f"signal {signal.name} is element {signal.index} of "
+                             f"{signal.source}, which has {value.numel()}")
+    return value[signal.index]
 
 
 def held_plant_step(a: Assembly, pose, u, prm: Values):
@@ -231,5 +245,5 @@ def reference_function(a: Assembly) -> ca.Function:
     t = ca.SX.sym("t")
     p, prm = a.symbols()
     ref = ca.densify(reference(a.path, t, prm).vector())
-    return ca.Function("reference", [t, p], [ref[i] for i in range(5)], ["t", "p"],
-                       list(REFERENCE_NAMES))
+    return ca.Function("reference", [t, p], [ref[i] for i in range(len(REFERENCE_NAMES))],
+                       ["t", "p"], list(REFERENCE_NAMES))

@@ -11,8 +11,10 @@ from __future__ import annotations
 import casadi as ca
 
 from ._component import ComponentError, Path, Reference, Values
+from ..spec import core_signals, elements
 
-REFERENCE_NAMES = ("x_d", "y_d", "theta_d", "v_r", "w_r")
+#: The reference's outputs, as the signal declarations name them (source ``ref``).
+REFERENCE_NAMES = tuple(s.name for s in elements(core_signals(), "ref"))
 
 
 def path_derivatives(path: Path, t, p: Values):

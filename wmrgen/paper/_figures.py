@@ -13,14 +13,14 @@ from matplotlib.figure import Figure
 
 from ..plots import (Run, comparison_figure, control_figure, disturbance_figure, error_figure,
                      trajectory_figure)
-from ..spec import Signal
+from ..spec import NORMALISED_ERROR, Signal
 
 #: The paper's experiments (sections 4.1, 4.2) as scenario names.
 STRAIGHT, CIRCLE, CONVENTIONAL = "straight_proposed", "circle_proposed", "circle_conventional"
-#: The BFLBC's own signal as figs 3 and 8 show it beside e_D. The law declares it
-#: (wmrgen.model.laws, with CasADi; tests check the two agree); it is repeated here so
-#: that the paper's figures are labelled from runs saved without signal declarations.
-PAPER_LAW_SIGNALS = (Signal("e_D_norm", "m", "normalised error n(e_D), reading R5", r"$n(e_D)$"),)
+#: The BFLBC's own signal as figs 3 and 8 show it beside e_D: the declaration the law
+#: records it by (wmrgen.spec, no CasADi), so that the paper's figures are labelled from
+#: runs saved without signal declarations too.
+PAPER_LAW_SIGNALS = (NORMALISED_ERROR,)
 
 
 def paper_figures(runs: dict[str, Run],

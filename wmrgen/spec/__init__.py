@@ -11,8 +11,10 @@ derived from these declarations. No CasADi here.
 from ._parameter import (FINITE, NONNEGATIVE, NONZERO, POSITIVE, ROLES, Constraint, Entry,
                          Parameter, Rejected, Rule, choice, entries_of, shown, slices,
                          split_element)
-from ._signals import CORE_SIGNALS, Signal
+from ._signals import (CORE_SIGNALS, NORMALISED_ERROR, SCALAR_SOURCES, SOURCES, Signal,
+                       by_source, core_signals, elements)
 
 __all__ = ["CORE_SIGNALS", "Constraint", "Entry", "FINITE", "NONNEGATIVE", "NONZERO",
-           "POSITIVE", "Parameter", "ROLES", "Rejected", "Rule", "Signal", "choice",
-           "entries_of", "shown", "slices", "split_element"]
+           "NORMALISED_ERROR", "POSITIVE", "Parameter", "ROLES", "Rejected", "Rule",
+           "SCALAR_SOURCES", "SOURCES", "Signal", "by_source", "choice", "core_signals",
+           "elements", "entries_of", "shown", "slices", "split_element"]

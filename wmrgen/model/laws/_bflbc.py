@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ...spec import NONNEGATIVE, POSITIVE, Parameter, Signal
+from ...spec import NONNEGATIVE, NORMALISED_ERROR, POSITIVE, Parameter
 from .._component import SQUARE, Candidate, Law, LawContext, Sector, Term
 from .._lyapunov import lyapunov
 from .._normaliser import PARAMETERS as NORMALISER_PARAMETERS
@@ -47,7 +47,7 @@ class BoundedFuzzyBackstepping(Law):
     description = "bounded fuzzy-logic backstepping, eq (6)"
     parameters = (KD, KL, KTHETA, T, *NORMALISER_PARAMETERS)
     constraints = (REACHABLE,)
-    signals = (Signal("e_D_norm", "m", "normalised error n(e_D), reading R5", r"$n(e_D)$"),)
+    signals = (NORMALISED_ERROR,)
     candidates = (Candidate("eq (14)", _paper_lyapunov, _claim),)
 
     def control(self, c: LawContext):
