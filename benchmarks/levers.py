@@ -21,9 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from wmrgen.codegen._batch import (BATCH_FLAGS, METRICS_SYMBOL, REDUCTIONS, batch_functions,
-                                   batch_source)
-from wmrgen.codegen._build import DEFAULT_FLAGS, find_compiler
+from wmrgen.codegen._batch import (BATCH_FLAGS, METRICS_SYMBOL, REDUCTIONS, batch_data,
+                                   batch_functions, batch_source)
+from wmrgen.codegen._build import DEFAULT_FLAGS
+from wmrgen.codegen._compiler import find_compiler
 from wmrgen.codegen._compiled import CompiledFunction
 from wmrgen.codegen._generate import generate_sources
 from wmrgen.model import CHUNK_LENGTHS, library_functions, simulator_name
@@ -98,7 +99,8 @@ class MetricsKernel:
     def __init__(self, structure, directory: Path, fast_tanh: bool, flags):
         directory.mkdir(parents=True, exist_ok=True)
         source = directory / "kernel.c"
-        source.write_text(batch_source(batch_functions(structure), fast_tanh))
+        source.write_text(batch_source(batch_functions(structure), batch_data(structure),
+                                       fast_tanh))
         compiler = find_compiler()
         subprocess.run([compiler, *flags, "-c", "-o", str(directory / "kernel.o"), str(source)],
                        check=True)

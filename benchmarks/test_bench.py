@@ -30,7 +30,7 @@ import wmrgen
 from layout import hand_vector
 from numpy_batch import simulate_batch
 from wmrgen._metrics import Tracker
-from wmrgen.codegen._batch import load_batch
+from wmrgen.testing import load_signal_batch
 from wmrgen.sim._sweep import chunk_metrics, map_chunks
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -229,7 +229,7 @@ def test_batch_levers(results, scenario, batch_reference, tmp_path):
     P = np.tile(scenario.parameter_vector(), (n, 1))
     tracker = Tracker(scenario["time.t_end"])
     windows = tracker.windows(scenario.dt, n_points)
-    simulator = load_batch(scenario.structure)
+    simulator = load_signal_batch(scenario.structure)  # every signal, for the numpy Tracker
     initial = wmrgen.load_library(scenario).function("initial_state")
     X0 = np.array([initial(pose, p)[0].ravel() for pose, p in zip(poses, P)])
     names = scenario.assembly.signal_names

@@ -1,13 +1,16 @@
 """The SIMD batch simulator (wmrgen.codegen._batch) against the scalar compiled simulator.
 
 Both are generated from the same ``step`` graph of a structure, so every signal
-of a batch run must match ``wmrgen.simulate`` of the same scenario to rounding.
+of a batch run (wmrgen.testing's simulate_batch, the same emitter) must match
+``wmrgen.simulate`` of the same scenario to rounding; the product's kernel keeps
+the metrics only, with the divergence rule of wmrgen._metrics emitted into it.
 """
 
 from __future__ import annotations
 
 import hashlib
 import inspect
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -18,13 +21,15 @@ import numpy as np
 import pytest
 
 import wmrgen
+from wmrgen import _metrics
 from wmrgen.codegen import _batch, _walk, load_library
-from wmrgen.codegen._templates import render
-from wmrgen.codegen._batch import BATCH_GENERATOR, LANES, emit_simulator, load_batch
+from wmrgen.codegen._templates import render, text_of
+from wmrgen.codegen._batch import BATCH_GENERATOR, LANES, load_batch
 from wmrgen.codegen import _build
 from wmrgen.codegen._build import cache_key
 from wmrgen.model import CONTROL_MODES, Structure
 from wmrgen.sim._sweep import map_chunks
+from wmrgen.testing import emit_simulator, load_signal_batch
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 #: Batch vs scalar over a whole 40 s (4000-step) run: -ffast-math may reassociate
@@ -57,6 +62,12 @@ def fresh_batch(batch_root):
     return load_batch(FRESH, root=batch_root)
 
 
+@pytest.fixture(scope="module")
+def fresh_signals(tmp_path_factory):
+    """FRESH's every-signal batch library (wmrgen.testing) compiled into a root of its own."""
+    return load_signal_batch(FRESH, root=tmp_path_factory.mktemp("signals-build"))
+
+
 def _scenario(name: str, control: str) -> wmrgen.Scenario:
     return wmrgen.load_scenario(SCENARIOS / f"{name}.toml").with_values({"time.control": control})
 
@@ -84,7 +95,7 @@ def test_whole_run_matches_the_scalar_simulator(name, control):
     scenario = _scenario(name, control)
     assert scenario.n_steps == 4000 and scenario.structure.control == control
     scalar = wmrgen.simulate(scenario)
-    batch = load_batch(scenario.structure)
+    batch = load_signal_batch(scenario.structure)
     n_signals = len(scenario.assembly.signals)
     assert batch.n_signals == n_signals == scalar.signals.shape[1]
     X0, P = _inputs([scenario])
@@ -101,8 +112,8 @@ def test_the_conventional_law_has_its_own_18_signals():
     # changed on purpose: a BC structure records no e_D_norm (its law does not normalise)
     scenario = _scenario("circle_conventional", "zoh")
     assert len(scenario.assembly.signals) == 18 and "e_D_norm" not in scenario.assembly.signal_names
-    assert load_batch(scenario.structure).n_signals == 18
-    assert load_batch(_scenario("circle_proposed", "zoh").structure).n_signals == 19
+    assert load_signal_batch(scenario.structure).n_signals == 18
+    assert load_signal_batch(_scenario("circle_proposed", "zoh").structure).n_signals == 19
 
 
 def _varied_scenarios(rng, n_runs, control, name="circle_proposed"):
@@ -126,7 +137,7 @@ def _varied_scenarios(rng, n_runs, control, name="circle_proposed"):
 def test_each_run_of_a_mixed_batch_matches_its_own_scalar_run(rng, name, n_runs, control):
     assert n_runs % LANES != 0 or n_runs < LANES
     scenarios = _varied_scenarios(rng, n_runs, control, name)
-    batch = load_batch(scenarios[0].structure)
+    batch = load_signal_batch(scenarios[0].structure)
     X0, P = _inputs(scenarios)
     y = batch.run(X0, P, 4001)
     assert y.shape == (4001, batch.n_signals, n_runs)
@@ -150,7 +161,7 @@ def _chunked(batch, X0, P, n_points, threads):
 @pytest.mark.parametrize("control", CONTROL_MODES)
 def test_threads_do_not_change_a_bit(rng, control):
     scenarios = _varied_scenarios(rng, 3 * LANES - 3, control)  # three chunks, the last padded
-    batch = load_batch(scenarios[0].structure)
+    batch = load_signal_batch(scenarios[0].structure)
     X0, P = _inputs(scenarios)
     one = _chunked(batch, X0, P, 1001, threads=1)
     two = _chunked(batch, X0, P, 1001, threads=2)
@@ -159,19 +170,23 @@ def test_threads_do_not_change_a_bit(rng, control):
     np.testing.assert_array_equal(one, batch.run(X0, P, 1001))  # chunking is invisible
 
 
-def test_a_chunk_need_not_fill_its_simd_blocks(fresh_batch, rng):
+def test_a_chunk_need_not_fill_its_simd_blocks(fresh_signals, rng):
     """The simulator pads a chunk to whole SIMD blocks itself: any chunk size gives the
     same signals."""
     X0, P = _inputs(_varied_scenarios(rng, 11, "continuous", "circle_conventional"))
     chunks = [((0, 5), X0[:5], P[:5]), ((5, 11), X0[5:], P[5:])]
-    parts = [y for _, y in map_chunks(fresh_batch, chunks, 11, lambda y: y, 2)]
-    np.testing.assert_array_equal(np.concatenate(parts, axis=2), fresh_batch.run(X0, P, 11))
+    parts = [y for _, y in map_chunks(fresh_signals, chunks, 11, lambda y: y, 2)]
+    np.testing.assert_array_equal(np.concatenate(parts, axis=2), fresh_signals.run(X0, P, 11))
 
 
-def test_inputs_are_not_modified(fresh_batch, rng):
-    X0, P = _inputs(_varied_scenarios(rng, 5, "continuous", "circle_conventional"))
-    X0_before, P_before = X0.copy(), P.copy()
-    fresh_batch.run(X0, P, 11)
+def test_inputs_are_not_modified(fresh_signals, fresh_batch, rng):
+    scenarios = _varied_scenarios(rng, 5, "continuous", "circle_conventional")
+    X0, P = _inputs(scenarios)
+    poses = np.array([s.initial_pose for s in scenarios])
+    X0_before, P_before, poses_before = X0.copy(), P.copy(), poses.copy()
+    fresh_signals.run(X0, P, 11)
+    fresh_batch.reductions(poses, P, 11, (0, 0, 0))
+    np.testing.assert_array_equal(poses, poses_before)
     np.testing.assert_array_equal(X0, X0_before)
     np.testing.assert_array_equal(P, P_before)
     assert X0.shape == (5, FRESH.assemble().n_states)
@@ -230,7 +245,8 @@ def _digest(text: str) -> str:
 def test_generator_identity_is_a_digest_of_the_emitter_and_the_walker():
     expected = _digest(Path(_batch.__file__).read_text() + Path(_walk.__file__).read_text()
                        + inspect.getsource(_batch.hoisted)
-                       + inspect.getsource(_batch.with_fast_tanh) + render("tanh.c.in"))
+                       + inspect.getsource(_batch.with_fast_tanh) + render("tanh.c.in")
+                       + text_of("batch_metrics.c.in"))
     assert expected in BATCH_GENERATOR.identity
     assert f"lanes={LANES}" in BATCH_GENERATOR.identity
 
@@ -270,5 +286,43 @@ def test_diverging_run_gives_non_finite_signals_not_an_error():
     with pytest.raises(wmrgen.SimulationDiverged):
         wmrgen.simulate(scenario)
     X0, P = _inputs([scenario])
-    y = load_batch(scenario.structure).run(X0, P, scenario.n_steps + 1)
+    y = load_signal_batch(scenario.structure).run(X0, P, scenario.n_steps + 1)
     assert not np.all(np.isfinite(y))
+
+
+# --- what the kernel is emitted from besides the graphs: its data ----------------------
+
+def test_the_kernel_reads_each_signal_where_the_data_places_it():
+    functions = _batch.batch_functions(FRESH)
+    data = _batch.batch_data(FRESH)
+    names = list(FRESH.assemble().signal_names)
+    assert data["signals"] == names  # the names as data, in the step's output order
+    source = _batch.batch_source(functions, data)
+    for name in _batch.REDUCED_SIGNALS:
+        assert f"#define S_{name} {names.index(name)}\n" in source
+    with pytest.raises(ValueError, match=rf"records {len(names)} signals, the data names "
+                                         rf"{len(names) - 1}"):
+        _batch.batch_source(functions, {**data, "signals": names[:-1]})
+    swapped = {**data, "signals": [names[1], names[0], *names[2:]]}
+    key = lambda d: cache_key(functions, "cc", list(_batch.BATCH_FLAGS),
+                              BATCH_GENERATOR.identity, d)
+    assert key(swapped) != key(data)
+
+
+def test_a_changed_divergence_rule_builds_a_new_kernel_that_carries_it(fresh_batch, batch_root,
+                                                                       tmp_path, monkeypatch):
+    """The kernel judges runs by wmrgen._metrics' rule: a changed constant is a new key,
+    even where the root remembers the key of the structure's unchanged code."""
+    root = tmp_path / "root"
+    shutil.copytree(batch_root, root)  # FRESH built, its key remembered
+    assert _batch.build_batch(FRESH, root).key == fresh_batch.build.key
+    source = lambda build: (build.directory / f"{_batch.SOURCE_NAME}.c").read_text()
+    assert "#define DIVERGENCE_FACTOR 10.0\n" in source(fresh_batch.build)
+    monkeypatch.setattr(_metrics, "DIVERGENCE_FACTOR", 20.0)
+    assert _batch.batch_data(FRESH)["divergence_factor"] == 20.0
+    build = _batch.build_batch(FRESH, root)
+    assert build.key != fresh_batch.build.key and not build.reused
+    assert "#define DIVERGENCE_FACTOR 20.0\n" in source(build)
+    monkeypatch.setattr(_metrics, "SCALE_FLOOR", 2.0)
+    assert "#define SCALE_FLOOR 2.0\n" in _batch.batch_source(_batch.batch_functions(FRESH),
+                                                               _batch.batch_data(FRESH))

@@ -1,4 +1,4 @@
-"""The build cache checks itself (wmrgen.codegen._build): a damaged library is found
+"""The build cache checks itself (wmrgen.codegen._build, _cache): a damaged library is found
 before ctypes maps it and rebuilt, a compiler that writes nothing usable caches
 nothing, CC and CFLAGS key the cache, concurrent builds end with one good folder per
 key, and the staging folders of killed builds are cleaned up."""
@@ -19,9 +19,10 @@ import pytest
 
 import wmrgen
 from wmrgen.codegen import BuildError, CompilerNotFound, build_library, ensure_build, find_compiler
-from wmrgen.codegen import _batch, _build
-from wmrgen.codegen._build import (LIBRARY_NAME, MANIFEST_NAME, STAGING_MAX_AGE, DamagedBuild,
-                                   built_and_loaded, verify_build)
+from wmrgen.errors import DamagedBuild
+from wmrgen.codegen import _batch, _build, _cache
+from wmrgen.codegen._build import LIBRARY_NAME
+from wmrgen.codegen._cache import MANIFEST_NAME, STAGING_MAX_AGE, built_and_loaded, verify_build
 from wmrgen.codegen._library import Library, load_library
 from wmrgen.model import Structure, library_functions
 from wmrgen.sim import read_trajectory
@@ -96,7 +97,7 @@ def test_damaged_library_is_rebuilt_before_it_is_loaded(tmp_path, rng, damage):
     first = ensure_build(SMALL, tmp_path)
     problem = damage(first.library, rng)
     with pytest.raises(DamagedBuild, match=problem):
-        verify_build(first.directory)
+        verify_build(first.directory, LIBRARY_NAME)
     with pytest.warns(RuntimeWarning, match=rf"cached build .*{first.key} is damaged: {problem}"
                                             r"; rebuilding it"):
         library = load_library(SMALL, root=tmp_path)
@@ -111,8 +112,7 @@ def test_damaged_library_is_rebuilt_before_it_is_loaded(tmp_path, rng, damage):
 @pytest.mark.parametrize("damage", [_truncate, _garbage], ids=["truncated", "garbage"])
 def test_damaged_batch_library_is_rebuilt(tmp_path, rng, damage):
     # built, not loaded: this process must never map the file it then damages
-    first = build_library(_batch.batch_functions(SMALL), tmp_path, None, _batch.BATCH_FLAGS,
-                          _batch.BATCH_GENERATOR)
+    first = _batch.build_batch(SMALL, tmp_path)
     problem = damage(first.library, rng)
     with pytest.warns(RuntimeWarning, match=rf"{first.key} is damaged: {problem}"):
         again = _batch.load_batch(SMALL, root=tmp_path)
@@ -161,7 +161,7 @@ def test_wmrgen_sim_rebuilds_a_damaged_cache(tmp_path, rng, damage, library):
         completed.stderr
     assert f"{build.key} is damaged: " in warnings[0] and warnings[0].endswith("; rebuilding it")
     assert _folders(root) == [build.key]
-    verify_build(build.directory)
+    verify_build(build.directory, LIBRARY_NAME)
     written = read_trajectory(out / scenario.name)
     expected = wmrgen.simulate(scenario, library)  # the intact cache of the session
     for column, name in enumerate(expected.names):
@@ -282,7 +282,7 @@ def test_concurrent_codegen_processes_build_one_good_library(tmp_path):
     (key,) = _folders(root)  # one folder, and no .build-* or .stale-* left
     manifest = json.loads((root / key / MANIFEST_NAME).read_text())
     assert manifest["key"] == key
-    assert verify_build(root / key) == manifest["library"]["sha256"]
+    assert verify_build(root / key, LIBRARY_NAME) == manifest["library"]["sha256"]
     assert all(key in out for _, out, _ in results)  # every process names the same build
 
 
@@ -294,7 +294,7 @@ def _dead_pid() -> int:
 
 
 def test_staging_folders_of_killed_builds_are_removed_by_the_next_build(tmp_path):
-    host = _build._HOST
+    host = _cache._HOST
     old = time.time() - STAGING_MAX_AGE - 60
     leftovers = {  # name: (age in seconds or None for now, removed?)
         f".build-{_dead_pid()}-{host}-abc123de": (None, True),  # its process is gone

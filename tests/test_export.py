@@ -261,7 +261,8 @@ RENDERED_TO = {"wmr.h.in": "wmr.h", "wmr.c.in": "wmr.c", "main.c.in": "main.c",
                "CMakeLists.txt.in": "CMakeLists.txt", "README.md.in": "README.md",
                "runner.c.in": None, "size.md.in": None,
                "tanh.c.in": None,  # the code generator's own, for every build (test_fast_tanh)
-               "fmu.c.in": None}  # export-fmu's (test_fmu)
+               "fmu.c.in": None,  # export-fmu's (test_fmu)
+               "batch_metrics.c.in": None, "batch_simulator.c.in": None}  # test_batch's
 
 
 def _template_pattern(name: str) -> re.Pattern:
@@ -284,7 +285,8 @@ def test_every_template_is_used_and_renders_a_written_file(tmp_path, monkeypatch
     monkeypatch.setattr(_export, "render", recording)
     scenario = _zoh("circle_proposed", t_end=SHORT)
     export_c(scenario, tmp_path / "out")
-    assert sorted(set(used)) == [t for t in templates if t not in ("tanh.c.in", "fmu.c.in")]
+    assert sorted(set(used)) == [t for t in templates if t not in (
+        "tanh.c.in", "fmu.c.in", "batch_metrics.c.in", "batch_simulator.c.in")]
     written = {p.name: p.read_text() for p in (tmp_path / "out").iterdir()}
     assert sum(bool(_template_pattern("tanh.c.in").search(text)) for text in written.values()) == 1
     for template, target in RENDERED_TO.items():

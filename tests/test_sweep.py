@@ -503,6 +503,7 @@ def test_kernel_reductions_equal_the_tracker_on_the_batch_signals(rng, name):
     Tracker over the recorded signals of the same runs."""
     from wmrgen.codegen._batch import load_batch
     from wmrgen.sim._sweep import chunk_metrics, kernel_metrics
+    from wmrgen.testing import load_signal_batch
 
     scenario = wmrgen.load_scenario(Path(__file__).parents[1] / "scenarios" / f"{name}.toml")
     simulator = load_batch(scenario.structure)
@@ -511,7 +512,8 @@ def test_kernel_reductions_equal_the_tracker_on_the_batch_signals(rng, name):
     initial = wmrgen.load_library(scenario).function("initial_state")
     X0 = np.array([initial(pose, p)[0].ravel() for pose, p in zip(poses, P)])
     n_points, t_end = scenario.n_steps + 1, scenario["time.t_end"]
-    expected, expected_status = chunk_metrics(simulator.run(X0, P, n_points),
+    signals = load_signal_batch(scenario.structure).run(X0, P, n_points)  # the same runs
+    expected, expected_status = chunk_metrics(signals,
                                               scenario.assembly.signal_names, t_end)
     got, status = kernel_metrics(simulator, poses, P, n_points, scenario.dt, t_end)
     assert list(status) == list(expected_status)

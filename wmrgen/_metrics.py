@@ -9,10 +9,11 @@ The status of a run (:data:`STATUSES`):
 
 - ``diverged``: a signal is not finite, or the run leaves the bounds its own
   scenario explains: |v| above :data:`DIVERGENCE_FACTOR` times the largest of
-  |v(0)|, the reference speed so far and 1 m/s; |w| likewise with |w(0)|, |w_r|
-  and 1 rad/s; the position error |p_d - p| above DIVERGENCE_FACTOR times the
-  larger of its initial value and 1 m. No law and path of a tracking problem
-  need more: beyond that the run is numerically lost, however finite.
+  |v(0)|, the reference speed so far and :data:`SCALE_FLOOR` (1 m/s); |w|
+  likewise with |w(0)|, |w_r| and 1 rad/s; the position error |p_d - p| above
+  DIVERGENCE_FACTOR times the larger of its initial value and 1 m. No law and
+  path of a tracking problem need more: beyond that the run is numerically
+  lost, however finite.
 - ``not converged``: finite and bounded, but it does not track: the RMS
   position error over the last 10 s (the last half of a run shorter than
   20 s, so that a short run is not judged on its transient) is above both
@@ -34,7 +35,11 @@ OBSERVER_SETTLE = 10.0
 #: may be stored as 29.999999999999996; 1e-9 of the time is far below one step.
 TIME_SLACK = 1e-9
 #: How far beyond what the scenario explains a run may go before it counts as diverged.
+#: The batch metrics kernel is emitted with this rule (wmrgen.codegen._batch), and
+#: its build is keyed by it.
 DIVERGENCE_FACTOR = 10.0
+#: The least scale of |v| [m/s], |w| [rad/s] and the position error [m] (see above).
+SCALE_FLOOR = 1.0
 #: A run tracks when its final RMS position error is below this fraction of the
 #: initial one (or below TRACKING_FLOOR [m], for runs that start on the path).
 NOT_CONVERGED_FRACTION = 0.5
@@ -96,8 +101,8 @@ class Tracker:
         position = np.sqrt(squared)
         if self._state is None:
             self._state = {"v0": s["v"][0], "w0": s["w"][0], "e0": position[0],
-                           "v_scale": np.maximum(np.abs(s["v"][0]), 1.0),
-                           "w_scale": np.maximum(np.abs(s["w"][0]), 1.0),
+                           "v_scale": np.maximum(np.abs(s["v"][0]), SCALE_FLOOR),
+                           "w_scale": np.maximum(np.abs(s["w"][0]), SCALE_FLOOR),
                            "peak_v": np.zeros_like(v[0]), "peak_w": np.zeros_like(w[0]),
                            "sum_sq": np.zeros_like(v[0]), "count": 0,
                            "judged_sq": np.zeros_like(v[0]), "judged": 0,
@@ -124,7 +129,7 @@ class Tracker:
     def _check_divergence(self, t, s, v, w, position, block) -> None:
         """Record, per run, the first grid point where the run leaves its bounds."""
         st = self._state
-        e_scale = np.maximum(st["e0"], 1.0)
+        e_scale = np.maximum(st["e0"], SCALE_FLOOR)
         finite_all = np.isfinite(block).all() if block is not None else None
         if finite_all and np.all(np.max(v, axis=0) <= DIVERGENCE_FACTOR * st["v_scale"]) and \
                 np.all(np.max(w, axis=0) <= DIVERGENCE_FACTOR * st["w_scale"]) and \
@@ -140,12 +145,15 @@ class Tracker:
             finite = np.isfinite(block).all(axis=1)
         else:
             finite = np.logical_and.reduce([np.isfinite(value) for value in s.values()])
+        factor, floor = f"{DIVERGENCE_FACTOR:g}x", f"{SCALE_FLOOR:g}"
         checks = [(~finite, "not finite", None),
-                  (v > DIVERGENCE_FACTOR * v_scale, "|v| beyond 10x max(|v(0)|, v_r, 1 m/s)", "v"),
-                  (w > DIVERGENCE_FACTOR * w_scale, "|w| beyond 10x max(|w(0)|, |w_r|, 1 rad/s)",
-                   "w"),
+                  (v > DIVERGENCE_FACTOR * v_scale,
+                   f"|v| beyond {factor} max(|v(0)|, v_r, {floor} m/s)", "v"),
+                  (w > DIVERGENCE_FACTOR * w_scale,
+                   f"|w| beyond {factor} max(|w(0)|, |w_r|, {floor} rad/s)", "w"),
                   (position > DIVERGENCE_FACTOR * e_scale,
-                   "position error beyond 10x max(its initial value, 1 m)", "position error")]
+                   f"position error beyond {factor} max(its initial value, {floor} m)",
+                   "position error")]
         events = np.zeros(v.shape, dtype=bool)
         for bad, _, _ in checks:
             events |= bad

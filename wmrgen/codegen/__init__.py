@@ -2,8 +2,10 @@
 or the SIMD batch emitter), compiled and cached by content hash, loaded and
 called through ctypes; and the standalone C export."""
 
-from ._build import Build, BuildError, CompilerNotFound, build_library, find_compiler
-from ._generate import CodegenError, generate_sources
+from ..errors import BuildError, CodegenError, CompilerNotFound
+from ._build import Build, build_library
+from ._compiler import find_compiler
+from ._generate import generate_sources
 from ._library import BACKENDS, Library, ensure_build, load_library, structure_of
 from ._walk import OP_NAMES, Instruction, evaluate, instructions
 

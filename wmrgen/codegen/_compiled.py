@@ -23,7 +23,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ._build import BuildError, verify_build
+from ..errors import BuildError
+from ._cache import verify_build
 
 _int = ctypes.c_longlong  # casadi_int, the CodeGenerator default
 _real_p = ctypes.POINTER(ctypes.c_double)

@@ -37,7 +37,8 @@ from ..model import DT, Structure
 from ..model import _closed_loop as loop
 from ..model._plant import DISTURBANCE_SCALE, disturbance
 from ..scenario import Scenario
-from ._build import CompilerNotFound, find_compiler
+from ..errors import CompilerNotFound
+from ._compiler import find_compiler
 from ._generate import generate_sources
 from ._templates import render
 

@@ -28,7 +28,7 @@ from xml.sax.saxutils import escape, quoteattr
 from ..model import DT, T_END
 from ..model._plant import INITIAL_POSE
 from ..scenario import Scenario
-from ._build import find_compiler
+from ._compiler import find_compiler
 from ._export import ExportError, export_c, export_structure
 from ._templates import render
 

@@ -20,7 +20,9 @@ from pathlib import Path
 
 from .._locations import default_build_root
 from ..model import Structure, library_functions
-from ._build import Build, CompilerNotFound, build_library, built_and_loaded
+from ..errors import CompilerNotFound
+from ._build import Build, build_library
+from ._cache import built_and_loaded
 from ._compiled import CompiledFunction, VirtualFunction, load_compiled
 
 BACKENDS = ("compiled", "casadi-vm")
