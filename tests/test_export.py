@@ -19,8 +19,11 @@ import pytest
 import wmrgen
 from wmrgen.cli import main
 from wmrgen.codegen import _export
-from wmrgen.codegen._export import (MARKER, STRICT_FLAGS, export_c, export_functions,
-                                    previous_export, struct_fields)
+from wmrgen.codegen._export import STRICT_FLAGS, export_c
+from wmrgen.codegen._export_folder import MARKER, previous_export
+from wmrgen.codegen._plan import export_plan, struct_fields
+from wmrgen.codegen._templates import text_of
+from wmrgen.errors import ExportError
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 TEMPLATES = files("wmrgen.codegen") / "templates"
@@ -30,6 +33,8 @@ STRICT = " ".join(("-O2", *STRICT_FLAGS))
 SANITIZE = "-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all"
 #: A template placeholder ``@name@`` (``@@`` is the escape of a literal ``@``).
 PLACEHOLDER = re.compile(r"@[a-z_][a-z0-9_]*@")
+#: A repeated block of a template: ``@each name@`` lines ``@end@``.
+BLOCK = re.compile(r"^@each [a-z_][a-z0-9_]*@\n.*?^@end@\n", re.MULTILINE | re.DOTALL)
 #: Short horizon of the equivalence runs of the other structures.
 SHORT = 5.0
 
@@ -259,22 +264,24 @@ def test_readme_parameter_rows_have_five_cells(circle_export):
 RENDERED_TO = {"wmr.h.in": "wmr.h", "wmr.c.in": "wmr.c", "main.c.in": "main.c",
                "unit.c.in": "wmr_generated_unit.c", "Makefile.in": "Makefile",
                "CMakeLists.txt.in": "CMakeLists.txt", "README.md.in": "README.md",
-               "runner.c.in": None, "size.md.in": None,
-               "tanh.c.in": None,  # the code generator's own, for every build (test_fast_tanh)
-               "fmu.c.in": None,  # export-fmu's (test_fmu)
-               "batch_metrics.c.in": None, "batch_simulator.c.in": None}  # test_batch's
+               "runner.c.in": None, "size.md.in": None}
+#: Templates of other renderings: the code generator's own, for every build
+#: (test_fast_tanh); export-fmu's (test_fmu); the batch kernels' (test_batch).
+ELSEWHERE = ("tanh.c.in", "fmu.c.in", "modelDescription.xml.in", "batch_metrics.c.in",
+             "batch_simulator.c.in")
 
 
 def _template_pattern(name: str) -> re.Pattern:
-    """The template's literal text, with each placeholder matching anything."""
-    text = (TEMPLATES / name).read_text()
-    literal = [re.escape(piece.replace("@@", "@")) for piece in PLACEHOLDER.split(text)]
-    return re.compile("(.*?)".join(literal), re.DOTALL)
+    """The template's literal text, with each placeholder (and each repeated block)
+    matching anything."""
+    pieces = [re.escape(piece.replace("@@", "@")) for part in BLOCK.split(text_of(name))
+              for piece in PLACEHOLDER.split(part)]
+    return re.compile("(.*?)".join(pieces), re.DOTALL)
 
 
 def test_every_template_is_used_and_renders_a_written_file(tmp_path, monkeypatch):
     templates = sorted(p.name for p in TEMPLATES.iterdir() if p.name.endswith(".in"))
-    assert sorted(RENDERED_TO) == templates
+    assert sorted([*RENDERED_TO, *ELSEWHERE]) == templates
     used = []
     render = _export.render
 
@@ -285,15 +292,14 @@ def test_every_template_is_used_and_renders_a_written_file(tmp_path, monkeypatch
     monkeypatch.setattr(_export, "render", recording)
     scenario = _zoh("circle_proposed", t_end=SHORT)
     export_c(scenario, tmp_path / "out")
-    assert sorted(set(used)) == [t for t in templates if t not in (
-        "tanh.c.in", "fmu.c.in", "batch_metrics.c.in", "batch_simulator.c.in")]
+    assert sorted(set(used)) == [t for t in templates if t not in ELSEWHERE]
     written = {p.name: p.read_text() for p in (tmp_path / "out").iterdir()}
     assert sum(bool(_template_pattern("tanh.c.in").search(text)) for text in written.values()) == 1
     for template, target in RENDERED_TO.items():
         if target is not None:
             assert _template_pattern(template).fullmatch(written[target]), template
     assert len(_template_pattern("runner.c.in").findall(written["wmr.c"])) == len(
-        export_functions(scenario))  # one runner per exported function
+        export_plan(scenario).functions)  # one runner per exported function
     assert _template_pattern("size.md.in").search(written["README.md"])
 
 
@@ -368,7 +374,7 @@ def test_a_foreign_folder_is_refused_and_left_alone(tmp_path, n_foreign, shown, 
     for i in range(n_foreign):
         (target / f"{'abcdefg'[i]}.txt").write_text(str(i))
     before = _listing(target)
-    with pytest.raises(_export.ExportError, match=rf"{re.escape(str(target))} is not empty and "
+    with pytest.raises(ExportError, match=rf"{re.escape(str(target))} is not empty and "
                        r"was not written by export-c \(it holds ") as error:
         export_c(_zoh("circle_proposed", t_end=SHORT), target)
     message = str(error.value)
@@ -380,7 +386,7 @@ def test_a_foreign_folder_is_refused_and_left_alone(tmp_path, n_foreign, shown, 
 
 def test_a_file_in_place_of_the_folder_is_refused(tmp_path):
     (tmp_path / "out").write_text("a file")
-    with pytest.raises(_export.ExportError, match="exists and is not a folder"):
+    with pytest.raises(ExportError, match="exists and is not a folder"):
         export_c(_zoh("circle_proposed", t_end=SHORT), tmp_path / "out")
 
 
@@ -420,7 +426,7 @@ def test_a_marker_naming_other_paths_is_no_marker(tmp_path, files):
     (tmp_path / "escape.c").write_text("outside the folder")
     (target / MARKER).write_text(json.dumps({"scenario": "x", "files": files}))
     assert previous_export(target) is None
-    with pytest.raises(_export.ExportError, match="not written by export-c"):
+    with pytest.raises(ExportError, match="not written by export-c"):
         export_c(_zoh("circle_proposed", t_end=SHORT), target)
     assert (tmp_path / "escape.c").exists()
 
@@ -544,3 +550,65 @@ def test_wmr_step_accepts_r_zero_without_compensation(r0_harness, case):
     """No compensation, no constraint on r: the r = 0 export runs (its own default)."""
     assert "observer_C_0" not in struct_fields(_zoh("circle_bflbc_r0"))
     assert _outcome(r0_harness, R0_CASES, case) == _expected(case)
+
+
+# -- one plan, rendered ------------------------------------------------------------------
+
+def test_one_plan_makes_the_checks_of_an_export(tmp_path, monkeypatch):
+    """The checks are built once per export: the C switch and the flags of
+    wmr_params_valid come from the same list."""
+    from wmrgen.codegen import _plan
+
+    calls = []
+    original = _plan.param_checks
+    monkeypatch.setattr(_plan, "param_checks", lambda *a: calls.append(1) or original(*a))
+    export_c(_zoh("circle_proposed", t_end=SHORT), tmp_path / "out")
+    assert len(calls) == 1
+
+
+@pytest.mark.parametrize("field, value, code", [
+    ("gains_T", 0.0, "WMR_ERR_PARAM_RANGE"), ("path_center_0", float("nan"),
+                                               "WMR_ERR_PARAM_NOT_FINITE"),
+    ("normaliser_slope", 1.5, "WMR_ERR_PARAM_CONSTRAINT"), ("robot_r", -0.0,
+                                                             "WMR_ERR_PARAM_CONSTRAINT")])
+def test_the_first_failing_flag_is_the_check_of_the_spoilt_field(field, value, code):
+    plan = export_plan(_zoh("circle_proposed"))
+    q = np.array(plan.defaults)
+    fields = [e.c_name for e in plan.entries]
+    valid = np.ravel(np.array(plan.function("wmr_params_valid")(q)))
+    assert valid.shape == (len(plan.checks),) and np.all(valid == 1.0)
+    q[fields.index(field)] = value
+    first = int(np.argmin(np.ravel(np.array(plan.function("wmr_params_valid")(q))) == 1.0))
+    check = plan.checks[first]
+    assert (check.code, fields[check.field]) == (code, field)
+
+
+def test_the_outputs_and_columns_are_the_signal_declarations(circle_export):
+    plan = export_plan(_zoh("circle_proposed"))
+    readme = (circle_export / "README.md").read_text()
+    table = readme[readme.index("### Outputs (`wmr_output`)"):readme.index("## Size")]
+    rows = [line for line in table.splitlines() if line.startswith("| `")]
+    assert [row.split("`")[1] for row in rows] == [m.declarator for m in plan.members]
+    assert [s.name for s in plan.outputs] == ["v", "w", "d_hat_x", "d_hat_y", "e_D", "e_L",
+                                              "e_theta", "e_D_norm", "x_d", "y_d", "theta_d",
+                                              "v_r", "w_r"]
+    for member, row in zip(plan.members, rows):
+        assert all(s.meaning.replace("|", "\\|") in row for s in member.signals), row
+    header = (circle_export / "wmr.h").read_text()
+    assert all(f"double {m.declarator};" in header for m in plan.members)
+    names = [plan.c_value(s, "out", "pose") for s in plan.signals]
+    assert names[:6] == ["t", "pose[0]", "pose[1]", "pose[2]", "out.v", "out.w"]
+    assert "out.ref[3]" == names[[s.name for s in plan.signals].index("v_r")]
+
+
+def test_a_template_block_is_repeated_per_item_and_blocks_do_not_nest():
+    from wmrgen.codegen._templates import fill
+
+    text = "head @x@\n@each rows@\n  @name@=@x@@@\n@end@\ntail\n"
+    assert fill(text, {"x": 1, "rows": [{"name": "a"}, {"name": "b", "x": 2}]}) == \
+        "head 1\n  a=1@\n  b=2@\ntail\n"
+    assert fill(text, {"x": "@y@", "rows": []}) == "head @y@\ntail\n"  # values are not re-read
+    with pytest.raises(KeyError):
+        fill(text, {"rows": [{"name": "a"}]})  # no value for @x@
+    with pytest.raises(ValueError, match="blocks do not nest"):
+        fill("@each a@\n@each b@\n@end@\n@end@\n", {"a": [{}], "b": []})

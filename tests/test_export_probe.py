@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 import wmrgen
-from wmrgen.codegen._export import STRICT_FLAGS, export_c, struct_fields
+from wmrgen.codegen._export import STRICT_FLAGS, export_c
+from wmrgen.codegen._plan import struct_fields
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 SANITIZE = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",

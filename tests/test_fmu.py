@@ -14,6 +14,8 @@ import reference_model as rm
 import wmrgen
 from wmrgen.cli import main
 from wmrgen.codegen._fmu import export_fmu
+from wmrgen.codegen._plan import export_plan
+from wmrgen.spec import elements
 
 fmpy = pytest.importorskip("fmpy")
 from fmpy import calloc, extract, free, read_model_description  # noqa: E402
@@ -242,3 +244,34 @@ def test_cli_export_fmu(tmp_path, capsys):
     assert main(["export-fmu", str(SCENARIOS / "circle_proposed.toml"), "--out",
                  str(tmp_path / "c.zip")]) == 1
     assert "the file must end in .fmu" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("closed_loop", [False, True], ids=["controller", "loop"])
+def test_inputs_and_outputs_are_the_signal_declarations(fmus, closed_loop):
+    """Names, units and descriptions come from the signals, typed nowhere else: the
+    controller's outputs are wmr_output's members, the closed loop's those of sim."""
+    scenario = _zoh("circle_proposed")
+    plan = export_plan(scenario)
+    description = read_model_description(str(fmus["circle_proposed"][int(closed_loop)]))
+    variables = {v.name: v for v in description.modelVariables}
+    by_causality = lambda kind: [v.name for v in description.modelVariables
+                                 if v.causality == kind]
+    expected = ([s for s in scenario.assembly.signals if s.name != "t"] if closed_loop
+                else list(plan.outputs))
+    assert by_causality("output") == [s.name for s in expected]
+    assert [u.variable.name for u in description.outputs] == [s.name for s in expected]
+    for s in expected:
+        assert variables[s.name].description == f"{s.meaning} (at the current sample)"
+        assert (variables[s.name].unit or "-") == s.unit
+    pose = elements(scenario.assembly.signals, "pose")
+    assert by_causality("input") == ([] if closed_loop else [s.name for s in pose])
+    for s in pose:
+        if closed_loop:
+            v = variables[f"robot.initial_pose[{s.index}]"]
+            assert v.description == f"initial {s.meaning}" and v.unit == s.unit
+        else:
+            v = variables[s.name]
+            assert v.description == f"measured {s.meaning} (read at each sample)"
+            assert v.unit == s.unit
+    e_D = next(s for s in expected if s.name == "e_D")
+    assert variables["e_D"].description.startswith(e_D.meaning)  # the drift the issue saw

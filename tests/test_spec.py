@@ -287,3 +287,24 @@ def test_docs_scenarios_md_is_up_to_date():
     actual = DOCS.read_text(encoding="utf-8")
     assert actual == expected, ("docs/SCENARIOS.md is out of date with the parameter "
                                 "declarations: run `make docs`")
+
+
+# -- one declaration of each signal ------------------------------------------------
+
+PACKAGE = Path(__file__).resolve().parents[1] / "wmrgen"
+
+
+def _declared_signals() -> list[Signal]:
+    from wmrgen.model import LAWS
+
+    return [*core_signals(), *(s for name in LAWS.names() for s in LAWS.get(name).signals)]
+
+
+@pytest.mark.parametrize("signal", _declared_signals(), ids=lambda s: s.name)
+def test_each_signal_meaning_is_written_once_in_the_package(signal):
+    """The C export, the FMU, the README tables and the figures derive a signal's
+    meaning from its declaration: the text is in one source file of wmrgen only."""
+    holders = [path.relative_to(PACKAGE).as_posix() for path in sorted(PACKAGE.rglob("*"))
+               if path.suffix in (".py", ".in", ".h", ".c", ".md", ".toml")
+               and signal.meaning in path.read_text(encoding="utf-8")]
+    assert holders == ["spec/_signals.py"]

@@ -2,14 +2,18 @@
 the controller with the example plant (``closed_loop``), built from the C that
 ``export-c`` writes.
 
-The controller FMU takes the pose (x, y, theta) as inputs and gives v, w, d_hat,
-e and the reference as outputs; the closed-loop FMU has no inputs and gives the
-signals of ``wmrgen sim`` (zoh). Every runtime number of the scenario is a
-tunable parameter (``time.dt`` fixed), with its unit, meaning and start value,
-from the parameter specification. The communication step is the sample time.
-The GUID is a digest of the FMU's sources and description, so the same
-scenario gives the same FMU. The binary is compiled here, for this platform
-(``binaries/linux64`` on x86-64 Linux); the sources ship in ``sources/``.
+The controller FMU takes the pose (x, y, theta) as inputs and gives the members
+of ``wmr_output`` (v, w, d_hat, e, the law's own signals, the reference) as
+outputs; the closed-loop FMU has no inputs and gives the signals of ``wmrgen
+sim`` (zoh). Every runtime number of the scenario is a tunable parameter
+(``time.dt`` fixed), with its unit, meaning and start value, from the
+parameter specification; every input and output has the unit and meaning of
+its signal declaration. ``fmu.c`` and ``modelDescription.xml`` are rendered
+from ``templates/``, from the same export plan as the C folder. The
+communication step is the sample time. The GUID is a digest of the FMU's
+sources and description, so the same scenario gives the same FMU. The binary
+is compiled here, for this platform (``binaries/linux64`` on x86-64 Linux);
+the sources ship in ``sources/``.
 """
 
 from __future__ import annotations
@@ -17,43 +21,23 @@ from __future__ import annotations
 import hashlib
 import platform
 import shutil
-import subprocess
 import tempfile
 import uuid
 import zipfile
 from importlib.resources import files
 from pathlib import Path
-from xml.sax.saxutils import escape, quoteattr
+from xml.sax.saxutils import escape
 
+from ..errors import ExportError
 from ..model import DT, T_END
 from ..model._plant import INITIAL_POSE
 from ..scenario import Scenario
-from ._compiler import find_compiler
-from ._export import ExportError, export_c, export_structure
+from ..spec import Signal, elements
+from ._compiler import compile_c, find_compiler
+from ._export import write_export
+from ._plan import Export, export_plan
 from ._templates import render
 
-#: Outputs of the controller FMU: name, unit, meaning, the C expression in fmu.c.
-CONTROLLER_OUTPUTS = (
-    ("v", "m/s", "forward velocity command, eq (11)", "o.v"),
-    ("w", "rad/s", "angular velocity command, eq (11)", "o.w"),
-    ("d_hat_x", "m/s", "disturbance estimate, world x, eq (8)", "o.d_hat[0]"),
-    ("d_hat_y", "m/s", "disturbance estimate, world y, eq (8)", "o.d_hat[1]"),
-    ("e_D", "m", "posture error along the heading", "o.e[0]"),
-    ("e_L", "m", "posture error across the heading", "o.e[1]"),
-    ("e_theta", "rad", "heading error", "o.e[2]"),
-    ("x_d", "m", "reference x", "o.ref[0]"),
-    ("y_d", "m", "reference y", "o.ref[1]"),
-    ("theta_d", "rad", "reference heading", "o.ref[2]"),
-    ("v_r", "m/s", "reference speed", "o.ref[3]"),
-    ("w_r", "rad/s", "reference turn rate", "o.ref[4]"),
-)
-#: The closed loop's own signals: the plant's pose and its slip.
-PLANT_OUTPUTS = {"x": ("m", "pose x", "m->pose[0]"), "y": ("m", "pose y", "m->pose[1]"),
-                 "theta": ("rad", "heading", "m->pose[2]"),
-                 "d_x": ("m/s", "slip disturbance, world x, eq (2)-(4)", "d[0]"),
-                 "d_y": ("m/s", "slip disturbance, world y, eq (2)-(4)", "d[1]")}
-INPUTS = (("x", "m", "measured pose x"), ("y", "m", "measured pose y"),
-          ("theta", "rad", "measured heading"))
 #: The C files of export-c that the binary is compiled from.
 SOURCES = ("wmr.c", "wmr.h", "wmr_generated.c", "wmr_generated.h", "wmr_generated_unit.c")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -63,6 +47,10 @@ FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared")
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 #: Units the description leaves out (FMI: no unit is a dimensionless number).
 DIMENSIONLESS = ("", "-")
+#: Value references: the parameter struct's fields, then the initial pose (three
+#: parameters of the closed loop), then the inputs (three, the controller's), then
+#: the outputs (fmu.c's VR_POSE0, VR_INPUT, VR_OUTPUT).
+POSE_SIZE = 3
 
 
 def platform_folder() -> str:
@@ -74,106 +62,74 @@ def platform_folder() -> str:
     return system + bits
 
 
-def _outputs(a, closed_loop: bool) -> list[tuple[str, str, str, str]]:
-    law = [(s.name, s.unit, s.meaning, f"o.{s.name}") for s in a.law.signals]
-    if not closed_loop:
-        return [*CONTROLLER_OUTPUTS, *law]
-    known = {name: (unit, meaning, c) for name, unit, meaning, c in [*CONTROLLER_OUTPUTS, *law]}
-    known.update(PLANT_OUTPUTS)
-    return [(name, *known[name]) for name in a.signal_names if name != "t"]
+def outputs(plan: Export, closed_loop: bool) -> tuple[Signal, ...]:
+    """The output signals: the members of wmr_output (controller), or the signals of
+    ``wmrgen sim`` but time (closed loop)."""
+    return tuple(s for s in plan.signals if s.source != "t") if closed_loop else plan.outputs
 
 
-def _fill(outputs, closed_loop: bool) -> str:
-    lines = []
-    if closed_loop:
-        lines += ["        double u[2], d[2];", "        u[0] = o.v;", "        u[1] = o.w;",
-                  "        wmr_disturbance_example(&m->p, m->pose, u, d);"]
-    lines += [f"        m->out[{i}] = {c};" for i, (_, _, _, c) in enumerate(outputs)]
-    return "\n".join(lines)
+def _attribute(text) -> str:
+    """Text inside a double-quoted XML attribute."""
+    return escape(str(text), {'"': "&quot;"})
 
 
-def _variable(name, vr, causality, variability, unit, description, start=None,
-              initial=None) -> str:
-    attributes = f'name={quoteattr(name)} valueReference="{vr}" causality="{causality}" ' \
-                 f'variability="{variability}"'
-    if initial:
-        attributes += f' initial="{initial}"'
-    real = (f' start="{start!r}"' if start is not None else "") + \
-        (f" unit={quoteattr(unit)}" if unit not in DIMENSIONLESS else "")
-    return (f"    <ScalarVariable {attributes} description={quoteattr(description)}>\n"
-            f"      <Real{real}/>\n    </ScalarVariable>")
+def _unit(unit: str) -> str:
+    return "" if unit in DIMENSIONLESS else f' unit="{_attribute(unit)}"'
 
 
-def model_description(scenario: Scenario, closed_loop: bool, identifier: str,
-                      guid: str) -> str:
-    """modelDescription.xml, from the parameter specification of the structure."""
-    a = export_structure(scenario).assemble()
-    entries = a.entries
-    values = a.vector(scenario.__getitem__)
-    variables, units = [], set()
-    for vr, (entry, value) in enumerate(zip(entries, values)):
-        p = entry.parameter
-        variability = "fixed" if p is DT else "tunable"
-        text = f"{p.meaning} [{p.unit}], {p.equation}; must be {p.rule.text}"
-        variables.append(_variable(entry.name, vr, "parameter", variability, p.unit, text,
-                                   float(value), "exact"))
-        units.add(p.unit)
+def model_description(plan: Export, closed_loop: bool, identifier: str, guid: str) -> str:
+    """modelDescription.xml, from the parameter and signal declarations of the plan."""
+    scenario, entries = plan.scenario, plan.entries
+    pose = elements(plan.signals, "pose")
+    parameters = [{"name": _attribute(e.name), "vr": vr,
+                   "variability": "fixed" if e.parameter is DT else "tunable",
+                   "description": _attribute(f"{e.parameter.meaning} [{e.parameter.unit}], "
+                                             f"{e.parameter.equation}; must be "
+                                             f"{e.parameter.rule.text}"),
+                   "start": repr(value), "unit": _unit(e.parameter.unit),
+                   "unit_name": e.parameter.unit}
+                  for vr, (e, value) in enumerate(zip(entries, plan.defaults))]
     n = len(entries)
-    for i, value in enumerate(scenario.initial_pose):
-        unit = "rad" if i == 2 else "m"
-        if closed_loop:
-            variables.append(_variable(f"{INITIAL_POSE.key}[{i}]", n + i, "parameter", "fixed",
-                                       unit, f"initial pose {'xy'[i] if i < 2 else 'theta'}",
-                                       float(value), "exact"))
-    if not closed_loop:
-        for i, (name, unit, meaning) in enumerate(INPUTS):
-            variables.append(_variable(name, n + 3 + i, "input", "continuous", unit,
-                                       meaning + " (read at each sample)",
-                                       float(scenario.initial_pose[i])))
-    outputs = _outputs(a, closed_loop)
-    first_output = len(variables) + 1  # ModelStructure indices are 1-based
-    for i, (name, unit, meaning, _) in enumerate(outputs):
-        variables.append(_variable(name, n + 6 + i, "output", "discrete", unit,
-                                   meaning + " (at the current sample)", None, "calculated"))
-        units.add(unit)
-    units |= {"m", "rad"}
-    unit_list = "\n".join(f"    <Unit name={quoteattr(u)}/>"
-                          for u in sorted(units - set(DIMENSIONLESS)))
-    unknowns = "\n".join(f'      <Unknown index="{first_output + i}"/>' for i in range(len(outputs)))
+    if closed_loop:
+        parameters += [{"name": _attribute(f"{INITIAL_POSE.key}[{s.index}]"), "vr": n + s.index,
+                        "variability": "fixed", "description": _attribute(f"initial {s.meaning}"),
+                        "start": repr(float(scenario.initial_pose[s.index])), "unit": _unit(s.unit),
+                        "unit_name": s.unit} for s in pose]
+    inputs = [] if closed_loop else [
+        {"name": _attribute(s.name), "vr": n + POSE_SIZE + s.index, "unit": _unit(s.unit),
+         "description": _attribute(f"measured {s.meaning} (read at each sample)"),
+         "start": repr(float(scenario.initial_pose[s.index])), "unit_name": s.unit}
+        for s in pose]
+    first = len(parameters) + len(inputs) + 1  # ModelStructure indices are 1-based
+    signals = outputs(plan, closed_loop)
+    described = [{"name": _attribute(s.name), "vr": n + 2 * POSE_SIZE + i, "index": first + i,
+                  "description": _attribute(f"{s.meaning} (at the current sample)"),
+                  "unit": _unit(s.unit), "unit_name": s.unit} for i, s in enumerate(signals)]
+    units = sorted({v["unit_name"] for v in (*parameters, *inputs, *described)}
+                   - set(DIMENSIONLESS))
     what = ("controller and example plant, closed loop" if closed_loop
             else "sampled controller and observer")
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(identifier)} guid="{guid}"
-  description={quoteattr(f"{scenario.name}: {what}; {escape(scenario.description)}")}
-  generationTool="wmrgen" variableNamingConvention="structured" numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="false"
-    canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false"
-    canNotUseMemoryManagementFunctions="false" canGetAndSetFMUstate="false"
-    canSerializeFMUstate="false" providesDirectionalDerivative="false">
-    <SourceFiles>
-{chr(10).join(f'      <File name="{name}"/>' for name in COMPILED)}
-    </SourceFiles>
-  </CoSimulation>
-  <UnitDefinitions>
-{unit_list}
-  </UnitDefinitions>
-  <LogCategories>
-    <Category name="logStatusError" description="calls that failed and why"/>
-  </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="{scenario[T_END]!r}" stepSize="{scenario[DT]!r}"/>
-  <ModelVariables>
-{chr(10).join(variables)}
-  </ModelVariables>
-  <ModelStructure>
-    <Outputs>
-{unknowns}
-    </Outputs>
-    <InitialUnknowns>
-{unknowns}
-    </InitialUnknowns>
-  </ModelStructure>
-</fmiModelDescription>
-"""
+    return render("modelDescription.xml.in", identifier=identifier, guid=guid,
+                  description=_attribute(f"{scenario.name}: {what}; {scenario.description}"),
+                  sources=[{"name": name} for name in COMPILED],
+                  units=[{"name": _attribute(u)} for u in units],
+                  stop_time=repr(scenario[T_END]), step_size=repr(scenario[DT]),
+                  parameters=parameters, inputs=inputs, outputs=described)
+
+
+def _fmu_c(plan: Export, closed_loop: bool, identifier: str, guid: str) -> str:
+    dt_index = [e.name for e in plan.entries].index(DT.key)
+    signals = outputs(plan, closed_loop)
+    return render("fmu.c.in", guid=guid, model_identifier=identifier,
+                  scenario=plan.scenario.name, closed_loop=int(closed_loop),
+                  n_outputs=len(signals), dt_field=DT.entries()[0].c_name, dt_index=dt_index,
+                  outputs=[{"index": i, "expression": plan.c_value(s, "o", "m->pose")}
+                           for i, s in enumerate(signals)],
+                  pose0=[{"index": i, "value": repr(float(v))}
+                         for i, v in enumerate(plan.scenario.initial_pose)],
+                  what=("The controller with the example plant: no inputs, the signals of "
+                        "`wmrgen sim` out." if closed_loop else
+                        "The sampled controller: the pose in, the members of wmr_output out."))
 
 
 def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
@@ -182,48 +138,32 @@ def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
     path = Path(path)
     if path.suffix != ".fmu":
         raise ExportError(f"{path}: the file must end in .fmu")
-    a = export_structure(scenario).assemble()
+    plan = export_plan(scenario)
     identifier = "wmr_closed_loop" if closed_loop else "wmr_controller"
-    outputs = _outputs(a, closed_loop)
     with tempfile.TemporaryDirectory(prefix="wmrgen-fmu-") as staging:
         staging = Path(staging)
-        export_c(scenario, staging / "c", compiler)
+        write_export(plan, staging / "c", compiler, measured=False)
         sources = staging / "fmu" / "sources"
         sources.mkdir(parents=True)
         for name in SOURCES:
             shutil.copy(staging / "c" / name, sources / name)
         for name in FMI_HEADERS:
             (sources / name).write_bytes((files(__package__) / "fmi2" / name).read_bytes())
-        dt_index = [e.name for e in a.entries].index(DT.key)
-        context = dict(model_identifier=identifier, scenario=scenario.name,
-                       closed_loop=int(closed_loop), n_outputs=len(outputs),
-                       dt_field=DT.entries()[0].c_name, dt_index=dt_index,
-                       fill_outputs=_fill(outputs, closed_loop),
-                       pose0_defaults="\n".join(f"    m->pose0[{i}] = {float(v)!r};"
-                                                for i, v in enumerate(scenario.initial_pose)),
-                       what=("The controller with the example plant: no inputs, the signals of "
-                             "`wmrgen sim` out." if closed_loop else
-                             "The sampled controller: the pose in, v, w, d_hat, e, the "
-                             "reference out."))
-        draft = render("fmu.c.in", guid="{}", **context)
-        digest = hashlib.sha256(draft.encode() + model_description(
-            scenario, closed_loop, identifier, "").encode())
+        digest = hashlib.sha256(_fmu_c(plan, closed_loop, identifier, "{}").encode()
+                                + model_description(plan, closed_loop, identifier, "").encode())
         for name in SOURCES:
             digest.update((sources / name).read_bytes())
         guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
-        (sources / "fmu.c").write_text(render("fmu.c.in", guid=guid, **context))
+        (sources / "fmu.c").write_text(_fmu_c(plan, closed_loop, identifier, guid))
         (staging / "fmu" / "modelDescription.xml").write_text(
-            model_description(scenario, closed_loop, identifier, guid))
+            model_description(plan, closed_loop, identifier, guid))
         binaries = staging / "fmu" / "binaries" / platform_folder()
         binaries.mkdir(parents=True)
         library = binaries / (identifier + (".dll" if platform.system() == "Windows" else
                                             ".dylib" if platform.system() == "Darwin" else ".so"))
-        command = [find_compiler(compiler), *FLAGS, "-I", str(sources), "-o", str(library),
-                   *(str(sources / name) for name in COMPILED), "-lm"]
-        result = subprocess.run(command, capture_output=True, text=True, check=False)
-        if result.returncode != 0:
-            raise ExportError(f"compiling the FMU failed ({' '.join(command)}):\n"
-                              f"{result.stderr or result.stdout}")
+        compile_c(find_compiler(compiler), [*FLAGS, "-I", str(sources)],
+                  [sources / name for name in COMPILED], library, what="compiling the FMU",
+                  error=ExportError)
         path.parent.mkdir(parents=True, exist_ok=True)
         partial = path.with_name(f".{path.name}.part")
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:

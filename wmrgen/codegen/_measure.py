@@ -1,0 +1,66 @@
+"""The stack use and code size of an exported controller, for its README.
+
+The objects of ``wmr.c`` and the generated unit are compiled with
+``-fstack-usage`` by the compiler every build runs (:func:`~._compiler.compile_c`),
+and measured with ``size``; without a compiler or ``size`` nothing is measured.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+from ..errors import CompilerNotFound, ExportError
+from ._compiler import compile_c, find_compiler
+from ._plan import GENERATED
+
+#: The flags of the measured objects (also shown in the README).
+MEASURE_FLAGS = ("-O2", "-std=c99")
+
+_BOILERPLATE = re.compile(r"_(checkout|release|incref|decref|n_in|n_out|name_in|name_out|"
+                          r"sparsity_in|sparsity_out|default_in|work|work_bytes|"
+                          r"casadi_int_size|casadi_real_size)$")
+
+
+def measure(directory: Path, compiler: str | None = None) -> dict:
+    """Stack use (-fstack-usage) and code size (size) of the controller objects."""
+    try:
+        cc = find_compiler(compiler)
+    except CompilerNotFound:
+        return {}
+    size = shutil.which("size")
+    if not size:
+        return {}
+    with tempfile.TemporaryDirectory() as scratch:
+        scratch = Path(scratch)
+        objects = []
+        for source in ("wmr.c", f"{GENERATED}_unit.c"):
+            objects.append(compile_c(cc, [*MEASURE_FLAGS, "-fstack-usage", "-c"],
+                                     [directory / source], scratch / source.replace(".c", ".o"),
+                                     what=f"measuring {source} with {cc}", libraries=(),
+                                     cwd=scratch, error=ExportError))
+        stack = {}
+        for su in scratch.glob("*.su"):
+            for line in su.read_text().splitlines():
+                location, amount, kind = line.rsplit("\t", 2)
+                stack[location.rsplit(":", 1)[-1]] = (int(amount), kind)
+        out = subprocess.run([size, *map(str, objects)], check=True, capture_output=True, text=True)
+        rows = [line.split() for line in out.stdout.splitlines()[1:]]
+        sizes = {Path(r[5]).name: {"text": int(r[0]), "data": int(r[1]), "bss": int(r[2])}
+                 for r in rows}
+    stack = {name: v for name, v in stack.items() if not _BOILERPLATE.search(name)}
+    frame = lambda *names: sum(stack[n][0] for n in names if n in stack)
+    # wmr_step calls the check chain, then the controller chain; the largest generated
+    # body is added to the deeper one (the compiler may inline some frames: the sum
+    # then over-counts, never under-counts)
+    body = max((v[0] for n, v in stack.items() if n.startswith(GENERATED + "_f")), default=0)
+    chain = frame("wmr_step") + max(frame("run_wmr_controller", "wmr_controller"),
+                                    frame("wmr_params_check", "run_wmr_params_valid",
+                                          "wmr_params_valid"),
+                                    frame("wmr_params_check", "check_failure"),
+                                    frame("all_finite")) + body
+    return {"compiler": Path(cc).name, "flags": " ".join(MEASURE_FLAGS), "stack": stack,
+            "sizes": sizes, "wmr_step_chain_bytes": chain}

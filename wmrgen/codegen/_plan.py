@@ -1,0 +1,208 @@
+"""The export plan: one description of what ``export-c`` and ``export-fmu`` write.
+
+:func:`export_plan` makes it once per export, and every file is rendered from
+it: the assembly of the scenario's structure run as the sampled controller
+(``zoh``), the parameter struct (its entries and the scenario's values), the
+parameter checks in the order ``wmr_params_check`` reports them, the CasADi
+functions whose C is generated (their flags are those checks), and the
+members of ``wmr_output``, derived from the signal declarations.
+
+The parameter check is one flag per rule: every field finite, then each
+field's range rule, then the constraints between runtime fields;
+the C side maps the first failing flag to a distinct return code and the
+offending field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import casadi as ca
+
+from ..model import DT, Assembly, Structure
+from ..model import _closed_loop as loop
+from ..model._plant import DISTURBANCE_SCALE, disturbance
+from ..scenario import Scenario
+from ..spec import Signal, elements
+
+#: Largest finite double: the exported check refuses NaN and infinities with it.
+DBL_MAX = 1.7976931348623157e308
+#: The stem of the CasADi-generated C of an export (``wmr_generated.c``, ``.h``).
+GENERATED = "wmr_generated"
+#: The results of wmr_controller in its output order: the control, the observer's
+#: next state (kept in wmr_observer), then the members of wmr_output in their order
+#: (``law``: each of the law's own signals, one scalar member each).
+CONTROLLER_RESULTS = ("u", "z_next", "d_hat", "e", "law", "ref")
+#: Vector sources whose elements are scalar members of wmr_output of their own
+#: (``out.v``, ``out.w``), not one array.
+SPLIT = ("u",)
+#: Sources the example and the closed-loop FMU take from the plant side, with the
+#: C array holding each there (the pose, the slip); time is ``t``.
+PLANT_SIDE = ("t", "pose", "d")
+
+
+def export_structure(scenario: Scenario) -> Structure:
+    """The scenario's structure run as a sampled controller."""
+    return dataclasses.replace(scenario.structure, control="zoh")
+
+
+def struct_fields(scenario: Scenario) -> list[str]:
+    """C names of the exported parameter struct's fields, in the order of q."""
+    return [entry.c_name for entry in export_structure(scenario).assemble().entries]
+
+
+@dataclass(frozen=True)
+class Check:
+    """One flag of the exported ``wmr_params_valid``: 1 when the rule holds.
+
+    A failure makes ``wmr_params_check`` return ``code`` (a ``WMR_ERR_PARAM_*``
+    name of wmr.h) with ``field``, the index of the offending struct field.
+    """
+
+    code: str
+    field: int
+    text: str  # the rule as the README and the C comment show it
+    flag: ca.SX
+
+
+@dataclass(frozen=True)
+class Member:
+    """One member of ``wmr_output``: a scalar signal, or the elements of one vector
+    source as an array (``double e[3]``)."""
+
+    name: str
+    signals: tuple[Signal, ...]
+    array: bool
+
+    @property
+    def declarator(self) -> str:
+        return f"{self.name}[{len(self.signals)}]" if self.array else self.name
+
+
+@dataclass(frozen=True)
+class Export:
+    """Everything an export is rendered from (see the module docstring)."""
+
+    scenario: Scenario
+    assembly: Assembly  # of export_structure(scenario)
+    defaults: tuple[float, ...]
+    checks: tuple[Check, ...]
+    functions: tuple[ca.Function, ...]
+    members: tuple[Member, ...]
+
+    @property
+    def entries(self):
+        return self.assembly.entries
+
+    @property
+    def signals(self) -> tuple[Signal, ...]:
+        """The recorded signals in CSV column order (``wmrgen sim``'s columns)."""
+        return self.assembly.signals
+
+    @property
+    def outputs(self) -> tuple[Signal, ...]:
+        """The signals of wmr_output, in member order."""
+        return tuple(s for m in self.members for s in m.signals)
+
+    def function(self, name: str) -> ca.Function:
+        return next(f for f in self.functions if f.name() == name)
+
+    def member(self, signal: Signal) -> str:
+        """The C of ``signal`` inside a wmr_output: ``v``, ``d_hat[0]``, ``e_D_norm``."""
+        if signal.source in ("law", *SPLIT):
+            return signal.name
+        return f"{signal.source}[{signal.index}]"
+
+    def c_value(self, signal: Signal, output: str, pose: str) -> str:
+        """The C expression of ``signal`` where the controller's results are in the
+        wmr_output ``output`` and the plant's pose in the array ``pose`` (time in
+        ``t``, the slip in ``d``)."""
+        if signal.source == "t":
+            return "t"
+        if signal.source in PLANT_SIDE:
+            return f"{pose if signal.source == 'pose' else signal.source}[{signal.index}]"
+        return f"{output}.{self.member(signal)}"
+
+
+def runtime_constraints(a) -> list:
+    """The constraints of assembly ``a`` over runtime keys only (the exported C checks these)."""
+    runtime = {p.key for p in a.parameters}
+    return [k for k in a.constraints if all(key in runtime for key in k.keys)]
+
+
+def constraint_field(a, constraint) -> int:
+    """The struct field a failed constraint reports: the first field of its ``reported``
+    key when that is a runtime key (it may be a structural switch), else of its first key."""
+    runtime = {p.key for p in a.parameters}
+    key = constraint.reported if constraint.reported in runtime else constraint.keys[0]
+    return next(i for i, e in enumerate(a.entries) if e.parameter.key == key)
+
+
+def param_checks(a, q: ca.SX) -> list[Check]:
+    """The checks of the parameter vector ``q`` (length ``len(a.entries)``), in the order
+    ``wmr_params_check`` reports them: every field finite, each field's rule, the constraints."""
+    prm = a.values(q)
+    entries = a.entries
+    checks = [Check("WMR_ERR_PARAM_NOT_FINITE", i, f"{e.c_name} finite", ca.fabs(q[i]) <= DBL_MAX)
+              for i, e in enumerate(entries)]
+    checks += [Check("WMR_ERR_PARAM_RANGE", i, f"{e.c_name} {e.parameter.rule.text}",
+                     ca.SX(e.parameter.rule.test(q[i]))) for i, e in enumerate(entries)]
+    checks += [Check("WMR_ERR_PARAM_CONSTRAINT", constraint_field(a, k), k.text,
+                     ca.SX(k.test(*(prm[key] for key in k.keys)))) for k in runtime_constraints(a)]
+    return checks
+
+
+def _members(a) -> tuple[Member, ...]:
+    members = []
+    for source in CONTROLLER_RESULTS:
+        if source == "law" or source in SPLIT:
+            chosen = a.law.signals if source == "law" else elements(a.signals, source)
+            members += [Member(s.name, (s,), False) for s in chosen]
+        elif source != "z_next":  # the observer's state: no signal, no member
+            members.append(Member(source, elements(a.signals, source), True))
+    return tuple(members)
+
+
+def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
+    """The exported CasADi functions (names are the C symbols, all prefixed wmr_)."""
+    prm = a.values(q)
+    n_obs = a.observer.n_states
+    t, pose, z, u = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("z", n_obs), ca.SX.sym("u", 2)
+    dt = prm[DT]
+    d_hat = a.observer.estimate(z, pose[0:2], prm, "zoh", dt)
+    c = loop.control(a, t, pose, d_hat, prm)
+    values = {"u": c["u"], "z_next": a.observer.update(z, pose, c["u"], prm, dt), "d_hat": d_hat,
+              "e": c["e"], "ref": c["ref"].vector()}
+    names = [n for r in CONTROLLER_RESULTS
+             for n in ([s.name for s in a.law.signals] if r == "law" else [r])]
+    results = [c["recorded"][n] if n not in values else values[n] for n in names]
+    scale = prm[DISTURBANCE_SCALE] if a.structure.slip else 0.0
+    dense = lambda xs: [ca.densify(x) for x in xs]
+    return [
+        ca.Function("wmr_controller", [t, pose, z, q], dense(results), ["t", "pose", "z", "q"],
+                    names),
+        ca.Function("wmr_observer_init", [pose, q],
+                    dense([a.observer.initial_state(pose[0:2], prm, "zoh", dt)]), ["pose0", "q"],
+                    ["z0"]),
+        ca.Function("wmr_observer_update", [z, pose, u, q],
+                    dense([a.observer.update(z, pose, u, prm, dt)]), ["z", "pose", "u", "q"],
+                    ["z_next"]),
+        ca.Function("wmr_reference", [t, q], dense([loop.reference(a.path, t, prm).vector()]),
+                    ["t", "q"], ["ref"]),
+        ca.Function("wmr_plant_step", [pose, u, q], dense([loop.held_plant_step(a, pose, u, prm)]),
+                    ["pose", "u", "q"], ["pose_next"]),
+        ca.Function("wmr_disturbance", [pose, u, q], dense([disturbance(pose[2], u, scale)]),
+                    ["pose", "u", "q"], ["d"]),
+        ca.Function("wmr_params_valid", [q], dense([ca.vertcat(*(k.flag for k in checks))]),
+                    ["q"], ["valid"]),
+    ]
+
+
+def export_plan(scenario: Scenario) -> Export:
+    """The plan of ``scenario``'s export, made once: see the module docstring."""
+    a = export_structure(scenario).assemble()
+    q = ca.SX.sym("q", len(a.entries))
+    checks = param_checks(a, q)
+    return Export(scenario, a, tuple(float(v) for v in a.vector(scenario.__getitem__)),
+                  tuple(checks), tuple(_functions(a, q, checks)), _members(a))
