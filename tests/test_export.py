@@ -583,6 +583,18 @@ def test_the_first_failing_flag_is_the_check_of_the_spoilt_field(field, value, c
     assert (check.code, fields[check.field]) == (code, field)
 
 
+def test_no_range_check_for_a_field_whose_only_rule_is_finiteness():
+    """FINITE is the NOT_FINITE check itself: a second flag for it could never fail."""
+    from wmrgen.spec import FINITE
+
+    plan = export_plan(_zoh("circle_proposed"))
+    ranged = [plan.entries[k.field] for k in plan.checks if k.code == "WMR_ERR_PARAM_RANGE"]
+    assert ranged and all(e.parameter.rule is not FINITE for e in ranged)
+    free = [e for e in plan.entries if e.parameter.rule is FINITE]
+    assert {e.c_name for e in free} >= {"path_center_0", "path_center_1", "path_phase"}
+    assert len(plan.checks) == 2 * len(plan.entries) - len(free) + 2  # two constraints
+
+
 def test_the_outputs_and_columns_are_the_signal_declarations(circle_export):
     plan = export_plan(_zoh("circle_proposed"))
     readme = (circle_export / "README.md").read_text()

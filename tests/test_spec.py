@@ -137,7 +137,7 @@ def test_a_default_among_late_choices_is_checked_when_used():
     pytest.param(POSITIVE, [1e-300, 1.0], [0.0, -1.0], id="positive"),
     pytest.param(NONNEGATIVE, [0.0, 1.0], [-1e-300, -1.0], id="nonnegative"),
     pytest.param(NONZERO, [-1.0, 1e-300], [0.0, -0.0], id="nonzero"),
-    pytest.param(FINITE, [-1e308, 0.0, 1e308], [], id="finite"),
+    pytest.param(FINITE, [-1e308, 0.0, 1e308], [math.nan, math.inf, -math.inf], id="finite"),
 ])
 def test_rules_on_floats_and_arrays(rule, accepted, refused):
     """One expression serves a scenario file (float) and a sweep (array of runs)."""
@@ -148,7 +148,8 @@ def test_rules_on_floats_and_arrays(rule, accepted, refused):
 
 
 @pytest.mark.parametrize("rule, inside, outside", [
-    (POSITIVE, 2.0, 0.0), (NONNEGATIVE, 0.0, -2.0), (NONZERO, -2.0, 0.0)])
+    (POSITIVE, 2.0, 0.0), (NONNEGATIVE, 0.0, -2.0), (NONZERO, -2.0, 0.0),
+    (FINITE, -1e308, math.inf), (FINITE, 1e308, math.nan)])
 def test_rules_on_casadi_symbols(rule, inside, outside):
     """The same rule becomes the range check compiled into exported C."""
     x = ca.SX.sym("x")

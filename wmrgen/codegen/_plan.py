@@ -7,8 +7,8 @@ parameter checks in the order ``wmr_params_check`` reports them, the CasADi
 functions whose C is generated (their flags are those checks), and the
 members of ``wmr_output``, derived from the signal declarations.
 
-The parameter check is one flag per rule: every field finite, then each
-field's range rule, then the constraints between runtime fields;
+The parameter check is one flag per rule: every field finite, then the range
+rule of each field that has one, then the constraints between runtime fields;
 the C side maps the first failing flag to a distinct return code and the
 offending field.
 """
@@ -24,10 +24,8 @@ from ..model import DT, Assembly, Structure
 from ..model import _closed_loop as loop
 from ..model._plant import DISTURBANCE_SCALE, disturbance
 from ..scenario import Scenario
-from ..spec import Signal, elements
+from ..spec import FINITE, Signal, elements
 
-#: Largest finite double: the exported check refuses NaN and infinities with it.
-DBL_MAX = 1.7976931348623157e308
 #: The stem of the CasADi-generated C of an export (``wmr_generated.c``, ``.h``).
 GENERATED = "wmr_generated"
 #: The results of wmr_controller in its output order: the control, the observer's
@@ -141,13 +139,15 @@ def constraint_field(a, constraint) -> int:
 
 def param_checks(a, q: ca.SX) -> list[Check]:
     """The checks of the parameter vector ``q`` (length ``len(a.entries)``), in the order
-    ``wmr_params_check`` reports them: every field finite, each field's rule, the constraints."""
+    ``wmr_params_check`` reports them: every field finite, each field's range rule
+    (a field whose rule is only finiteness has none), the constraints."""
     prm = a.values(q)
     entries = a.entries
-    checks = [Check("WMR_ERR_PARAM_NOT_FINITE", i, f"{e.c_name} finite", ca.fabs(q[i]) <= DBL_MAX)
+    checks = [Check("WMR_ERR_PARAM_NOT_FINITE", i, f"{e.c_name} finite", ca.SX(FINITE.test(q[i])))
               for i, e in enumerate(entries)]
     checks += [Check("WMR_ERR_PARAM_RANGE", i, f"{e.c_name} {e.parameter.rule.text}",
-                     ca.SX(e.parameter.rule.test(q[i]))) for i, e in enumerate(entries)]
+                     ca.SX(e.parameter.rule.test(q[i])))
+               for i, e in enumerate(entries) if e.parameter.rule is not FINITE]
     checks += [Check("WMR_ERR_PARAM_CONSTRAINT", constraint_field(a, k), k.text,
                      ca.SX(k.test(*(prm[key] for key in k.keys)))) for k in runtime_constraints(a)]
     return checks

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -33,7 +34,12 @@ class Rule:
         return bool(self.test(value))
 
 
-FINITE = Rule("finite", lambda x: x == x)  # every number is finite by its type check
+#: Largest finite double: no finite value is beyond it, NaN fails every comparison.
+DBL_MAX = sys.float_info.max
+#: Finiteness, the rule of a number with no range of its own. A scenario's numbers
+#: are refused when not finite before any rule runs; the sweep's arrays and the
+#: exported C's check of each field (WMR_ERR_PARAM_NOT_FINITE) apply it as it stands.
+FINITE = Rule("finite", lambda x: abs(x) <= DBL_MAX)
 POSITIVE = Rule("> 0", lambda x: x > 0)
 NONNEGATIVE = Rule(">= 0", lambda x: x >= 0)
 NONZERO = Rule("!= 0", lambda x: x != 0)
