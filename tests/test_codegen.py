@@ -184,9 +184,12 @@ def test_compiler_identity_flags_and_generator_shape_the_key():
 
 
 def test_a_different_structure_gives_a_different_key():
-    key = lambda s: cache_key(library_functions(s), "cc", ["-O3"], "casadi-codegen")
-    assert len({key(s) for s in STRUCTURES}) == len(STRUCTURES)
-    assert key(Structure()) == key(Structure())  # the graph is rebuilt identically
+    key = lambda functions: cache_key(functions, "cc", ["-O3"], "casadi-codegen")
+    assert len({key(library_functions(s)) for s in STRUCTURES}) == len(STRUCTURES)
+    cached = library_functions(Structure())
+    rebuilt = library_functions.__wrapped__(Structure())  # past the lru_cache: new graphs
+    assert all(a is not b for a, b in zip(rebuilt, cached))
+    assert key(rebuilt) == key(cached)  # the graph is rebuilt identically
 
 
 # --- failures -------------------------------------------------------------------------
