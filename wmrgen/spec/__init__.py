@@ -12,9 +12,9 @@ from ._parameter import (FINITE, NONNEGATIVE, NONZERO, POSITIVE, ROLES, Constrai
                          Parameter, Rejected, Rule, choice, entries_of, shown, slices,
                          split_element)
 from ._signals import (CORE_SIGNALS, NORMALISED_ERROR, SCALAR_SOURCES, SOURCES, Signal,
-                       by_source, core_signals, elements)
+                       core_signals, elements)
 
 __all__ = ["CORE_SIGNALS", "Constraint", "Entry", "FINITE", "NONNEGATIVE", "NONZERO",
            "NORMALISED_ERROR", "POSITIVE", "Parameter", "ROLES", "Rejected", "Rule",
-           "SCALAR_SOURCES", "SOURCES", "Signal", "by_source", "choice", "core_signals",
+           "SCALAR_SOURCES", "SOURCES", "Signal", "choice", "core_signals",
            "elements", "entries_of", "shown", "slices", "split_element"]

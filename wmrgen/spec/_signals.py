@@ -108,12 +108,3 @@ def elements(signals: Iterable[Signal], source: str) -> tuple[Signal, ...]:
                          "not 0, 1, ...")
     return tuple(found)
 
-
-def by_source(signals: Iterable[Signal]) -> dict[str, tuple[Signal, ...]]:
-    """The signals grouped by source, in the order the sources first occur; the
-    signals of a vector source in element order."""
-    signals = tuple(signals)
-    order = list(dict.fromkeys(s.source for s in signals))
-    return {source: (elements(signals, source) if source not in SCALAR_SOURCES
-                     else tuple(s for s in signals if s.source == source))
-            for source in order}
