@@ -20,9 +20,13 @@ from wmrgen.spec import (
     Constraint,
     Entry,
     Parameter,
+    SCALAR_SOURCES,
+    SOURCES,
     Rejected,
     Signal,
     choice,
+    core_signals,
+    elements,
     entries_of,
     shown,
 )
@@ -133,7 +137,7 @@ def test_a_default_among_late_choices_is_checked_when_used():
     pytest.param(POSITIVE, [1e-300, 1.0], [0.0, -1.0], id="positive"),
     pytest.param(NONNEGATIVE, [0.0, 1.0], [-1e-300, -1.0], id="nonnegative"),
     pytest.param(NONZERO, [-1.0, 1e-300], [0.0, -0.0], id="nonzero"),
-    pytest.param(FINITE, [-1e308, 0.0, 1e308], [], id="finite"),
+    pytest.param(FINITE, [-1e308, 0.0, 1e308], [math.nan, math.inf, -math.inf], id="finite"),
 ])
 def test_rules_on_floats_and_arrays(rule, accepted, refused):
     """One expression serves a scenario file (float) and a sweep (array of runs)."""
@@ -144,7 +148,8 @@ def test_rules_on_floats_and_arrays(rule, accepted, refused):
 
 
 @pytest.mark.parametrize("rule, inside, outside", [
-    (POSITIVE, 2.0, 0.0), (NONNEGATIVE, 0.0, -2.0), (NONZERO, -2.0, 0.0)])
+    (POSITIVE, 2.0, 0.0), (NONNEGATIVE, 0.0, -2.0), (NONZERO, -2.0, 0.0),
+    (FINITE, -1e308, math.inf), (FINITE, 1e308, math.nan)])
 def test_rules_on_casadi_symbols(rule, inside, outside):
     """The same rule becomes the range check compiled into exported C."""
     x = ca.SX.sym("x")
@@ -251,6 +256,30 @@ def test_a_signal_name_must_be_an_identifier_and_its_label_defaults_to_it():
         Signal("e D", "m", "error")
 
 
+def test_a_signal_names_its_source_and_takes_the_index_its_source_needs():
+    own = Signal("e_D_norm", "m", "normalised error")
+    assert (own.source, own.index) == ("law", None)  # a law's own, recorded by name
+    with pytest.raises(ValueError, match=r"signal x: source must be one of t, pose, u, .*, "
+                                         r"got 'plant'"):
+        Signal("x", "m", "", source="plant")
+    with pytest.raises(ValueError, match=r"signal v_r: source 'ref' takes an index >= 0, got None"):
+        Signal("v_r", "m/s", "", source="ref")
+    with pytest.raises(ValueError, match=r"signal t: source 't' takes no index, got 0"):
+        Signal("t", "s", "", source="t", index=0)
+
+
+def test_the_core_signals_are_every_element_of_their_sources_once():
+    signals = core_signals()
+    assert {s.source for s in signals} == set(SOURCES) - {"law"}
+    for source in set(SOURCES) - set(SCALAR_SOURCES):
+        assert [s.index for s in elements(signals, source)] == list(range(len(
+            elements(signals, source))))
+    assert [s.name for s in elements(signals, "ref")] == ["x_d", "y_d", "theta_d", "v_r", "w_r"]
+    gap = [Signal("a", "m", "", source="ref", index=0), Signal("b", "m", "", source="ref", index=2)]
+    with pytest.raises(ValueError, match=r"the signals of ref are elements \[0, 2\], not 0, 1"):
+        elements(gap, "ref")
+
+
 # -- the generated reference -------------------------------------------------
 
 def test_docs_scenarios_md_is_up_to_date():
@@ -259,3 +288,24 @@ def test_docs_scenarios_md_is_up_to_date():
     actual = DOCS.read_text(encoding="utf-8")
     assert actual == expected, ("docs/SCENARIOS.md is out of date with the parameter "
                                 "declarations: run `make docs`")
+
+
+# -- one declaration of each signal ------------------------------------------------
+
+PACKAGE = Path(__file__).resolve().parents[1] / "wmrgen"
+
+
+def _declared_signals() -> list[Signal]:
+    from wmrgen.model import LAWS
+
+    return [*core_signals(), *(s for name in LAWS.names() for s in LAWS.get(name).signals)]
+
+
+@pytest.mark.parametrize("signal", _declared_signals(), ids=lambda s: s.name)
+def test_each_signal_meaning_is_written_once_in_the_package(signal):
+    """The C export, the FMU, the README tables and the figures derive a signal's
+    meaning from its declaration: the text is in one source file of wmrgen only."""
+    holders = [path.relative_to(PACKAGE).as_posix() for path in sorted(PACKAGE.rglob("*"))
+               if path.suffix in (".py", ".in", ".h", ".c", ".md", ".toml")
+               and signal.meaning in path.read_text(encoding="utf-8")]
+    assert holders == ["spec/_signals.py"]
