@@ -17,11 +17,11 @@ import pytest
 from PIL import Image
 
 from wmrgen.cli import main
-from wmrgen.plots import (DEFAULT_FPS, animation_figure, frame_indices, read_run,
-                          render_animation)
+from wmrgen.plots import (DEFAULT_FPS, animation_figure, frame_indices, render_animation,
+                          figure_title)
 from wmrgen.plots._animate import RobotScene, axle_centre
 from wmrgen.scenario import load_scenario
-from wmrgen.sim import simulate, write_run
+from wmrgen.sim import read_run, simulate, write_run
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 T_END, FPS, OFFSET = 2.5, 4, 0.5
@@ -80,7 +80,7 @@ def test_the_body_sits_on_the_axle_centre_r_behind_point_c(run_dir):
     run = read_run(run_dir)
     assert run.offset == OFFSET  # robot.r from scenario.json
     s = run.signals
-    scene = RobotScene(s, run.offset, run.title)
+    scene = RobotScene(s, run.offset, figure_title(run))
     for i in (0, len(s["t"]) // 2, len(s["t"]) - 1):
         scene.show(i)
         heading = np.array([np.cos(s["theta"][i]), np.sin(s["theta"][i])])

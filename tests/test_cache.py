@@ -24,7 +24,7 @@ from wmrgen.codegen._build import (LIBRARY_NAME, MANIFEST_NAME, STAGING_MAX_AGE,
                                    built_and_loaded, verify_build)
 from wmrgen.codegen._library import Library, load_library
 from wmrgen.model import Structure, library_functions
-from wmrgen.sim import read_trajectory
+from wmrgen.sim import read_run
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "circle_proposed.toml"
@@ -162,7 +162,7 @@ def test_wmrgen_sim_rebuilds_a_damaged_cache(tmp_path, rng, damage, library):
     assert f"{build.key} is damaged: " in warnings[0] and warnings[0].endswith("; rebuilding it")
     assert _folders(root) == [build.key]
     verify_build(build.directory)
-    written = read_trajectory(out / scenario.name)
+    written = read_run(out / scenario.name).signals
     expected = wmrgen.simulate(scenario, library)  # the intact cache of the session
     for column, name in enumerate(expected.names):
         np.testing.assert_allclose(written[name], expected.signals[:, column], rtol=0,

@@ -18,9 +18,9 @@ import pytest
 from matplotlib.colors import to_hex
 
 from wmrgen.cli import main
-from wmrgen.plots import OKABE_ITO, compare_figures, legends, metrics_rows, read_run
+from wmrgen.plots import OKABE_ITO, compare_figures, legends, metrics_rows
 from wmrgen.scenario import load_scenario
-from wmrgen.sim import METRIC_DEFINITIONS, simulate, write_run
+from wmrgen.sim import METRIC_DEFINITIONS, read_run, simulate, write_run
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 #: A few hundred grid points, shorter than the 10 s after which the observer error is

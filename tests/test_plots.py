@@ -27,10 +27,13 @@ from matplotlib.figure import Figure
 from wmrgen.cli import main
 from wmrgen.paper import CIRCLE, CONVENTIONAL, STRAIGHT, paper_figures
 from wmrgen.paper._figures import PAPER_LAW_SIGNALS
-from wmrgen.plots import (CYCLE, OKABE_ITO, RunError, break_wraps, comparison_figure,
-                          control_figure, disturbance_figure, error_figure, law_signals,
-                          overlay_figure, read_run, run_figures, save_figures, trajectory_figure)
+from wmrgen.errors import RunError
+from wmrgen.plots import (CYCLE, OKABE_ITO, break_wraps, comparison_figure,
+                          control_figure, disturbance_figure, error_figure, figure_title,
+                          law_signals, legend, overlay_figure, run_figures, save_figures,
+                          trajectory_figure)
 from wmrgen.scenario import Scenario, load_scenario
+from wmrgen.sim import read_run
 from wmrgen.spec import CORE_SIGNALS, Signal
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -572,16 +575,17 @@ def test_read_run_takes_law_signal_declarations_from_scenario_json(tmp_path, sig
     run = read_run(folder)
     assert [(s.name, s.unit, s.label) for s in run.declared] == [("e_D_norm", "m", "$n(e_D)$")]
     assert (run.name, run.law, run.mode, run.offset) == ("my_circle", "bflbc+ndob", "zoh", 0.5)
-    assert run.title == r"A \$5 circle, eq (6)"  # a dollar is not mathtext
-    assert run.named_title == r"my_circle: A \$5 circle, eq (6)"
-    fig = error_figure(run.signals, run.title, signals=run.declared)
+    assert figure_title(run) == r"A \$5 circle, eq (6)"  # a dollar is not mathtext
+    assert figure_title(run, with_name=True) == r"my_circle: A \$5 circle, eq (6)"
+    fig = error_figure(run.signals, figure_title(run), signals=run.declared)
     assert [line.get_label() for line in fig.axes[0].lines] == ["$e_D$", "$n(e_D)$"]
 
 
 def test_read_run_without_scenario_json_falls_back_to_the_folder_and_column_names(tmp_path):
     run = read_run(save_run(tmp_path / "old_run", synthetic_run()))
     assert (run.name, run.law, run.mode, run.offset, run.declared) == ("old_run", "", "", 0.0, ())
-    assert run.legend == "old_run" and run.title == run.named_title == "old_run"
+    assert legend(run) == "old_run"
+    assert figure_title(run) == figure_title(run, with_name=True) == "old_run"
     assert error_figure(run.signals, signals=run.declared).axes[3].get_ylabel() == "e_D_norm"
 
 
@@ -659,7 +663,8 @@ def run_python(code: str, **env) -> subprocess.CompletedProcess:
                           check=False, timeout=60, env={**os.environ, **env})
 
 
-@pytest.mark.parametrize("module", ["wmrgen.plots", "wmrgen.paper"])
+#: The run folder is read by the figures and the report: it loads no CasADi either.
+@pytest.mark.parametrize("module", ["wmrgen.plots", "wmrgen.paper", "wmrgen.sim._run_folder"])
 def test_plots_and_paper_do_not_import_casadi_or_pyplot(module):
     code = (f"import sys, {module}; "
             "assert 'casadi' not in sys.modules, 'casadi was imported'; "

@@ -22,11 +22,13 @@ import pytest
 
 import wmrgen.paper._report as report
 from wmrgen.cli import main
+from wmrgen.errors import RunError
 from wmrgen.paper import CIRCLE, CONVENTIONAL, STRAIGHT, write_reproduction
 from wmrgen.paper._report import (ACCURATE_RMS, CLAIMED_PEAK_V, CONVERGED, NORMALISED_MATCH,
                                   TRACKING_FRACTION, ZERO_AT_START)
 from wmrgen.scenario import Scenario, load_scenario
-from wmrgen.sim import simulate, write_run
+from wmrgen.sim import (METRIC_DEFINITIONS, RunFolder, compute_metrics, load_run, simulate,
+                        write_run)
 from wmrgen.verify import Configuration, own_candidate, verify, write_verdicts
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -146,6 +148,48 @@ def test_scenario_file_loads_runs_and_is_saved(path, out, runs):
     assert metrics["v0"] == csv["v"][0] and metrics["w0"] == csv["w"][0]
     assert metrics["final_abs_e_D"] == pytest.approx(abs(csv["e_D"][-1]), rel=EVIDENCE_RTOL,
                                                      abs=EVIDENCE_ATOL)
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.stem)
+def test_load_run_rebuilds_the_scenario_of_every_folder(path, out, runs):
+    loaded = load_run(out / path.stem)
+    assert loaded.scenario == scenario_of(path)
+    for name in loaded.names:
+        np.testing.assert_array_equal(getattr(loaded, name), runs[path.stem][name], err_msg=name)
+
+
+def _figures(report_json: dict) -> dict[str, float]:
+    """Every figure of a report that metrics.json defines: the metrics table, the claims'
+    and inconsistencies' evidence named after a metric, the beyond table's."""
+    named = lambda key: key.rpartition(".")[2] in METRIC_DEFINITIONS
+    found = {f"metrics.{run}.{k}": v for run, m in report_json["metrics"].items()
+             for k, v in m.items()}
+    for c in report_json["claims"]:
+        found |= {f"{c['claim']}.{k}": v for k, v in c["evidence"].items() if named(k)}
+    for item in report_json["inconsistencies"]:
+        found |= {f"{item['where']}.{k}": v for k, v in item["evidence"].items() if named(k)}
+    for row in report_json["beyond_table"]:
+        found |= {f"beyond.{row['scenario']}.{k}": v for k, v in row.items() if k in
+                  METRIC_DEFINITIONS}
+    return found
+
+
+def test_a_thinned_run_gives_the_report_the_full_grid_figures(tmp_path, capsys):
+    """`wmrgen sim --every 10` keeps a tenth of the points: the report's figures are still
+    those of every grid point (metrics.json), the same as with `--every 1`."""
+    files = [str(SCENARIO_DIR / f"{name}.toml") for name in PAPER_RUNS]
+    built = {}
+    for every in (1, 10):
+        out = tmp_path / f"every{every}"
+        assert main(["sim", *files, "--out", str(out), "--every", str(every)]) == 0
+        built[every] = report.build_report(report.load_runs(out))
+    full, thinned = _figures(built[1]), _figures(built[10])
+    assert len(full) > 3 * len(METRIC_DEFINITIONS)  # the metrics table and the claims' figures
+    assert thinned == full
+    # recomputed from the thinned samples, the figures would differ
+    circle = report.load_runs(tmp_path / "every10")[CIRCLE]
+    assert compute_metrics(circle.signals)["rms_pos_err_last10s"] != \
+        full[f"C3.{CIRCLE}.rms_pos_err_last10s"]
 
 
 # ------------------------------------------------------------------ report.json structure
@@ -419,13 +463,33 @@ def made_up(floor=0.0, v0=0.0, w0=0.0, peak_v=None, d_error=0.0, norm_gap=0.0,
     return run
 
 
+def saved_metrics(run: dict[str, np.ndarray]) -> dict:
+    """What metrics.json holds of a run: its figures by their definitions (computed here,
+    not by wmrgen), and its status."""
+    after = after_settling(run)
+    return {"peak_abs_v": float(np.max(np.abs(run["v"]))),
+            "peak_abs_w": float(np.max(np.abs(run["w"]))),
+            "v0": float(run["v"][0]), "w0": float(run["w"][0]),
+            **{f"final_abs_{k}": float(abs(run[k][-1])) for k in ("e_D", "e_L", "e_theta")},
+            "rms_pos_err_last10s": rms_position_error(run),
+            "max_dhat_err_after10s": float(np.max(np.hypot(run["d_hat_x"] - run["d_x"],
+                                                           run["d_hat_y"] - run["d_y"])[after])),
+            "status": "ok"}
+
+
+def folders(runs: dict[str, dict[str, np.ndarray]]) -> dict[str, RunFolder]:
+    """Made-up runs as the report reads saved ones: samples and metrics.json."""
+    return {name: RunFolder(Path(name), signals, metrics=saved_metrics(signals))
+            for name, signals in runs.items()}
+
+
 @pytest.mark.parametrize("v0, w0, kind", [
     (0.0, 0.0, "holds"), (1e-12, -1e-12, "holds"), (2.0, 0.0, "does not hold"),
     (0.0, 0.5, "does not hold"),
 ], ids=["zero", "rounding", "v0", "w0"])
 def test_c1_holds_only_when_both_velocities_start_at_zero(v0, w0, kind):
     runs = {STRAIGHT: made_up(v0=v0, w0=w0), CIRCLE: made_up(v0=v0, w0=w0)}
-    verdict, evidence = report.claim_c1(runs)
+    verdict, evidence = report.claim_c1(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     assert evidence[f"{CIRCLE}.v0"] == v0 and evidence[f"{CIRCLE}.w0"] == w0
     if kind == "does not hold":
@@ -446,7 +510,7 @@ def test_c2_verdict_and_the_conditions_it_names(straight, no_disturbance, c_iden
                         ("straight_proposed_c_identity", c_identity)):
         if floor is not None:
             runs[name] = made_up(floor)
-    verdict, _ = report.claim_c2(runs)
+    verdict, _ = report.claim_c2(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     for words in ("disturbance is off", "C = I"):
         assert (words in verdict) == (words in named), verdict
@@ -461,7 +525,7 @@ def test_c2_verdict_and_the_conditions_it_names(straight, no_disturbance, c_iden
 ], ids=["accurate-and-better", "accurate-but-worse", "inaccurate"])
 def test_c3_needs_accurate_and_better_than_conventional(proposed, conventional, kind, side):
     runs = {CIRCLE: made_up(proposed), CONVENTIONAL: made_up(conventional, columns=BC_COLUMNS)}
-    verdict, evidence = report.claim_c3(runs)
+    verdict, evidence = report.claim_c3(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     assert math.isclose(evidence[f"{CIRCLE}.rms_pos_err_last10s"],
                         rms_position_error(runs[CIRCLE]), rel_tol=EVIDENCE_RTOL)
@@ -475,7 +539,7 @@ def test_c3_needs_accurate_and_better_than_conventional(proposed, conventional, 
 ], ids=["above", "at", "negative-above", "below"])
 def test_c4_needs_a_peak_above_the_claimed_70(peak, kind):
     runs = {CONVENTIONAL: made_up(peak_v=peak, columns=BC_COLUMNS)}
-    verdict, evidence = report.claim_c4(runs)
+    verdict, evidence = report.claim_c4(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     assert evidence[f"{CONVENTIONAL}.peak_abs_v"] == abs(peak)
     assert evidence[f"{CONVENTIONAL}.t_of_peak_v_s"] == runs[CONVENTIONAL]["t"][3]
@@ -486,7 +550,7 @@ def test_c4_needs_a_peak_above_the_claimed_70(peak, kind):
     (1e-4, 0.0, "holds"), (1e-4, 0.05, "holds only when"), (2e-3, 0.0, "does not hold"),
 ], ids=["matches-and-converges", "matches-not-converged", "gap"])
 def test_c5_compares_the_gap_with_normalised_match(gap, floor, kind):
-    verdict, evidence = report.claim_c5({CIRCLE: made_up(floor, norm_gap=gap)})
+    verdict, evidence = report.claim_c5(folders({CIRCLE: made_up(floor, norm_gap=gap)}))
     assert verdict_kind(verdict) == kind, verdict
     assert math.isclose(evidence[f"{CIRCLE}.max_abs_e_D_norm_minus_e_D_last10s"], gap,
                         rel_tol=EVIDENCE_RTOL)
@@ -507,7 +571,7 @@ def test_c6_and_the_r_explanation(proposed, conventional, twins, verdict_start, 
     runs = {CIRCLE: made_up(proposed), CONVENTIONAL: made_up(conventional, columns=BC_COLUMNS)}
     if twins:
         runs[R1_TWIN], runs[R0_TWIN] = made_up(twins[0]), made_up(twins[1])
-    verdict, _ = report.claim_c6(runs)
+    verdict, _ = report.claim_c6(folders(runs))
     assert verdict.startswith(verdict_start), verdict
     assert verdict_kind(verdict) == verdict_kind(verdict_start), verdict
     assert ("-r w e_L" in verdict) == explained, verdict
@@ -516,7 +580,7 @@ def test_c6_and_the_r_explanation(proposed, conventional, twins, verdict_start, 
 @pytest.mark.parametrize("d_error, kind", [(0.01, "holds"), (0.1, "does not hold")])
 def test_c7_compares_the_estimation_error_with_the_disturbance(d_error, kind):
     run = made_up(d_error=d_error)
-    verdict, evidence = report.claim_c7({CIRCLE: run})
+    verdict, evidence = report.claim_c7(folders({CIRCLE: run}))
     assert verdict_kind(verdict) == kind, verdict
     ratio = d_error * math.sqrt(2)  # |d_hat - d| = sqrt(2) d_error against |d| = 1
     assert f"{ratio:.1%} of |d|" in verdict, verdict
@@ -525,7 +589,7 @@ def test_c7_compares_the_estimation_error_with_the_disturbance(d_error, kind):
 
 def test_report_from_made_up_runs_has_every_claim_and_no_verify():
     runs = {STRAIGHT: made_up(), CIRCLE: made_up(), CONVENTIONAL: made_up(columns=BC_COLUMNS)}
-    built = report.build_report(runs)
+    built = report.build_report(folders(runs))
     assert [c["claim"] for c in built["claims"]] == CLAIM_IDS
     assert verdict_kind(built["claims"][-1]["verdict"]) == "not yet checked"
     assert set(built["metrics"]) == set(PAPER_RUNS)
@@ -740,7 +804,8 @@ def test_write_reproduction_with_a_paper_run_missing_writes_nothing(out, tmp_pat
         (partial / name).mkdir(parents=True)
         (partial / name / "trajectory.npz").write_bytes((out / name / "trajectory.npz").read_bytes())
     before = _contents(partial)
-    with pytest.raises(ValueError, match="missing runs: circle_conventional$"):
+    with pytest.raises(RunError, match="missing runs: circle_conventional; run `wmrgen sim "
+                                       "--paper --out "):
         write_reproduction(partial)
     assert _contents(partial) == before  # no figures, no report: it raised before writing
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,10 @@ import pytest
 
 import wmrgen
 from wmrgen.codegen import ensure_build, load_library
-from wmrgen.sim import METRIC_DEFINITIONS, chunk_plan, compute_metrics, read_trajectory, write_run
+from wmrgen.errors import RunError
+from wmrgen.sim import (METRIC_DEFINITIONS, chunk_plan, compute_metrics, read_run, run_to_folder,
+                        write_run)
+from wmrgen.sim._run_folder import FILES
 
 #: The compiled library against CasADi's VM on a whole run: same operations,
 #: double precision, 4000 steps of a contracting loop.
@@ -111,13 +115,60 @@ def test_written_files_agree(request, run, header, tmp_path):
         rows = list(csv.reader(handle))
     assert ",".join(rows[0]) == header and len(rows) == 4002
     np.testing.assert_array_equal(np.array(rows[1:], dtype=float), result.signals)  # %.17g round-trips
-    saved = read_trajectory(tmp_path / "run")
+    saved = read_run(tmp_path / "run").signals
     assert list(saved) == list(result.names)
     np.testing.assert_array_equal(saved["e_L"], result.e_L)
     assert json.loads((tmp_path / "run" / "metrics.json").read_text()) == {
         **metrics, "status": result.status}
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == [
         "metrics.json", "scenario.json", "trajectory.csv", "trajectory.npz"]
+
+
+def test_load_run_gives_back_the_result_that_was_written(paper_run, tmp_path):
+    write_run(paper_run, tmp_path / "run")
+    loaded = wmrgen.load_run(tmp_path / "run")
+    assert isinstance(loaded, wmrgen.SimulationResult)
+    assert loaded.scenario == paper_run.scenario and loaded.names == paper_run.names
+    np.testing.assert_array_equal(loaded.signals, paper_run.signals)
+    assert loaded.metrics == paper_run.metrics and loaded.status == paper_run.status
+    assert (loaded.every, loaded.backend) == (1, "compiled")
+    assert loaded.plot().keys() == paper_run.plot().keys()
+
+
+def test_load_run_of_a_thinned_run_has_the_full_grid_metrics(paper_run, tmp_path):
+    """--every 10 keeps every 10th point; the metrics are still those of every point."""
+    streamed = run_to_folder(PAPER, tmp_path / "run", every=10)
+    loaded = wmrgen.load_run(tmp_path / "run")
+    assert loaded.every == 10 and streamed.metrics == paper_run.metrics
+    np.testing.assert_array_equal(loaded.signals, paper_run.signals[::10])
+    assert loaded.metrics == paper_run.metrics
+    # the thinned samples alone would give other figures: the metrics are not recomputed
+    assert compute_metrics(loaded.as_dict()) != paper_run.metrics
+
+
+def test_write_run_and_the_streamed_run_write_the_same_bytes(tmp_path):
+    """One writer: a run held in memory and a run streamed block by block."""
+    scenario = PAPER.with_values({"time.t_end": 3.0})
+    write_run(wmrgen.simulate(scenario), tmp_path / "memory")
+    run_to_folder(scenario, tmp_path / "streamed")
+    for name in FILES:
+        assert (tmp_path / "memory" / name).read_bytes() == \
+            (tmp_path / "streamed" / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("damage, file, message", [
+    (lambda d: (d / "scenario.json").unlink(), "scenario.json", "no such file"),
+    (lambda d: (d / "metrics.json").unlink(), "metrics.json", "no such file"),
+    (lambda d: np.savez(d / "trajectory.npz", **{k: np.zeros(3) for k in
+                                                 BC_CSV_HEADER.split(",")}),
+     "trajectory.npz", "are not those of its scenario"),
+], ids=["no-scenario-json", "no-metrics-json", "other-columns"])
+def test_load_run_of_an_incomplete_folder_names_the_file(paper_run, tmp_path, damage, file,
+                                                         message):
+    write_run(paper_run, tmp_path / "run")
+    damage(tmp_path / "run")
+    with pytest.raises(RunError, match=re.escape(str(tmp_path / "run" / file)) + f".*{message}"):
+        wmrgen.load_run(tmp_path / "run")
 
 
 def test_diverging_run_is_a_clear_error():

@@ -10,6 +10,7 @@ Public surface::
     lib.plant([0, 0, 0], [1, 0], 1.0, 1.0)      # any generated function
     sweep = wmrgen.sweep(scenario, vary={"gains.kD": (2.0, 4.0)}, n=1000, seed=1)
     sweep.values, sweep.metrics["rms_pos_err_last10s"], sweep.statuses
+    saved = wmrgen.load_run("out/circle_proposed")  # a run folder, as the result it was
 
 Sub-packages, in the order they build on each other: ``spec`` (parameters as
 data), ``model`` (components and the closed loop as CasADi graphs),
@@ -31,6 +32,7 @@ _EXPORTS = {
     "Structure": "model",
     "Scenario": "scenario", "ScenarioError": "scenario", "load_scenario": "scenario",
     "SimulationDiverged": "sim", "SimulationResult": "sim", "simulate": "sim",
+    "load_run": "sim",
     "SweepResult": "sim", "sweep": "sim",
     "WmrgenError": "errors",
 }

@@ -20,6 +20,8 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
+from .errors import RunError
+
 
 def _umask() -> int:
     mask = os.umask(0o022)
@@ -61,15 +63,16 @@ def json_text(value) -> str:
 
 
 def read_json_if_present(path: Path):
-    """The JSON value in ``path``, or None when there is no such file; ValueError
-    naming the file when it cannot be read."""
+    """The JSON value in ``path``, or None when there is no such file;
+    :class:`~wmrgen.errors.RunError` (a ValueError) naming the file when it cannot be
+    read (outputs of earlier commands: a run's documents, verify.json, report.json)."""
     path = Path(path)
     if not path.is_file():
         return None
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError) as exc:
-        raise ValueError(f"{path}: cannot read: {exc}") from None
+        raise RunError(f"{path}: cannot read: {exc}") from None
 
 
 def write_json(path: Path, value) -> Path:

@@ -13,7 +13,7 @@ from ._common import DEFAULT_OUT
 def _read_runs(names: list[str], metrics: bool = False) -> list:
     """The run folders named on the command line, all read before anything is written;
     a missing or damaged one stops with one line naming its file."""
-    from ..plots import read_run
+    from ..sim import read_run
 
     return [read_run(Path(name), metrics=metrics) for name in names]
 
@@ -37,11 +37,11 @@ def add_report(commands) -> None:
     sub.set_defaults(run=_report, usage=sub.format_usage)
 
 def _plot(args) -> int:
-    from ..plots import run_figures, save_figures
+    from ..plots import run_figures, save_figures, figure_title
 
     for run in _read_runs(args.runs):
         target = Path(args.out) / run.directory.name if args.out else run.directory / "figures"
-        title = run.named_title if args.name else run.title
+        title = figure_title(run, with_name=args.name)
         written = save_figures(run_figures(run.signals, title, signals=run.declared), target)
         print(f"wrote {len(written)} files to {target}")
     return 0
@@ -84,7 +84,7 @@ def _animate(args) -> int:
 
     from tqdm import tqdm
 
-    from ..plots import frame_indices, render_animation
+    from ..plots import frame_indices, render_animation, figure_title
 
     if args.fps <= 0:
         raise UsageError(f"--fps must be positive, got {args.fps}")
@@ -98,7 +98,7 @@ def _animate(args) -> int:
     frames = frame_indices(run.signals["t"], args.fps, args.speed or 1.0, args.duration)
     with tqdm(total=len(frames), desc=out.name, unit="frame", file=sys.stderr,
               disable=None, leave=False) as bar:
-        title = run.named_title if args.name else run.title
+        title = figure_title(run, with_name=args.name)
         render_animation(run.signals, out, args.fps, offset=run.offset, title=title,
                          frames=frames, progress=bar.update)
     print(f"wrote {out}: {len(frames)} frames at {args.fps} fps, "

@@ -6,7 +6,8 @@ attainable is point C on the path; the point law (``controller.law = "point"``)
 steers it there. This module compares the paper's law, the conventional BC and
 the point law on the paper's circle and line, with and without slip, checks
 the point law against targets, and measures how much of its residual on the
-circle the observer's lag explains. Numpy only, from saved runs.
+circle the observer's lag explains. Numpy only, from saved runs: their figures
+from metrics.json (every grid point), the rest from the saved samples.
 """
 
 from __future__ import annotations
@@ -16,10 +17,13 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
-from .._metrics import compute_metrics
 from ..plots import Run
 from ..plots._style import REFERENCE_COLOR, color, fit_title, new_figure
+from ..sim._run_folder import RunFolder
 from ._figures import CIRCLE, STRAIGHT
+from ._runs import figures_of
+
+Runs = dict[str, RunFolder]
 
 #: The laws compared, as they appear in scenario names, with their legend text.
 LAWS = {"proposed": "paper's law (BFLBC + NDOB)", "conventional": "conventional BC, eq (5)",
@@ -59,7 +63,7 @@ def time_within(run: Run, distance: float = WITHIN) -> float | None:
     return float(run["t"][outside[-1] + 1]) if outside.size else 0.0
 
 
-def table_rows(runs: dict[str, Run]) -> list[dict]:
+def table_rows(runs: Runs) -> list[dict]:
     """One row per (path, law, slip) run present: RMS, final errors, peaks, time to 1 cm."""
     rows = []
     for path in PATHS:
@@ -68,14 +72,14 @@ def table_rows(runs: dict[str, Run]) -> list[dict]:
                 name = scenario_name(path, law, slip)
                 if name not in runs:
                     continue
-                m = compute_metrics(runs[name])
+                m = figures_of(runs[name])
                 rows.append({"scenario": name, "law": LAWS[law], "path": PATHS[path],
                              "slip": slip, "rms_pos_err_last10s": m["rms_pos_err_last10s"],
                              "final_abs_e_D": m["final_abs_e_D"],
                              "final_abs_e_L": m["final_abs_e_L"],
                              "final_abs_e_theta": m["final_abs_e_theta"],
                              "peak_abs_v": m["peak_abs_v"], "peak_abs_w": m["peak_abs_w"],
-                             "time_within_1cm_s": time_within(runs[name])})
+                             "time_within_1cm_s": time_within(runs[name].signals)})
     return rows
 
 
@@ -113,7 +117,7 @@ def _target(value, limit: float, what: str) -> tuple[bool, str]:
     return False, f"{what} = {value:.3g}, above the target {limit:g} by {value - limit:.3g}"
 
 
-def target_findings(runs: dict[str, Run]) -> list[dict]:
+def target_findings(runs: Runs) -> list[dict]:
     """The point law's targets, each met or missed by how much."""
     checks = [("circle_point", "rms_pos_err_last10s", TARGET_RMS_SLIP,
                "RMS position error over the last 10 s on the circle with slip, continuous [m]"),
@@ -131,7 +135,7 @@ def target_findings(runs: dict[str, Run]) -> list[dict]:
             findings.append({"finding": f"point law: {what}", "verdict": f"not run ({name})",
                              "evidence": {}})
             continue
-        value = compute_metrics(runs[name])[key]
+        value = figures_of(runs[name])[key]
         met, text = _target(value, limit, what)
         findings.append({"finding": f"point law: {what} <= {limit:g}",
                          "verdict": ("met: " if met else "missed: ") + text,
@@ -210,11 +214,12 @@ def _unique(findings: list[dict]) -> list[dict]:
     return out
 
 
-def lag_finding(runs: dict[str, Run], values: dict[str, dict]) -> dict:
+def lag_finding(runs: Runs) -> dict:
     finding = "point law: the residual on the circle with slip is the observer's lag"
-    if "circle_point" not in runs or "gains.kP" not in values.get("circle_point", {}):
+    run = runs.get("circle_point")
+    if run is None or "gains.kP" not in run.values:
         return {"finding": finding, "verdict": "not run (circle_point)", "evidence": {}}
-    share = lag_share(runs["circle_point"], float(values["circle_point"]["gains.kP"]))
+    share = lag_share(run.signals, float(run.values["gains.kP"]))
     verdict = (f"{share['share']:.1%} of it: the observer's error d_hat - d through eps' = -kP eps "
                f"+ (d_hat - d) gives an RMS of {share['rms_from_lag']:.4g} m over the last 10 s "
                f"against {share['rms_measured']:.4g} m measured (they differ by "
@@ -223,17 +228,16 @@ def lag_finding(runs: dict[str, Run], values: dict[str, dict]) -> dict:
             "evidence": {f"circle_point.{k}": v for k, v in share.items()}}
 
 
-def beyond_findings(runs: dict[str, Run], verify: list | None,
-                    values: dict[str, dict]) -> list[dict]:
+def beyond_findings(runs: Runs, verify: list | None) -> list[dict]:
     """The list of {finding, verdict, evidence} of report.json's ``beyond``."""
-    return [equilibrium_finding(verify), *target_findings(runs), lag_finding(runs, values),
+    return [equilibrium_finding(verify), *target_findings(runs), lag_finding(runs),
             *proof_findings(verify)]
 
 
-def beyond_figure(runs: dict[str, Run]) -> Figure | None:
+def beyond_figure(runs: Runs) -> Figure | None:
     """On the paper's circle with slip: the three laws' paths of point C, and their
     position errors on a log scale."""
-    present = {law: runs[scenario_name("circle", law, True)] for law in LAWS
+    present = {law: runs[scenario_name("circle", law, True)].signals for law in LAWS
                if scenario_name("circle", law, True) in runs}
     if len(present) < 2:
         return None

@@ -9,10 +9,12 @@ import json
 from pathlib import Path
 
 from .._io import atomic_write, save_figure
-from ..plots import read_run, render_animation, run_figures
+from ..errors import RunError
+from ..plots import render_animation, run_figures, figure_title
+from ..sim._run_folder import read_runs
 from ._beyond import beyond_figure, table_markdown
 from ._figures import paper_figures
-from ._report import claims_table, load_runs
+from ._report import claims_table
 
 #: Figures shown in the README, by file stem.
 GALLERY = ("fig04_circle_proposed_trajectory", "fig05_circle_conventional_trajectory",
@@ -35,20 +37,22 @@ COMPARISON = "beyond_circle"
 def write_gallery(out: Path, docs: Path) -> list[Path]:
     """Render the GALLERY figures, the BEYOND run's figures and its animation from the
     runs in ``out`` into ``docs``."""
-    figures = paper_figures(load_runs(out))
+    runs = read_runs(out)
+    figures = paper_figures({name: run.signals for name, run in runs.items()},
+                            {name: run.declared for name, run in runs.items()})
     missing = [stem for stem in GALLERY if stem not in figures]
-    if missing or not (out / BEYOND / "trajectory.npz").is_file():
-        raise ValueError(f"{out}: no runs for {', '.join(missing or [BEYOND])}; run "
-                         "`make sim` first")
+    if missing or BEYOND not in runs:
+        raise RunError(f"{out}: no runs for {', '.join(missing or [BEYOND])}; run "
+                       "`make sim` first")
     written = [save_figure(figures[stem], docs / f"{stem}.png", dpi=GALLERY_DPI)
                for stem in GALLERY]
-    beyond = read_run(out / BEYOND)
-    drawn = run_figures(beyond.signals, beyond.title, signals=beyond.declared)
+    beyond = runs[BEYOND]
+    drawn = run_figures(beyond.signals, figure_title(beyond), signals=beyond.declared)
     written += [save_figure(drawn[stem], docs / f"{BEYOND}_{stem}.png", dpi=GALLERY_DPI)
                 for stem in BEYOND_FIGURES]
     written.append(render_animation(beyond.signals, docs / ANIMATION, ANIMATION_FPS,
                                     offset=beyond.offset, speed=ANIMATION_SPEED))
-    comparison = beyond_figure(load_runs(out))
+    comparison = beyond_figure(runs)
     if comparison is not None:
         written.append(save_figure(comparison, docs / f"{COMPARISON}.png", dpi=GALLERY_DPI))
     return written

@@ -7,20 +7,20 @@ threshold below is named and says why it is what it is.
 
 from __future__ import annotations
 
-import json
 import math
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write, read_json_if_present, write_json
-from .._metrics import METRIC_DEFINITIONS, TIME_SLACK, Tracker, as_figures, compute_metrics
-from ..plots import robot_frame
+from .._io import atomic_write, write_json
+from .._metrics import METRIC_DEFINITIONS, TIME_SLACK
+from ..plots import Run, robot_frame
+from ..sim._run_folder import RunFolder
 from ._beyond import beyond_findings, beyond_markdown, equilibrium_finding, table_rows
 from ._figures import CIRCLE, CONVENTIONAL, STRAIGHT
+from ._runs import figures_of, load_runs, load_verify
 
-Run = dict[str, np.ndarray]
+Runs = dict[str, RunFolder]
 
 #: An error "goes to zero" when |e_D|, |e_L| [m] and |e_theta| [rad] all stay below
 #: this over the last 10 s of the 40 s run: 1 mm / 1 mrad is far below the
@@ -96,14 +96,13 @@ def _errors_evidence(name: str, run: Run) -> dict[str, float]:
     return evidence
 
 
-def claim_c1(runs):
+def claim_c1(runs: Runs):
     """Continuity and smoothness hold by construction (u is a smooth function of t
     and the continuous state); the data show the size of the signals and how
     steep they are; "zero at the start" is checked against ZERO_AT_START."""
     evidence, zero = {}, True
     for name in (STRAIGHT, CIRCLE):
-        run = runs[name]
-        m = compute_metrics(run)
+        run, m = runs[name].signals, figures_of(runs[name])
         evidence.update({f"{name}.v0": m["v0"], f"{name}.w0": m["w0"],
                          f"{name}.peak_abs_v": m["peak_abs_v"], f"{name}.peak_abs_w": m["peak_abs_w"]})
         for key in ("v", "w"):
@@ -126,16 +125,16 @@ def claim_c1(runs):
             f"v, not w, which grows with e_L(0); {sizes}"), evidence
 
 
-def claim_c2(runs):
-    evidence = _errors_evidence(STRAIGHT, runs[STRAIGHT])
-    if converged(runs[STRAIGHT]):
+def claim_c2(runs: Runs):
+    evidence = _errors_evidence(STRAIGHT, runs[STRAIGHT].signals)
+    if converged(runs[STRAIGHT].signals):
         return "holds", evidence
     conditions = []
     for name, condition in (("straight_proposed_no_disturbance", "the slip disturbance is off"),
                             ("straight_proposed_c_identity", "C = I in eq (13)")):
         if name in runs:
-            evidence.update(_errors_evidence(name, runs[name]))
-            if converged(runs[name]):
+            evidence.update(_errors_evidence(name, runs[name].signals))
+            if converged(runs[name].signals):
                 conditions.append(condition)
     residual = evidence[f"{STRAIGHT}.max_abs_e_D_last10s"]
     if conditions:
@@ -144,8 +143,8 @@ def claim_c2(runs):
     return f"does not hold: e_D stays at {residual:.3g} m", evidence
 
 
-def claim_c3(runs):
-    m_p, m_c = compute_metrics(runs[CIRCLE]), compute_metrics(runs[CONVENTIONAL])
+def claim_c3(runs: Runs):
+    m_p, m_c = figures_of(runs[CIRCLE]), figures_of(runs[CONVENTIONAL])
     evidence = {f"{CIRCLE}.rms_pos_err_last10s": m_p["rms_pos_err_last10s"],
                 f"{CONVENTIONAL}.rms_pos_err_last10s": m_c["rms_pos_err_last10s"]}
     accurate = m_p["rms_pos_err_last10s"] < ACCURATE_RMS
@@ -157,18 +156,19 @@ def claim_c3(runs):
             f"{ACCURATE_RMS} m), the conventional BC's {m_c['rms_pos_err_last10s']:.3g} m"), evidence
 
 
-def claim_c4(runs):
-    run = runs[CONVENTIONAL]
-    peak = float(np.max(np.abs(run["v"])))
-    evidence = {f"{CONVENTIONAL}.peak_abs_v": peak, f"{CONVENTIONAL}.v0": float(run["v"][0]),
+def claim_c4(runs: Runs):
+    """The peak from metrics.json (every grid point); its time from the saved samples."""
+    run, m = runs[CONVENTIONAL].signals, figures_of(runs[CONVENTIONAL])
+    peak = m["peak_abs_v"]
+    evidence = {f"{CONVENTIONAL}.peak_abs_v": peak, f"{CONVENTIONAL}.v0": m["v0"],
                 f"{CONVENTIONAL}.t_of_peak_v_s": float(run["t"][np.argmax(np.abs(run["v"]))])}
     if peak > CLAIMED_PEAK_V:
         return f"holds: peak |v| = {peak:.4g} m/s at t = {evidence[CONVENTIONAL + '.t_of_peak_v_s']:.3g} s", evidence
     return f"does not hold: peak |v| = {peak:.4g} m/s", evidence
 
 
-def claim_c5(runs):
-    run = runs[CIRCLE]
+def claim_c5(runs: Runs):
+    run = runs[CIRCLE].signals
     if "e_D_norm" not in run:
         return (f"not checked: the {CIRCLE} run has no normalised error e_D_norm (its law is not "
                 "the BFLBC of eq (6))"), {}
@@ -185,10 +185,11 @@ def claim_c5(runs):
     return f"does not hold: |e_D_norm - e_D| reaches {gap:.3g} m over the last 10 s", evidence
 
 
-def claim_c6(runs, verify: list | None = None):
-    evidence = {**_errors_evidence(CIRCLE, runs[CIRCLE]),
-                **_errors_evidence(CONVENTIONAL, runs[CONVENTIONAL])}
-    proposed, conventional = converged(runs[CIRCLE]), converged(runs[CONVENTIONAL])
+def claim_c6(runs: Runs, verify: list | None = None):
+    evidence = {**_errors_evidence(CIRCLE, runs[CIRCLE].signals),
+                **_errors_evidence(CONVENTIONAL, runs[CONVENTIONAL].signals)}
+    proposed = converged(runs[CIRCLE].signals)
+    conventional = converged(runs[CONVENTIONAL].signals)
     if proposed and not conventional:
         return "holds", evidence
     text = ("does not hold: the conventional BC converges too" if proposed else
@@ -198,7 +199,7 @@ def claim_c6(runs, verify: list | None = None):
             f"{evidence[CIRCLE + '.max_abs_e_theta_last10s']:.3g} rad")
     for name in ("circle_proposed_no_disturbance", *R_TWINS):
         if name in runs:
-            evidence.update(_errors_evidence(name, runs[name]))
+            evidence.update(_errors_evidence(name, runs[name].signals))
     if not proposed and r_explains_offset(runs):
         text += (f"; the same law without slip or compensation stays off the circle for r = 1 "
                  f"({R_TWINS[0]}) and converges for the unicycle r = 0 ({R_TWINS[1]}): with the "
@@ -223,24 +224,26 @@ def claim_c6(runs, verify: list | None = None):
 R_TWINS = ("circle_bflbc_no_ndob_no_disturbance", "circle_bflbc_r0_no_disturbance")
 
 
-def r_explains_offset(runs) -> bool:
+def r_explains_offset(runs: Runs) -> bool:
     """True when the r = 1 twin stays off the circle and the r = 0 twin converges."""
-    return (all(name in runs for name in R_TWINS)
-            and not converged(runs[R_TWINS[0]]) and converged(runs[R_TWINS[1]]))
+    return (all(name in runs for name in R_TWINS) and not converged(runs[R_TWINS[0]].signals)
+            and converged(runs[R_TWINS[1]].signals))
 
 
-def claim_c7(runs):
-    run = runs[CIRCLE]
+def claim_c7(runs: Runs):
+    """The largest estimation error from metrics.json (every grid point); the size of
+    the disturbance and the error's components from the saved samples."""
+    run, m = runs[CIRCLE].signals, figures_of(runs[CIRCLE])
     after = run["t"] >= 10.0 * (1 - TIME_SLACK)
-    error = np.hypot(run["d_hat_x"] - run["d_x"], run["d_hat_y"] - run["d_y"])[after]
     size = float(np.max(np.hypot(run["d_x"], run["d_y"])[after]))
     d_D, d_L = robot_frame(run, "d_x", "d_y")
     h_D, h_L = robot_frame(run, "d_hat_x", "d_hat_y")
-    evidence = {f"{CIRCLE}.max_dhat_err_after10s": float(np.max(error)),
+    error = m["max_dhat_err_after10s"]
+    evidence = {f"{CIRCLE}.max_dhat_err_after10s": error,
                 f"{CIRCLE}.peak_abs_d_after10s": size,
                 f"{CIRCLE}.max_abs_err_D_after10s": float(np.max(np.abs(h_D - d_D)[after])),
                 f"{CIRCLE}.max_abs_err_L_after10s": float(np.max(np.abs(h_L - d_L)[after]))}
-    ratio = float(np.max(error)) / size if size > 0 else math.inf
+    ratio = error / size if size > 0 else math.inf
     if ratio < TRACKING_FRACTION:
         return f"holds: the estimation error after 10 s is at most {ratio:.1%} of |d|", evidence
     return f"does not hold: the estimation error after 10 s reaches {ratio:.1%} of |d|", evidence
@@ -304,7 +307,7 @@ CLAIMS = {"C1": (claim_c1, ["fig02_straight_control", "fig06_circle_proposed_con
 
 
 
-def inconsistencies(runs: dict[str, Run]) -> list[dict]:
+def inconsistencies(runs: Runs) -> list[dict]:
     """Places where the paper contradicts itself or its own data, with evidence."""
     items = [{"where": "section 3", "issue": "v_d = w_d = 1 fits neither path (reading R4)",
               "evidence": {}},
@@ -332,7 +335,7 @@ def inconsistencies(runs: dict[str, Run]) -> list[dict]:
               "(reading R8)", "evidence": {}}]
     by_where = {item["where"]: item for item in items}
     if CIRCLE in runs:
-        run = runs[CIRCLE]
+        run = runs[CIRCLE].signals
         by_where["section 3"]["evidence"].update({"circle.v_r": float(np.mean(run["v_r"])),
                                                   "circle.w_r": float(np.mean(run["w_r"]))})
         by_where["section 4.2"]["evidence"].update({
@@ -344,39 +347,24 @@ def inconsistencies(runs: dict[str, Run]) -> list[dict]:
         by_where["section 4, figs 2 and 6"]["evidence"].update({"circle.v0": float(run["v"][0]),
                                                                 "circle.w0": float(run["w"][0])})
     if STRAIGHT in runs:
-        run = runs[STRAIGHT]
+        run = runs[STRAIGHT].signals
         by_where["section 3"]["evidence"].update({"line.v_r": float(np.mean(run["v_r"])),
                                                   "line.w_r": float(np.mean(run["w_r"]))})
     for name in R_TWINS:
         if name in runs:
             by_where["eq (16)"]["evidence"][f"{name}.rms_pos_err_last10s"] = \
-                compute_metrics(runs[name])["rms_pos_err_last10s"]
+                figures_of(runs[name])["rms_pos_err_last10s"]
     for name in (STRAIGHT, "straight_proposed_c_identity"):
         if name in runs:
             by_where["eq (11)-(13)"]["evidence"][f"{name}.final_abs_e_D"] = \
-                compute_metrics(runs[name])["final_abs_e_D"]
+                figures_of(runs[name])["final_abs_e_D"]
     return items
 
 
-def run_metrics(run: Run, saved: dict | None = None) -> dict:
-    """A run's figures and status: its saved metrics.json when there is one (computed
-    from every grid point), else computed here from the signals."""
-    if saved is not None:
-        return saved
-    tracker = Tracker(float(run["t"][-1]))
-    tracker.update(run)
-    return {**as_figures(tracker.metric_arrays()), "status": str(tracker.statuses()[()])}
-
-
-def build_report(runs: dict[str, Run], verify: list | None = None,
-                 saved: dict[str, dict] | None = None, values: dict[str, dict] | None = None
-                 ) -> dict:
-    """Claims, inconsistencies and the findings beyond the paper as a JSON-ready dict;
-    needs the paper's three runs. ``saved`` holds the runs' metrics.json documents by
-    name, where there are any; ``values`` their scenario.json values."""
-    missing = [name for name in (STRAIGHT, CIRCLE, CONVENTIONAL) if name not in runs]
-    if missing:
-        raise ValueError(f"the report needs the paper's scenarios; missing runs: {', '.join(missing)}")
+def build_report(runs: Runs, verify: list | None = None) -> dict:
+    """Claims, inconsistencies and the findings beyond the paper as a JSON-ready dict,
+    from the run folders by name (the paper's three among them: :func:`load_runs`
+    checks) and verify.json's rows."""
     claims = []
     for claim, (check, figures) in CLAIMS.items():
         verdict, evidence = check(runs, verify) if claim == "C6" else check(runs)
@@ -386,10 +374,9 @@ def build_report(runs: dict[str, Run], verify: list | None = None,
     claims.append({"claim": "C8", "statement": CLAIM_TEXT["C8"], "verdict": verdict,
                    "evidence": evidence, "figures": []})
     return {"claims": claims, "inconsistencies": inconsistencies(runs),
-            "beyond": beyond_findings(runs, verify, values or {}),
+            "beyond": beyond_findings(runs, verify),
             "beyond_table": table_rows(runs),
-            "metrics": {name: run_metrics(run, (saved or {}).get(name))
-                        for name, run in sorted(runs.items())},
+            "metrics": {name: figures_of(run) for name, run in sorted(runs.items())},
             "metric_definitions": METRIC_DEFINITIONS,
             "thresholds": {"CONVERGED": CONVERGED, "ZERO_AT_START": ZERO_AT_START,
                            "ACCURATE_RMS": ACCURATE_RMS,
@@ -417,7 +404,10 @@ def claims_table(report: dict) -> str:
 def report_markdown(report: dict) -> str:
     out = ["# Reproduction report", "",
            "Verdicts are computed from the saved runs by `wmrgen/paper/_report.py`; thresholds are listed "
-           "at the end.", "", "## Claims", "", claims_table(report), ""]
+           "at the end. A run's figures (the metrics below) are its metrics.json, computed from "
+           "every grid point; what metrics.json does not hold is measured on the saved samples "
+           "(`wmrgen sim --every K` keeps every K-th point).", "", "## Claims", "",
+           claims_table(report), ""]
     for c in report["claims"]:
         out += [f"### {c['claim']}: {c['statement']}", "", f"Verdict: **{c['verdict']}**", ""]
         out += [f"- `{k}` = {_number(v)}" for k, v in c["evidence"].items()] + [""]
@@ -449,57 +439,16 @@ def write_report(report: dict, directory: Path) -> tuple[Path, Path]:
     return atomic_write(directory / "report.md", report_markdown(report)), js
 
 
-def load_runs(directory: Path) -> dict[str, Run]:
-    """Every run saved under ``directory`` (subdirectories with a trajectory.npz); a
-    damaged file is a ValueError naming it."""
-    runs = {}
-    for npz in sorted(directory.glob("*/trajectory.npz")):
-        try:
-            with np.load(npz) as data:
-                runs[npz.parent.name] = {k: data[k] for k in data.files}
-        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
-            raise ValueError(f"{npz}: cannot read: {exc}") from None
-    return runs
-
-
-def load_saved_metrics(directory: Path) -> dict[str, dict]:
-    """The metrics.json documents of the runs under ``directory``, by run name."""
-    saved = {}
-    for path in sorted(directory.glob("*/metrics.json")):
-        try:
-            saved[path.parent.name] = json.loads(path.read_text())
-        except (OSError, ValueError) as exc:
-            raise ValueError(f"{path}: cannot read: {exc}") from None
-    return saved
-
-
-def load_verify(directory: Path) -> list | None:
-    """verify.json of ``directory``, or None when verify has not run there."""
-    return read_json_if_present(Path(directory) / "verify.json")
-
-
-def load_values(directory: Path) -> dict[str, dict]:
-    """The scenario values of the runs under ``directory`` (scenario.json), by run name."""
-    values = {}
-    for path in sorted(directory.glob("*/scenario.json")):
-        try:
-            values[path.parent.name] = json.loads(path.read_text()).get("values", {})
-        except (OSError, ValueError, AttributeError) as exc:
-            raise ValueError(f"{path}: cannot read: {exc}") from None
-    return values
-
-
 def write_reproduction(directory: Path) -> list[Path]:
     """Figures (``figures/``) and both reports from the runs saved under ``directory``."""
     from ..plots import save_figures
     from ._beyond import beyond_figure
     from ._figures import paper_figures
 
-    runs = load_runs(directory)
-    report = build_report(runs, load_verify(directory), load_saved_metrics(directory),
-                          load_values(directory))
-    # (build_report raises before anything is written)
-    figures = paper_figures(runs)
+    runs = load_runs(directory)  # raises before anything is written
+    report = build_report(runs, load_verify(directory))
+    figures = paper_figures({name: run.signals for name, run in runs.items()},
+                            {name: run.declared for name, run in runs.items()})
     beyond = beyond_figure(runs)
     if beyond is not None:
         figures["beyond_circle"] = beyond

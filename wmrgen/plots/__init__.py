@@ -7,13 +7,13 @@ from ._compare import (compare_figures, comparison_figure, metrics_csv, metrics_
                        metrics_rows, overlay_figure, trajectories_figure, write_comparison)
 from ._figures import (Run, control_figure, disturbance_figure, error_figure, law_signals,
                        robot_frame, run_figures, save_figures, sweep_figure, trajectory_figure)
-from ._runs import RunError, RunFolder, legends, read_run, run_title
+from ._runs import figure_title, legend, legends, run_title
 from ._style import CYCLE, OKABE_ITO, break_wraps
 
-__all__ = ["CYCLE", "DEFAULT_FPS", "OKABE_ITO", "AnimationError", "Run", "RunError", "RunFolder",
-           "animation_figure", "break_wraps", "compare_figures", "comparison_figure",
-           "control_figure", "disturbance_figure", "error_figure", "frame_indices",
-           "law_signals", "legends", "metrics_csv", "metrics_markdown", "metrics_rows",
-           "overlay_figure", "read_run", "render_animation", "robot_frame", "run_figures",
-           "run_title", "save_figures", "sweep_figure", "trajectories_figure",
-           "trajectory_figure", "write_comparison"]
+__all__ = ["CYCLE", "DEFAULT_FPS", "OKABE_ITO", "AnimationError", "Run", "animation_figure",
+           "break_wraps", "compare_figures", "comparison_figure", "control_figure",
+           "disturbance_figure", "error_figure", "figure_title", "frame_indices", "law_signals",
+           "legend", "legends", "metrics_csv", "metrics_markdown", "metrics_rows",
+           "overlay_figure", "render_animation", "robot_frame", "run_figures", "run_title",
+           "save_figures", "sweep_figure", "trajectories_figure", "trajectory_figure",
+           "write_comparison"]

@@ -1,16 +1,33 @@
 """Running scenarios on the generated code: one run, its metrics, status and files,
-and sweeps."""
+and sweeps.
 
-from .._metrics import (METRIC_DEFINITIONS, STATUSES, Divergence, Tracker, compute_metrics,
-                        metric_arrays)
-from ._results import (OutputError, metrics_document, read_scenario_document, read_trajectory,
-                       run_to_folder, scenario_document, write_run)
-from ._simulate import (SimulationDiverged, SimulationResult, chunk_plan, foreseen_instabilities,
-                        simulate)
-from ._sweep import SweepResult, sweep
+Names are imported on first use, so that the run folder
+(:mod:`wmrgen.sim._run_folder`, numpy and json only) is read by the figures and
+the report without loading CasADi.
+"""
 
-__all__ = ["Divergence", "METRIC_DEFINITIONS", "OutputError", "STATUSES", "SimulationDiverged",
-           "SimulationResult", "SweepResult", "Tracker", "chunk_plan", "compute_metrics",
-           "foreseen_instabilities", "metric_arrays", "metrics_document", "read_scenario_document",
-           "read_trajectory", "scenario_document",
-           "run_to_folder", "simulate", "sweep", "write_run"]
+from importlib import import_module
+
+_EXPORTS = {
+    "Divergence": ".._metrics", "METRIC_DEFINITIONS": ".._metrics", "STATUSES": ".._metrics",
+    "Tracker": ".._metrics", "compute_metrics": ".._metrics", "metric_arrays": ".._metrics",
+    "OutputError": "._run_folder", "RunError": "._run_folder", "RunFolder": "._run_folder",
+    "metrics_document": "._run_folder", "read_run": "._run_folder",
+    "read_runs": "._run_folder", "scenario_document": "._run_folder",
+    "load_run": "._results", "run_to_folder": "._results", "write_run": "._results",
+    "SimulationDiverged": "._simulate", "SimulationResult": "._simulate",
+    "chunk_plan": "._simulate", "foreseen_instabilities": "._simulate", "simulate": "._simulate",
+    "SweepResult": "._sweep", "sweep": "._sweep",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'wmrgen.sim' has no attribute {name!r}")
+    return getattr(import_module(module, __name__), name)
+
+
+def __dir__():
+    return __all__
