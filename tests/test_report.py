@@ -24,8 +24,8 @@ import wmrgen.paper._report as report
 from wmrgen.cli import main
 from wmrgen.errors import RunError
 from wmrgen.paper import CIRCLE, CONVENTIONAL, STRAIGHT, write_reproduction
-from wmrgen.paper._report import (ACCURATE_RMS, CLAIMED_PEAK_V, CONVERGED, NORMALISED_MATCH,
-                                  TRACKING_FRACTION, ZERO_AT_START)
+from wmrgen.paper._report import (ACCURATE_RMS, CLAIMED_PEAK_V, CONTINUITY_STEP, CONVERGED,
+                                  NORMALISED_MATCH, TRACKING_FRACTION, ZERO_AT_START)
 from wmrgen.scenario import Scenario, load_scenario
 from wmrgen.sim import (METRIC_DEFINITIONS, RunFolder, compute_metrics, load_run, simulate,
                         write_run)
@@ -108,6 +108,13 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
 def runs(out) -> dict[str, dict[str, np.ndarray]]:
     """Every saved run, read back from its trajectory.csv."""
     return {p.parent.name: read_csv(p) for p in sorted(out.glob("*/trajectory.csv"))}
+
+
+@pytest.fixture(scope="module")
+def values(out) -> dict[str, dict]:
+    """The values every saved run records in its scenario.json."""
+    return {p.parent.name: json.loads(p.read_text())["values"]
+            for p in sorted(out.glob("*/scenario.json"))}
 
 
 # ------------------------------------------------------------------ every scenario file
@@ -226,7 +233,8 @@ def test_verdict_vocabulary_and_evidence_are_numbers(claims, claim):
 
 def test_thresholds_in_report_json_are_the_exported_ones(report_json):
     assert report_json["thresholds"] == {
-        "CONVERGED": CONVERGED, "ZERO_AT_START": ZERO_AT_START, "ACCURATE_RMS": ACCURATE_RMS,
+        "CONVERGED": CONVERGED, "ZERO_AT_START": ZERO_AT_START,
+        "CONTINUITY_STEP": CONTINUITY_STEP, "ACCURATE_RMS": ACCURATE_RMS,
         "CLAIMED_PEAK_V": CLAIMED_PEAK_V,
         "TRACKING_FRACTION": TRACKING_FRACTION, "NORMALISED_MATCH": NORMALISED_MATCH}
 
@@ -290,23 +298,30 @@ def rms_position_error(run):
     return float(np.sqrt(np.mean(run["e_D"][tail] ** 2 + run["e_L"][tail] ** 2)))
 
 
-def expect_c1(runs):
-    """Continuity and smoothness are by construction; only "zero at the start" decides."""
-    evidence, zero = {}, True
+def expect_c1(runs, values):
+    """Continuity is only ever shown or not shown, smoothness not measured: "zero at the
+    start" and peak |v| against eq (6)'s bound kD E + max v_r decide."""
+    evidence, refuted = {}, False
     for name in (STRAIGHT, CIRCLE):
         run = runs[name]
         evidence.update({f"{name}.v0": run["v"][0], f"{name}.w0": run["w"][0],
                          f"{name}.peak_abs_v": np.max(np.abs(run["v"])),
-                         f"{name}.peak_abs_w": np.max(np.abs(run["w"]))})
-        zero &= abs(run["v"][0]) < ZERO_AT_START and abs(run["w"][0]) < ZERO_AT_START
+                         f"{name}.peak_abs_w": np.max(np.abs(run["w"])),
+                         f"{name}.sample_interval_s": run["t"][1] - run["t"][0]})
+        refuted |= abs(run["v"][0]) >= ZERO_AT_START or abs(run["w"][0]) >= ZERO_AT_START
         for key in ("v", "w"):
             rate, t = steepest_rate(run, key)
             evidence[f"{name}.max_abs_rate_{key}"] = rate
             evidence[f"{name}.t_of_max_rate_{key}_s"] = t
-    return evidence, "holds" if zero else "does not hold"
+            evidence[f"{name}.max_step_{key}"] = np.max(np.abs(np.diff(run[key])))
+        bound = (values[name]["gains.kD"] * values[name]["normaliser.E"]
+                 + np.max(np.abs(run["v_r"])))
+        evidence[f"{name}.bound_abs_v"] = bound
+        refuted |= np.max(np.abs(run["v"])) > bound
+    return evidence, "does not hold" if refuted else "holds"
 
 
-def expect_c2(runs):
+def expect_c2(runs, values):
     names = (STRAIGHT, "straight_proposed_no_disturbance", "straight_proposed_c_identity")
     evidence = {k: v for name in names for k, v in tail_errors(name, runs[name]).items()}
     if converged(runs[STRAIGHT]):
@@ -316,7 +331,7 @@ def expect_c2(runs):
     return evidence, "does not hold"
 
 
-def expect_c3(runs):
+def expect_c3(runs, values):
     proposed, conventional = rms_position_error(runs[CIRCLE]), rms_position_error(runs[CONVENTIONAL])
     evidence = {f"{CIRCLE}.rms_pos_err_last10s": proposed,
                 f"{CONVENTIONAL}.rms_pos_err_last10s": conventional}
@@ -324,7 +339,7 @@ def expect_c3(runs):
     return evidence, "holds" if good else "does not hold"
 
 
-def expect_c4(runs):
+def expect_c4(runs, values):
     v, t = runs[CONVENTIONAL]["v"], runs[CONVENTIONAL]["t"]
     peak = np.max(np.abs(v))
     evidence = {f"{CONVENTIONAL}.peak_abs_v": peak, f"{CONVENTIONAL}.v0": v[0],
@@ -332,7 +347,7 @@ def expect_c4(runs):
     return evidence, "holds" if peak > CLAIMED_PEAK_V else "does not hold"
 
 
-def expect_c5(runs):
+def expect_c5(runs, values):
     run = runs[CIRCLE]
     tail = last_window(run)
     gap = np.max(np.abs(run["e_D_norm"] - run["e_D"])[tail])
@@ -343,7 +358,7 @@ def expect_c5(runs):
     return evidence, "holds" if converged(run) else "holds only when"
 
 
-def expect_c6(runs):
+def expect_c6(runs, values):
     paper = {**tail_errors(CIRCLE, runs[CIRCLE]), **tail_errors(CONVENTIONAL, runs[CONVENTIONAL])}
     if converged(runs[CIRCLE]) and not converged(runs[CONVENTIONAL]):
         return paper, "holds"
@@ -354,7 +369,7 @@ def expect_c6(runs):
     return paper, "does not hold"
 
 
-def expect_c7(runs):
+def expect_c7(runs, values):
     run = runs[CIRCLE]
     after = after_settling(run)
     ex, ey = run["d_hat_x"] - run["d_x"], run["d_hat_y"] - run["d_y"]
@@ -374,8 +389,8 @@ EXPECTED = {"C1": expect_c1, "C2": expect_c2, "C3": expect_c3, "C4": expect_c4,
 
 
 @pytest.mark.parametrize("claim", sorted(EXPECTED))
-def test_evidence_recomputed_from_saved_trajectories(claims, runs, claim):
-    expected, _ = EXPECTED[claim](runs)
+def test_evidence_recomputed_from_saved_trajectories(claims, runs, values, claim):
+    expected, _ = EXPECTED[claim](runs, values)
     reported = claims[claim]["evidence"]
     assert set(reported) == set(expected)
     for key, value in expected.items():
@@ -384,8 +399,8 @@ def test_evidence_recomputed_from_saved_trajectories(claims, runs, claim):
 
 
 @pytest.mark.parametrize("claim", sorted(EXPECTED))
-def test_verdict_follows_the_exported_thresholds(claims, runs, claim):
-    _, kind = EXPECTED[claim](runs)
+def test_verdict_follows_the_exported_thresholds(claims, runs, values, claim):
+    _, kind = EXPECTED[claim](runs, values)
     assert verdict_kind(claims[claim]["verdict"]) == kind, claims[claim]["verdict"]
 
 
@@ -494,6 +509,110 @@ def test_c1_holds_only_when_both_velocities_start_at_zero(v0, w0, kind):
     assert evidence[f"{CIRCLE}.v0"] == v0 and evidence[f"{CIRCLE}.w0"] == w0
     if kind == "does not hold":
         assert f"v(0) = {v0:.3g} m/s, w(0) = {w0:.3g} rad/s" in verdict, verdict
+
+
+#: eq (6)'s bound on |v| for kD = 3, E = 1 and the made-up runs' v_r = 0 [m/s].
+MADE_UP_BOUND = 3.0
+
+
+@pytest.mark.parametrize("jump, peak, gains, kind, parts", [
+    (0.0, None, None, "holds", ("continuous: holds", "not measured for v")),
+    (0.0, None, (3.0, 1.0), "holds", ("continuous: holds", "bounded: holds for v")),
+    (2.0, None, None, "holds", ("continuous: not shown",)),
+    (0.0, MADE_UP_BOUND + 0.5, (3.0, 1.0), "does not hold", ("bounded: does not hold for v",)),
+    (0.0, MADE_UP_BOUND - 0.5, (3.0, 1.0), "holds", ("bounded: holds for v",)),
+], ids=["no-values", "within-bound", "jump", "above-bound", "below-bound"])
+def test_c1_gives_a_verdict_per_measured_part(jump, peak, gains, kind, parts):
+    """Continuity: the largest step between samples against CONTINUITY_STEP of the peak;
+    boundedness: peak |v| against kD E + max v_r where the run records kD and E; w's bound
+    and smoothness are never claimed."""
+    runs = {name: made_up(peak_v=peak) for name in (STRAIGHT, CIRCLE)}
+    runs[CIRCLE]["w"][5:] += jump  # a step of `jump` rad/s between two samples
+    document = None if gains is None else {"values": {"gains.kD": gains[0],
+                                                      "normaliser.E": gains[1]}}
+    verdict, evidence = report.claim_c1(
+        {name: RunFolder(Path(name), run, document, saved_metrics(run))
+         for name, run in runs.items()})
+    assert verdict_kind(verdict) == kind, verdict
+    for part in parts:
+        assert part in verdict, (part, verdict)
+    assert "not measured for w" in verdict and "smooth: not measured" in verdict
+    step = max(np.max(np.abs(np.diff(run[key]))) / np.max(np.abs(run[key]))
+               for run in runs.values() for key in ("v", "w"))
+    assert (step > CONTINUITY_STEP) == ("continuous: not shown" in verdict)
+    assert evidence[f"{CIRCLE}.max_step_w"] == np.max(np.abs(np.diff(runs[CIRCLE]["w"])))
+    assert (f"{CIRCLE}.bound_abs_v" in evidence) == (gains is not None)
+    if gains is not None:
+        assert evidence[f"{CIRCLE}.bound_abs_v"] == MADE_UP_BOUND
+
+
+def _where(items: list[dict]) -> dict[str, dict]:
+    return {item["where"]: item for item in items}
+
+
+def _paper_like(**changes) -> dict[str, RunFolder]:
+    """The made-up paper runs with what the inconsistencies are measured on set as in the
+    paper's: circle v_r = 2, w_r = 1, initial error (15, 12.4), v(0) = 2, e_D(0) = 15 and
+    n(e_D(0)) = 1; C = 1.3 I on the line. ``changes`` overrides some of them."""
+    given = {"v_r": 2.0, "w_r": 1.0, "error": (15.0, 12.4), "v0": 2.0, "e_D0": 15.0,
+             "n0": 1.0, "C": [1.3, 1.3], **changes}
+    circle, line = made_up(v0=given["v0"]), made_up()
+    circle["v_r"][:], circle["w_r"][:] = given["v_r"], given["w_r"]
+    circle["x_d"][:], circle["y_d"][:] = given["error"]
+    circle["e_D"][0], circle["e_D_norm"][0] = given["e_D0"], given["n0"]
+    line["v_r"][:] = 1.0
+    runs = {CIRCLE: (circle, None), STRAIGHT: (line, {"values": {"observer.C": given["C"]}}),
+            CONVENTIONAL: (made_up(columns=BC_COLUMNS), None)}
+    return {name: RunFolder(Path(name), run, document, saved_metrics(run))
+            for name, (run, document) in runs.items()}
+
+
+def test_inconsistencies_are_stated_from_their_evidence():
+    items = _where(report.inconsistencies(_paper_like()))
+    assert "fits neither path: the circle's v_r = 2 m/s, w_r = 1 rad/s, the line's v_r = 1 m/s, " \
+           "w_r = 0 rad/s" in items["section 3"]["issue"]
+    assert "(15, 12.4)" in items["section 4.2"]["issue"]
+    assert "v(0) = 2 m/s, w(0) = 0 rad/s" in items["section 4, figs 2 and 6"]["issue"]
+    assert "differ at the start: e_D(0) = 15 m, n(e_D(0)) = 1 m" in items["eq (17)-(19)"]["issue"]
+    assert "diag(1.3, 1.3)" in items["eq (11)-(13)"]["issue"]
+    assert "(-0.3, -0.3) d uncompensated" in items["eq (11)-(13)"]["issue"]
+    # the text's own contradictions have no evidence to give
+    assert all(not items[where]["evidence"] for where, _ in report.TEXT_FINDINGS)
+
+
+@pytest.mark.parametrize("changes, where, expected", [
+    ({"v_r": 1.0}, "section 3", "fits the circle only: the line's v_r = 1 m/s, w_r = 0 rad/s"),
+    ({"error": report.PAPER_INITIAL_ERROR}, "section 4.2", None),
+    ({"error": (15.0, 14.0)}, "section 4.2", "(15, 14)"),
+    ({"v0": 0.0}, "section 4, figs 2 and 6", None),
+    ({"n0": 15.0}, "eq (17)-(19)", "agree at the start: e_D(0) = 15 m, n(e_D(0)) = 15 m"),
+    ({"C": [1.0, 1.0]}, "eq (11)-(13)", None),
+    ({"C": [0.5, 1.0]}, "eq (11)-(13)", "(0.5, 0) d uncompensated"),
+], ids=["speeds-fit-the-circle", "stated-error", "other-error", "zero-start", "n-equals-e",
+        "c-identity", "other-c"])
+def test_a_changed_evidence_changes_the_statement(changes, where, expected):
+    """Each measured statement follows its evidence, and is left out where the runs do not
+    show the inconsistency."""
+    items = _where(report.inconsistencies(_paper_like(**changes)))
+    if expected is None:
+        assert where not in items
+    else:
+        assert expected in items[where]["issue"], items[where]["issue"]
+    assert items.keys() - {where} == _where(report.inconsistencies(_paper_like())).keys() - {where}
+
+
+def test_the_r_twins_decide_what_eq_16_says():
+    runs = _paper_like()
+    assert _where(report.inconsistencies(runs))["eq (16)"]["evidence"] == {}
+    twins = {R1_TWIN: made_up(0.2), R0_TWIN: made_up(0.0)}
+    runs |= {name: RunFolder(Path(name), run, None, saved_metrics(run)) for name, run in twins.items()}
+    item = _where(report.inconsistencies(runs))["eq (16)"]
+    assert "stays off the circle for r = 1 and converges for r = 0" in item["issue"]
+    runs[R0_TWIN] = runs[R1_TWIN]
+    item = _where(report.inconsistencies(runs))["eq (16)"]
+    assert "do not single r out" in item["issue"]
+    assert item["evidence"][f"{R0_TWIN}.rms_pos_err_last10s"] == \
+        item["evidence"][f"{R1_TWIN}.rms_pos_err_last10s"]
 
 
 @pytest.mark.parametrize("straight, no_disturbance, c_identity, kind, named", [

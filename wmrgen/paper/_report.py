@@ -29,6 +29,13 @@ CONVERGED = 1e-3
 #: A velocity "is zero at the start" when |v(0)|, |w(0)| are below this [m/s, rad/s]
 #: (double-precision evaluation of the law; any physical value is far larger).
 ZERO_AT_START = 1e-9
+#: A velocity is continuous on the samples when no step between neighbouring samples
+#: exceeds this fraction of its peak |value|. A jump shows as one step at any sampling;
+#: the paper's proposed runs, kept at every 0.01 s grid point, move at most 30 % of the
+#: peak in one step (w at the start on the circle), so a jump of half the peak stands
+#: out. Coarser samples (``--every K``) can leave a steep start unresolved: the part is
+#: then "not shown", never refuted.
+CONTINUITY_STEP = 0.5
 #: "Tracks accurately": RMS position error over the last 10 s below this [m],
 #: 2.5 % of the circle's 2 m radius.
 ACCURATE_RMS = 0.05
@@ -96,33 +103,84 @@ def _errors_evidence(name: str, run: Run) -> dict[str, float]:
     return evidence
 
 
+def _c1_run(name: str, folder: RunFolder) -> tuple[dict, dict]:
+    """C1's evidence of one run, and what it shows: ``step`` (the largest step between
+    neighbouring samples as a fraction of the peak, of v or w), ``bounded`` (peak |v|
+    within eq (6)'s bound; None where the run does not record kD and E), ``zero``."""
+    run, m = folder.signals, figures_of(folder)
+    evidence = {f"{name}.v0": m["v0"], f"{name}.w0": m["w0"],
+                f"{name}.peak_abs_v": m["peak_abs_v"], f"{name}.peak_abs_w": m["peak_abs_w"]}
+    steps = {}
+    for key in ("v", "w"):
+        rate, t = max_rate(run, key)
+        evidence[f"{name}.max_abs_rate_{key}"] = rate
+        evidence[f"{name}.t_of_max_rate_{key}_s"] = t
+        steps[key] = float(np.max(np.abs(np.diff(run[key]))))
+        evidence[f"{name}.max_step_{key}"] = steps[key]
+    evidence[f"{name}.sample_interval_s"] = float(run["t"][1] - run["t"][0])
+    shows = {"step": max((steps[k] / m[f"peak_abs_{k}"] for k in steps
+                          if m[f"peak_abs_{k}"] > 0), default=0.0),
+             "bounded": None,
+             "zero": abs(m["v0"]) < ZERO_AT_START and abs(m["w0"]) < ZERO_AT_START}
+    values = folder.values
+    if "gains.kD" in values and "normaliser.E" in values:
+        bound = values["gains.kD"] * values["normaliser.E"] + float(np.max(np.abs(run["v_r"])))
+        evidence[f"{name}.bound_abs_v"] = bound
+        shows["bounded"] = m["peak_abs_v"] <= bound
+    return evidence, shows
+
+
 def claim_c1(runs: Runs):
-    """Continuity and smoothness hold by construction (u is a smooth function of t
-    and the continuous state); the data show the size of the signals and how
-    steep they are; "zero at the start" is checked against ZERO_AT_START."""
-    evidence, zero = {}, True
+    """One verdict per part the data can measure. Continuous: no step between
+    neighbouring samples above CONTINUITY_STEP of the peak (a larger one leaves it
+    not shown, never refuted). Bounded: peak |v| (every grid point) within eq (6)'s
+    bound kD E + max v_r; eq (6) bounds w only through e_L, so no bound on w is
+    measured. Zero at the start: |v(0)|, |w(0)| below ZERO_AT_START. Smoothness is
+    not measured: samples do not show a derivative's continuity."""
+    evidence, shows = {}, {}
     for name in (STRAIGHT, CIRCLE):
-        run, m = runs[name].signals, figures_of(runs[name])
-        evidence.update({f"{name}.v0": m["v0"], f"{name}.w0": m["w0"],
-                         f"{name}.peak_abs_v": m["peak_abs_v"], f"{name}.peak_abs_w": m["peak_abs_w"]})
-        for key in ("v", "w"):
-            rate, t = max_rate(run, key)
-            evidence[f"{name}.max_abs_rate_{key}"] = rate
-            evidence[f"{name}.t_of_max_rate_{key}_s"] = t
-        zero &= abs(m["v0"]) < ZERO_AT_START and abs(m["w0"]) < ZERO_AT_START
-    sizes = (f"peak |v| = {evidence[CIRCLE + '.peak_abs_v']:.3g} m/s and peak |w| = "
-             f"{evidence[CIRCLE + '.peak_abs_w']:.3g} rad/s on the circle; the steepest change is "
-             f"|dw/dt| = {evidence[CIRCLE + '.max_abs_rate_w']:.3g} rad/s^2 at t = "
-             f"{evidence[CIRCLE + '.t_of_max_rate_w_s']:.3g} s")
+        found, shows[name] = _c1_run(name, runs[name])
+        evidence.update(found)
+    e = lambda name, key: evidence[f"{name}.{key}"]
+    continuous = all(shows[name]["step"] <= CONTINUITY_STEP for name in shows)
+    text = {"continuous": (
+        f"{'holds' if continuous else 'not shown'} on the samples: the largest step between "
+        f"neighbouring samples is {shows[CIRCLE]['step']:.0%} of the peak on the circle, "
+        f"{shows[STRAIGHT]['step']:.0%} on the line (bound {CONTINUITY_STEP:.0%}; samples "
+        f"{e(CIRCLE, 'sample_interval_s'):.3g} s apart); the steepest change is "
+        f"|dw/dt| = {e(CIRCLE, 'max_abs_rate_w'):.3g} rad/s^2 at t = "
+        f"{e(CIRCLE, 't_of_max_rate_w_s'):.3g} s")}
+    refuted = []
+    if all(shows[name]["bounded"] is not None for name in shows):
+        bounded = all(shows[name]["bounded"] for name in shows)
+        refuted += [] if bounded else ["bounded"]
+        text["bounded"] = (
+            f"{'holds' if bounded else 'does not hold'} for v: peak |v| = "
+            f"{e(CIRCLE, 'peak_abs_v'):.3g} m/s against eq (6)'s bound kD E + max v_r = "
+            f"{e(CIRCLE, 'bound_abs_v'):.3g} m/s on the circle, {e(STRAIGHT, 'peak_abs_v'):.3g} "
+            f"against {e(STRAIGHT, 'bound_abs_v'):.3g} m/s on the line")
+    else:
+        text["bounded"] = (f"not measured for v (the runs do not record the law's kD and E): "
+                           f"peak |v| = {e(CIRCLE, 'peak_abs_v'):.3g} m/s on the circle")
+    text["bounded"] += (f"; not measured for w, which eq (6) bounds only through e_L (it grows "
+                        f"with e_L(0)): peak |w| = {e(CIRCLE, 'peak_abs_w'):.3g} rad/s on the "
+                        "circle")
+    zero = all(shows[name]["zero"] for name in shows)
+    starts = (f"v(0) = {e(CIRCLE, 'v0'):.3g} m/s, w(0) = {e(CIRCLE, 'w0'):.3g} rad/s on the "
+              f"circle (v(0) = {e(STRAIGHT, 'v0'):.3g} m/s, w(0) = {e(STRAIGHT, 'w0'):.3g} "
+              "rad/s on the line)")
     if zero:
-        return f"holds: {sizes}", evidence
-    return ("does not hold: the signals are continuous and smooth, but not zero at the start: "
-            f"v(0) = {evidence[CIRCLE + '.v0']:.3g} m/s, w(0) = {evidence[CIRCLE + '.w0']:.3g} rad/s "
-            f"on the circle (v(0) = {evidence[STRAIGHT + '.v0']:.3g} m/s, w(0) = "
-            f"{evidence[STRAIGHT + '.w0']:.3g} rad/s on the line), since eq (6) gives "
-            "v(0) = v_r cos e_theta(0) and w(0) = w_r + kL v_r e_L(0) + ktheta sin e_theta(0); "
-            "only the feedback term kD (1 - exp(-t/T)) e_Dnorm starts at zero. The normaliser bounds "
-            f"v, not w, which grows with e_L(0); {sizes}"), evidence
+        text["zero at the start"] = f"holds: {starts}"
+    else:
+        refuted.append("zero at the start")
+        text["zero at the start"] = (
+            f"does not hold: {starts}, since eq (6) gives v(0) = v_r cos e_theta(0) and "
+            "w(0) = w_r + kL v_r e_L(0) + ktheta sin e_theta(0); only the feedback term "
+            "kD (1 - exp(-t/T)) e_Dnorm starts at zero")
+    text["smooth"] = "not measured (samples do not show a derivative's continuity)"
+    verdict = "does not hold" if refuted else "holds for what is measured"
+    return (f"{verdict}: " + "; ".join(f"{part}: {what}" for part, what in text.items()),
+            evidence)
 
 
 def claim_c2(runs: Runs):
@@ -307,58 +365,134 @@ CLAIMS = {"C1": (claim_c1, ["fig02_straight_control", "fig06_circle_proposed_con
 
 
 
+#: Places where the paper's text contradicts itself, found by reading it: no run can
+#: change them (the runs' evidence is in :func:`inconsistencies`).
+TEXT_FINDINGS = (
+    ("header", "'Accepted Jan 16, 2015' is before 'Received Sep 27, 2015'"),
+    ("eq (7)", "xi is written as the velocities (x_c', y_c'); the observer only makes sense "
+               "with xi = (x, y) (reading R1)"),
+    ("Theorem 1", "asymptotic stability is concluded from a negative semi-definite V_dot that "
+                  "does not involve e_L (needs an invariance/Barbalat argument and persistent "
+                  "v_r); the theorem is for eq (6) without disturbance, the experiments use the "
+                  "composite law with disturbance"),
+)
+#: The paper's reference speeds (section 3) and the initial error it states (section 4.2).
+PAPER_SPEEDS = (1.0, 1.0)
+PAPER_INITIAL_ERROR = (15.0, 13.0)
+#: Two recorded numbers are "the same" within this (double-precision evaluation).
+SAME = 1e-9
+#: The paths of the paper's runs, as the statements name them.
+PATH_OF = {CIRCLE: "circle", STRAIGHT: "line"}
+
+
+def _speeds(runs: Runs) -> dict | None:
+    """Section 3: the reference speeds v_d = w_d = 1 against those of the runs' paths."""
+    measured = {PATH_OF[name]: (float(np.mean(runs[name].signals["v_r"])),
+                                float(np.mean(runs[name].signals["w_r"])))
+                for name in PATH_OF if name in runs}
+    misfits = {path: s for path, s in measured.items()
+               if max(abs(a - b) for a, b in zip(s, PAPER_SPEEDS)) > SAME}
+    if not misfits:
+        return None
+    fits = [path for path in measured if path not in misfits]
+    which = f"fits the {fits[0]} only" if fits else "fits neither path"
+    speeds = ", ".join(f"the {path}'s v_r = {v:.3g} m/s, w_r = {w:.3g} rad/s"
+                       for path, (v, w) in misfits.items())
+    return {"where": "section 3", "issue": f"v_d = w_d = 1 {which}: {speeds} (reading R4)",
+            "evidence": {f"{path}.{k}": x for path, s in measured.items()
+                         for k, x in zip(("v_r", "w_r"), s)}}
+
+
+def _initial_error(runs: Runs) -> dict | None:
+    """Section 4.2: the stated initial error against the one the circle run starts with."""
+    if CIRCLE not in runs:
+        return None
+    s = runs[CIRCLE].signals
+    error = (float(s["x_d"][0] - s["x"][0]), float(s["y_d"][0] - s["y"][0]))
+    if max(abs(a - b) for a, b in zip(error, PAPER_INITIAL_ERROR)) <= SAME:
+        return None
+    return {"where": "section 4.2",
+            "issue": f"the stated initial error ({PAPER_INITIAL_ERROR[0]:g}, "
+                     f"{PAPER_INITIAL_ERROR[1]:g}, 0) is not the one its initial pose gives: "
+                     f"({error[0]:.3g}, {error[1]:.3g}) (reading R8)",
+            "evidence": {"circle.initial_error_x": error[0], "circle.initial_error_y": error[1]}}
+
+
+def _zero_start(runs: Runs) -> dict | None:
+    """Figs 2 and 6: "zero value at the starting time" against v(0), w(0) on the circle."""
+    if CIRCLE not in runs:
+        return None
+    m = figures_of(runs[CIRCLE])
+    if abs(m["v0"]) < ZERO_AT_START and abs(m["w0"]) < ZERO_AT_START:
+        return None
+    return {"where": "section 4, figs 2 and 6",
+            "issue": f"'zero value at the starting time' is not what eq (6) gives: v(0) = v_r cos "
+                     f"e_theta(0), w(0) = w_r + kL v_r e_L(0) + ktheta sin e_theta(0), on the "
+                     f"circle v(0) = {m['v0']:.3g} m/s, w(0) = {m['w0']:.3g} rad/s",
+            "evidence": {"circle.v0": m["v0"], "circle.w0": m["w0"]}}
+
+
+def _normalised_in_proof(runs: Runs) -> dict:
+    """Eq (17)-(19): the proof's e_D in place of the law's n(e_D), and how far apart they are."""
+    issue = ("the proof replaces e_Dnorm = n(e_D) of eq (6) by e_D: with the law as stated, "
+             "V_dot's first term is -kD (1 - exp(-t/T)) e_D n(e_D)")
+    s = runs[CIRCLE].signals if CIRCLE in runs else {}
+    if "e_D_norm" not in s:
+        return {"where": "eq (17)-(19)", "issue": issue, "evidence": {}}
+    e_D, n = float(s["e_D"][0]), float(s["e_D_norm"][0])
+    apart = abs(e_D - n) > NORMALISED_MATCH
+    issue += (f"; on the circle they {'differ' if apart else 'agree'} at the start: "
+              f"e_D(0) = {e_D:.3g} m, n(e_D(0)) = {n:.3g} m")
+    return {"where": "eq (17)-(19)", "issue": issue,
+            "evidence": {"circle.e_D(0)": e_D, "circle.e_Dnorm(0)": n}}
+
+
+def _unicycle_dynamics(runs: Runs) -> dict:
+    """Eq (16): the unicycle's error dynamics, and what the r = 1 / r = 0 twins show."""
+    issue = ("the error dynamics are those of the unicycle r = 0; with the paper's r = 1, e_L' "
+             "gains the term -r w (V_dot the term -r w e_L), so Theorem 1 does not cover the "
+             "simulated robot")
+    if not all(name in runs for name in R_TWINS):
+        return {"where": "eq (16)", "issue": issue, "evidence": {}}
+    rms = {name: figures_of(runs[name])["rms_pos_err_last10s"] for name in R_TWINS}
+    numbers = (f"RMS position error over the last 10 s {rms[R_TWINS[0]]:.3g} m for r = 1, "
+               f"{rms[R_TWINS[1]]:.3g} m for r = 0")
+    issue += ("; the same law without slip or compensation stays off the circle for r = 1 and "
+              f"converges for r = 0 ({numbers})" if r_explains_offset(runs) else
+              f"; the twins without slip or compensation do not single r out ({numbers})")
+    return {"where": "eq (16)", "issue": issue,
+            "evidence": {f"{name}.rms_pos_err_last10s": value for name, value in rms.items()}}
+
+
+def _compensation_gain(runs: Runs) -> dict | None:
+    """Eq (11)-(13): C != I leaves (I - C) d uncompensated, and the line's residual."""
+    if STRAIGHT not in runs or "observer.C" not in runs[STRAIGHT].values:
+        return None
+    gains = [float(c) for c in runs[STRAIGHT].values["observer.C"]]
+    if max(abs(c - 1.0) for c in gains) <= SAME:
+        return None
+    finals = {name: figures_of(runs[name])["final_abs_e_D"]
+              for name in (STRAIGHT, "straight_proposed_c_identity") if name in runs}
+    issue = (f"u = eta - g^-1 C d_hat gives xi' = g eta + d - C d_hat: with C = "
+             f"diag({', '.join(f'{c:g}' for c in gains)}) a perfect estimate leaves "
+             f"({', '.join(f'{1 - c:.3g}' for c in gains)}) d uncompensated; on the line e_D "
+             f"ends at {finals[STRAIGHT]:.3g} m")
+    if "straight_proposed_c_identity" in finals:
+        identity = finals["straight_proposed_c_identity"]
+        issue += (f", with C = I at {identity:.3g} m" + ("" if identity < finals[STRAIGHT] else
+                                                         " (no closer: the residual has another cause)"))
+    return {"where": "eq (11)-(13)", "issue": issue,
+            "evidence": {f"{name}.final_abs_e_D": value for name, value in finals.items()}}
+
+
 def inconsistencies(runs: Runs) -> list[dict]:
-    """Places where the paper contradicts itself or its own data, with evidence."""
-    items = [{"where": "section 3", "issue": "v_d = w_d = 1 fits neither path (reading R4)",
-              "evidence": {}},
-             {"where": "header", "issue": "'Accepted Jan 16, 2015' is before 'Received Sep 27, 2015'",
-              "evidence": {}},
-             {"where": "eq (7)", "issue": "xi is written as the velocities (x_c', y_c'); the "
-              "observer only makes sense with xi = (x, y) (reading R1)", "evidence": {}},
-             {"where": "eq (17)-(19)", "issue": "the proof replaces e_Dnorm = n(e_D) of eq (6) by "
-              "e_D: with the law as stated, V_dot's first term is -kD (1 - exp(-t/T)) e_D n(e_D)",
-              "evidence": {}},
-             {"where": "eq (16)", "issue": "the error dynamics are those of the unicycle r = 0; with "
-              "the paper's r = 1, e_L' gains the term -r w (V_dot the term -r w e_L), so Theorem 1 "
-              "does not cover the simulated robot, and on a curved path no input holds e = 0",
-              "evidence": {}},
-             {"where": "Theorem 1", "issue": "asymptotic stability is concluded from a negative "
-              "semi-definite V_dot that does not involve e_L (needs an invariance/Barbalat argument "
-              "and persistent v_r); the theorem is for eq (6) without disturbance, the experiments "
-              "use the composite law with disturbance", "evidence": {}},
-             {"where": "eq (11)-(13)", "issue": "u = eta - g^-1 C d_hat gives xi' = g eta + d - C d_hat: "
-              "with C = 1.3 I a perfect estimate leaves -0.3 d uncompensated", "evidence": {}},
-             {"where": "section 4, figs 2 and 6", "issue": "'zero value at the starting time' is not "
-              "possible for eq (6): v(0) = v_r cos e_theta(0), w(0) = w_r + kL v_r e_L(0) + ktheta sin "
-              "e_theta(0)", "evidence": {}},
-             {"where": "section 4.2", "issue": "the stated initial error (15, 13, 0) is rounded "
-              "(reading R8)", "evidence": {}}]
-    by_where = {item["where"]: item for item in items}
-    if CIRCLE in runs:
-        run = runs[CIRCLE].signals
-        by_where["section 3"]["evidence"].update({"circle.v_r": float(np.mean(run["v_r"])),
-                                                  "circle.w_r": float(np.mean(run["w_r"]))})
-        by_where["section 4.2"]["evidence"].update({
-            "circle.initial_error_x": float(run["x_d"][0] - run["x"][0]),
-            "circle.initial_error_y": float(run["y_d"][0] - run["y"][0])})
-        if "e_D_norm" in run:
-            by_where["eq (17)-(19)"]["evidence"].update({
-                "circle.e_D(0)": float(run["e_D"][0]), "circle.e_Dnorm(0)": float(run["e_D_norm"][0])})
-        by_where["section 4, figs 2 and 6"]["evidence"].update({"circle.v0": float(run["v"][0]),
-                                                                "circle.w0": float(run["w"][0])})
-    if STRAIGHT in runs:
-        run = runs[STRAIGHT].signals
-        by_where["section 3"]["evidence"].update({"line.v_r": float(np.mean(run["v_r"])),
-                                                  "line.w_r": float(np.mean(run["w_r"]))})
-    for name in R_TWINS:
-        if name in runs:
-            by_where["eq (16)"]["evidence"][f"{name}.rms_pos_err_last10s"] = \
-                figures_of(runs[name])["rms_pos_err_last10s"]
-    for name in (STRAIGHT, "straight_proposed_c_identity"):
-        if name in runs:
-            by_where["eq (11)-(13)"]["evidence"][f"{name}.final_abs_e_D"] = \
-                figures_of(runs[name])["final_abs_e_D"]
-    return items
+    """Places where the paper contradicts itself or its own data: each statement is made
+    from its evidence (and left out where the runs do not show it); the text's own
+    contradictions (:data:`TEXT_FINDINGS`) have no evidence to give."""
+    measured = [_speeds(runs), _normalised_in_proof(runs), _unicycle_dynamics(runs),
+                _compensation_gain(runs), _zero_start(runs), _initial_error(runs)]
+    return ([{"where": where, "issue": issue, "evidence": {}} for where, issue in TEXT_FINDINGS]
+            + [item for item in measured if item is not None])
 
 
 def build_report(runs: Runs, verify: list | None = None) -> dict:
@@ -379,7 +513,7 @@ def build_report(runs: Runs, verify: list | None = None) -> dict:
             "metrics": {name: figures_of(run) for name, run in sorted(runs.items())},
             "metric_definitions": METRIC_DEFINITIONS,
             "thresholds": {"CONVERGED": CONVERGED, "ZERO_AT_START": ZERO_AT_START,
-                           "ACCURATE_RMS": ACCURATE_RMS,
+                           "CONTINUITY_STEP": CONTINUITY_STEP, "ACCURATE_RMS": ACCURATE_RMS,
                            "CLAIMED_PEAK_V": CLAIMED_PEAK_V, "TRACKING_FRACTION": TRACKING_FRACTION,
                            "NORMALISED_MATCH": NORMALISED_MATCH}}
 
@@ -421,7 +555,8 @@ def report_markdown(report: dict) -> str:
             "## Inconsistencies in the paper", ""]
     for item in report["inconsistencies"]:
         evidence = ", ".join(f"{k} = {_number(v)}" for k, v in item["evidence"].items())
-        out.append(f"- **{item['where']}**: {item['issue']}" + (f" (evidence: {evidence})" if evidence else ""))
+        out.append(f"- **{item['where']}**: {item['issue']}"
+                   + (f" (evidence: {evidence})" if evidence else " (in the text)"))
     out += ["", "## Metrics", "", "| scenario | status | " + " | ".join(METRIC_DEFINITIONS) + " |",
             "|---" * (len(METRIC_DEFINITIONS) + 2) + "|"]
     for name, m in report["metrics"].items():
