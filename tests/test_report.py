@@ -20,11 +20,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import wmrgen.paper._claims as checks
+import wmrgen.paper._inconsistencies as findings
 import wmrgen.paper._report as report
 from wmrgen.cli import main
 from wmrgen.errors import RunError
 from wmrgen.paper import CIRCLE, CONVENTIONAL, STRAIGHT, write_reproduction
-from wmrgen.paper._report import (ACCURATE_RMS, CLAIMED_PEAK_V, CONTINUITY_STEP, CONVERGED,
+from wmrgen.paper._claims import (ACCURATE_RMS, CLAIMED_PEAK_V, CONTINUITY_STEP, CONVERGED,
                                   NORMALISED_MATCH, TRACKING_FRACTION, ZERO_AT_START)
 from wmrgen.scenario import Scenario, load_scenario
 from wmrgen.sim import (METRIC_DEFINITIONS, RunFolder, compute_metrics, load_run, simulate,
@@ -120,7 +122,8 @@ def values(out) -> dict[str, dict]:
 # ------------------------------------------------------------------ every scenario file
 
 def test_full_length_runs_are_exactly_the_scenarios_the_report_quotes():
-    quoted = set(re.findall(r'"([a-z0-9_]+)"', inspect.getsource(report)))
+    quoted = {name for module in (checks, findings)
+              for name in re.findall(r'"([a-z0-9_]+)"', inspect.getsource(module))}
     shipped = {p.stem for p in SCENARIO_FILES}
     assert set(FULL_LENGTH) <= shipped
     # every ablation the report names runs the full 40 s, and none is run long for nothing
@@ -504,7 +507,7 @@ def folders(runs: dict[str, dict[str, np.ndarray]]) -> dict[str, RunFolder]:
 ], ids=["zero", "rounding", "v0", "w0"])
 def test_c1_holds_only_when_both_velocities_start_at_zero(v0, w0, kind):
     runs = {STRAIGHT: made_up(v0=v0, w0=w0), CIRCLE: made_up(v0=v0, w0=w0)}
-    verdict, evidence = report.claim_c1(folders(runs))
+    verdict, evidence = checks.claim_c1(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     assert evidence[f"{CIRCLE}.v0"] == v0 and evidence[f"{CIRCLE}.w0"] == w0
     if kind == "does not hold":
@@ -530,7 +533,7 @@ def test_c1_gives_a_verdict_per_measured_part(jump, peak, gains, kind, parts):
     runs[CIRCLE]["w"][5:] += jump  # a step of `jump` rad/s between two samples
     document = None if gains is None else {"values": {"gains.kD": gains[0],
                                                       "normaliser.E": gains[1]}}
-    verdict, evidence = report.claim_c1(
+    verdict, evidence = checks.claim_c1(
         {name: RunFolder(Path(name), run, document, saved_metrics(run))
          for name, run in runs.items()})
     assert verdict_kind(verdict) == kind, verdict
@@ -568,7 +571,7 @@ def _paper_like(**changes) -> dict[str, RunFolder]:
 
 
 def test_inconsistencies_are_stated_from_their_evidence():
-    items = _where(report.inconsistencies(_paper_like()))
+    items = _where(findings.inconsistencies(_paper_like()))
     assert "fits neither path: the circle's v_r = 2 m/s, w_r = 1 rad/s, the line's v_r = 1 m/s, " \
            "w_r = 0 rad/s" in items["section 3"]["issue"]
     assert "(15, 12.4)" in items["section 4.2"]["issue"]
@@ -577,12 +580,12 @@ def test_inconsistencies_are_stated_from_their_evidence():
     assert "diag(1.3, 1.3)" in items["eq (11)-(13)"]["issue"]
     assert "(-0.3, -0.3) d uncompensated" in items["eq (11)-(13)"]["issue"]
     # the text's own contradictions have no evidence to give
-    assert all(not items[where]["evidence"] for where, _ in report.TEXT_FINDINGS)
+    assert all(not items[where]["evidence"] for where, _ in findings.TEXT_FINDINGS)
 
 
 @pytest.mark.parametrize("changes, where, expected", [
     ({"v_r": 1.0}, "section 3", "fits the circle only: the line's v_r = 1 m/s, w_r = 0 rad/s"),
-    ({"error": report.PAPER_INITIAL_ERROR}, "section 4.2", None),
+    ({"error": findings.PAPER_INITIAL_ERROR}, "section 4.2", None),
     ({"error": (15.0, 14.0)}, "section 4.2", "(15, 14)"),
     ({"v0": 0.0}, "section 4, figs 2 and 6", None),
     ({"n0": 15.0}, "eq (17)-(19)", "agree at the start: e_D(0) = 15 m, n(e_D(0)) = 15 m"),
@@ -593,23 +596,23 @@ def test_inconsistencies_are_stated_from_their_evidence():
 def test_a_changed_evidence_changes_the_statement(changes, where, expected):
     """Each measured statement follows its evidence, and is left out where the runs do not
     show the inconsistency."""
-    items = _where(report.inconsistencies(_paper_like(**changes)))
+    items = _where(findings.inconsistencies(_paper_like(**changes)))
     if expected is None:
         assert where not in items
     else:
         assert expected in items[where]["issue"], items[where]["issue"]
-    assert items.keys() - {where} == _where(report.inconsistencies(_paper_like())).keys() - {where}
+    assert items.keys() - {where} == _where(findings.inconsistencies(_paper_like())).keys() - {where}
 
 
 def test_the_r_twins_decide_what_eq_16_says():
     runs = _paper_like()
-    assert _where(report.inconsistencies(runs))["eq (16)"]["evidence"] == {}
+    assert _where(findings.inconsistencies(runs))["eq (16)"]["evidence"] == {}
     twins = {R1_TWIN: made_up(0.2), R0_TWIN: made_up(0.0)}
     runs |= {name: RunFolder(Path(name), run, None, saved_metrics(run)) for name, run in twins.items()}
-    item = _where(report.inconsistencies(runs))["eq (16)"]
+    item = _where(findings.inconsistencies(runs))["eq (16)"]
     assert "stays off the circle for r = 1 and converges for r = 0" in item["issue"]
     runs[R0_TWIN] = runs[R1_TWIN]
-    item = _where(report.inconsistencies(runs))["eq (16)"]
+    item = _where(findings.inconsistencies(runs))["eq (16)"]
     assert "do not single r out" in item["issue"]
     assert item["evidence"][f"{R0_TWIN}.rms_pos_err_last10s"] == \
         item["evidence"][f"{R1_TWIN}.rms_pos_err_last10s"]
@@ -629,7 +632,7 @@ def test_c2_verdict_and_the_conditions_it_names(straight, no_disturbance, c_iden
                         ("straight_proposed_c_identity", c_identity)):
         if floor is not None:
             runs[name] = made_up(floor)
-    verdict, _ = report.claim_c2(folders(runs))
+    verdict, _ = checks.claim_c2(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     for words in ("disturbance is off", "C = I"):
         assert (words in verdict) == (words in named), verdict
@@ -644,7 +647,7 @@ def test_c2_verdict_and_the_conditions_it_names(straight, no_disturbance, c_iden
 ], ids=["accurate-and-better", "accurate-but-worse", "inaccurate"])
 def test_c3_needs_accurate_and_better_than_conventional(proposed, conventional, kind, side):
     runs = {CIRCLE: made_up(proposed), CONVENTIONAL: made_up(conventional, columns=BC_COLUMNS)}
-    verdict, evidence = report.claim_c3(folders(runs))
+    verdict, evidence = checks.claim_c3(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     assert math.isclose(evidence[f"{CIRCLE}.rms_pos_err_last10s"],
                         rms_position_error(runs[CIRCLE]), rel_tol=EVIDENCE_RTOL)
@@ -658,7 +661,7 @@ def test_c3_needs_accurate_and_better_than_conventional(proposed, conventional, 
 ], ids=["above", "at", "negative-above", "below"])
 def test_c4_needs_a_peak_above_the_claimed_70(peak, kind):
     runs = {CONVENTIONAL: made_up(peak_v=peak, columns=BC_COLUMNS)}
-    verdict, evidence = report.claim_c4(folders(runs))
+    verdict, evidence = checks.claim_c4(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     assert evidence[f"{CONVENTIONAL}.peak_abs_v"] == abs(peak)
     assert evidence[f"{CONVENTIONAL}.t_of_peak_v_s"] == runs[CONVENTIONAL]["t"][3]
@@ -669,7 +672,7 @@ def test_c4_needs_a_peak_above_the_claimed_70(peak, kind):
     (1e-4, 0.0, "holds"), (1e-4, 0.05, "holds only when"), (2e-3, 0.0, "does not hold"),
 ], ids=["matches-and-converges", "matches-not-converged", "gap"])
 def test_c5_compares_the_gap_with_normalised_match(gap, floor, kind):
-    verdict, evidence = report.claim_c5(folders({CIRCLE: made_up(floor, norm_gap=gap)}))
+    verdict, evidence = checks.claim_c5(folders({CIRCLE: made_up(floor, norm_gap=gap)}))
     assert verdict_kind(verdict) == kind, verdict
     assert math.isclose(evidence[f"{CIRCLE}.max_abs_e_D_norm_minus_e_D_last10s"], gap,
                         rel_tol=EVIDENCE_RTOL)
@@ -690,7 +693,7 @@ def test_c6_and_the_r_explanation(proposed, conventional, twins, verdict_start, 
     runs = {CIRCLE: made_up(proposed), CONVENTIONAL: made_up(conventional, columns=BC_COLUMNS)}
     if twins:
         runs[R1_TWIN], runs[R0_TWIN] = made_up(twins[0]), made_up(twins[1])
-    verdict, _ = report.claim_c6(folders(runs))
+    verdict, _ = checks.claim_c6(folders(runs))
     assert verdict.startswith(verdict_start), verdict
     assert verdict_kind(verdict) == verdict_kind(verdict_start), verdict
     assert ("-r w e_L" in verdict) == explained, verdict
@@ -699,7 +702,7 @@ def test_c6_and_the_r_explanation(proposed, conventional, twins, verdict_start, 
 @pytest.mark.parametrize("d_error, kind", [(0.01, "holds"), (0.1, "does not hold")])
 def test_c7_compares_the_estimation_error_with_the_disturbance(d_error, kind):
     run = made_up(d_error=d_error)
-    verdict, evidence = report.claim_c7(folders({CIRCLE: run}))
+    verdict, evidence = checks.claim_c7(folders({CIRCLE: run}))
     assert verdict_kind(verdict) == kind, verdict
     ratio = d_error * math.sqrt(2)  # |d_hat - d| = sqrt(2) d_error against |d| = 1
     assert f"{ratio:.1%} of |d|" in verdict, verdict
@@ -772,7 +775,7 @@ def _row(label, certificate, counterexample=True):
 ], ids=["missing", "empty", "all-proved", "some-proved", "some-proved-no-counterexample",
         "both-nominal-proved", "none-proved"])
 def test_c8_verdict_from_verify_rows(rows, kind):
-    verdict, evidence = report.claim_c8(rows)
+    verdict, evidence = checks.claim_c8(rows)
     assert verdict_kind(verdict) == kind, verdict
     if not rows:
         assert evidence == {}

@@ -14,7 +14,7 @@ from ..plots import render_animation, run_figures, figure_title
 from ..sim._run_folder import read_runs
 from ._beyond import beyond_figure, table_markdown
 from ._figures import paper_figures
-from ._report import claims_table
+from ._markdown import claims_table
 
 #: Figures shown in the README, by file stem.
 GALLERY = ("fig04_circle_proposed_trajectory", "fig05_circle_conventional_trajectory",
