@@ -17,8 +17,8 @@ import pytest
 from PIL import Image
 
 from wmrgen.cli import main
-from wmrgen.plots import (DEFAULT_FPS, animation_figure, frame_indices, render_animation,
-                          figure_title)
+from wmrgen.plots import (DEFAULT_FPS, animation_figure, figure_title, frame_indices,
+                          render_animation)
 from wmrgen.plots._animate import RobotScene, axle_centre
 from wmrgen.scenario import load_scenario
 from wmrgen.sim import read_run, simulate, write_run

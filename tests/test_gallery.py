@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wmrgen.cli import main
+from wmrgen.errors import ReadmeError, RunError
 from wmrgen.paper import (CIRCLE, CONVENTIONAL, GALLERY, STRAIGHT, claims_table, paper_figures,
                           update_readme, write_gallery)
 from wmrgen.paper._beyond import table_markdown
@@ -101,6 +103,54 @@ def test_readme_without_markers_is_an_error(tmp_path, text):
     with pytest.raises(ValueError, match="markers"):
         update_readme(readme, tmp_path / "report.json")
     assert readme.read_text() == text
+
+
+@pytest.mark.parametrize("report, error, message", [
+    (None, RunError, "report.json: no such file; run `wmrgen report --out "),
+    ("{", RunError, "report.json: cannot read: "),
+    ("[]", RunError, "report.json: cannot read: expected a JSON object"),
+    ('{"claims": []}', RunError, "report.json: cannot read: no beyond_table"),
+], ids=["missing", "damaged", "not-an-object", "not-a-report"])
+def test_a_missing_or_damaged_report_json_is_a_run_error_naming_it(tmp_path, report, error,
+                                                                   message):
+    readme = tmp_path / "README.md"
+    readme.write_text(MARKED)
+    if report is not None:
+        (tmp_path / "report.json").write_text(report)
+    with pytest.raises(error, match=re.escape(str(tmp_path) + "/" + message)):
+        update_readme(readme, tmp_path / "report.json")
+    assert readme.read_text() == MARKED
+
+
+def test_a_missing_readme_is_a_readme_error(tmp_path):
+    (tmp_path / "report.json").write_text(json.dumps(REPORT))
+    with pytest.raises(ReadmeError, match=re.escape(f"{tmp_path / 'README.md'}: no such file")):
+        update_readme(tmp_path / "README.md", tmp_path / "report.json")
+
+
+@pytest.mark.parametrize("case, message", [
+    ("no-runs", "no runs for fig04_circle_proposed_trajectory"),
+    ("no-report", "report.json: no such file; run `wmrgen report --out"),
+    ("no-markers", "README.md: markers <!-- claims-table:start -->"),
+], ids=["no-runs", "no-report", "no-markers"])
+def test_gallery_command_prints_the_librarys_error_in_one_line(tmp_path, rng, capsys, case,
+                                                               message):
+    """`wmrgen gallery` prints what the library raised (a RunError, a ReadmeError), once,
+    with exit status 1: no relabelling."""
+    out, readme = tmp_path / "out", tmp_path / "README.md"
+    out.mkdir()
+    readme.write_text("no markers\n" if case == "no-markers" else MARKED)
+    if case != "no-runs":
+        for name in (STRAIGHT, CIRCLE, CONVENTIONAL, BEYOND, "circle_point"):
+            _save_run(out, name, rng)
+    if case == "no-markers":
+        (out / "report.json").write_text(json.dumps(REPORT))
+    argv = ["gallery", "--out", str(out), "--docs", str(tmp_path / "docs"), "--readme",
+            str(readme)]
+    assert main(argv) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("wmrgen: error: ") and message in err[0], err
+    assert "gallery:" not in err[0] and "Traceback" not in err[0]
 
 
 def test_the_repository_readme_has_the_markers_and_shows_the_gallery():

@@ -916,6 +916,30 @@ def test_cli_report_with_a_paper_run_missing_is_a_clear_error(out, tmp_path, cap
     assert not (partial / "report.json").exists() and not (partial / "figures").exists()
 
 
+@pytest.mark.parametrize("damage, file, hint", [
+    (lambda d: (d / CIRCLE / "trajectory.npz").write_bytes(b"not a zip"),
+     f"{CIRCLE}/trajectory.npz", "run `wmrgen sim --paper --out {out}` first"),
+    (lambda d: (d / STRAIGHT / "scenario.json").write_text("{"), f"{STRAIGHT}/scenario.json",
+     "run `wmrgen sim --paper --out {out}` first"),
+    (lambda d: (d / "verify.json").write_text("{}"), "verify.json",
+     "run `wmrgen verify --out {out}` again"),
+], ids=["damaged-npz", "damaged-scenario-json", "verify-json-not-a-list"])
+def test_cli_report_of_a_damaged_file_names_it_and_what_to_run(out, tmp_path, capsys, damage,
+                                                                file, hint):
+    """The library's RunError, printed once by the command: the file and the command that
+    writes it again (a damaged run is not a scenario error)."""
+    runs = tmp_path / "runs"
+    for name in PAPER_RUNS:
+        shutil.copytree(out / name, runs / name)
+    damage(runs)
+    before = _contents(runs)
+    assert main(["report", "--out", str(runs)]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"wmrgen: error: {runs / file}: "), err
+    assert err[0].endswith(hint.format(out=runs)), err
+    assert _contents(runs) == before
+
+
 def _contents(directory: Path) -> set[Path]:
     return {p.relative_to(directory) for p in directory.rglob("*")}
 

@@ -99,6 +99,11 @@ class AnimationError(WmrgenError, ValueError):
     """An animation that cannot be written (format, frame rate, missing ffmpeg)."""
 
 
+class ReadmeError(WmrgenError, ValueError):
+    """A README whose generated tables cannot be updated (no such file, or its markers
+    are missing); nothing was written."""
+
+
 # -- the command line ---------------------------------------------------------------------
 class UsageError(WmrgenError):
     """A command-line mistake: printed with the command's usage, exit status 2."""

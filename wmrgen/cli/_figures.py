@@ -7,7 +7,7 @@ import math
 import sys
 from pathlib import Path
 
-from ..errors import ScenarioError, UsageError
+from ..errors import UsageError
 from ._common import DEFAULT_OUT
 
 def _read_runs(names: list[str], metrics: bool = False) -> list:
@@ -21,10 +21,7 @@ def _report(args) -> int:
     from ..paper import write_reproduction
 
     out = Path(args.out)
-    try:
-        written = write_reproduction(out)
-    except ValueError as exc:
-        raise ScenarioError(f"{out}: {exc}; run `wmrgen sim --paper --out {out}` first") from None
+    written = write_reproduction(out)
     figures = sum(p.suffix == ".png" for p in written)
     print(f"wrote {figures} figures to {out / 'figures'} and {out / 'report.md'}, "
           f"{out / 'report.json'}")
@@ -37,7 +34,7 @@ def add_report(commands) -> None:
     sub.set_defaults(run=_report, usage=sub.format_usage)
 
 def _plot(args) -> int:
-    from ..plots import run_figures, save_figures, figure_title
+    from ..plots import figure_title, run_figures, save_figures
 
     for run in _read_runs(args.runs):
         target = Path(args.out) / run.directory.name if args.out else run.directory / "figures"
@@ -84,7 +81,7 @@ def _animate(args) -> int:
 
     from tqdm import tqdm
 
-    from ..plots import frame_indices, render_animation, figure_title
+    from ..plots import figure_title, frame_indices, render_animation
 
     if args.fps <= 0:
         raise UsageError(f"--fps must be positive, got {args.fps}")
@@ -127,11 +124,8 @@ def _gallery(args) -> int:
     from ..paper import update_readme, write_gallery
 
     out = Path(args.out)
-    try:
-        written = write_gallery(out, Path(args.docs))
-        update_readme(Path(args.readme), out / "report.json")
-    except (ValueError, FileNotFoundError) as exc:
-        raise ScenarioError(f"gallery: {exc}") from None
+    written = write_gallery(out, Path(args.docs))
+    update_readme(Path(args.readme), out / "report.json")
     print(f"wrote {len(written)} figures to {args.docs} and the claims table to {args.readme}")
     return 0
 

@@ -5,13 +5,12 @@ report, all regenerated from ``out/``."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from .._io import atomic_write, save_figure
-from ..errors import RunError
-from ..plots import render_animation, run_figures, figure_title
-from ..sim._run_folder import read_runs
+from ..errors import ReadmeError, RunError
+from ..plots import figure_title, render_animation, run_figures
+from ..sim._run_folder import read_document, read_runs
 from ._beyond import beyond_figure, table_markdown
 from ._figures import paper_figures
 from ._markdown import claims_table
@@ -60,7 +59,7 @@ def write_gallery(out: Path, docs: Path) -> list[Path]:
 
 def _between(text: str, start: str, end: str, content: str, where: Path) -> str:
     if start not in text or end not in text:
-        raise ValueError(f"{where}: markers {start} ... {end} not found")
+        raise ReadmeError(f"{where}: markers {start} ... {end} not found")
     head, rest = text.split(start, 1)
     _, tail = rest.split(end, 1)
     return f"{head}{start}\n{content}\n{end}{tail}"
@@ -68,8 +67,19 @@ def _between(text: str, start: str, end: str, content: str, where: Path) -> str:
 
 def update_readme(readme: Path, report_json: Path) -> None:
     """Replace the text between the claims-table markers of ``readme`` with the claims
-    table, and between the beyond-table markers with the comparison table."""
-    report = json.loads(report_json.read_text())
+    table, and between the beyond-table markers with the comparison table.
+    :class:`RunError` when report.json is missing or damaged, :class:`ReadmeError`
+    when the README or its markers are."""
+    report = read_document(report_json)
+    if report is None:
+        raise RunError(f"{report_json}: no such file; run `wmrgen report --out "
+                       f"{report_json.parent}` first")
+    missing = [key for key in ("claims", "beyond_table") if key not in report]
+    if missing:
+        raise RunError(f"{report_json}: cannot read: no {' or '.join(missing)} (not a report "
+                       "written by `wmrgen report`)")
+    if not readme.is_file():
+        raise ReadmeError(f"{readme}: no such file")
     text = _between(readme.read_text(), START, END, claims_table(report), readme)
     text = _between(text, BEYOND_START, BEYOND_END, table_markdown(report["beyond_table"]),
                     readme)

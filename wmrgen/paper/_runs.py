@@ -38,16 +38,24 @@ def folder_of(name: str, signals: dict[str, np.ndarray]) -> RunFolder:
 
 
 def load_runs(directory: Path) -> dict[str, RunFolder]:
-    """The runs saved under ``directory``; :class:`RunError` naming the folder and the
-    command that writes them when one of the paper's is missing."""
-    runs = read_runs(directory)
+    """The runs saved under ``directory``; :class:`RunError` naming the file, and the
+    command that writes the runs, when one is damaged or one of the paper's is missing."""
+    hint = f"run `wmrgen sim --paper --out {directory}` first"
+    try:
+        runs = read_runs(directory)
+    except RunError as exc:
+        raise RunError(f"{exc}; {hint}") from None
     missing = [name for name in PAPER_RUNS if name not in runs]
     if missing:
         raise RunError(f"{directory}: the report needs the paper's scenarios; missing runs: "
-                       f"{', '.join(missing)}; run `wmrgen sim --paper --out {directory}` first")
+                       f"{', '.join(missing)}; {hint}")
     return runs
 
 
 def load_verify(directory: Path) -> list | None:
-    """verify.json of ``directory``, or None when verify has not run there."""
-    return read_document(Path(directory) / "verify.json", kind=list)
+    """verify.json of ``directory``, or None when verify has not run there;
+    :class:`RunError` naming it, and the command that writes it, when it is damaged."""
+    try:
+        return read_document(Path(directory) / "verify.json", kind=list)
+    except RunError as exc:
+        raise RunError(f"{exc}; run `wmrgen verify --out {directory}` again") from None

@@ -149,8 +149,8 @@ class RunWriter:
         finite number raises here) and the npz, then swap the folder in."""
         texts = {"metrics.json": json_text(metrics), "scenario.json": json_text(scenario)}
         if self.written != self.n_points:
-            raise ValueError(f"{self.directory}: {self.written} rows written, "
-                             f"{self.n_points} announced")
+            raise OutputError(f"{self.directory}: {self.written} rows written, "
+                              f"{self.n_points} announced")
         for handle in self._files:
             handle.close()
         with zipfile.ZipFile(self.staging / "trajectory.npz", "w", zipfile.ZIP_STORED,
@@ -292,7 +292,8 @@ class RunFolder:
         """Write this run into ``directory``, whole (signals in their order; ``document``
         and ``metrics`` must be there)."""
         if self.document is None or self.metrics is None:
-            raise ValueError(f"{self.directory}: a run needs its scenario and metrics documents")
+            raise OutputError(f"{self.directory}: a run is written with its scenario.json and "
+                              "metrics.json documents")
         names = tuple(self.signals)
         rows = np.column_stack([self.signals[name] for name in names])
         with RunWriter(self.directory, names, len(rows)) as writer:
