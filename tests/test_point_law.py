@@ -17,6 +17,7 @@ import wmrgen
 from wmrgen import Scenario, ScenarioError, load_scenario
 from wmrgen.model._closed_loop import closed_loop_jacobian_function
 from wmrgen.paper._beyond import lag_share, target_findings
+from wmrgen.sim import RunFolder
 from wmrgen.verify import (Configuration, Reach, Setting, default_box, equilibrium,
                            heading_offset, input_bound, observed_reach, verify_configuration)
 from wmrgen.verify._zero_dynamics import HEADING_TOL
@@ -181,7 +182,9 @@ def test_a_law_without_velocity_parts_gets_no_bound():
 
 def test_the_point_law_meets_the_targets_on_the_paper_paths():
     names = ("circle_point", "circle_point_zoh", "circle_point_no_disturbance", "straight_point")
-    runs = {n: wmrgen.simulate(_scenario(n)).as_dict() for n in names}
+    results = {n: wmrgen.simulate(_scenario(n)) for n in names}
+    # as the report reads them: the samples and metrics.json's figures
+    runs = {n: RunFolder(Path(n), r.as_dict(), metrics=r.metrics) for n, r in results.items()}
     findings = target_findings(runs)
     assert len(findings) == 6
     assert all(f["verdict"].startswith("met: ") for f in findings), findings
