@@ -20,13 +20,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import wmrgen.paper._claims as checks
+import wmrgen.paper._inconsistencies as findings
 import wmrgen.paper._report as report
 from wmrgen.cli import main
+from wmrgen.errors import RunError
 from wmrgen.paper import CIRCLE, CONVENTIONAL, STRAIGHT, write_reproduction
-from wmrgen.paper._report import (ACCURATE_RMS, CLAIMED_PEAK_V, CONVERGED, NORMALISED_MATCH,
-                                  TRACKING_FRACTION, ZERO_AT_START)
+from wmrgen.paper._claims import (ACCURATE_RMS, CLAIMED_PEAK_V, CONTINUITY_STEP, CONVERGED,
+                                  NORMALISED_MATCH, TRACKING_FRACTION, ZERO_AT_START)
 from wmrgen.scenario import Scenario, load_scenario
-from wmrgen.sim import simulate, write_run
+from wmrgen.sim import (METRIC_DEFINITIONS, RunFolder, compute_metrics, load_run, simulate,
+                        write_run)
 from wmrgen.verify import Configuration, own_candidate, verify, write_verdicts
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -108,10 +112,18 @@ def runs(out) -> dict[str, dict[str, np.ndarray]]:
     return {p.parent.name: read_csv(p) for p in sorted(out.glob("*/trajectory.csv"))}
 
 
+@pytest.fixture(scope="module")
+def values(out) -> dict[str, dict]:
+    """The values every saved run records in its scenario.json."""
+    return {p.parent.name: json.loads(p.read_text())["values"]
+            for p in sorted(out.glob("*/scenario.json"))}
+
+
 # ------------------------------------------------------------------ every scenario file
 
 def test_full_length_runs_are_exactly_the_scenarios_the_report_quotes():
-    quoted = set(re.findall(r'"([a-z0-9_]+)"', inspect.getsource(report)))
+    quoted = {name for module in (checks, findings)
+              for name in re.findall(r'"([a-z0-9_]+)"', inspect.getsource(module))}
     shipped = {p.stem for p in SCENARIO_FILES}
     assert set(FULL_LENGTH) <= shipped
     # every ablation the report names runs the full 40 s, and none is run long for nothing
@@ -148,6 +160,48 @@ def test_scenario_file_loads_runs_and_is_saved(path, out, runs):
                                                      abs=EVIDENCE_ATOL)
 
 
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.stem)
+def test_load_run_rebuilds_the_scenario_of_every_folder(path, out, runs):
+    loaded = load_run(out / path.stem)
+    assert loaded.scenario == scenario_of(path)
+    for name in loaded.names:
+        np.testing.assert_array_equal(getattr(loaded, name), runs[path.stem][name], err_msg=name)
+
+
+def _figures(report_json: dict) -> dict[str, float]:
+    """Every figure of a report that metrics.json defines: the metrics table, the claims'
+    and inconsistencies' evidence named after a metric, the beyond table's."""
+    named = lambda key: key.rpartition(".")[2] in METRIC_DEFINITIONS
+    found = {f"metrics.{run}.{k}": v for run, m in report_json["metrics"].items()
+             for k, v in m.items()}
+    for c in report_json["claims"]:
+        found |= {f"{c['claim']}.{k}": v for k, v in c["evidence"].items() if named(k)}
+    for item in report_json["inconsistencies"]:
+        found |= {f"{item['where']}.{k}": v for k, v in item["evidence"].items() if named(k)}
+    for row in report_json["beyond_table"]:
+        found |= {f"beyond.{row['scenario']}.{k}": v for k, v in row.items() if k in
+                  METRIC_DEFINITIONS}
+    return found
+
+
+def test_a_thinned_run_gives_the_report_the_full_grid_figures(tmp_path, capsys):
+    """`wmrgen sim --every 10` keeps a tenth of the points: the report's figures are still
+    those of every grid point (metrics.json), the same as with `--every 1`."""
+    files = [str(SCENARIO_DIR / f"{name}.toml") for name in PAPER_RUNS]
+    built = {}
+    for every in (1, 10):
+        out = tmp_path / f"every{every}"
+        assert main(["sim", *files, "--out", str(out), "--every", str(every)]) == 0
+        built[every] = report.build_report(report.load_runs(out))
+    full, thinned = _figures(built[1]), _figures(built[10])
+    assert len(full) > 3 * len(METRIC_DEFINITIONS)  # the metrics table and the claims' figures
+    assert thinned == full
+    # recomputed from the thinned samples, the figures would differ
+    circle = report.load_runs(tmp_path / "every10")[CIRCLE]
+    assert compute_metrics(circle.signals)["rms_pos_err_last10s"] != \
+        full[f"C3.{CIRCLE}.rms_pos_err_last10s"]
+
+
 # ------------------------------------------------------------------ report.json structure
 
 def verdict_kind(verdict: str) -> str:
@@ -182,7 +236,8 @@ def test_verdict_vocabulary_and_evidence_are_numbers(claims, claim):
 
 def test_thresholds_in_report_json_are_the_exported_ones(report_json):
     assert report_json["thresholds"] == {
-        "CONVERGED": CONVERGED, "ZERO_AT_START": ZERO_AT_START, "ACCURATE_RMS": ACCURATE_RMS,
+        "CONVERGED": CONVERGED, "ZERO_AT_START": ZERO_AT_START,
+        "CONTINUITY_STEP": CONTINUITY_STEP, "ACCURATE_RMS": ACCURATE_RMS,
         "CLAIMED_PEAK_V": CLAIMED_PEAK_V,
         "TRACKING_FRACTION": TRACKING_FRACTION, "NORMALISED_MATCH": NORMALISED_MATCH}
 
@@ -246,23 +301,30 @@ def rms_position_error(run):
     return float(np.sqrt(np.mean(run["e_D"][tail] ** 2 + run["e_L"][tail] ** 2)))
 
 
-def expect_c1(runs):
-    """Continuity and smoothness are by construction; only "zero at the start" decides."""
-    evidence, zero = {}, True
+def expect_c1(runs, values):
+    """Continuity is only ever shown or not shown, smoothness not measured: "zero at the
+    start" and peak |v| against eq (6)'s bound kD E + max v_r decide."""
+    evidence, refuted = {}, False
     for name in (STRAIGHT, CIRCLE):
         run = runs[name]
         evidence.update({f"{name}.v0": run["v"][0], f"{name}.w0": run["w"][0],
                          f"{name}.peak_abs_v": np.max(np.abs(run["v"])),
-                         f"{name}.peak_abs_w": np.max(np.abs(run["w"]))})
-        zero &= abs(run["v"][0]) < ZERO_AT_START and abs(run["w"][0]) < ZERO_AT_START
+                         f"{name}.peak_abs_w": np.max(np.abs(run["w"])),
+                         f"{name}.sample_interval_s": run["t"][1] - run["t"][0]})
+        refuted |= abs(run["v"][0]) >= ZERO_AT_START or abs(run["w"][0]) >= ZERO_AT_START
         for key in ("v", "w"):
             rate, t = steepest_rate(run, key)
             evidence[f"{name}.max_abs_rate_{key}"] = rate
             evidence[f"{name}.t_of_max_rate_{key}_s"] = t
-    return evidence, "holds" if zero else "does not hold"
+            evidence[f"{name}.max_step_{key}"] = np.max(np.abs(np.diff(run[key])))
+        bound = (values[name]["gains.kD"] * values[name]["normaliser.E"]
+                 + np.max(np.abs(run["v_r"])))
+        evidence[f"{name}.bound_abs_v"] = bound
+        refuted |= np.max(np.abs(run["v"])) > bound
+    return evidence, "does not hold" if refuted else "holds"
 
 
-def expect_c2(runs):
+def expect_c2(runs, values):
     names = (STRAIGHT, "straight_proposed_no_disturbance", "straight_proposed_c_identity")
     evidence = {k: v for name in names for k, v in tail_errors(name, runs[name]).items()}
     if converged(runs[STRAIGHT]):
@@ -272,7 +334,7 @@ def expect_c2(runs):
     return evidence, "does not hold"
 
 
-def expect_c3(runs):
+def expect_c3(runs, values):
     proposed, conventional = rms_position_error(runs[CIRCLE]), rms_position_error(runs[CONVENTIONAL])
     evidence = {f"{CIRCLE}.rms_pos_err_last10s": proposed,
                 f"{CONVENTIONAL}.rms_pos_err_last10s": conventional}
@@ -280,7 +342,7 @@ def expect_c3(runs):
     return evidence, "holds" if good else "does not hold"
 
 
-def expect_c4(runs):
+def expect_c4(runs, values):
     v, t = runs[CONVENTIONAL]["v"], runs[CONVENTIONAL]["t"]
     peak = np.max(np.abs(v))
     evidence = {f"{CONVENTIONAL}.peak_abs_v": peak, f"{CONVENTIONAL}.v0": v[0],
@@ -288,7 +350,7 @@ def expect_c4(runs):
     return evidence, "holds" if peak > CLAIMED_PEAK_V else "does not hold"
 
 
-def expect_c5(runs):
+def expect_c5(runs, values):
     run = runs[CIRCLE]
     tail = last_window(run)
     gap = np.max(np.abs(run["e_D_norm"] - run["e_D"])[tail])
@@ -299,7 +361,7 @@ def expect_c5(runs):
     return evidence, "holds" if converged(run) else "holds only when"
 
 
-def expect_c6(runs):
+def expect_c6(runs, values):
     paper = {**tail_errors(CIRCLE, runs[CIRCLE]), **tail_errors(CONVENTIONAL, runs[CONVENTIONAL])}
     if converged(runs[CIRCLE]) and not converged(runs[CONVENTIONAL]):
         return paper, "holds"
@@ -310,7 +372,7 @@ def expect_c6(runs):
     return paper, "does not hold"
 
 
-def expect_c7(runs):
+def expect_c7(runs, values):
     run = runs[CIRCLE]
     after = after_settling(run)
     ex, ey = run["d_hat_x"] - run["d_x"], run["d_hat_y"] - run["d_y"]
@@ -330,8 +392,8 @@ EXPECTED = {"C1": expect_c1, "C2": expect_c2, "C3": expect_c3, "C4": expect_c4,
 
 
 @pytest.mark.parametrize("claim", sorted(EXPECTED))
-def test_evidence_recomputed_from_saved_trajectories(claims, runs, claim):
-    expected, _ = EXPECTED[claim](runs)
+def test_evidence_recomputed_from_saved_trajectories(claims, runs, values, claim):
+    expected, _ = EXPECTED[claim](runs, values)
     reported = claims[claim]["evidence"]
     assert set(reported) == set(expected)
     for key, value in expected.items():
@@ -340,8 +402,8 @@ def test_evidence_recomputed_from_saved_trajectories(claims, runs, claim):
 
 
 @pytest.mark.parametrize("claim", sorted(EXPECTED))
-def test_verdict_follows_the_exported_thresholds(claims, runs, claim):
-    _, kind = EXPECTED[claim](runs)
+def test_verdict_follows_the_exported_thresholds(claims, runs, values, claim):
+    _, kind = EXPECTED[claim](runs, values)
     assert verdict_kind(claims[claim]["verdict"]) == kind, claims[claim]["verdict"]
 
 
@@ -419,17 +481,141 @@ def made_up(floor=0.0, v0=0.0, w0=0.0, peak_v=None, d_error=0.0, norm_gap=0.0,
     return run
 
 
+def saved_metrics(run: dict[str, np.ndarray]) -> dict:
+    """What metrics.json holds of a run: its figures by their definitions (computed here,
+    not by wmrgen), and its status."""
+    after = after_settling(run)
+    return {"peak_abs_v": float(np.max(np.abs(run["v"]))),
+            "peak_abs_w": float(np.max(np.abs(run["w"]))),
+            "v0": float(run["v"][0]), "w0": float(run["w"][0]),
+            **{f"final_abs_{k}": float(abs(run[k][-1])) for k in ("e_D", "e_L", "e_theta")},
+            "rms_pos_err_last10s": rms_position_error(run),
+            "max_dhat_err_after10s": float(np.max(np.hypot(run["d_hat_x"] - run["d_x"],
+                                                           run["d_hat_y"] - run["d_y"])[after])),
+            "status": "ok"}
+
+
+def folders(runs: dict[str, dict[str, np.ndarray]]) -> dict[str, RunFolder]:
+    """Made-up runs as the report reads saved ones: samples and metrics.json."""
+    return {name: RunFolder(Path(name), signals, metrics=saved_metrics(signals))
+            for name, signals in runs.items()}
+
+
 @pytest.mark.parametrize("v0, w0, kind", [
     (0.0, 0.0, "holds"), (1e-12, -1e-12, "holds"), (2.0, 0.0, "does not hold"),
     (0.0, 0.5, "does not hold"),
 ], ids=["zero", "rounding", "v0", "w0"])
 def test_c1_holds_only_when_both_velocities_start_at_zero(v0, w0, kind):
     runs = {STRAIGHT: made_up(v0=v0, w0=w0), CIRCLE: made_up(v0=v0, w0=w0)}
-    verdict, evidence = report.claim_c1(runs)
+    verdict, evidence = checks.claim_c1(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     assert evidence[f"{CIRCLE}.v0"] == v0 and evidence[f"{CIRCLE}.w0"] == w0
     if kind == "does not hold":
         assert f"v(0) = {v0:.3g} m/s, w(0) = {w0:.3g} rad/s" in verdict, verdict
+
+
+#: eq (6)'s bound on |v| for kD = 3, E = 1 and the made-up runs' v_r = 0 [m/s].
+MADE_UP_BOUND = 3.0
+
+
+@pytest.mark.parametrize("jump, peak, gains, kind, parts", [
+    (0.0, None, None, "holds", ("continuous: holds", "not measured for v")),
+    (0.0, None, (3.0, 1.0), "holds", ("continuous: holds", "bounded: holds for v")),
+    (2.0, None, None, "holds", ("continuous: not shown",)),
+    (0.0, MADE_UP_BOUND + 0.5, (3.0, 1.0), "does not hold", ("bounded: does not hold for v",)),
+    (0.0, MADE_UP_BOUND - 0.5, (3.0, 1.0), "holds", ("bounded: holds for v",)),
+], ids=["no-values", "within-bound", "jump", "above-bound", "below-bound"])
+def test_c1_gives_a_verdict_per_measured_part(jump, peak, gains, kind, parts):
+    """Continuity: the largest step between samples against CONTINUITY_STEP of the peak;
+    boundedness: peak |v| against kD E + max v_r where the run records kD and E; w's bound
+    and smoothness are never claimed."""
+    runs = {name: made_up(peak_v=peak) for name in (STRAIGHT, CIRCLE)}
+    runs[CIRCLE]["w"][5:] += jump  # a step of `jump` rad/s between two samples
+    document = None if gains is None else {"values": {"gains.kD": gains[0],
+                                                      "normaliser.E": gains[1]}}
+    verdict, evidence = checks.claim_c1(
+        {name: RunFolder(Path(name), run, document, saved_metrics(run))
+         for name, run in runs.items()})
+    assert verdict_kind(verdict) == kind, verdict
+    for part in parts:
+        assert part in verdict, (part, verdict)
+    assert "not measured for w" in verdict and "smooth: not measured" in verdict
+    step = max(np.max(np.abs(np.diff(run[key]))) / np.max(np.abs(run[key]))
+               for run in runs.values() for key in ("v", "w"))
+    assert (step > CONTINUITY_STEP) == ("continuous: not shown" in verdict)
+    assert evidence[f"{CIRCLE}.max_step_w"] == np.max(np.abs(np.diff(runs[CIRCLE]["w"])))
+    assert (f"{CIRCLE}.bound_abs_v" in evidence) == (gains is not None)
+    if gains is not None:
+        assert evidence[f"{CIRCLE}.bound_abs_v"] == MADE_UP_BOUND
+
+
+def _where(items: list[dict]) -> dict[str, dict]:
+    return {item["where"]: item for item in items}
+
+
+def _paper_like(**changes) -> dict[str, RunFolder]:
+    """The made-up paper runs with what the inconsistencies are measured on set as in the
+    paper's: circle v_r = 2, w_r = 1, initial error (15, 12.4), v(0) = 2, e_D(0) = 15 and
+    n(e_D(0)) = 1; C = 1.3 I on the line. ``changes`` overrides some of them."""
+    given = {"v_r": 2.0, "w_r": 1.0, "error": (15.0, 12.4), "v0": 2.0, "e_D0": 15.0,
+             "n0": 1.0, "C": [1.3, 1.3], **changes}
+    circle, line = made_up(v0=given["v0"]), made_up()
+    circle["v_r"][:], circle["w_r"][:] = given["v_r"], given["w_r"]
+    circle["x_d"][:], circle["y_d"][:] = given["error"]
+    circle["e_D"][0], circle["e_D_norm"][0] = given["e_D0"], given["n0"]
+    line["v_r"][:] = 1.0
+    runs = {CIRCLE: (circle, None), STRAIGHT: (line, {"values": {"observer.C": given["C"]}}),
+            CONVENTIONAL: (made_up(columns=BC_COLUMNS), None)}
+    return {name: RunFolder(Path(name), run, document, saved_metrics(run))
+            for name, (run, document) in runs.items()}
+
+
+def test_inconsistencies_are_stated_from_their_evidence():
+    items = _where(findings.inconsistencies(_paper_like()))
+    assert "fits neither path: the circle's v_r = 2 m/s, w_r = 1 rad/s, the line's v_r = 1 m/s, " \
+           "w_r = 0 rad/s" in items["section 3"]["issue"]
+    assert "(15, 12.4)" in items["section 4.2"]["issue"]
+    assert "v(0) = 2 m/s, w(0) = 0 rad/s" in items["section 4, figs 2 and 6"]["issue"]
+    assert "differ at the start: e_D(0) = 15 m, n(e_D(0)) = 1 m" in items["eq (17)-(19)"]["issue"]
+    assert "diag(1.3, 1.3)" in items["eq (11)-(13)"]["issue"]
+    assert "(-0.3, -0.3) d uncompensated" in items["eq (11)-(13)"]["issue"]
+    # the text's own contradictions have no evidence to give
+    assert all(not items[where]["evidence"] for where, _ in findings.TEXT_FINDINGS)
+
+
+@pytest.mark.parametrize("changes, where, expected", [
+    ({"v_r": 1.0}, "section 3", "fits the circle only: the line's v_r = 1 m/s, w_r = 0 rad/s"),
+    ({"error": findings.PAPER_INITIAL_ERROR}, "section 4.2", None),
+    ({"error": (15.0, 14.0)}, "section 4.2", "(15, 14)"),
+    ({"v0": 0.0}, "section 4, figs 2 and 6", None),
+    ({"n0": 15.0}, "eq (17)-(19)", "agree at the start: e_D(0) = 15 m, n(e_D(0)) = 15 m"),
+    ({"C": [1.0, 1.0]}, "eq (11)-(13)", None),
+    ({"C": [0.5, 1.0]}, "eq (11)-(13)", "(0.5, 0) d uncompensated"),
+], ids=["speeds-fit-the-circle", "stated-error", "other-error", "zero-start", "n-equals-e",
+        "c-identity", "other-c"])
+def test_a_changed_evidence_changes_the_statement(changes, where, expected):
+    """Each measured statement follows its evidence, and is left out where the runs do not
+    show the inconsistency."""
+    items = _where(findings.inconsistencies(_paper_like(**changes)))
+    if expected is None:
+        assert where not in items
+    else:
+        assert expected in items[where]["issue"], items[where]["issue"]
+    assert items.keys() - {where} == _where(findings.inconsistencies(_paper_like())).keys() - {where}
+
+
+def test_the_r_twins_decide_what_eq_16_says():
+    runs = _paper_like()
+    assert _where(findings.inconsistencies(runs))["eq (16)"]["evidence"] == {}
+    twins = {R1_TWIN: made_up(0.2), R0_TWIN: made_up(0.0)}
+    runs |= {name: RunFolder(Path(name), run, None, saved_metrics(run)) for name, run in twins.items()}
+    item = _where(findings.inconsistencies(runs))["eq (16)"]
+    assert "stays off the circle for r = 1 and converges for r = 0" in item["issue"]
+    runs[R0_TWIN] = runs[R1_TWIN]
+    item = _where(findings.inconsistencies(runs))["eq (16)"]
+    assert "do not single r out" in item["issue"]
+    assert item["evidence"][f"{R0_TWIN}.rms_pos_err_last10s"] == \
+        item["evidence"][f"{R1_TWIN}.rms_pos_err_last10s"]
 
 
 @pytest.mark.parametrize("straight, no_disturbance, c_identity, kind, named", [
@@ -446,7 +632,7 @@ def test_c2_verdict_and_the_conditions_it_names(straight, no_disturbance, c_iden
                         ("straight_proposed_c_identity", c_identity)):
         if floor is not None:
             runs[name] = made_up(floor)
-    verdict, _ = report.claim_c2(runs)
+    verdict, _ = checks.claim_c2(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     for words in ("disturbance is off", "C = I"):
         assert (words in verdict) == (words in named), verdict
@@ -461,7 +647,7 @@ def test_c2_verdict_and_the_conditions_it_names(straight, no_disturbance, c_iden
 ], ids=["accurate-and-better", "accurate-but-worse", "inaccurate"])
 def test_c3_needs_accurate_and_better_than_conventional(proposed, conventional, kind, side):
     runs = {CIRCLE: made_up(proposed), CONVENTIONAL: made_up(conventional, columns=BC_COLUMNS)}
-    verdict, evidence = report.claim_c3(runs)
+    verdict, evidence = checks.claim_c3(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     assert math.isclose(evidence[f"{CIRCLE}.rms_pos_err_last10s"],
                         rms_position_error(runs[CIRCLE]), rel_tol=EVIDENCE_RTOL)
@@ -475,7 +661,7 @@ def test_c3_needs_accurate_and_better_than_conventional(proposed, conventional, 
 ], ids=["above", "at", "negative-above", "below"])
 def test_c4_needs_a_peak_above_the_claimed_70(peak, kind):
     runs = {CONVENTIONAL: made_up(peak_v=peak, columns=BC_COLUMNS)}
-    verdict, evidence = report.claim_c4(runs)
+    verdict, evidence = checks.claim_c4(folders(runs))
     assert verdict_kind(verdict) == kind, verdict
     assert evidence[f"{CONVENTIONAL}.peak_abs_v"] == abs(peak)
     assert evidence[f"{CONVENTIONAL}.t_of_peak_v_s"] == runs[CONVENTIONAL]["t"][3]
@@ -486,7 +672,7 @@ def test_c4_needs_a_peak_above_the_claimed_70(peak, kind):
     (1e-4, 0.0, "holds"), (1e-4, 0.05, "holds only when"), (2e-3, 0.0, "does not hold"),
 ], ids=["matches-and-converges", "matches-not-converged", "gap"])
 def test_c5_compares_the_gap_with_normalised_match(gap, floor, kind):
-    verdict, evidence = report.claim_c5({CIRCLE: made_up(floor, norm_gap=gap)})
+    verdict, evidence = checks.claim_c5(folders({CIRCLE: made_up(floor, norm_gap=gap)}))
     assert verdict_kind(verdict) == kind, verdict
     assert math.isclose(evidence[f"{CIRCLE}.max_abs_e_D_norm_minus_e_D_last10s"], gap,
                         rel_tol=EVIDENCE_RTOL)
@@ -507,7 +693,7 @@ def test_c6_and_the_r_explanation(proposed, conventional, twins, verdict_start, 
     runs = {CIRCLE: made_up(proposed), CONVENTIONAL: made_up(conventional, columns=BC_COLUMNS)}
     if twins:
         runs[R1_TWIN], runs[R0_TWIN] = made_up(twins[0]), made_up(twins[1])
-    verdict, _ = report.claim_c6(runs)
+    verdict, _ = checks.claim_c6(folders(runs))
     assert verdict.startswith(verdict_start), verdict
     assert verdict_kind(verdict) == verdict_kind(verdict_start), verdict
     assert ("-r w e_L" in verdict) == explained, verdict
@@ -516,7 +702,7 @@ def test_c6_and_the_r_explanation(proposed, conventional, twins, verdict_start, 
 @pytest.mark.parametrize("d_error, kind", [(0.01, "holds"), (0.1, "does not hold")])
 def test_c7_compares_the_estimation_error_with_the_disturbance(d_error, kind):
     run = made_up(d_error=d_error)
-    verdict, evidence = report.claim_c7({CIRCLE: run})
+    verdict, evidence = checks.claim_c7(folders({CIRCLE: run}))
     assert verdict_kind(verdict) == kind, verdict
     ratio = d_error * math.sqrt(2)  # |d_hat - d| = sqrt(2) d_error against |d| = 1
     assert f"{ratio:.1%} of |d|" in verdict, verdict
@@ -525,7 +711,7 @@ def test_c7_compares_the_estimation_error_with_the_disturbance(d_error, kind):
 
 def test_report_from_made_up_runs_has_every_claim_and_no_verify():
     runs = {STRAIGHT: made_up(), CIRCLE: made_up(), CONVENTIONAL: made_up(columns=BC_COLUMNS)}
-    built = report.build_report(runs)
+    built = report.build_report(folders(runs))
     assert [c["claim"] for c in built["claims"]] == CLAIM_IDS
     assert verdict_kind(built["claims"][-1]["verdict"]) == "not yet checked"
     assert set(built["metrics"]) == set(PAPER_RUNS)
@@ -589,7 +775,7 @@ def _row(label, certificate, counterexample=True):
 ], ids=["missing", "empty", "all-proved", "some-proved", "some-proved-no-counterexample",
         "both-nominal-proved", "none-proved"])
 def test_c8_verdict_from_verify_rows(rows, kind):
-    verdict, evidence = report.claim_c8(rows)
+    verdict, evidence = checks.claim_c8(rows)
     assert verdict_kind(verdict) == kind, verdict
     if not rows:
         assert evidence == {}
@@ -730,6 +916,30 @@ def test_cli_report_with_a_paper_run_missing_is_a_clear_error(out, tmp_path, cap
     assert not (partial / "report.json").exists() and not (partial / "figures").exists()
 
 
+@pytest.mark.parametrize("damage, file, hint", [
+    (lambda d: (d / CIRCLE / "trajectory.npz").write_bytes(b"not a zip"),
+     f"{CIRCLE}/trajectory.npz", "run `wmrgen sim --paper --out {out}` first"),
+    (lambda d: (d / STRAIGHT / "scenario.json").write_text("{"), f"{STRAIGHT}/scenario.json",
+     "run `wmrgen sim --paper --out {out}` first"),
+    (lambda d: (d / "verify.json").write_text("{}"), "verify.json",
+     "run `wmrgen verify --out {out}` again"),
+], ids=["damaged-npz", "damaged-scenario-json", "verify-json-not-a-list"])
+def test_cli_report_of_a_damaged_file_names_it_and_what_to_run(out, tmp_path, capsys, damage,
+                                                                file, hint):
+    """The library's RunError, printed once by the command: the file and the command that
+    writes it again (a damaged run is not a scenario error)."""
+    runs = tmp_path / "runs"
+    for name in PAPER_RUNS:
+        shutil.copytree(out / name, runs / name)
+    damage(runs)
+    before = _contents(runs)
+    assert main(["report", "--out", str(runs)]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"wmrgen: error: {runs / file}: "), err
+    assert err[0].endswith(hint.format(out=runs)), err
+    assert _contents(runs) == before
+
+
 def _contents(directory: Path) -> set[Path]:
     return {p.relative_to(directory) for p in directory.rglob("*")}
 
@@ -740,7 +950,8 @@ def test_write_reproduction_with_a_paper_run_missing_writes_nothing(out, tmp_pat
         (partial / name).mkdir(parents=True)
         (partial / name / "trajectory.npz").write_bytes((out / name / "trajectory.npz").read_bytes())
     before = _contents(partial)
-    with pytest.raises(ValueError, match="missing runs: circle_conventional$"):
+    with pytest.raises(RunError, match="missing runs: circle_conventional; run `wmrgen sim "
+                                       "--paper --out "):
         write_reproduction(partial)
     assert _contents(partial) == before  # no figures, no report: it raised before writing
 

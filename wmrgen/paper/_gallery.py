@@ -5,14 +5,15 @@ report, all regenerated from ``out/``."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from .._io import atomic_write, save_figure
-from ..plots import read_run, render_animation, run_figures
+from ..errors import ReadmeError, RunError
+from ..plots import figure_title, render_animation, run_figures
+from ..sim._run_folder import read_document, read_runs
 from ._beyond import beyond_figure, table_markdown
 from ._figures import paper_figures
-from ._report import claims_table, load_runs
+from ._markdown import claims_table
 
 #: Figures shown in the README, by file stem.
 GALLERY = ("fig04_circle_proposed_trajectory", "fig05_circle_conventional_trajectory",
@@ -35,20 +36,22 @@ COMPARISON = "beyond_circle"
 def write_gallery(out: Path, docs: Path) -> list[Path]:
     """Render the GALLERY figures, the BEYOND run's figures and its animation from the
     runs in ``out`` into ``docs``."""
-    figures = paper_figures(load_runs(out))
+    runs = read_runs(out)
+    figures = paper_figures({name: run.signals for name, run in runs.items()},
+                            {name: run.declared for name, run in runs.items()})
     missing = [stem for stem in GALLERY if stem not in figures]
-    if missing or not (out / BEYOND / "trajectory.npz").is_file():
-        raise ValueError(f"{out}: no runs for {', '.join(missing or [BEYOND])}; run "
-                         "`make sim` first")
+    if missing or BEYOND not in runs:
+        raise RunError(f"{out}: no runs for {', '.join(missing or [BEYOND])}; run "
+                       "`make sim` first")
     written = [save_figure(figures[stem], docs / f"{stem}.png", dpi=GALLERY_DPI)
                for stem in GALLERY]
-    beyond = read_run(out / BEYOND)
-    drawn = run_figures(beyond.signals, beyond.title, signals=beyond.declared)
+    beyond = runs[BEYOND]
+    drawn = run_figures(beyond.signals, figure_title(beyond), signals=beyond.declared)
     written += [save_figure(drawn[stem], docs / f"{BEYOND}_{stem}.png", dpi=GALLERY_DPI)
                 for stem in BEYOND_FIGURES]
     written.append(render_animation(beyond.signals, docs / ANIMATION, ANIMATION_FPS,
                                     offset=beyond.offset, speed=ANIMATION_SPEED))
-    comparison = beyond_figure(load_runs(out))
+    comparison = beyond_figure(runs)
     if comparison is not None:
         written.append(save_figure(comparison, docs / f"{COMPARISON}.png", dpi=GALLERY_DPI))
     return written
@@ -56,7 +59,7 @@ def write_gallery(out: Path, docs: Path) -> list[Path]:
 
 def _between(text: str, start: str, end: str, content: str, where: Path) -> str:
     if start not in text or end not in text:
-        raise ValueError(f"{where}: markers {start} ... {end} not found")
+        raise ReadmeError(f"{where}: markers {start} ... {end} not found")
     head, rest = text.split(start, 1)
     _, tail = rest.split(end, 1)
     return f"{head}{start}\n{content}\n{end}{tail}"
@@ -64,8 +67,19 @@ def _between(text: str, start: str, end: str, content: str, where: Path) -> str:
 
 def update_readme(readme: Path, report_json: Path) -> None:
     """Replace the text between the claims-table markers of ``readme`` with the claims
-    table, and between the beyond-table markers with the comparison table."""
-    report = json.loads(report_json.read_text())
+    table, and between the beyond-table markers with the comparison table.
+    :class:`RunError` when report.json is missing or damaged, :class:`ReadmeError`
+    when the README or its markers are."""
+    report = read_document(report_json)
+    if report is None:
+        raise RunError(f"{report_json}: no such file; run `wmrgen report --out "
+                       f"{report_json.parent}` first")
+    missing = [key for key in ("claims", "beyond_table") if key not in report]
+    if missing:
+        raise RunError(f"{report_json}: cannot read: no {' or '.join(missing)} (not a report "
+                       "written by `wmrgen report`)")
+    if not readme.is_file():
+        raise ReadmeError(f"{readme}: no such file")
     text = _between(readme.read_text(), START, END, claims_table(report), readme)
     text = _between(text, BEYOND_START, BEYOND_END, table_markdown(report["beyond_table"]),
                     readme)
