@@ -213,14 +213,16 @@ def test_report_without_runs_says_what_to_run_and_writes_nothing(tmp_path, capsy
 
 @pytest.mark.parametrize("extra, message", [
     # changed on purpose: a grid alone is a sweep too (issue 14)
-    pytest.param([], "nothing to vary: give --vary KEY=LO:HI or --grid KEY=LO:HI:N",
+    # changed on purpose: the messages of the library's rules, under the command's options
+    pytest.param([], "nothing to vary; give --vary KEY=LO:HI or --grid KEY=LO:HI:N",
                  id="without-vary"),
     pytest.param(["--vary", "gains.kD"], "--vary 'gains.kD': expected KEY=LO:HI", id="no-range"),
-    pytest.param(["--vary", "gains.kD=1:2", "--n", "0"], "--n must be at least 1, got 0",
-                 id="no-runs"),
-    pytest.param(["--vary", "gains.kD=1:2", "--threads", "0"], "--threads must be at least 1",
-                 id="no-threads"),
-    pytest.param(["--vary", "gains.kD=1:2", "--seed", "-1"], "--seed must be >= 0", id="seed"),
+    pytest.param(["--vary", "gains.kD=1:2", "--n", "0"],
+                 "--n must be a whole number >= 1, got 0", id="no-runs"),
+    pytest.param(["--vary", "gains.kD=1:2", "--threads", "0"],
+                 "--threads must be a whole number >= 1, got 0", id="no-threads"),
+    pytest.param(["--vary", "gains.kD=1:2", "--seed", "-1"],
+                 "--seed must be a whole number >= 0, got -1", id="seed"),
 ])
 def test_sweep_usage_mistakes(tmp_path, capsys, extra, message):
     out = tmp_path / "out"

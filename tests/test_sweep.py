@@ -1,6 +1,6 @@
-"""``wmrgen sweep`` (wmrgen.sim._sweep): parsing --vary, where each varied key goes,
-seeded draws, checks of the drawn values, the sweep's files, and each row
-against the scalar simulator of the same run."""
+"""``wmrgen sweep`` (wmrgen.sim._sweep): where each varied key goes, seeded draws,
+checks of the drawn values, the sweep's files, and each row against the scalar
+simulator of the same run (the arguments themselves: test_sweep_spec)."""
 
 from __future__ import annotations
 
@@ -14,10 +14,11 @@ import pytest
 
 import wmrgen
 from wmrgen.cli import main
-from wmrgen.sim import METRIC_DEFINITIONS, compute_metrics
+from wmrgen.errors import ArgumentError
 from wmrgen.scenario import Scenario, ScenarioError
-from wmrgen.sim._sweep import (PERCENTILES, SUMMARY_METRICS, Variation, draw, parse_variation,
-                               sweep_inputs, varied_columns)
+from wmrgen.sim import METRIC_DEFINITIONS, compute_metrics
+from wmrgen.sim._sweep import (PERCENTILES, SUMMARY_METRICS, Variation, chunk_metrics, draw,
+                               kernel_metrics, sweep_inputs, varied_columns)
 
 #: Sweep metrics (batch simulator) vs compute_metrics of wmrgen.simulate: the
 #: signals agree to ~1e-12 (-ffast-math reassociation, libmvec <= 4 ulp, see
@@ -44,39 +45,6 @@ def _read_csv(path: Path) -> tuple[list[str], list[list[str]]]:
 def _varied(scenario: Scenario, keys, values) -> Scenario:
     """``scenario`` with each key set to its value (elements of one list among them)."""
     return scenario.with_values({key: float(value) for key, value in zip(keys, values)})
-
-
-# --- parse_variation -----------------------------------------------------------------
-
-@pytest.mark.parametrize("text, expected", [
-    ("gains.kD=2:4", Variation("gains.kD", 2.0, 4.0)),
-    ("robot.initial_pose[0]=-2:2", Variation("robot.initial_pose[0]", -2.0, 2.0)),
-    ("observer.L=1e1:2.5E1", Variation("observer.L", 10.0, 25.0)),
-    ("gains.kL=3:3", Variation("gains.kL", 3.0, 3.0)),  # LO = HI: a constant
-])
-def test_parse_variation(text, expected):
-    assert parse_variation(text) == expected
-
-
-@pytest.mark.parametrize("text, reason", [
-    ("gains.kD", "expected KEY=LO:HI"),  # no '='
-    ("gains.kD=2", "expected KEY=LO:HI"),  # no ':'
-    ("=2:4", "expected KEY=LO:HI"),  # no key
-    ("gains.kD=a:4", "LO and HI must be numbers"),
-    ("gains.kD=2:", "LO and HI must be numbers"),
-    ("gains.kD=1:2:3", "LO and HI must be numbers"),
-    ("gains.kD=4:2", "need finite LO <= HI"),
-    ("gains.kD=0:inf", "need finite LO <= HI"),
-    ("gains.kD=-inf:0", "need finite LO <= HI"),
-    ("gains.kD=1e400:1e401", "need finite LO <= HI"),  # overflows to inf
-    ("gains.kD=nan:1", "need finite LO <= HI"),
-])
-def test_parse_variation_errors_name_the_argument(text, reason):
-    # changed on purpose: a command-line mistake is a ValueError (the CLI shows it with
-    # the usage), not a ScenarioError
-    with pytest.raises(ValueError, match=re.escape(f"--vary {text!r}: {reason}")) as caught:
-        parse_variation(text)
-    assert not isinstance(caught.value, ScenarioError)
 
 
 # --- varied_columns and sweep_inputs (set_value's successors) ------------------------
@@ -111,7 +79,7 @@ def test_sweep_inputs_change_that_key_only(scenario, key, value):
 
 
 def test_sweep_inputs_put_every_run_in_its_row():
-    variations = [parse_variation(text) for text in VARIED]
+    variations = [Variation.parse(text) for text in VARIED]
     values = draw(variations, 11, seed=5)
     poses, P = sweep_inputs(SHORT, variations, values)
     assert poses.shape == (11, 3) and P.shape == (11, len(SHORT.assembly.entries))
@@ -183,7 +151,7 @@ def test_a_varied_time_step_runs_on_its_own_grid(tmp_path, library):
 # --- draw -----------------------------------------------------------------------------
 
 def test_draw_is_seeded_and_within_the_ranges():
-    variations = [parse_variation(text) for text in VARIED]
+    variations = [Variation.parse(text) for text in VARIED]
     values = draw(variations, 500, seed=3)
     assert values.shape == (500, len(VARIED))
     np.testing.assert_array_equal(values, draw(variations, 500, seed=3))
@@ -199,7 +167,7 @@ def test_draw_is_seeded_and_within_the_ranges():
 
 def _sweep(out: Path, seed: int = SEED, threads: int = 1, n: int = N_RUNS, scenario=SHORT,
            varied=VARIED):
-    variations = [parse_variation(text) for text in varied]
+    variations = [Variation.parse(text) for text in varied]
     return wmrgen.sweep(scenario, variations, n, seed=seed, threads=threads, out=out)
 
 
@@ -212,12 +180,12 @@ def sweep(tmp_path_factory):
 
 def test_runs_csv_has_one_row_per_run_in_order(sweep):
     result, header, rows = sweep
-    keys = [parse_variation(text).key for text in VARIED]
+    keys = [Variation.parse(text).key for text in VARIED]
     assert header == ["run", *keys, *METRIC_DEFINITIONS, "status"]
     assert len(rows) == N_RUNS and all(len(row) == len(header) for row in rows)
     assert [int(row[0]) for row in rows] == list(range(N_RUNS))
     values = np.array([[float(x) for x in row[1:1 + len(keys)]] for row in rows])
-    np.testing.assert_array_equal(values, draw([parse_variation(t) for t in VARIED], N_RUNS, SEED))
+    np.testing.assert_array_equal(values, draw([Variation.parse(t) for t in VARIED], N_RUNS, SEED))
     np.testing.assert_array_equal(values, result.values)
     assert [row[-1] for row in rows] == ["ok"] * N_RUNS and not result.diverged.any()
     # changed on purpose: the figure is written as PNG only (no sweep.svg); no staging left;
@@ -301,7 +269,7 @@ def test_a_sweep_of_the_conventional_law_matches_the_scalar_simulator(tmp_path):
     ("robot.r=0:0", "controller.ndob", "the composite law eq (11)-(13) needs robot.r != 0"),
 ])
 def test_a_drawn_value_outside_its_range_is_refused_before_any_run(tmp_path, varied, key, reason):
-    variation = parse_variation(varied)
+    variation = Variation.parse(varied)
     values = draw([variation], 50, seed=0)[:, 0]
     scenario = lambda x: SHORT.with_values({variation.key: float(x)})
     invalid = []
@@ -326,13 +294,14 @@ def test_bad_key_is_rejected_before_anything_is_written(tmp_path, key):
     assert not any(tmp_path.iterdir())
 
 
-# changed on purpose: wmrgen.sweep names its own arguments (the CLI says --n, --threads)
+# changed on purpose: wmrgen.sweep names its own arguments (the CLI says --n, --threads);
+# an argument wrong whatever the scenario is an ArgumentError (a ValueError), no ScenarioError
 @pytest.mark.parametrize("n, threads, message", [
     (0, 1, "sweep: n must be a whole number >= 1, got 0"),
     (4, 0, "sweep: threads must be a whole number >= 1, got 0"),
     (2.5, 1, "sweep: n must be a whole number >= 1, got 2.5")])
 def test_bad_counts(tmp_path, n, threads, message):
-    with pytest.raises(ScenarioError, match=message):
+    with pytest.raises(ArgumentError, match=message):
         _sweep(tmp_path, n=n, threads=threads)
     assert not any(tmp_path.iterdir())
 
@@ -374,7 +343,7 @@ def test_statuses_match_the_scalar_simulator_in_a_mixed_sweep(tmp_path):
     every row's status is the scalar simulator's."""
     scenario = Scenario(name="rk4_limit", values={
         "controller.law": "bc", "controller.ndob": False, "time.t_end": 12.0})
-    values = draw([parse_variation("gains.k1=1:600")], 40, seed=1)[:, 0]
+    values = draw([Variation.parse("gains.k1=1:600")], 40, seed=1)[:, 0]
     with pytest.warns(RuntimeWarning, match="gains.k1 x time.dt"):
         scalar = [wmrgen.simulate(scenario.with_values({"gains.k1": float(v)}),
                                   allow_divergence=True).status for v in values]
@@ -436,8 +405,10 @@ def test_cli_sweep_shows_a_progress_bar(scenario_file, tmp_path, capsys):
     (["--vary", "gains.kD"], 2, "wmrgen sweep: error: --vary 'gains.kD': expected KEY=LO:HI"),
     (["--vary", "gains.kD=4:2"], 2, "wmrgen sweep: error: --vary 'gains.kD=4:2': need finite "
                                     "LO <= HI"),
-    ([], 2, "wmrgen sweep: error: nothing to vary: give --vary KEY=LO:HI or --grid KEY=LO:HI:N"),
-    (["--vary", "gains.kD=2:4", "--n", "0"], 2, "wmrgen sweep: error: --n must be at least 1"),
+    # changed on purpose: the library's rule and message, the CLI naming its option
+    ([], 2, "wmrgen sweep: error: nothing to vary; give --vary KEY=LO:HI or --grid KEY=LO:HI:N"),
+    (["--vary", "gains.kD=2:4", "--n", "0"], 2,
+     "wmrgen sweep: error: --n must be a whole number >= 1, got 0"),
     (["--vary", "gains.nope=1:2"], 1, "wmrgen: error: --vary gains.nope: not a number of this "
                                       "scenario's graph"),
     (["--vary", "gains.k1=1:2"], 1, "wmrgen: error: --vary gains.k1: not a number of this "
@@ -463,7 +434,7 @@ def test_a_sweep_on_each_path_kind_matches_the_scalar_simulator(name, varied, tm
     scenario = wmrgen.load_scenario(Path(__file__).resolve().parents[1] / "scenarios"
                                     / f"{name}.toml").with_values({"time.t_end": 12.0})
     result = _sweep(tmp_path, n=6, scenario=scenario, varied=varied)
-    keys = [parse_variation(text).key for text in varied]
+    keys = [Variation.parse(text).key for text in varied]
     for i, row in enumerate(result.values):
         expected = compute_metrics(wmrgen.simulate(_varied(scenario, keys, row)).as_dict())
         for metric, value in expected.items():
@@ -490,9 +461,10 @@ def test_api_takes_a_scenario_file_and_checks_its_arguments(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text('name = "from_file"\n[time]\nt_end = 12.0\n')
     assert wmrgen.sweep(path, {"gains.kD": (2, 3)}, n=2).values.shape == (2, 1)
-    with pytest.raises(ScenarioError, match=r"vary\['gains.kD'\] must be \(low, high\)"):
+    # changed on purpose: ArgumentError (a ValueError), not ScenarioError: the file is fine
+    with pytest.raises(ArgumentError, match=r"vary\['gains.kD'\] must be \(low, high\)"):
         wmrgen.sweep(path, {"gains.kD": 2.0}, n=2)
-    with pytest.raises(ScenarioError, match="sweep: threads must be a whole number"):
+    with pytest.raises(ArgumentError, match="sweep: threads must be a whole number"):
         wmrgen.sweep(path, {"gains.kD": (2, 3)}, n=2, threads=True)
 
 
@@ -502,7 +474,6 @@ def test_kernel_reductions_equal_the_tracker_on_the_batch_signals(rng, name):
     """The same batch graph, judged two ways: reduced in C during the run, and by the
     Tracker over the recorded signals of the same runs."""
     from wmrgen.codegen._batch import load_batch
-    from wmrgen.sim._sweep import chunk_metrics, kernel_metrics
 
     scenario = wmrgen.load_scenario(Path(__file__).parents[1] / "scenarios" / f"{name}.toml")
     simulator = load_batch(scenario.structure)
@@ -524,7 +495,6 @@ def test_kernel_reductions_equal_the_tracker_on_the_batch_signals(rng, name):
 
 def test_kernel_flags_divergence_like_the_tracker():
     from wmrgen.codegen._batch import load_batch
-    from wmrgen.sim._sweep import kernel_metrics
 
     scenario = DIVERGING.with_values({"gains.k1": 1e4})
     with pytest.warns(RuntimeWarning):

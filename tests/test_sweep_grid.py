@@ -1,11 +1,10 @@
-"""Grid and structured sweeps (wmrgen.sim._sweep_plan): --grid axes, their product with
+"""Grid and structured sweeps (wmrgen.sim._sweep_plan): grid axes, their product with
 random draws, structural keys and time.dt on a grid, runs.parquet, and sweeps that keep
 no runs in memory."""
 
 from __future__ import annotations
 
 import csv
-import re
 from pathlib import Path
 
 import numpy as np
@@ -13,43 +12,15 @@ import pytest
 
 import wmrgen
 from wmrgen.cli import main
+from wmrgen.errors import ArgumentError
 from wmrgen.scenario import Scenario, ScenarioError
 from wmrgen.sim import METRIC_DEFINITIONS
-from wmrgen.sim._sweep import parse_grid
 from wmrgen.sim._sweep_files import read_column
 
 #: As in test_sweep: the batch kernel against the scalar simulator, 100x the ~1e-12 seen.
 METRIC_ATOL = 1e-10
 #: The paper's circle, sampled, 12 s (the 10 s windows exist).
 ZOH = Scenario(name="zoh_circle", values={"time.t_end": 12.0, "time.control": "zoh"})
-
-
-@pytest.mark.parametrize("text, key, values", [
-    ("gains.kD=2:4:3", "gains.kD", (2.0, 3.0, 4.0)),
-    ("time.dt=0.01,0.02,0.04", "time.dt", (0.01, 0.02, 0.04)),
-    ("controller.law=bc,point", "controller.law", ("bc", "point")),
-    ("gains.kL=3:3:1", "gains.kL", (3.0,)),
-])
-def test_parse_grid(text, key, values):
-    axis = parse_grid(text)
-    assert (axis.key, axis.values) == (key, values)
-    assert axis.numeric == all(isinstance(v, float) for v in values)
-
-
-@pytest.mark.parametrize("text, message", [
-    ("gains.kD", "expected KEY=LO:HI:N or KEY=V1,V2,..."),
-    ("gains.kD=2:4", "expected KEY=LO:HI:N or KEY=V1,V2,..."),
-    ("gains.kD=2:4:x", "LO and HI must be numbers and N a whole number"),
-    ("gains.kD=4:2:3", "need finite LO <= HI"),
-    ("gains.kD=2:4:1", "N must be >= 2 (or 1 with LO = HI)"),
-    ("gains.kD=2:4:0", "N must be >= 2 (or 1 with LO = HI)"),
-    ("controller.law=bc,,point", "an empty value"),
-    ("controller.law=bc,bc", "a value appears twice"),
-    ("gains.kD=1,inf", "'inf' is not a finite number"),
-])
-def test_bad_grids_give_one_line_errors(text, message):
-    with pytest.raises(ValueError, match=rf"^(--grid {text!r}: )?.*{re.escape(message)}"):
-        parse_grid(text)
 
 
 def _cells(result):
@@ -108,26 +79,31 @@ def test_keep_false_holds_no_runs_and_writes_the_same_files(tmp_path):
         assert (kept.directory / name).read_bytes() == (streamed.directory / name).read_bytes()
     drop = lambda s: {k: v for k, v in s.items() if k != "seconds"}
     assert drop(kept.summary) == drop(streamed.summary)
-    with pytest.raises(ScenarioError, match="keep=False without out"):
+    with pytest.raises(ArgumentError, match="keep=False without out"):  # changed on purpose
         wmrgen.sweep(ZOH, vary, 2, keep=False)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({}, "sweep: nothing to vary; give --vary KEY=LO:HI or --grid KEY=..."),
-    ({"grid": {"gains.kD": [2.0]}, "n": 5}, "sweep: --n 5 without --vary would repeat identical"),
-    ({"vary": {"gains.kD": (2, 3)}}, "sweep: give n, the number of draws"),
-    ({"vary": {"gains.kD": (2, 3)}, "n": 2, "grid": {"gains.kD": [2.0]}},
+# changed on purpose: arguments wrong whatever the scenario raise ArgumentError (a
+# ValueError), those the scenario refuses ScenarioError
+@pytest.mark.parametrize("kwargs, error, message", [
+    ({}, ArgumentError, "sweep: nothing to vary; give --vary KEY=LO:HI or --grid KEY=..."),
+    ({"grid": {"gains.kD": [2.0]}, "n": 5}, ArgumentError,
+     "sweep: --n 5 without --vary would repeat identical"),
+    ({"vary": {"gains.kD": (2, 3)}}, ArgumentError, "sweep: give n, the number of draws"),
+    ({"vary": {"gains.kD": (2, 3)}, "n": 2, "grid": {"gains.kD": [2.0]}}, ArgumentError,
      "sweep: gains.kD is given twice"),
-    ({"grid": {"controller.law": ["bc", "nope"]}},
+    ({"grid": {"controller.law": ["bc", "nope"]}}, ScenarioError,
      "sweep cell controller.law=nope: .*controller.law"),
-    ({"grid": {"time.dt": [0.01, 0.07]}},
+    ({"grid": {"time.dt": [0.01, 0.07]}}, ScenarioError,
      "sweep cell time.dt=0.07: .*time.dt: must divide time.t_end = 12.0 into whole steps"),
     ({"grid": {"controller.law": ["bflbc", "bc"]}, "vary": {"gains.kD": (2, 3)}, "n": 2},
+     ScenarioError,
      r"sweep cell controller.law=bc: --vary gains.kD: not a number of this scenario's graph"),
-    ({"grid": {"gains.kD": "2,3"}}, r"sweep: grid\['gains.kD'\] must be a list of values"),
+    ({"grid": {"gains.kD": "2,3"}}, ArgumentError,
+     r"sweep: grid\['gains.kD'\] must be a list of values"),
 ])
-def test_bad_sweeps_give_one_line_errors_before_any_run(tmp_path, kwargs, message):
-    with pytest.raises(ScenarioError, match=message) as caught:
+def test_bad_sweeps_give_one_line_errors_before_any_run(tmp_path, kwargs, error, message):
+    with pytest.raises(error, match=message) as caught:
         wmrgen.sweep(ZOH, out=tmp_path, **kwargs)
     assert "\n" not in str(caught.value)
     assert not any(tmp_path.iterdir())

@@ -26,11 +26,13 @@ from wmrgen.model._lyapunov import lyapunov
 from wmrgen.scenario import Scenario, load_scenario
 from wmrgen.sim import simulate
 from wmrgen.spec import POSITIVE, Parameter
-from wmrgen.verify import (GAIN_SPREAD, NEAR_EQUILIBRIUM, OBSERVER_BOUND_SLACK, VARIABLES,
-                           Configuration, Setting, check_box, check_identity, configurations,
-                           default_box, estimation_error_bound, observer_bound_excess,
-                           observer_identity, table_header, table_row, vdot_function, verify,
-                           verify_configuration, write_verdicts)
+from wmrgen.errors import ArgumentError
+from wmrgen.verify import (GAIN_SPREAD, NEAR_EQUILIBRIUM, OBSERVER_BOUND, OBSERVER_BOUND_SLACK,
+                           VARIABLES, BoxRange, Configuration, ObserverBound, Setting, check_box,
+                           check_identity, configurations, default_box, estimation_error_bound,
+                           observer_bound_excess, observer_identity, observer_rows, table_header,
+                           table_row, vdot_function, verify, verify_configuration,
+                           write_verdicts)
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -270,8 +272,9 @@ def test_default_box_spreads_the_scenario_values():
 @pytest.mark.parametrize(("change", "match"), [
     ({"e_D": None}, "the box lacks e_D"),
     ({"eD": (-5.0, 5.0)}, r"box eD: unknown name \(known: e_D, e_L, .*gains\.kD"),
-    ({"e_D": (-math.inf, math.inf)}, "box e_D: bounds must be finite numbers, got -inf, inf"),
-    ({"e_L": (5.0, 1.0)}, "box e_L: lower bound 5.0 above upper bound 1.0"),
+    # changed on purpose: the rule of every range NAME=LO:HI (the CLI's --box too), one message
+    ({"e_D": (-math.inf, math.inf)}, "box e_D: need finite LO <= HI, got -inf:inf"),
+    ({"e_L": (5.0, 1.0)}, "box e_L: need finite LO <= HI, got 5.0:1.0"),
     ({"gains.kL": (0.0, 1.0)}, r"box gains.kL: must stay > 0, got \(0.0, 1.0\)"),  # low end
     ({"gains.kL": (-2.0, -1.0)}, r"box gains.kL: must stay > 0, got \(-2.0, -1.0\)"),  # both
     ({"gains.T": (-1.0, 1.0)}, r"box gains.T: must stay > 0"),
@@ -334,6 +337,49 @@ def test_observer_bound_excess_of_the_run(circle_run):
     assert observer_bound_excess(circle_run) <= OBSERVER_BOUND_SLACK
 
 
+def test_observer_bound_on_runs_gives_a_verdict_per_run(circle_run):
+    """The check the command used to make itself: the library's, with its slack and verdict."""
+    excess = observer_bound_excess(circle_run)
+    held = ObserverBound()
+    assert ObserverBound.applies(circle_run.scenario) and held.check("circle_proposed", circle_run)
+    assert held.as_dict() == {"bound": OBSERVER_BOUND, "slack": OBSERVER_BOUND_SLACK, "runs": [
+        {"scenario": "circle_proposed", "worst_excess": excess, "verdict": "holds"}]}
+    strict = ObserverBound(slack=-1.0)  # the bound to be kept with 1 m/s to spare: violated
+    assert not strict.check("circle_proposed", circle_run)
+    assert strict.runs[0]["verdict"] == "VIOLATED"
+    assert strict.rows() == [f"observer on a run of circle_proposed: {OBSERVER_BOUND} VIOLATED "
+                             f"(worst excess {excess:.2e} m/s, slack -1)"]
+    zoh = circle_run.scenario.with_values({"time.control": "zoh"})
+    assert not ObserverBound.applies(zoh)  # the bound of the continuous observer only
+    assert not ObserverBound.applies(circle_run.scenario.with_values({"disturbance.model": "none"}))
+
+
+def test_verify_checks_the_observer_bound_on_the_runs_it_is_given(circle_run):
+    scenario = circle_run.scenario
+    found = verify([scenario], progress=None, run=lambda s: circle_run)
+    checked = [v for v in found if v.findings.observer is not None]
+    assert checked and {v.config for v in checked} == {COMPOSITE}
+    assert checked[0].findings.observer.runs == [{
+        "scenario": "circle_proposed", "worst_excess": observer_bound_excess(circle_run),
+        "verdict": "holds"}]
+    assert observer_rows(found) == checked[0].findings.observer.rows()  # once per configuration
+    assert checked[0].as_dict()["observer_bound"] == checked[0].findings.observer.as_dict()
+    without_runs = verify([scenario], progress=None)
+    assert all(v.findings.observer is None for v in without_runs) and not observer_rows(without_runs)
+
+
+def test_box_override_from_text_and_from_python_is_the_same():
+    text = verify([], box_override=[BoxRange.parse("e_D=-5:5"), BoxRange.parse("e_D=-4:4")],
+                  progress=None)
+    plain = verify([], box_override={"e_D": (-4.0, 4.0)}, progress=None)  # the later range wins
+    assert [v.box for v in text] == [v.box for v in plain]
+    assert all(v.box["e_D"] == (-4.0, 4.0) for v in plain)
+    with pytest.raises(ArgumentError, match=r"box e_D: need finite LO <= HI, got 5\.0:1\.0"):
+        verify([], box_override={"e_D": (5.0, 1.0)}, progress=None)
+    with pytest.raises(ArgumentError, match=r"box e_D must be \(low, high\), got 5\.0"):
+        verify([], box_override={"e_D": 5.0}, progress=None)
+
+
 def test_cli_verify_prints_the_table_and_writes_json(tmp_path, capsys):
     assert main(["verify", "--out", str(tmp_path), str(SCENARIOS / "circle_proposed.toml")]) == 0
     out = capsys.readouterr().out
@@ -357,6 +403,12 @@ def test_cli_verify_prints_the_table_and_writes_json(tmp_path, capsys):
     assert lines[-1] == f"wrote {tmp_path / 'verify.json'}"
     written = json.loads((tmp_path / "verify.json").read_text(), parse_constant=reject_constant)
     assert [(e["config"]["label"], e["lyapunov"]) for e in written] == [r[:2] for r in rows]
+    # the observer's bound on the run, as printed: in verify.json with its slack and verdict
+    bound = written[-1]["observer_bound"]
+    assert (bound["bound"], bound["slack"]) == (OBSERVER_BOUND, OBSERVER_BOUND_SLACK)
+    assert [(r["scenario"], r["verdict"]) for r in bound["runs"]] == [("circle_proposed", "holds")]
+    assert f"(worst excess {bound['runs'][0]['worst_excess']:.2e} m/s" in lines[-2]
+    assert all(e["observer_bound"] is None for e in written[:-1])  # nominal: no run of theirs
     paper = written[-1]["equilibrium"]
     assert paper["by_scenario"]["circle_proposed"]["on_box"] == "nowhere"  # no law can
     assert paper["condition"] == "-w_r + tanh(w_r)/5 = 0"

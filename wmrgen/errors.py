@@ -99,6 +99,22 @@ class AnimationError(WmrgenError, ValueError):
     """An animation that cannot be written (format, frame rate, missing ffmpeg)."""
 
 
+# -- arguments of a call ------------------------------------------------------------------
+class ArgumentError(WmrgenError, ValueError):
+    """An argument wrong on its own, whatever the scenario: a range that is not finite
+    LO <= HI, text that is not ``KEY=LO:HI``, a count below its least value, a sweep with
+    nothing to vary. ``reason`` is what is wrong without its subject and ``argument`` the
+    parameter it concerns (when one does), so the command line can name its own option
+    where it shows the error as a usage mistake."""
+
+    def __init__(self, message: str, reason: str | None = None, argument: str | None = None):
+        super().__init__(message, reason, argument)  # args as given, so it pickles
+        self.message, self.reason, self.argument = message, reason or message, argument
+
+    def __str__(self) -> str:
+        return self.message
+
+
 # -- the command line ---------------------------------------------------------------------
 class UsageError(WmrgenError):
     """A command-line mistake: printed with the command's usage, exit status 2."""

@@ -1,12 +1,14 @@
 """What every command shares: the scenario arguments, the build options, reading
-the scenarios named on the command line."""
+the scenarios named on the command line, and the library's argument errors shown
+as usage mistakes."""
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
 
 from .._locations import bundled_scenarios, default_build_root
-from ..errors import ScenarioError, UsageError
+from ..errors import ArgumentError, ScenarioError, UsageError
 from ..scenario import load_scenario
 
 DEFAULT_OUT = Path("out")
@@ -70,3 +72,19 @@ def relative(path: Path) -> str:
         return str(path.relative_to(Path.cwd()))
     except ValueError:
         return str(path)
+
+
+@contextmanager
+def usage_errors(option: str | None = None):
+    """The library's ArgumentError raised inside as this command's usage mistake: named
+    by ``option`` when the text of that option was being read (``--vary 'k=4:2': need
+    finite LO <= HI ...``), else by the option of the argument it concerns (``--n``),
+    else said as the library says it without naming its call."""
+    try:
+        yield
+    except ArgumentError as exc:
+        if option:
+            raise UsageError(f"{option} {exc}") from None
+        if exc.argument:
+            raise UsageError(f"--{exc.argument} {exc.reason}") from None
+        raise UsageError(exc.reason) from None

@@ -9,7 +9,8 @@ from .._locations import bundled_scenarios
 from ..codegen import BACKENDS, load_library
 from ..errors import UsageError
 from ..scenario import load_scenario
-from ._common import DEFAULT_OUT, build_options, relative, scenario_arguments, scenarios_of
+from ._common import (DEFAULT_OUT, build_options, relative, scenario_arguments, scenarios_of,
+                      usage_errors)
 
 def _sim(args) -> int:
     from ..sim import run_to_folder
@@ -41,39 +42,36 @@ def add_sim(commands) -> None:
     build_options(sub)
     sub.set_defaults(run=_sim, usage=sub.format_usage)
 
-def _sweep(args) -> int:
-    from ..sim._sweep import PERCENTILES, SUMMARY_METRICS, parse_grid, parse_variation, sweep
+#: Draws per grid cell of ``wmrgen sweep --vary ...`` without ``--n``.
+DEFAULT_DRAWS = 100
 
-    if not args.vary and not args.grid:
-        raise UsageError("nothing to vary: give --vary KEY=LO:HI or --grid KEY=LO:HI:N")
-    if args.n is not None and args.n < 1:
-        raise UsageError(f"--n must be at least 1, got {args.n}")
-    if args.n is not None and not args.vary:
-        raise UsageError(f"--n {args.n} without --vary would repeat identical runs; give --vary "
-                         "for random draws (a grid alone runs each cell once)")
-    if args.threads < 1:
-        raise UsageError(f"--threads must be at least 1, got {args.threads}")
-    if args.seed < 0:
-        raise UsageError(f"--seed must be >= 0, got {args.seed}")
-    try:
-        variations = [parse_variation(text) for text in args.vary]
-        grid = [parse_grid(text) for text in args.grid]
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    n = (args.n or 100) if variations else None
+def _sweep(args) -> int:
+    from .._arguments import whole_number
+    from ..sim import GridAxis, SweepSpec, Variation, sweep
+    from ..sim._sweep_files import PERCENTILES, SUMMARY_METRICS
+
+    with usage_errors("--vary"):
+        variations = [Variation.parse(text) for text in args.vary]
+    with usage_errors("--grid"):
+        grid = [GridAxis.parse(text) for text in args.grid]
+    with usage_errors():
+        n = args.n if args.n is not None or not variations else DEFAULT_DRAWS
+        spec = SweepSpec(grid, variations, n, args.seed)
+        whole_number(args.threads, "threads")
     scenario = load_scenario(args.scenario)
     where = "on " + (f"the Dask scheduler {args.dask}" if args.dask not in (None, "local")
                      else f"a local Dask cluster of {args.threads} workers" if args.dask
                      else f"{args.threads} thread(s)")
-    print(f"sweep {scenario.name}: " + (f"{n} draws" if n else "") + (" x " if n and grid else "")
-          + (" x ".join(f"{len(a.values)} {a.key}" for a in grid)) + f", seed {args.seed}, {where}")
+    draws = f"{spec.n} draws" if spec.variations else ""
+    print(f"sweep {scenario.name}: " + draws + (" x " if draws and grid else "")
+          + (" x ".join(f"{len(a.values)} {a.key}" for a in grid)) + f", seed {spec.seed}, {where}")
     client = cluster = None
     if args.dask:
         from ..sim._sweep_dask import connect
         client, cluster = connect(None if args.dask == "local" else args.dask, args.threads)
     try:
-        result = sweep(scenario, variations, n, args.seed, args.threads, Path(args.out),
-                       grid=grid, client=client, keep=False, progress=True,
+        result = sweep(scenario, spec.variations, spec.n, spec.seed, args.threads, Path(args.out),
+                       grid=spec.axes, client=client, keep=False, progress=True,
                        root=Path(args.build_root), compiler=args.compiler)
     finally:
         if client is not None:
@@ -95,7 +93,7 @@ def add_sweep(commands) -> None:
     sub = commands.add_parser("sweep", help="many runs: seeded random draws, a grid, or both")
     sub.add_argument("scenario", help="scenario .toml file")
     sub.add_argument("--n", type=int, default=None,
-                     help="random draws (per grid cell; default: 100 with --vary)")
+                     help=f"random draws (per grid cell; default: {DEFAULT_DRAWS} with --vary)")
     sub.add_argument("--vary", action="append", default=[], metavar="KEY=LO:HI",
                      help="draw KEY uniformly in [LO, HI], e.g. robot.initial_pose[0]=-2:2 "
                           "(repeatable)")
@@ -114,11 +112,12 @@ def add_sweep(commands) -> None:
     sub.set_defaults(run=_sweep, usage=sub.format_usage)
 
 def _sample_times(args) -> int:
+    from .._arguments import whole_number
     from .._io import save_figure, write_json
     from ..sim._sample_times import sample_time_figure, sample_time_study
 
-    if args.threads < 1:
-        raise UsageError(f"--threads must be at least 1, got {args.threads}")
+    with usage_errors():
+        whole_number(args.threads, "threads", where="sample-times")
     folder = Path(args.scenarios) if args.scenarios else bundled_scenarios()
     print(f"sample-time study of the paper's circle (zoh), scenarios from {relative(folder)}")
     study = sample_time_study(folder, args.threads)

@@ -2,35 +2,19 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from ..codegen import load_library
-from ..errors import ScenarioError, UsageError
-from ._common import DEFAULT_OUT, build_options, scenario_arguments, scenarios_of
-
-def _parse_box(items: list[str]) -> dict:
-    box = {}
-    for item in items:
-        name, _, bounds = item.partition("=")
-        lo, sep, hi = bounds.partition(":")
-        if not (name and sep):
-            raise UsageError(f"--box {item!r}: expected NAME=LO:HI, e.g. e_D=-5:5")
-        try:
-            box[name] = (float(lo), float(hi))
-        except ValueError:
-            raise UsageError(f"--box {item!r}: LO and HI must be numbers") from None
-        if not (math.isfinite(box[name][0]) and math.isfinite(box[name][1])
-                and box[name][0] <= box[name][1]):
-            raise UsageError(f"--box {item!r}: need finite LO <= HI")
-    return box
+from ..errors import ScenarioError
+from ._common import DEFAULT_OUT, build_options, scenario_arguments, scenarios_of, usage_errors
 
 def _verify(args) -> int:
     from ..sim import simulate
-    from ..verify import (OBSERVER_BOUND_SLACK, observer_bound_excess, observer_identity,
-                          table_header, verify, write_verdicts)
+    from ..verify import (BoxRange, observer_identity, observer_rows, table_header, verify,
+                          write_verdicts)
 
-    box = _parse_box(args.box)
+    with usage_errors("--box"):
+        box = [BoxRange.parse(item) for item in args.box]
     scenarios = scenarios_of(args)
     results: dict = {}
 
@@ -48,13 +32,8 @@ def _verify(args) -> int:
         raise ScenarioError(f"verify: {exc}") from None
     observer = "proved" if observer_identity() else "NOT proved"
     print(f"observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: {observer}")
-    runs = [s for s in scenarios if s.structure.control == "continuous" and s.structure.slip]
-    if runs:
-        excess = observer_bound_excess(run(runs[0]))
-        verdict = "holds" if excess <= OBSERVER_BOUND_SLACK else "VIOLATED"
-        print(f"observer on a run of {runs[0].name}: |d_hat - d| <= exp(-L t)|e(0)| + "
-              f"(1 - exp(-L t)) max|d'|/L {verdict} (worst excess {excess:.2e} m/s, "
-              f"slack {OBSERVER_BOUND_SLACK:g})")
+    for row in observer_rows(verdicts):
+        print(row)
     path = write_verdicts(verdicts, Path(args.out) / "verify.json")
     print(f"wrote {path}")
     return 0

@@ -8,9 +8,11 @@ from ._results import (OutputError, metrics_document, read_scenario_document, re
 from ._simulate import (SimulationDiverged, SimulationResult, chunk_plan, foreseen_instabilities,
                         simulate)
 from ._sweep import SweepResult, sweep
+from ._sweep_spec import GridAxis, SweepSpec, Variation
 
-__all__ = ["Divergence", "METRIC_DEFINITIONS", "OutputError", "STATUSES", "SimulationDiverged",
-           "SimulationResult", "SweepResult", "Tracker", "chunk_plan", "compute_metrics",
+__all__ = ["Divergence", "GridAxis", "METRIC_DEFINITIONS", "OutputError", "STATUSES",
+           "SimulationDiverged", "SimulationResult", "SweepResult", "SweepSpec", "Tracker",
+           "Variation", "chunk_plan", "compute_metrics",
            "foreseen_instabilities", "metric_arrays", "metrics_document", "read_scenario_document",
            "read_trajectory", "scenario_document",
            "run_to_folder", "simulate", "sweep", "write_run"]

@@ -1,14 +1,15 @@
 """Parameter sweeps: many runs of one scenario, drawn at random, on a grid, or both.
 
 ``wmrgen sweep SCENARIO --n N --vary KEY=LO:HI ... --grid KEY=LO:HI:N ...``
-and :func:`sweep` run the cells of the grid (:mod:`._sweep_plan`), each with
-N seeded random draws of the ``--vary`` keys, every value checked before the
-first run. The runs go chunk by chunk to the SIMD batch kernel of each cell's
-structure, which reduces each run to its metrics in C; the chunks run on the
-threads of this machine (ctypes releases the GIL) or on a Dask cluster
+and :func:`sweep` take what to vary as typed, self-checking values
+(:mod:`._sweep_spec`) and run the cells of the grid (:mod:`._sweep_plan`), each
+with N seeded random draws of the ``--vary`` keys, every value checked before
+the first run. The runs go chunk by chunk to the SIMD batch kernel of each
+cell's structure, which reduces each run to its metrics in C; the chunks run on
+the threads of this machine (ctypes releases the GIL) or on a Dask cluster
 (:mod:`._sweep_dask`), and come back in run order. With ``out``, one row per
-run streams to runs.csv and runs.parquet (:mod:`._sweep_files`). The same
-seed gives byte-identical files on any number of threads or workers.
+run streams to runs.csv and runs.parquet (:mod:`._sweep_files`). The same seed
+gives byte-identical files on any number of threads or workers.
 """
 
 from __future__ import annotations
@@ -23,22 +24,23 @@ from pathlib import Path
 
 import numpy as np
 
+from .._arguments import whole_number
 from .._io import replace_directory, save_figure, staging_directory, write_json
 from .._metrics import METRIC_DEFINITIONS, Tracker, figures
 from .._metrics import statuses as judged_statuses
 from ..codegen._batch import LANES, BatchSimulator, load_batch
+from ..errors import ArgumentError
 from ..model import DT, T_END
 from ..model._time import n_steps as grid_steps
-from ..scenario import Scenario, ScenarioError
+from ..scenario import Scenario
 from ._sweep_files import (PERCENTILES, SUMMARY_METRICS, RunsWriter, figure_rows,
                            read_arrow_column, read_column, summary_of)
-from ._sweep_plan import (CHECK_CHUNK, GridAxis, Variation, chunks, draw, parse_grid,
-                          parse_variation, plan, sweep_inputs, varied_columns)
+from ._sweep_plan import CHECK_CHUNK, chunks, draw, plan, sweep_inputs, varied_columns
+from ._sweep_spec import GridAxis, SweepSpec, Variation
 
 __all__ = ["CHUNK_RUNS", "PERCENTILES", "SUMMARY_METRICS", "GridAxis", "SweepResult",
            "Variation", "chunk_metrics", "draw", "kernel_metrics", "map_chunks", "ordered",
-           "parse_grid", "parse_variation", "run_chunk", "sweep", "sweep_inputs",
-           "varied_columns"]
+           "run_chunk", "sweep", "sweep_inputs", "varied_columns"]
 
 #: Runs per task of a sweep: a multiple of the SIMD width (no padded lanes), small
 #: enough that the progress moves and both threads have work from 128 runs on
@@ -158,95 +160,56 @@ def _progress(done: int, total: int, start: float, stream=None) -> None:
     stream.flush()
 
 
-def variations_of(vary) -> list[Variation]:
-    """``vary`` as Variations: a dict ``{key: (low, high)}``, or Variations already."""
-    if vary is None:
-        return []
-    if isinstance(vary, dict):
-        out = []
-        for key, bounds in vary.items():
-            try:
-                low, high = (float(b) for b in bounds)
-            except (TypeError, ValueError):
-                raise ScenarioError(f"sweep: vary[{key!r}] must be (low, high), got "
-                                    f"{bounds!r}") from None
-            out.append(parse_variation(f"{key}={low!r}:{high!r}"))
-        return out
-    return list(vary)
-
-
-def axes_of(grid) -> list[GridAxis]:
-    """``grid`` as GridAxes: a dict ``{key: [values]}``, or GridAxes already."""
-    if grid is None:
-        return []
-    if isinstance(grid, dict):
-        out = []
-        for key, values in grid.items():
-            if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
-                raise ScenarioError(f"sweep: grid[{key!r}] must be a list of values, got "
-                                    f"{values!r}")
-            text = ",".join(v if isinstance(v, str) else repr(float(v)) for v in values)
-            try:
-                out.append(parse_grid(f"{key}={text}"))
-            except (TypeError, ValueError) as exc:
-                raise ScenarioError(f"sweep: grid[{key!r}]: {exc}") from None
-        return out
-    return list(grid)
-
-
-def _whole(value, name: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ScenarioError(f"sweep: {name} must be a whole number >= 1, got {value!r}")
-
-
 def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int = 1,
           out: Path | None = None, *, grid=None, client=None, keep: bool = True,
           progress: bool = False, root: Path | None = None, compiler: str | None = None,
           chunk_runs: int | None = None) -> SweepResult:
     """Runs of ``scenario`` (a Scenario or a TOML path) over the cells of ``grid`` (a
-    dict ``{key: [values]}``: any scenario key, ``time.dt`` and structural ones
-    included), each cell with ``n`` draws of the keys of ``vary`` (a dict ``{key:
-    (low, high)}`` of runtime numbers, drawn uniformly from one seeded generator)::
+    dict ``{key: [values]}`` or GridAxes: any scenario key, ``time.dt`` and structural
+    ones included), each cell with ``n`` draws of the keys of ``vary`` (a dict ``{key:
+    (low, high)}`` or Variations, of runtime numbers, drawn uniformly from one seeded
+    generator)::
 
         result = wmrgen.sweep("scenarios/circle_proposed.toml",
                               vary={"gains.kD": (2.0, 4.0)}, n=1000, seed=1)
         result.values[:, 0], result.metrics["rms_pos_err_last10s"], result.statuses
         wmrgen.sweep(scenario, grid={"time.dt": [0.01, 0.02], "controller.law": ["bc", "point"]})
 
-    Every value is checked before the first run. Each run is reduced to its metrics
+    A wrong argument (a range that is not finite low <= high, nothing to vary, a
+    count below 1) raises ArgumentError; every value is checked against the scenario
+    (ScenarioError) before the first run. Each run is reduced to its metrics
     inside the C kernel (no signal is kept). The chunks of ``chunk_runs`` runs
     (default :data:`CHUNK_RUNS`, on Dask :data:`DASK_CHUNK_RUNS`) go to
-    ``threads`` threads, or to the workers of the Dask ``client`` when one is given. Files (runs.csv, runs.parquet, summary.json, sweep.png in
-    ``out/<name>-sweep``) are written only when ``out`` is given, whole beside
-    their folder and swapped in at the end: a killed sweep leaves the previous one.
+    ``threads`` threads, or to the workers of the Dask ``client`` when one is given.
+    Files (runs.csv, runs.parquet, summary.json, sweep.png in ``out/<name>-sweep``)
+    are written only when ``out`` is given, whole beside their folder and swapped in
+    at the end: a killed sweep leaves the previous one.
     ``keep=False`` keeps no runs in memory (the files hold them). The same seed
     gives the same values, metrics and files whatever the threads or workers.
     """
     from ..scenario import load_scenario
 
+    spec = SweepSpec.of(vary, grid, n, seed)
+    whole_number(threads, "threads")
+    if chunk_runs is not None:
+        whole_number(chunk_runs, "chunk_runs")
+    if out is None and not keep:
+        reason = "keep=False without out would keep the runs nowhere"
+        raise ArgumentError(f"sweep: {reason}", reason)
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    variations, axes = variations_of(vary), axes_of(grid)
-    if n is not None:
-        _whole(n, "n")
-    _whole(threads, "threads")
-    if variations and n is None:
-        raise ScenarioError("sweep: give n, the number of draws (per grid cell)")
-    if out is None and not keep:
-        raise ScenarioError("sweep: keep=False without out would keep the runs nowhere")
-    cells = plan(scenario, axes, variations, n)
-    for _ in chunks(cells, variations, seed, CHECK_CHUNK):
+    cells = plan(scenario, spec)
+    for _ in chunks(cells, spec, CHECK_CHUNK):
         pass  # a value outside its declaration stops here, before any run
     total = sum(cell.n for cell in cells)
     workers = _worker_count(client) if client is not None else threads
     if chunk_runs is None:
         chunk_runs = CHUNK_RUNS if client is None else DASK_CHUNK_RUNS
     size = min(chunk_runs, LANES * -(-total // (LANES * workers)))  # every worker gets work
-    keys = [a.key for a in axes] + [v.key for v in variations]
-    numeric = [a.numeric for a in axes] + [True] * len(variations)
+    keys, numeric = spec.keys, spec.numeric
 
     def tasks():
-        for chunk in chunks(cells, variations, seed, size):
+        for chunk in chunks(cells, spec, size):
             cell = chunk.cell.scenario
             column = [e.name for e in cell.assembly.entries].index(DT.key)
             yield ((chunk.first, chunk.cell, chunk.values),
@@ -285,10 +248,10 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
         if keep:
             kept["status"] = statuses.astype(str)
         result = SweepResult(keys, values, kept, seconds, directory)
-        result.summary = _summary(result, staging, variations, axes, scenario, seed)
+        result.summary = _summary(result, staging, spec, scenario)
         if staging:
             write_json(staging / "summary.json", result.summary)
-            _figure(result, staging, keys, numeric, scenario, total, seed)
+            _figure(result, staging, keys, scenario, total, spec.seed)
             replace_directory(staging, directory)
     finally:
         if writer:
@@ -312,27 +275,26 @@ def _row_values(cell, drawn: np.ndarray, numeric: bool) -> np.ndarray:
     return rows
 
 
-def _summary(result: SweepResult, staging, variations, axes, scenario: Scenario,
-             seed: int) -> dict:
+def _summary(result: SweepResult, staging, spec: SweepSpec, scenario: Scenario) -> dict:
     if result.metrics is not None:
         counts = summary_of(lambda name: result.metrics[name], result.statuses)
     else:
         path = staging / "runs.parquet"
         counts = summary_of(lambda name: read_column(path, name),
                             read_arrow_column(path, "status"))
-    return {"scenario": scenario.name, **counts, "seed": seed,
-            "varied": {v.key: [v.low, v.high] for v in variations},
-            "grid": {a.key: list(a.values) for a in axes},
+    return {"scenario": scenario.name, **counts, "seed": spec.seed,
+            "varied": {v.key: list(v.bounds) for v in spec.variations},
+            "grid": {a.key: list(a.values) for a in spec.axes},
             "seconds": result.seconds}
 
 
-def _figure(result: SweepResult, staging: Path, keys, numeric, scenario, total: int,
-            seed: int) -> None:
+def _figure(result: SweepResult, staging: Path, keys, scenario, total: int, seed: int) -> None:
     from ..plots import sweep_figure
 
     rows = figure_rows(total)
     if result.metrics is not None:
-        values, metrics = result.values[rows], {k: result.metrics[k][rows] for k in METRIC_DEFINITIONS}
+        values = result.values[rows]
+        metrics = {k: result.metrics[k][rows] for k in METRIC_DEFINITIONS}
     else:
         path = staging / "runs.parquet"
         metrics = {k: read_column(path, k)[rows] for k in METRIC_DEFINITIONS}

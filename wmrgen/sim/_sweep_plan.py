@@ -1,20 +1,22 @@
-"""What a sweep runs: seeded random draws (``--vary KEY=LO:HI``), grid axes
-(``--grid KEY=LO:HI:N`` or ``KEY=V1,V2,...``) and their product, every value
-checked before the first run.
+"""The runs of a sweep on its scenario: the cells of a :class:`~._sweep_spec.SweepSpec`
+and their chunks of seeded draws, every value checked against the scenario before
+the first run.
 
 The runs are the cells of the grid (its Cartesian product, the first axis
 slowest), each with ``n`` random draws of the varied keys from one seeded
-generator read in run order; without ``--vary`` each cell is one run. A grid
+generator read in run order; without variations each cell is one run. A grid
 axis may be any scenario key, structural ones (``controller.law``,
 ``time.control``) and ``time.dt`` included: a cell is a scenario of its own,
 validated as a file would be, and the runs are grouped by its structure and
-time grid.
+time grid. A varied key must be a runtime number of each cell's graph, and
+every drawn value must keep its declaration's rule and the structure's
+constraints.
 """
 
 from __future__ import annotations
 
 import itertools
-import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,39 +25,14 @@ from ..model._plant import INITIAL_POSE
 from ..scenario import Scenario, ScenarioError
 from ..spec import slices, split_element
 from ._reference_check import check_reference, first_bad_reference
+from ._sweep_spec import SweepSpec, Variation
 
 #: Runs per chunk of the check of every drawn value before the first run (the same
 #: draws as the runs', whatever the chunk: one seeded generator, read in order).
 CHECK_CHUNK = 1 << 16
-#: Most cells a grid may have (a typo in N should not plan a billion builds).
-MAX_CELLS = 100_000
 
 
-@dataclass(frozen=True)
-class Variation:
-    """One varied key and its uniform range."""
-
-    key: str
-    low: float
-    high: float
-
-
-def parse_variation(text: str) -> Variation:
-    """``KEY=LO:HI`` -> Variation; raises ValueError naming the argument."""
-    key, eq, bounds = text.partition("=")
-    low, colon, high = bounds.partition(":")
-    if not (eq and colon and key):
-        raise ValueError(f"--vary {text!r}: expected KEY=LO:HI, e.g. gains.kD=2:4")
-    try:
-        lo, hi = float(low), float(high)
-    except ValueError:
-        raise ValueError(f"--vary {text!r}: LO and HI must be numbers") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-        raise ValueError(f"--vary {text!r}: need finite LO <= HI")
-    return Variation(key, lo, hi)
-
-
-def varied_columns(scenario: Scenario, variations: list[Variation]) -> list[tuple[str, int]]:
+def varied_columns(scenario: Scenario, variations: Sequence[Variation]) -> list[tuple[str, int]]:
     """Where each varied key goes: (``"p"``, entry index) or (``"pose"``, element index)."""
     names = [e.name for e in scenario.assembly.entries]
     places = []
@@ -72,7 +49,7 @@ def varied_columns(scenario: Scenario, variations: list[Variation]) -> list[tupl
     return places
 
 
-def draw(variations: list[Variation], n: int, seed: int) -> np.ndarray:
+def draw(variations: Sequence[Variation], n: int, seed: int) -> np.ndarray:
     """(n, len(variations)) uniform draws from a seeded generator."""
     rng = np.random.default_rng(seed)
     lows = np.array([v.low for v in variations])
@@ -80,7 +57,7 @@ def draw(variations: list[Variation], n: int, seed: int) -> np.ndarray:
     return rng.uniform(lows, highs, size=(n, len(variations)))
 
 
-def sweep_inputs(scenario: Scenario, variations: list[Variation], values: np.ndarray,
+def sweep_inputs(scenario: Scenario, variations: Sequence[Variation], values: np.ndarray,
                  first: int = 0):
     """(poses (n, 3), P (n, n_p)) of every run, each drawn value checked by its
     declaration's rule and the structure's constraints (all runs at once)."""
@@ -142,58 +119,6 @@ def _first_failure(variations, values, bad: np.ndarray, key: str, message: str,
 
 
 @dataclass(frozen=True)
-class GridAxis:
-    """One grid key and its values (numbers or names)."""
-
-    key: str
-    values: tuple
-
-    @property
-    def numeric(self) -> bool:
-        return all(isinstance(v, float) for v in self.values)
-
-
-def parse_grid(text: str) -> GridAxis:
-    """``KEY=LO:HI:N`` (N evenly spaced numbers, ends included) or ``KEY=V1,V2,...``
-    (numbers or names) -> GridAxis; raises ValueError naming the argument."""
-    key, eq, spec = text.partition("=")
-    usage = f"--grid {text!r}: expected KEY=LO:HI:N or KEY=V1,V2,..., e.g. time.dt=0.01:0.05:5"
-    if not (eq and key and spec):
-        raise ValueError(usage)
-    parts = spec.split(":")
-    if len(parts) == 3:
-        try:
-            low, high = float(parts[0]), float(parts[1])
-            count = int(parts[2])
-        except ValueError:
-            raise ValueError(f"--grid {text!r}: LO and HI must be numbers and N a whole "
-                             "number") from None
-        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-            raise ValueError(f"--grid {text!r}: need finite LO <= HI")
-        if count < 1 or (count == 1 and low != high):
-            raise ValueError(f"--grid {text!r}: N must be >= 2 (or 1 with LO = HI)")
-        return GridAxis(key, tuple(float(x) for x in np.linspace(low, high, count)))
-    if len(parts) != 1:
-        raise ValueError(usage)
-    values = tuple(_grid_value(v.strip()) for v in spec.split(","))
-    if any(v == "" for v in values):
-        raise ValueError(f"--grid {text!r}: an empty value")
-    if len(set(values)) != len(values):
-        raise ValueError(f"--grid {text!r}: a value appears twice")
-    return GridAxis(key, values)
-
-
-def _grid_value(text: str):
-    try:
-        value = float(text)
-    except ValueError:
-        return text
-    if not math.isfinite(value):
-        raise ValueError(f"--grid: {text!r} is not a finite number")
-    return value
-
-
-@dataclass(frozen=True)
 class Cell:
     """One point of the grid: its values, its scenario, and its runs first:first + n."""
 
@@ -207,31 +132,17 @@ class Cell:
                          for k, v in self.point)
 
 
-def plan(scenario: Scenario, grid: list[GridAxis], variations: list[Variation],
-         n: int | None) -> list[Cell]:
+def plan(scenario: Scenario, spec: SweepSpec) -> list[Cell]:
     """The cells of the sweep, each scenario validated (a bad grid value stops here, with
     the key and the cell named) and its varied keys checked."""
-    keys = [a.key for a in grid] + [v.key for v in variations]
-    twice = sorted({k for k in keys if keys.count(k) > 1})
-    if twice:
-        raise ScenarioError(f"sweep: {twice[0]} is given twice (grid axes and --vary keys "
-                            "must differ)")
-    if not grid and not variations:
-        raise ScenarioError("sweep: nothing to vary; give --vary KEY=LO:HI or --grid KEY=...")
-    if not variations and n not in (None, 1):
-        raise ScenarioError(f"sweep: --n {n} without --vary would repeat identical runs; give "
-                            "--vary for random draws, or leave --n out for one run per cell")
-    runs = n if variations else 1
-    count = math.prod(len(a.values) for a in grid)
-    if count > MAX_CELLS:
-        raise ScenarioError(f"sweep: the grid has {count} cells, more than {MAX_CELLS}")
+    runs = spec.runs_per_cell
     cells = []
-    for values in itertools.product(*(a.values for a in grid)):
-        point = tuple(zip((a.key for a in grid), values))
+    for values in itertools.product(*(a.values for a in spec.axes)):
+        point = tuple(zip((a.key for a in spec.axes), values))
         cell = Cell(point, scenario, len(cells) * runs, runs)
         try:
             cell_scenario = scenario.with_values(dict(point)) if point else scenario
-            varied_columns(cell_scenario, variations)
+            varied_columns(cell_scenario, spec.variations)
             check_reference(cell_scenario)
         except ScenarioError as exc:
             if not point:
@@ -252,10 +163,11 @@ class Chunk:
     P: np.ndarray       # (m, n_p)
 
 
-def chunks(cells: list[Cell], variations: list[Variation], seed: int, size: int):
+def chunks(cells: list[Cell], spec: SweepSpec, size: int):
     """The checked chunks of every cell in run order, drawn from one seeded generator
     (the same values whatever ``size``)."""
-    rng = np.random.default_rng(seed)
+    variations = spec.variations
+    rng = np.random.default_rng(spec.seed)
     lows = np.array([v.low for v in variations])
     highs = np.array([v.high for v in variations])
     for cell in cells:

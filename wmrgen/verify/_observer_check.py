@@ -1,12 +1,16 @@
-"""The observer's own claims: its error dynamics exactly, its error bound on a run.
+"""The observer's own claims: its error dynamics exactly, its error bound on runs.
 
 d_hat' = L (d - d_hat) is proved on the sympy translation of the generated
 ``ndob_rate`` graph (eq (8)-(10), readings R1-R2); then e = d_hat - d obeys
 e' = -L e - d', whose solution is bounded by exp(-L t) |e(0)| + (1 - exp(-L t))
-max |d'| / L, checked on a run.
+max |d'| / L, checked on the runs of the continuous loop with slip
+(:class:`ObserverBound`, in verify.json).
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -39,6 +43,44 @@ def observer_identity() -> bool:
 #: Slack of the run check of the observer bound [m/s]: d' is taken by central
 #: differences at dt = 0.01 s and the run itself is RK4 (errors ~1e-7 measured).
 OBSERVER_BOUND_SLACK = 1e-5
+#: The bound checked on runs, as verify.json and the command state it.
+OBSERVER_BOUND = "|d_hat - d| <= exp(-L t)|e(0)| + (1 - exp(-L t)) max|d'|/L"
+
+
+@dataclass
+class ObserverBound:
+    """The observer's error bound checked on runs: per run the worst excess [m/s] of
+    |d_hat - d| over the bound, and whether it stays within ``slack``."""
+
+    slack: float = OBSERVER_BOUND_SLACK
+    runs: list[dict] = field(default_factory=list)
+
+    @staticmethod
+    def applies(scenario) -> bool:
+        """The bound is that of the continuous observer, with a disturbance to estimate."""
+        return scenario.structure.control == "continuous" and scenario.structure.slip
+
+    def check(self, name: str, result) -> bool:
+        """Check the run ``result`` of the scenario ``name``; True when the bound holds."""
+        excess = observer_bound_excess(result)
+        holds = excess <= self.slack
+        self.runs.append({"scenario": name,
+                          "worst_excess": excess if math.isfinite(excess) else None,
+                          "verdict": "holds" if holds else "VIOLATED"})
+        return holds
+
+    def as_dict(self) -> dict:
+        return {"bound": OBSERVER_BOUND, "slack": self.slack, "runs": self.runs}
+
+    def rows(self) -> list[str]:
+        """One line per run, as ``wmrgen verify`` prints them."""
+        return [f"observer on a run of {r['scenario']}: {OBSERVER_BOUND} {r['verdict']} (worst "
+                f"excess {_excess(r['worst_excess'])} m/s, slack {self.slack:g})"
+                for r in self.runs]
+
+
+def _excess(value: float | None) -> str:
+    return "not finite" if value is None else f"{value:.2e}"
 
 
 def observer_bound_excess(result) -> float:

@@ -17,6 +17,7 @@ from ._counterexample import Counterexample
 from ._equilibrium import Equilibrium
 from ._error_dynamics import Configuration
 from ._input_bound import InputBound
+from ._observer_check import ObserverBound
 from ._zero_dynamics import HeadingOffset
 
 #: Half-width of the errors' ranges in the near-equilibrium search [m, m, rad]:
@@ -37,12 +38,15 @@ class Findings:
     reach: str = ""
     #: the equilibrium on each scenario's own box (its path's v_r and w_r): name -> verdict
     by_scenario: dict = field(default_factory=dict)
+    #: the observer's error bound on the runs of the configuration's continuous scenarios
+    observer: ObserverBound | None = None
 
     def as_dict(self) -> dict:
         equilibrium = {**self.equilibrium.as_dict(), "by_scenario": self.by_scenario}
         return {"equilibrium": equilibrium,
                 "heading_offset": None if self.heading is None else self.heading.as_dict(),
                 "input_bound": None if self.bound is None else self.bound.as_dict(),
+                "observer_bound": None if self.observer is None else self.observer.as_dict(),
                 "reachable": self.reach}
 
 
@@ -139,6 +143,12 @@ def findings_rows(config: Configuration, f: Findings) -> str:
         lines.append(f"{'':<4}a-priori bound on the box: |v| <= {f.bound.v_max:.4g} m/s, "
                      f"|w| <= {f.bound.w_max:.4g} rad/s" + (f"; runs: {runs}" if runs else ""))
     return "\n".join(lines)
+
+
+def observer_rows(verdicts: list[Verdict]) -> list[str]:
+    """The observer bound's line of each run checked, configuration by configuration."""
+    found = {id(v.findings): v.findings for v in verdicts if v.findings is not None}
+    return [row for f in found.values() if f.observer is not None for row in f.observer.rows()]
 
 
 def write_verdicts(verdicts: list[Verdict], path: Path) -> Path:

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .._arguments import Range
+from ..errors import ArgumentError
 from ..spec import NONZERO as NONZERO_RULE
 from ..model import LAWS
 from ..model._plant import DISTURBANCE_SCALE, R
@@ -27,6 +29,7 @@ from ._equilibrium import equilibrium
 from ._error_dynamics import Configuration, Setting, vdot_function
 from ._identity import check_identity
 from ._input_bound import input_bound
+from ._observer_check import ObserverBound
 from ._reachable import Reach, observed_reach
 from ._verdict import NEAR_EQUILIBRIUM, Findings, Verdict, findings_rows, table_row
 from ._zero_dynamics import heading_offset
@@ -72,6 +75,32 @@ def default_box(scenario: Scenario, config: Configuration) -> dict[str, tuple[fl
     return box
 
 
+class BoxRange(Range):
+    """One range of the box: a variable of V_dot (``e_D``, ``t``, ...) or a parameter of
+    the configuration (``gains.kD``, ``observer.C[1]``), finite low <= high."""
+
+    FORM = "NAME=LO:HI, e.g. e_D=-5:5"
+    LABEL = "box {key}"
+
+
+def box_bounds(box) -> dict[str, tuple[float, float]]:
+    """``box`` (a dict ``{name: (low, high)}``, or BoxRanges) as checked bounds by name; a
+    later range of a name replaces an earlier one."""
+    if box is None:
+        return {}
+    if isinstance(box, dict):
+        ranges = []
+        for name, bounds in box.items():
+            try:
+                low, high = bounds
+            except (TypeError, ValueError):
+                reason = f"must be (low, high), got {bounds!r}"
+                raise ArgumentError(f"box {name} {reason}", reason) from None
+            ranges.append(BoxRange(name, low, high))
+        box = ranges
+    return {r.key: r.bounds for r in box}
+
+
 def check_box(box: dict, config: Configuration) -> None:
     """Reject a box that leaves the model's domain (clear message, no NaN later)."""
     names = Setting(config).names
@@ -81,11 +110,7 @@ def check_box(box: dict, config: Configuration) -> None:
     unknown = [n for n in box if n not in names]
     if unknown:
         raise ValueError(f"box {unknown[0]}: unknown name (known: {', '.join(names)})")
-    for name, (lo, hi) in box.items():
-        if not (math.isfinite(lo) and math.isfinite(hi)):
-            raise ValueError(f"box {name}: bounds must be finite numbers, got {lo}, {hi}")
-        if not lo <= hi:
-            raise ValueError(f"box {name}: lower bound {lo} above upper bound {hi}")
+    box_bounds(box)  # each range finite, low <= high
     if box["t"][0] < 0:
         raise ValueError(f"box t: must stay >= 0, got {box['t']}")
     for entry in config.entries():
@@ -224,15 +249,20 @@ def configurations(scenarios: list[Scenario]) -> list[tuple[Configuration, dict]
 
 
 def _findings(plan: Plan, run) -> Findings:
-    """Equilibrium, heading offset and input bound of a plan, checked against its runs."""
+    """Equilibrium, heading offset and input bound of a plan, checked against its runs, and
+    the observer's error bound on those of them it applies to (a diverged run is not
+    checked)."""
     config, box = plan.config, plan.box
     heading = heading_offset(config) if not config.disturbance else None
     bound = input_bound(config, plan.reach.narrowed(box))
+    observer = ObserverBound()
     if run is not None:
         for scenario in plan.scenarios:
             result = run(scenario)
             if result.status == "diverged":
                 continue
+            if ObserverBound.applies(scenario):
+                observer.check(scenario.name, result)
             if bound is not None and bound.proved:
                 bound.check(scenario.name, float(np.max(np.abs(result.v))),
                             float(np.max(np.abs(result.w))))
@@ -242,24 +272,28 @@ def _findings(plan: Plan, run) -> Findings:
     for scenario in plan.scenarios:
         own = equilibrium(config, default_box(scenario, config))
         by_scenario[scenario.name] = {"on_box": own.on_box, "why": own.derivation[-1]}
-    return Findings(equilibrium(config, box), heading, bound, plan.reach.describe(), by_scenario)
+    return Findings(equilibrium(config, box), heading, bound, plan.reach.describe(), by_scenario,
+                    observer if observer.runs else None)
 
 
-def verify(scenarios: list[Scenario], seed: int = 0, box_override: dict | None = None,
-           progress=print, run=None) -> list[Verdict]:
-    """Every row (configuration x candidate) of ``scenarios``. ``run(scenario)`` gives a
-    SimulationResult: the runs bound the observer's error (the reachable set) and are
-    checked against the a-priori input bound and the heading offset; without it the
-    estimate of a disturbed loop is left free on the box."""
+def verify(scenarios: list[Scenario], seed: int = 0, box_override=None, progress=print,
+           run=None) -> list[Verdict]:
+    """Every row (configuration x candidate) of ``scenarios``, with ``box_override`` (a
+    dict ``{name: (low, high)}`` or BoxRanges) replacing those ranges of every box that
+    has the name. ``run(scenario)`` gives a SimulationResult: the runs bound the
+    observer's error (the reachable set) and are checked against the a-priori input
+    bound, the heading offset and the observer's error bound; without it the estimate
+    of a disturbed loop is left free on the box."""
+    override = box_bounds(box_override)
     verdicts = []
     plans = _plans(scenarios, run)
     known = set().union(*(Setting(p.config).names for p in plans))
-    unknown = sorted(set(box_override or {}) - known)
+    unknown = sorted(set(override) - known)
     if unknown:
         raise ValueError(f"box {unknown[0]}: unknown name (known: {', '.join(sorted(known))})")
     for plan in plans:
         names = set(Setting(plan.config).names)
-        plan.box = {**plan.box, **{k: v for k, v in (box_override or {}).items() if k in names}}
+        plan.box = {**plan.box, **{k: v for k, v in override.items() if k in names}}
         check_box(plan.box, plan.config)
         findings = _findings(plan, run)
         candidates = list(plan.config.candidates())
