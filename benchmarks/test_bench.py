@@ -29,9 +29,9 @@ import peers
 import wmrgen
 from layout import hand_vector
 from numpy_batch import simulate_batch
+from sweep_helpers import chunk_metrics, map_chunks
 from wmrgen._metrics import Tracker
 from wmrgen.codegen._batch import load_batch
-from wmrgen.sim._sweep import chunk_metrics, map_chunks
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "circle_proposed.toml"

@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 
 import wmrgen
+from sweep_helpers import map_chunks
 from wmrgen.codegen import _batch, _walk, load_library
 from wmrgen.codegen._templates import render
 from wmrgen.codegen._batch import BATCH_GENERATOR, LANES, emit_simulator, load_batch
 from wmrgen.codegen import _build
 from wmrgen.codegen._build import cache_key
 from wmrgen.model import CONTROL_MODES, Structure
-from wmrgen.sim._sweep import map_chunks
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 #: Batch vs scalar over a whole 40 s (4000-step) run: -ffast-math may reassociate

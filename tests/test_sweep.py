@@ -1,6 +1,6 @@
-"""``wmrgen sweep`` (wmrgen.sim._sweep): where each varied key goes, seeded draws,
-checks of the drawn values, the sweep's files, and each row against the scalar
-simulator of the same run (the arguments themselves: test_sweep_spec)."""
+"""``wmrgen sweep`` (wmrgen.sim._sweep, _sweep_plan): where each varied key
+goes, seeded draws, checks of the drawn values, the sweep's files, and each row against
+the scalar simulator of the same run (the arguments themselves: test_sweep_spec)."""
 
 from __future__ import annotations
 
@@ -13,12 +13,15 @@ import numpy as np
 import pytest
 
 import wmrgen
+from sweep_helpers import chunk_metrics, draw
 from wmrgen.cli import main
 from wmrgen.errors import ArgumentError
 from wmrgen.scenario import Scenario, ScenarioError
 from wmrgen.sim import METRIC_DEFINITIONS, compute_metrics
-from wmrgen.sim._sweep import (PERCENTILES, SUMMARY_METRICS, Variation, chunk_metrics, draw,
-                               kernel_metrics, sweep_inputs, varied_columns)
+from wmrgen.sim._sweep_files import PERCENTILES, SUMMARY_METRICS
+from wmrgen.sim._sweep_plan import sweep_inputs, varied_columns
+from wmrgen.sim._sweep import kernel_metrics
+from wmrgen.sim._sweep_spec import Variation
 
 #: Sweep metrics (batch simulator) vs compute_metrics of wmrgen.simulate: the
 #: signals agree to ~1e-12 (-ffast-math reassociation, libmvec <= 4 ulp, see

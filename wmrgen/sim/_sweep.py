@@ -33,14 +33,9 @@ from ..errors import ArgumentError
 from ..model import DT, T_END
 from ..model._time import n_steps as grid_steps
 from ..scenario import Scenario
-from ._sweep_files import (PERCENTILES, SUMMARY_METRICS, RunsWriter, figure_rows,
-                           read_arrow_column, read_column, summary_of)
-from ._sweep_plan import CHECK_CHUNK, chunks, draw, plan, sweep_inputs, varied_columns
-from ._sweep_spec import GridAxis, SweepSpec, Variation
-
-__all__ = ["CHUNK_RUNS", "PERCENTILES", "SUMMARY_METRICS", "GridAxis", "SweepResult",
-           "Variation", "chunk_metrics", "draw", "kernel_metrics", "map_chunks", "ordered",
-           "run_chunk", "sweep", "sweep_inputs", "varied_columns"]
+from ._sweep_files import RunsWriter, figure_rows, read_arrow_column, read_column, summary_of
+from ._sweep_plan import CHECK_CHUNK, chunks, plan
+from ._sweep_spec import SweepSpec
 
 #: Runs per task of a sweep: a multiple of the SIMD width (no padded lanes), small
 #: enough that the progress moves and both threads have work from 128 runs on
@@ -75,15 +70,6 @@ class SweepResult:
     @property
     def diverged(self) -> np.ndarray:
         return self.statuses == "diverged"
-
-
-def chunk_metrics(signals: np.ndarray, names, t_end: float):
-    """(metrics, statuses) of a chunk of runs, signals (n_points, n_signals, n_runs);
-    a diverged run has NaN metrics. (The sweep reduces inside its C kernel instead;
-    this is the same judgement on recorded signals.)"""
-    tracker = Tracker(t_end)
-    tracker.update({name: signals[:, j, :] for j, name in enumerate(names)}, signals)
-    return tracker.metric_arrays(), tracker.statuses()
 
 
 def kernel_metrics(simulator: BatchSimulator, poses: np.ndarray, P: np.ndarray,
@@ -136,15 +122,6 @@ def ordered(function, items, threads: int = 1):
                 return
             bounds, future = pending.popleft()
             yield bounds, future.result()
-
-
-def map_chunks(simulator: BatchSimulator, chunks, n_points: int, reduce, threads: int = 1):
-    """Yield ``((a, b), reduce(signals))`` for the chunks ``((a, b), X0, P)``, in order.
-
-    ``signals`` has shape (n_points, n_signals, b - a). Each call allocates its
-    own buffers, and the C is pure: nothing is shared between threads.
-    """
-    return ordered(lambda X0, P: reduce(simulator.run(X0, P, n_points)), chunks, threads)
 
 
 def _progress(done: int, total: int, start: float, stream=None) -> None:

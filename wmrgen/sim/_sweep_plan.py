@@ -49,14 +49,6 @@ def varied_columns(scenario: Scenario, variations: Sequence[Variation]) -> list[
     return places
 
 
-def draw(variations: Sequence[Variation], n: int, seed: int) -> np.ndarray:
-    """(n, len(variations)) uniform draws from a seeded generator."""
-    rng = np.random.default_rng(seed)
-    lows = np.array([v.low for v in variations])
-    highs = np.array([v.high for v in variations])
-    return rng.uniform(lows, highs, size=(n, len(variations)))
-
-
 def sweep_inputs(scenario: Scenario, variations: Sequence[Variation], values: np.ndarray,
                  first: int = 0):
     """(poses (n, 3), P (n, n_p)) of every run, each drawn value checked by its

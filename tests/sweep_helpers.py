@@ -1,0 +1,38 @@
+"""What the tests and the benchmarks use around sweeps and the product does not: the
+draws a sweep makes, written again from their definition; the Tracker's judgement over
+recorded batch signals; batch runs chunked over threads. (``benchmarks/conftest.py``
+puts this folder on the path.)"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmrgen._metrics import Tracker
+from wmrgen.sim._sweep import ordered
+
+
+def draw(variations, n: int, seed: int) -> np.ndarray:
+    """(n, len(variations)) uniform draws from the generator seeded with ``seed``, as a
+    sweep without a grid draws them."""
+    rng = np.random.default_rng(seed)
+    lows = np.array([v.low for v in variations])
+    highs = np.array([v.high for v in variations])
+    return rng.uniform(lows, highs, size=(n, len(variations)))
+
+
+def chunk_metrics(signals: np.ndarray, names, t_end: float):
+    """(metrics, statuses) of a chunk of runs, signals (n_points, n_signals, n_runs);
+    a diverged run has NaN metrics: the sweep's judgement (made inside its C kernel)
+    on recorded signals."""
+    tracker = Tracker(t_end)
+    tracker.update({name: signals[:, j, :] for j, name in enumerate(names)}, signals)
+    return tracker.metric_arrays(), tracker.statuses()
+
+
+def map_chunks(simulator, chunks, n_points: int, reduce, threads: int = 1):
+    """Yield ``((a, b), reduce(signals))`` for the chunks ``((a, b), X0, P)``, in order.
+
+    ``signals`` has shape (n_points, n_signals, b - a). Each call allocates its
+    own buffers, and the C is pure: nothing is shared between threads.
+    """
+    return ordered(lambda X0, P: reduce(simulator.run(X0, P, n_points)), chunks, threads)
