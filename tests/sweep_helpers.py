@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from wmrgen._metrics import Tracker
-from wmrgen.sim._sweep import ordered
+from wmrgen.sim._sweep_run import ordered
 
 
 def draw(variations, n: int, seed: int) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""``wmrgen sweep`` (wmrgen.sim._sweep, _sweep_plan): where each varied key
+"""``wmrgen sweep`` (wmrgen.sim._sweep, _sweep_plan, _sweep_run): where each varied key
 goes, seeded draws, checks of the drawn values, the sweep's files, and each row against
 the scalar simulator of the same run (the arguments themselves: test_sweep_spec)."""
 
@@ -20,7 +20,7 @@ from wmrgen.scenario import Scenario, ScenarioError
 from wmrgen.sim import METRIC_DEFINITIONS, compute_metrics
 from wmrgen.sim._sweep_files import PERCENTILES, SUMMARY_METRICS
 from wmrgen.sim._sweep_plan import sweep_inputs, varied_columns
-from wmrgen.sim._sweep import kernel_metrics
+from wmrgen.sim._sweep_run import kernel_metrics
 from wmrgen.sim._sweep_spec import Variation
 
 #: Sweep metrics (batch simulator) vs compute_metrics of wmrgen.simulate: the

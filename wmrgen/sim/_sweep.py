@@ -6,10 +6,10 @@ and :func:`sweep` take what to vary as typed, self-checking values
 with N seeded random draws of the ``--vary`` keys, every value checked before
 the first run. The runs go chunk by chunk to the SIMD batch kernel of each
 cell's structure, which reduces each run to its metrics in C; the chunks run on
-the threads of this machine (ctypes releases the GIL) or on a Dask cluster
-(:mod:`._sweep_dask`), and come back in run order. With ``out``, one row per
-run streams to runs.csv and runs.parquet (:mod:`._sweep_files`). The same seed
-gives byte-identical files on any number of threads or workers.
+the threads of this machine (:mod:`._sweep_run`; ctypes releases the GIL) or on
+a Dask cluster (:mod:`._sweep_dask`), and come back in run order. With ``out``,
+one row per run streams to runs.csv and runs.parquet (:mod:`._sweep_files`). The
+same seed gives byte-identical files on any number of threads or workers.
 """
 
 from __future__ import annotations
@@ -17,24 +17,21 @@ from __future__ import annotations
 import shutil
 import sys
 import time
-from collections import deque
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .._arguments import whole_number
-from .._io import replace_directory, save_figure, staging_directory, write_json
-from .._metrics import METRIC_DEFINITIONS, Tracker, figures
-from .._metrics import statuses as judged_statuses
-from ..codegen._batch import LANES, BatchSimulator, load_batch
+from .._io import replace_directory, staging_directory, write_json
+from .._metrics import METRIC_DEFINITIONS
+from ..codegen._batch import LANES
 from ..errors import ArgumentError
 from ..model import DT, T_END
-from ..model._time import n_steps as grid_steps
 from ..scenario import Scenario
-from ._sweep_files import RunsWriter, figure_rows, read_arrow_column, read_column, summary_of
+from ._sweep_files import RunsWriter, summary_document, write_figure
 from ._sweep_plan import CHECK_CHUNK, chunks, plan
+from ._sweep_run import ordered, run_chunk
 from ._sweep_spec import SweepSpec
 
 #: Runs per task of a sweep: a multiple of the SIMD width (no padded lanes), small
@@ -70,58 +67,6 @@ class SweepResult:
     @property
     def diverged(self) -> np.ndarray:
         return self.statuses == "diverged"
-
-
-def kernel_metrics(simulator: BatchSimulator, poses: np.ndarray, P: np.ndarray,
-                   n_points: int, dt: float, t_end: float):
-    """(metrics, statuses) of whole runs from their initial poses, reduced inside the
-    batch kernel: the Tracker's figures and rule, without a signal in memory."""
-    tracker = Tracker(t_end)
-    windows = tracker.windows(dt, n_points)
-    reductions = simulator.reductions(poses, P, n_points, windows)
-    state = tracker.state_from(reductions, n_points, windows)
-    lost = reductions["diverged"] > 0
-    return figures(state, lost), judged_statuses(state, lost)
-
-
-def run_chunk(structure, poses: np.ndarray, P: np.ndarray, dt_column: int, t_end: float,
-              root: Path | None = None, compiler: str | None = None):
-    """(metrics, statuses) of a chunk of runs of ``structure``, its batch library built
-    (or reused) where this runs: a thread here or a Dask worker. Runs whose time
-    grids differ (a varied ``time.dt``) go to the kernel in groups of one grid."""
-    simulator = load_batch(structure, root, compiler)
-    dts = P[:, dt_column]
-    lengths = np.array([grid_steps(t_end, dt) + 1 for dt in dts])
-    metrics = {k: np.empty(len(P)) for k in METRIC_DEFINITIONS}
-    statuses = np.empty(len(P), dtype=object)
-    for n_points, dt in sorted(set(zip(lengths.tolist(), dts.tolist()))):
-        rows = (lengths == n_points) & (dts == dt)
-        m, status = kernel_metrics(simulator, poses[rows], P[rows], n_points, dt, t_end)
-        for k in metrics:
-            metrics[k][rows] = m[k]
-        statuses[rows] = status
-    return metrics, statuses
-
-
-def ordered(function, items, threads: int = 1):
-    """Yield ``(bounds, function(*args))`` for the items ``(bounds, *args)`` in order,
-    computed on ``threads`` threads (ctypes releases the GIL), at most two per thread
-    ahead of the one being yielded, so the inputs are built as the runs go."""
-    threads = max(1, threads)
-    pending = deque()
-    items = iter(items)
-    with ThreadPoolExecutor(threads) as pool:
-        while True:
-            while len(pending) < 2 * threads:
-                item = next(items, None)
-                if item is None:
-                    break
-                bounds, *args = item
-                pending.append((bounds, pool.submit(function, *args)))
-            if not pending:
-                return
-            bounds, future = pending.popleft()
-            yield bounds, future.result()
 
 
 def _progress(done: int, total: int, start: float, stream=None) -> None:
@@ -225,10 +170,10 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
         if keep:
             kept["status"] = statuses.astype(str)
         result = SweepResult(keys, values, kept, seconds, directory)
-        result.summary = _summary(result, staging, spec, scenario)
+        result.summary = summary_document(result, staging, spec, scenario.name)
         if staging:
             write_json(staging / "summary.json", result.summary)
-            _figure(result, staging, keys, scenario, total, spec.seed)
+            write_figure(result, staging, scenario.name, total, spec.seed)
             replace_directory(staging, directory)
     finally:
         if writer:
@@ -250,34 +195,3 @@ def _row_values(cell, drawn: np.ndarray, numeric: bool) -> np.ndarray:
         rows[:, :len(point)] = point
     rows[:, len(point):] = drawn
     return rows
-
-
-def _summary(result: SweepResult, staging, spec: SweepSpec, scenario: Scenario) -> dict:
-    if result.metrics is not None:
-        counts = summary_of(lambda name: result.metrics[name], result.statuses)
-    else:
-        path = staging / "runs.parquet"
-        counts = summary_of(lambda name: read_column(path, name),
-                            read_arrow_column(path, "status"))
-    return {"scenario": scenario.name, **counts, "seed": spec.seed,
-            "varied": {v.key: list(v.bounds) for v in spec.variations},
-            "grid": {a.key: list(a.values) for a in spec.axes},
-            "seconds": result.seconds}
-
-
-def _figure(result: SweepResult, staging: Path, keys, scenario, total: int, seed: int) -> None:
-    from ..plots import sweep_figure
-
-    rows = figure_rows(total)
-    if result.metrics is not None:
-        values = result.values[rows]
-        metrics = {k: result.metrics[k][rows] for k in METRIC_DEFINITIONS}
-    else:
-        path = staging / "runs.parquet"
-        metrics = {k: read_column(path, k)[rows] for k in METRIC_DEFINITIONS}
-        values = np.column_stack([read_column(path, k)[rows] for k in keys]) if keys \
-            else np.empty((len(rows), 0))
-    shown = f" ({len(rows)} shown)" if len(rows) < total else ""
-    figure = sweep_figure(values, keys, metrics,
-                          f"Sweep of {scenario.name}: {total} runs{shown}, seed {seed}")
-    save_figure(figure, staging / "sweep.png", dpi=110)

@@ -1,6 +1,6 @@
 """Sweeps on a Dask cluster (the optional extra ``wmrgen[dask]``).
 
-Each task is one chunk of runs, :func:`wmrgen.sim._sweep.run_chunk`, sent
+Each task is one chunk of runs, :func:`wmrgen.sim._sweep_run.run_chunk`, sent
 with its structure, poses and parameter rows (a few kB). The worker builds the
 structure's batch library itself, or reuses it: the build cache is keyed by a
 hash of the graphs, the compiler and the CPU, so the workers of one machine,

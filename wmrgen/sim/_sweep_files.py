@@ -1,7 +1,8 @@
 """A sweep's files, written as the runs come: runs.csv and runs.parquet (one row
 per run: the run number, the grid and drawn values, the metrics.json figures and
-the status), then summary.json and sweep.png read back from the parquet file one
-column at a time, so a sweep of any size is written without its runs in memory.
+the status), then summary.json and sweep.png, from the runs in memory or read back
+from the parquet file one column at a time, so a sweep of any size is written
+without its runs in memory.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import save_figure
 from .._metrics import METRIC_DEFINITIONS, STATUSES
 
 #: Rows per parquet row group (64k rows of ~14 columns: a few MB buffered).
@@ -136,3 +138,40 @@ def read_arrow_column(path: Path, name: str):
 def figure_rows(n: int) -> np.ndarray:
     """The runs sweep.png draws: all of them up to FIGURE_RUNS, else every k-th."""
     return np.arange(0, n, max(1, -(-n // FIGURE_RUNS)))
+
+
+def summary_document(result, staging: Path | None, spec, scenario_name: str) -> dict:
+    """summary.json of a sweep: counts and percentiles (:func:`summary_of`) of the runs
+    of ``result`` (a SweepResult), or of runs.parquet in ``staging`` when it keeps none;
+    what was varied, the seed and the seconds."""
+    if result.metrics is not None:
+        counts = summary_of(lambda name: result.metrics[name], result.statuses)
+    else:
+        path = staging / "runs.parquet"
+        counts = summary_of(lambda name: read_column(path, name),
+                            read_arrow_column(path, "status"))
+    return {"scenario": scenario_name, **counts, "seed": spec.seed,
+            "varied": {v.key: list(v.bounds) for v in spec.variations},
+            "grid": {a.key: list(a.values) for a in spec.axes},
+            "seconds": result.seconds}
+
+
+def write_figure(result, staging: Path, scenario_name: str, total: int, seed: int) -> None:
+    """sweep.png in ``staging``: the runs of ``result`` (a SweepResult), or those of
+    runs.parquet there when it keeps none (at most FIGURE_RUNS of them)."""
+    from ..plots import sweep_figure
+
+    keys = result.keys
+    rows = figure_rows(total)
+    if result.metrics is not None:
+        values = result.values[rows]
+        metrics = {k: result.metrics[k][rows] for k in METRIC_DEFINITIONS}
+    else:
+        path = staging / "runs.parquet"
+        metrics = {k: read_column(path, k)[rows] for k in METRIC_DEFINITIONS}
+        values = np.column_stack([read_column(path, k)[rows] for k in keys]) if keys \
+            else np.empty((len(rows), 0))
+    shown = f" ({len(rows)} shown)" if len(rows) < total else ""
+    figure = sweep_figure(values, keys, metrics,
+                          f"Sweep of {scenario_name}: {total} runs{shown}, seed {seed}")
+    save_figure(figure, staging / "sweep.png", dpi=110)
