@@ -545,7 +545,9 @@ ROW_KEYS = {"config", "lyapunov", "identity", "remainder", "certificate", "certi
             # new: whose V, the condition of a proof, points outside the reachable set,
             # and the configuration's findings
             "lyapunov_of", "certificate_condition", "counterexample_unreachable", "equilibrium",
-            "heading_offset", "input_bound", "reachable"}
+            "heading_offset", "input_bound", "reachable",
+            # new: the observer's error bound on the configuration's runs (issue 19)
+            "observer_bound"}
 CONFIG_KEYS = {"law", "ndob", "r", "disturbance", "label"}
 COUNTEREXAMPLE_KEYS = {"point", "vdot", "vdot_interval", "terms"}
 #: The labels of the configurations the paper's circle scenario makes `wmrgen verify` check.
