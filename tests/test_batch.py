@@ -22,13 +22,13 @@ import pytest
 
 import wmrgen
 from wmrgen import _metrics
+from sweep_helpers import map_chunks
 from wmrgen.codegen import _batch, _walk, load_library
 from wmrgen.codegen._templates import render, text_of
 from wmrgen.codegen._batch import BATCH_GENERATOR, LANES, load_batch
 from wmrgen.codegen import _build
 from wmrgen.codegen._build import cache_key
 from wmrgen.model import CONTROL_MODES, Structure
-from wmrgen.sim._sweep import map_chunks
 from wmrgen.testing import emit_simulator, load_signal_batch
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"

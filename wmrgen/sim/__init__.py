@@ -18,6 +18,7 @@ _EXPORTS = {
     "SimulationDiverged": "._simulate", "SimulationResult": "._simulate",
     "chunk_plan": "._simulate", "foreseen_instabilities": "._simulate", "simulate": "._simulate",
     "SweepResult": "._sweep", "sweep": "._sweep",
+    "GridAxis": "._sweep_spec", "SweepSpec": "._sweep_spec", "Variation": "._sweep_spec",
 }
 __all__ = sorted(_EXPORTS)
 

@@ -1,14 +1,15 @@
 """Parameter sweeps: many runs of one scenario, drawn at random, on a grid, or both.
 
 ``wmrgen sweep SCENARIO --n N --vary KEY=LO:HI ... --grid KEY=LO:HI:N ...``
-and :func:`sweep` run the cells of the grid (:mod:`._sweep_plan`), each with
-N seeded random draws of the ``--vary`` keys, every value checked before the
-first run. The runs go chunk by chunk to the SIMD batch kernel of each cell's
-structure, which reduces each run to its metrics in C; the chunks run on the
-threads of this machine (ctypes releases the GIL) or on a Dask cluster
-(:mod:`._sweep_dask`), and come back in run order. With ``out``, one row per
-run streams to runs.csv and runs.parquet (:mod:`._sweep_files`). The same
-seed gives byte-identical files on any number of threads or workers.
+and :func:`sweep` take what to vary as typed, self-checking values
+(:mod:`._sweep_spec`) and run the cells of the grid (:mod:`._sweep_plan`), each
+with N seeded random draws of the ``--vary`` keys, every value checked before
+the first run. The runs go chunk by chunk to the SIMD batch kernel of each
+cell's structure, which reduces each run to its metrics in C; the chunks run on
+the threads of this machine (:mod:`._sweep_run`; ctypes releases the GIL) or on
+a Dask cluster (:mod:`._sweep_dask`), and come back in run order. With ``out``,
+one row per run streams to runs.csv and runs.parquet (:mod:`._sweep_files`). The
+same seed gives byte-identical files on any number of threads or workers.
 """
 
 from __future__ import annotations
@@ -16,29 +17,22 @@ from __future__ import annotations
 import shutil
 import sys
 import time
-from collections import deque
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .._io import replace_directory, save_figure, staging_directory, write_json
-from .._metrics import METRIC_DEFINITIONS, Tracker, figures
-from .._metrics import statuses as judged_statuses
-from ..codegen._batch import LANES, BatchSimulator, load_batch
+from .._arguments import whole_number
+from .._io import replace_directory, staging_directory, write_json
+from .._metrics import METRIC_DEFINITIONS
+from ..codegen._batch import LANES
+from ..errors import ArgumentError
 from ..model import DT, T_END
-from ..model._time import n_steps as grid_steps
-from ..scenario import Scenario, ScenarioError
-from ._sweep_files import (PERCENTILES, SUMMARY_METRICS, RunsWriter, figure_rows,
-                           read_arrow_column, read_column, summary_of)
-from ._sweep_plan import (CHECK_CHUNK, GridAxis, Variation, chunks, draw, parse_grid,
-                          parse_variation, plan, sweep_inputs, varied_columns)
-
-__all__ = ["CHUNK_RUNS", "PERCENTILES", "SUMMARY_METRICS", "GridAxis", "SweepResult",
-           "Variation", "chunk_metrics", "draw", "kernel_metrics", "map_chunks", "ordered",
-           "parse_grid", "parse_variation", "run_chunk", "sweep", "sweep_inputs",
-           "varied_columns"]
+from ..scenario import Scenario
+from ._sweep_files import RunsWriter, summary_document, write_figure
+from ._sweep_plan import CHECK_CHUNK, chunks, plan
+from ._sweep_run import ordered, run_chunk
+from ._sweep_spec import SweepSpec
 
 #: Runs per task of a sweep: a multiple of the SIMD width (no padded lanes), small
 #: enough that the progress moves and both threads have work from 128 runs on
@@ -75,76 +69,6 @@ class SweepResult:
         return self.statuses == "diverged"
 
 
-def chunk_metrics(signals: np.ndarray, names, t_end: float):
-    """(metrics, statuses) of a chunk of runs, signals (n_points, n_signals, n_runs);
-    a diverged run has NaN metrics. (The sweep reduces inside its C kernel instead;
-    this is the same judgement on recorded signals.)"""
-    tracker = Tracker(t_end)
-    tracker.update({name: signals[:, j, :] for j, name in enumerate(names)}, signals)
-    return tracker.metric_arrays(), tracker.statuses()
-
-
-def kernel_metrics(simulator: BatchSimulator, poses: np.ndarray, P: np.ndarray,
-                   n_points: int, dt: float, t_end: float):
-    """(metrics, statuses) of whole runs from their initial poses, reduced inside the
-    batch kernel: the Tracker's figures and rule, without a signal in memory."""
-    tracker = Tracker(t_end)
-    windows = tracker.windows(dt, n_points)
-    reductions = simulator.reductions(poses, P, n_points, windows)
-    state = tracker.state_from(reductions, n_points, windows)
-    lost = reductions["diverged"] > 0
-    return figures(state, lost), judged_statuses(state, lost)
-
-
-def run_chunk(structure, poses: np.ndarray, P: np.ndarray, dt_column: int, t_end: float,
-              root: Path | None = None, compiler: str | None = None):
-    """(metrics, statuses) of a chunk of runs of ``structure``, its batch library built
-    (or reused) where this runs: a thread here or a Dask worker. Runs whose time
-    grids differ (a varied ``time.dt``) go to the kernel in groups of one grid."""
-    simulator = load_batch(structure, root, compiler)
-    dts = P[:, dt_column]
-    lengths = np.array([grid_steps(t_end, dt) + 1 for dt in dts])
-    metrics = {k: np.empty(len(P)) for k in METRIC_DEFINITIONS}
-    statuses = np.empty(len(P), dtype=object)
-    for n_points, dt in sorted(set(zip(lengths.tolist(), dts.tolist()))):
-        rows = (lengths == n_points) & (dts == dt)
-        m, status = kernel_metrics(simulator, poses[rows], P[rows], n_points, dt, t_end)
-        for k in metrics:
-            metrics[k][rows] = m[k]
-        statuses[rows] = status
-    return metrics, statuses
-
-
-def ordered(function, items, threads: int = 1):
-    """Yield ``(bounds, function(*args))`` for the items ``(bounds, *args)`` in order,
-    computed on ``threads`` threads (ctypes releases the GIL), at most two per thread
-    ahead of the one being yielded, so the inputs are built as the runs go."""
-    threads = max(1, threads)
-    pending = deque()
-    items = iter(items)
-    with ThreadPoolExecutor(threads) as pool:
-        while True:
-            while len(pending) < 2 * threads:
-                item = next(items, None)
-                if item is None:
-                    break
-                bounds, *args = item
-                pending.append((bounds, pool.submit(function, *args)))
-            if not pending:
-                return
-            bounds, future = pending.popleft()
-            yield bounds, future.result()
-
-
-def map_chunks(simulator: BatchSimulator, chunks, n_points: int, reduce, threads: int = 1):
-    """Yield ``((a, b), reduce(signals))`` for the chunks ``((a, b), X0, P)``, in order.
-
-    ``signals`` has shape (n_points, n_signals, b - a). Each call allocates its
-    own buffers, and the C is pure: nothing is shared between threads.
-    """
-    return ordered(lambda X0, P: reduce(simulator.run(X0, P, n_points)), chunks, threads)
-
-
 def _progress(done: int, total: int, start: float, stream=None) -> None:
     stream = stream or sys.stderr  # looked up now: the caller may have redirected it
     elapsed = time.perf_counter() - start
@@ -158,95 +82,56 @@ def _progress(done: int, total: int, start: float, stream=None) -> None:
     stream.flush()
 
 
-def variations_of(vary) -> list[Variation]:
-    """``vary`` as Variations: a dict ``{key: (low, high)}``, or Variations already."""
-    if vary is None:
-        return []
-    if isinstance(vary, dict):
-        out = []
-        for key, bounds in vary.items():
-            try:
-                low, high = (float(b) for b in bounds)
-            except (TypeError, ValueError):
-                raise ScenarioError(f"sweep: vary[{key!r}] must be (low, high), got "
-                                    f"{bounds!r}") from None
-            out.append(parse_variation(f"{key}={low!r}:{high!r}"))
-        return out
-    return list(vary)
-
-
-def axes_of(grid) -> list[GridAxis]:
-    """``grid`` as GridAxes: a dict ``{key: [values]}``, or GridAxes already."""
-    if grid is None:
-        return []
-    if isinstance(grid, dict):
-        out = []
-        for key, values in grid.items():
-            if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
-                raise ScenarioError(f"sweep: grid[{key!r}] must be a list of values, got "
-                                    f"{values!r}")
-            text = ",".join(v if isinstance(v, str) else repr(float(v)) for v in values)
-            try:
-                out.append(parse_grid(f"{key}={text}"))
-            except (TypeError, ValueError) as exc:
-                raise ScenarioError(f"sweep: grid[{key!r}]: {exc}") from None
-        return out
-    return list(grid)
-
-
-def _whole(value, name: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ScenarioError(f"sweep: {name} must be a whole number >= 1, got {value!r}")
-
-
 def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int = 1,
           out: Path | None = None, *, grid=None, client=None, keep: bool = True,
           progress: bool = False, root: Path | None = None, compiler: str | None = None,
           chunk_runs: int | None = None) -> SweepResult:
     """Runs of ``scenario`` (a Scenario or a TOML path) over the cells of ``grid`` (a
-    dict ``{key: [values]}``: any scenario key, ``time.dt`` and structural ones
-    included), each cell with ``n`` draws of the keys of ``vary`` (a dict ``{key:
-    (low, high)}`` of runtime numbers, drawn uniformly from one seeded generator)::
+    dict ``{key: [values]}`` or GridAxes: any scenario key, ``time.dt`` and structural
+    ones included), each cell with ``n`` draws of the keys of ``vary`` (a dict ``{key:
+    (low, high)}`` or Variations, of runtime numbers, drawn uniformly from one seeded
+    generator)::
 
         result = wmrgen.sweep("scenarios/circle_proposed.toml",
                               vary={"gains.kD": (2.0, 4.0)}, n=1000, seed=1)
         result.values[:, 0], result.metrics["rms_pos_err_last10s"], result.statuses
         wmrgen.sweep(scenario, grid={"time.dt": [0.01, 0.02], "controller.law": ["bc", "point"]})
 
-    Every value is checked before the first run. Each run is reduced to its metrics
+    A wrong argument (a range that is not finite low <= high, nothing to vary, a
+    count below 1) raises ArgumentError; every value is checked against the scenario
+    (ScenarioError) before the first run. Each run is reduced to its metrics
     inside the C kernel (no signal is kept). The chunks of ``chunk_runs`` runs
     (default :data:`CHUNK_RUNS`, on Dask :data:`DASK_CHUNK_RUNS`) go to
-    ``threads`` threads, or to the workers of the Dask ``client`` when one is given. Files (runs.csv, runs.parquet, summary.json, sweep.png in
-    ``out/<name>-sweep``) are written only when ``out`` is given, whole beside
-    their folder and swapped in at the end: a killed sweep leaves the previous one.
+    ``threads`` threads, or to the workers of the Dask ``client`` when one is given.
+    Files (runs.csv, runs.parquet, summary.json, sweep.png in ``out/<name>-sweep``)
+    are written only when ``out`` is given, whole beside their folder and swapped in
+    at the end: a killed sweep leaves the previous one.
     ``keep=False`` keeps no runs in memory (the files hold them). The same seed
     gives the same values, metrics and files whatever the threads or workers.
     """
     from ..scenario import load_scenario
 
+    spec = SweepSpec.of(vary, grid, n, seed)
+    whole_number(threads, "threads")
+    if chunk_runs is not None:
+        whole_number(chunk_runs, "chunk_runs")
+    if out is None and not keep:
+        reason = "keep=False without out would keep the runs nowhere"
+        raise ArgumentError(f"sweep: {reason}", reason)
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    variations, axes = variations_of(vary), axes_of(grid)
-    if n is not None:
-        _whole(n, "n")
-    _whole(threads, "threads")
-    if variations and n is None:
-        raise ScenarioError("sweep: give n, the number of draws (per grid cell)")
-    if out is None and not keep:
-        raise ScenarioError("sweep: keep=False without out would keep the runs nowhere")
-    cells = plan(scenario, axes, variations, n)
-    for _ in chunks(cells, variations, seed, CHECK_CHUNK):
+    cells = plan(scenario, spec)
+    for _ in chunks(cells, spec, CHECK_CHUNK):
         pass  # a value outside its declaration stops here, before any run
     total = sum(cell.n for cell in cells)
     workers = _worker_count(client) if client is not None else threads
     if chunk_runs is None:
         chunk_runs = CHUNK_RUNS if client is None else DASK_CHUNK_RUNS
     size = min(chunk_runs, LANES * -(-total // (LANES * workers)))  # every worker gets work
-    keys = [a.key for a in axes] + [v.key for v in variations]
-    numeric = [a.numeric for a in axes] + [True] * len(variations)
+    keys, numeric = spec.keys, spec.numeric
 
     def tasks():
-        for chunk in chunks(cells, variations, seed, size):
+        for chunk in chunks(cells, spec, size):
             cell = chunk.cell.scenario
             column = [e.name for e in cell.assembly.entries].index(DT.key)
             yield ((chunk.first, chunk.cell, chunk.values),
@@ -285,10 +170,10 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
         if keep:
             kept["status"] = statuses.astype(str)
         result = SweepResult(keys, values, kept, seconds, directory)
-        result.summary = _summary(result, staging, variations, axes, scenario, seed)
+        result.summary = summary_document(result, staging, spec, scenario.name)
         if staging:
             write_json(staging / "summary.json", result.summary)
-            _figure(result, staging, keys, numeric, scenario, total, seed)
+            write_figure(result, staging, scenario.name, total, spec.seed)
             replace_directory(staging, directory)
     finally:
         if writer:
@@ -310,35 +195,3 @@ def _row_values(cell, drawn: np.ndarray, numeric: bool) -> np.ndarray:
         rows[:, :len(point)] = point
     rows[:, len(point):] = drawn
     return rows
-
-
-def _summary(result: SweepResult, staging, variations, axes, scenario: Scenario,
-             seed: int) -> dict:
-    if result.metrics is not None:
-        counts = summary_of(lambda name: result.metrics[name], result.statuses)
-    else:
-        path = staging / "runs.parquet"
-        counts = summary_of(lambda name: read_column(path, name),
-                            read_arrow_column(path, "status"))
-    return {"scenario": scenario.name, **counts, "seed": seed,
-            "varied": {v.key: [v.low, v.high] for v in variations},
-            "grid": {a.key: list(a.values) for a in axes},
-            "seconds": result.seconds}
-
-
-def _figure(result: SweepResult, staging: Path, keys, numeric, scenario, total: int,
-            seed: int) -> None:
-    from ..plots import sweep_figure
-
-    rows = figure_rows(total)
-    if result.metrics is not None:
-        values, metrics = result.values[rows], {k: result.metrics[k][rows] for k in METRIC_DEFINITIONS}
-    else:
-        path = staging / "runs.parquet"
-        metrics = {k: read_column(path, k)[rows] for k in METRIC_DEFINITIONS}
-        values = np.column_stack([read_column(path, k)[rows] for k in keys]) if keys \
-            else np.empty((len(rows), 0))
-    shown = f" ({len(rows)} shown)" if len(rows) < total else ""
-    figure = sweep_figure(values, keys, metrics,
-                          f"Sweep of {scenario.name}: {total} runs{shown}, seed {seed}")
-    save_figure(figure, staging / "sweep.png", dpi=110)
