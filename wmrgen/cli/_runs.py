@@ -114,7 +114,8 @@ def add_sweep(commands) -> None:
 def _sample_times(args) -> int:
     from .._arguments import whole_number
     from .._io import save_figure, write_json
-    from ..sim._sample_times import sample_time_figure, sample_time_study
+    from ..plots import sample_time_figure
+    from ..sim._sample_times import TRACKING_GROWTH, sample_time_study
 
     with usage_errors():
         whole_number(args.threads, "threads", where="sample-times")
@@ -123,7 +124,7 @@ def _sample_times(args) -> int:
     study = sample_time_study(folder, args.threads)
     out = Path(args.out)
     write_json(out / "sample_times.json", study)
-    save_figure(sample_time_figure(study), Path(args.figure), dpi=110)
+    save_figure(sample_time_figure(study, TRACKING_GROWTH), Path(args.figure), dpi=110)
     for law, row in study.items():
         best = row["largest_tracking_dt"]
         print(f"{law:<26} tracks up to dt = {best:g} s" if best is not None

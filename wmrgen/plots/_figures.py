@@ -230,3 +230,35 @@ def sweep_figure(values: np.ndarray, keys: list[str], metrics: dict[str, np.ndar
         ax.set_visible(False)
     fig.suptitle(title)
     return fig
+
+
+def sample_time_figure(study: dict, tracking_growth: float) -> Figure:
+    """RMS position error over the last 10 s against the sample time, per law; a
+    hollow marker where the run does not track, a dashed line at each law's largest
+    tracking dt. ``study`` is what :func:`wmrgen.sim._sample_times.sample_time_study`
+    returns; a run tracks when ok and within ``tracking_growth`` times the error at the
+    smallest dt."""
+    figure, axes = new_figure((7.0, 4.2))
+    axes = np.ravel(axes)[0]
+    finite = [r for row in study.values() for r in row["rms"] if r is not None]
+    ceiling = 2 * max(finite) if finite else 1.0  # where a diverged run is marked
+    for i, (law, row) in enumerate(study.items()):
+        dts, rms = np.array(row["dt"]), np.array([np.nan if r is None else r for r in row["rms"]])
+        ok = np.array([s == "ok" for s in row["status"]])
+        lost = ~np.isfinite(rms)
+        axes.plot(dts, rms, "-", color=color(i), label=law)
+        axes.plot(dts[ok], rms[ok], "o", color=color(i))
+        axes.plot(dts[~ok], rms[~ok], "o", color=color(i), markerfacecolor="none")
+        axes.plot(dts[lost], np.full(lost.sum(), ceiling), "x", color=color(i))
+        if row["largest_tracking_dt"] is not None:
+            axes.axvline(row["largest_tracking_dt"], color=color(i), linestyle="--", linewidth=0.8)
+    axes.set_xscale("log")
+    axes.set_yscale("log")
+    axes.set_xlabel("zoh sample time dt [s]")
+    axes.set_ylabel("RMS position error, last 10 s [m]")
+    axes.set_title("Largest sample time that still tracks the paper's circle (dashed)\n"
+                   f"hollow: not ok; x (top): diverged; tracking: ok and within "
+                   f"{tracking_growth:g}x the smallest dt's error", fontsize=9)
+    axes.grid(True, which="both", alpha=0.3)
+    axes.legend()
+    return figure
