@@ -91,10 +91,14 @@ def _monotone_onto(expression, x) -> bool:
     return {ends[0], ends[1]} == {sp.oo, -sp.oo}
 
 
-@lru_cache(maxsize=None)
 def analyse(config: Configuration) -> tuple[str, sp.Expr | None, tuple[str, ...], dict]:
     """(exists, condition, derivation, symbols) from the error dynamics at e = 0
-    (once per configuration)."""
+    (once per configuration and law object in a process)."""
+    return _analysis(config, config.component)
+
+
+@lru_cache(maxsize=64)
+def _analysis(config: Configuration, law):
     exists, condition, steps, symbols = _analyse(config)
     return exists, condition, tuple(steps), symbols
 

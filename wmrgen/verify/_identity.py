@@ -16,6 +16,7 @@ all values of the symbols.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import casadi as ca
 import sympy as sp
@@ -23,6 +24,10 @@ import sympy as sp
 from ..spec import NONNEGATIVE, POSITIVE
 from ._algebra import to_sympy
 from ._error_dynamics import VARIABLES, Configuration, Setting, own_candidate
+
+#: Proofs a process keeps (a configuration and candidate each): sympy takes seconds
+#: per proof, and verify, the report and a notebook ask for the same ones again.
+PROOFS_KEPT = 256
 
 
 @dataclass(frozen=True)
@@ -142,7 +147,13 @@ def check_identity(config: Configuration, candidate=None) -> IdentityResult:
 
     A graph with guards (the branch-free ``x == 0`` of a safe division) is proved case
     by case, each guard 0 or 1 with the equation it implies, and with B^2 = x for each
-    sqrt(x) = B: exact algebra on every point, the guarded ones included."""
+    sqrt(x) = B: exact algebra on every point, the guarded ones included. Once per
+    configuration, law object and candidate in a process (the result is immutable)."""
+    return _proof(config, config.component, candidate)
+
+
+@lru_cache(maxsize=PROOFS_KEPT)
+def _proof(config: Configuration, law, candidate) -> IdentityResult:
     found = residual(config, candidate)
     if found is None:
         return IdentityResult(False, False, None, None)

@@ -11,6 +11,7 @@ the offset point C needs to turn at w_r while moving at v_r.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import sympy as sp
@@ -72,9 +73,18 @@ class HeadingOffset:
 
 
 def heading_offset(config: Configuration) -> HeadingOffset:
-    """The steady heading error of ``config`` on (e_D, e_L) = 0, without slip."""
+    """The steady heading error of ``config`` on (e_D, e_L) = 0, without slip (a new
+    object each call: runs are checked against it; the algebra is done once)."""
+    offset, steps, root, symbols = _derivation(config, config.component)
+    return HeadingOffset(offset, list(steps), root, dict(symbols))
+
+
+@lru_cache(maxsize=64)
+def _derivation(config: Configuration, law) -> tuple:
+    """(offset text, steps, root, symbols by name) of :func:`heading_offset` for
+    ``config`` with its law object ``law``."""
     if config.disturbance:
-        return HeadingOffset(None, ["only for the loop without slip"])
+        return None, ("only for the loop without slip",), None, {}
     setting = Setting(config)
     rate = setting.error_rate()
     graph = setting.function("rate", [rate[i] for i in range(3)], ["D", "L", "theta"])
@@ -93,7 +103,7 @@ def heading_offset(config: Configuration) -> HeadingOffset:
              f"e_L' = {sp.sstr(rates[1])}"]
     if rates[0] != 0 or rates[1] != 0:
         steps.append("the law does not hold (e_D, e_L) = 0: no zero dynamics")
-        return HeadingOffset(None, steps)
+        return None, tuple(steps), None, {}
     e_theta = by_name["e_theta"]
     F = rates[2]
     slope = sp.simplify(sp.diff(F, e_theta))
@@ -103,11 +113,11 @@ def heading_offset(config: Configuration) -> HeadingOffset:
     stable = [x for x in roots if _settles(slope, e_theta, x)]
     if len(stable) != 1:
         steps.append("no single root with dF/de_theta < 0: undecided")
-        return HeadingOffset(None, steps)
+        return None, tuple(steps), None, {}
     (root,) = stable
     steps.append(f"dF/de_theta = {sp.sstr(sp.simplify(slope.subs(e_theta, root)))} < 0 at "
                  f"e_theta = {sp.sstr(root)} (|r w_r / v_r| < 1, r > 0): the heading settles there")
-    return HeadingOffset(sp.sstr(root), steps, root, by_name)
+    return sp.sstr(root), tuple(steps), root, by_name
 
 
 def _settles(slope, e_theta, root) -> bool:
