@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import stat
 import subprocess
@@ -85,6 +86,20 @@ DAMAGES = {"truncated": _truncate, "garbage": _garbage, "no-library": _delete_li
            "garbage-manifest": _garbage_manifest}
 
 
+@pytest.fixture(scope="module")
+def small_builds(tmp_path_factory) -> dict:
+    """One intact library and batch library of SMALL, built once for the module."""
+    root = tmp_path_factory.mktemp("small-builds")
+    return {"library": ensure_build(SMALL, root), "batch": _batch.build_batch(SMALL, root)}
+
+
+def _seeded(build, root: Path):
+    """``build``'s folder copied into ``root`` and found there by the cache (reused): a
+    damage test starts from an intact build without compiling one of its own."""
+    shutil.copytree(build.directory, root / build.key)
+    return build
+
+
 def _assert_one_good_folder(root: Path, build) -> None:
     assert _folders(root) == [build.key]  # nothing .stale-* or .build-* left
     assert verify_build(build.directory, build.library.name) == build.sha256
@@ -93,8 +108,10 @@ def _assert_one_good_folder(root: Path, build) -> None:
 # --- a damaged library is found before it is loaded, and rebuilt -----------------------
 
 @pytest.mark.parametrize("damage", DAMAGES.values(), ids=DAMAGES.keys())
-def test_damaged_library_is_rebuilt_before_it_is_loaded(tmp_path, rng, damage):
+def test_damaged_library_is_rebuilt_before_it_is_loaded(tmp_path, rng, damage, small_builds):
+    _seeded(small_builds["library"], tmp_path)
     first = ensure_build(SMALL, tmp_path)
+    assert first.reused
     problem = damage(first.library, rng)
     with pytest.raises(DamagedBuild, match=problem):
         verify_build(first.directory, LIBRARY_NAME)
@@ -110,9 +127,11 @@ def test_damaged_library_is_rebuilt_before_it_is_loaded(tmp_path, rng, damage):
 
 
 @pytest.mark.parametrize("damage", [_truncate, _garbage], ids=["truncated", "garbage"])
-def test_damaged_batch_library_is_rebuilt(tmp_path, rng, damage):
+def test_damaged_batch_library_is_rebuilt(tmp_path, rng, damage, small_builds):
     # built, not loaded: this process must never map the file it then damages
+    _seeded(small_builds["batch"], tmp_path)
     first = _batch.build_batch(SMALL, tmp_path)
+    assert first.reused
     problem = damage(first.library, rng)
     with pytest.warns(RuntimeWarning, match=rf"{first.key} is damaged: {problem}"):
         again = _batch.load_batch(SMALL, root=tmp_path)
@@ -120,8 +139,9 @@ def test_damaged_batch_library_is_rebuilt(tmp_path, rng, damage):
     _assert_one_good_folder(tmp_path, again.build)
 
 
-def test_damage_between_the_build_check_and_the_load_is_caught(tmp_path, rng):
+def test_damage_between_the_build_check_and_the_load_is_caught(tmp_path, rng, small_builds):
     """The load checks the file again, right before ctypes maps it."""
+    _seeded(small_builds["library"], tmp_path)
     builds = []
 
     def make():
@@ -315,9 +335,9 @@ def test_staging_folders_of_killed_builds_are_removed_by_the_next_build(tmp_path
     assert _folders(tmp_path) == sorted([build.key, *kept])
 
 
-def test_a_reuse_does_not_touch_the_root(tmp_path):
+def test_a_reuse_does_not_touch_the_root(tmp_path, small_builds):
     """Reusing an intact build only reads: a read-only cache still serves it."""
-    build = ensure_build(SMALL, tmp_path)
+    build = _seeded(small_builds["library"], tmp_path)
     (tmp_path / ".build-legacyx3").mkdir()
     os.utime(tmp_path / ".build-legacyx3", (0, 0))
     assert ensure_build(SMALL, tmp_path).reused
