@@ -30,6 +30,7 @@ from wmrgen.codegen import _build
 from wmrgen.codegen._build import cache_key
 from wmrgen.model import CONTROL_MODES, Structure
 from wmrgen.testing import emit_simulator, load_signal_batch
+from tiers import exhaustive
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 #: Batch vs scalar over a whole 40 s (4000-step) run: -ffast-math may reassociate
@@ -90,7 +91,7 @@ def _max_difference(batch_signals, scalar_signals, names):
 
 
 @pytest.mark.parametrize("control", CONTROL_MODES)
-@pytest.mark.parametrize("name", CONFIGURATIONS)
+@pytest.mark.parametrize("name", exhaustive(CONFIGURATIONS, fast={"circle_proposed"}))
 def test_whole_run_matches_the_scalar_simulator(name, control):
     scenario = _scenario(name, control)
     assert scenario.n_steps == 4000 and scenario.structure.control == control

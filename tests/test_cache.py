@@ -27,6 +27,7 @@ from wmrgen.codegen._cache import MANIFEST_NAME, STAGING_MAX_AGE, built_and_load
 from wmrgen.codegen._library import Library, load_library
 from wmrgen.model import Structure, library_functions
 from wmrgen.sim import read_run
+from tiers import exhaustive, slow
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "circle_proposed.toml"
@@ -107,7 +108,7 @@ def _assert_one_good_folder(root: Path, build) -> None:
 
 # --- a damaged library is found before it is loaded, and rebuilt -----------------------
 
-@pytest.mark.parametrize("damage", DAMAGES.values(), ids=DAMAGES.keys())
+@pytest.mark.parametrize("damage", exhaustive(DAMAGES, fast={"truncated"}))
 def test_damaged_library_is_rebuilt_before_it_is_loaded(tmp_path, rng, damage, small_builds):
     _seeded(small_builds["library"], tmp_path)
     first = ensure_build(SMALL, tmp_path)
@@ -165,6 +166,7 @@ def test_the_manifest_records_the_librarys_digest_and_size(tmp_path):
     assert ensure_build(SMALL, tmp_path).reused  # an intact build is reused without warning
 
 
+@slow
 @pytest.mark.parametrize("damage", [_truncate, _garbage], ids=["truncated", "garbage"])
 def test_wmrgen_sim_rebuilds_a_damaged_cache(tmp_path, rng, damage, library):
     scenario = wmrgen.load_scenario(SCENARIO)
@@ -290,6 +292,7 @@ def test_unusable_cc_or_cflags_is_a_clear_error(tmp_path, plain_environment, var
 
 # --- concurrency and leftovers -------------------------------------------------------
 
+@slow
 def test_concurrent_codegen_processes_build_one_good_library(tmp_path):
     root = tmp_path / "cache"
     command = [sys.executable, "-m", "wmrgen", "codegen", "--build-root", str(root), str(SCENARIO)]

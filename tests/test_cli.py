@@ -21,6 +21,7 @@ from wmrgen.cli import main
 from wmrgen.paper import CIRCLE, CONVENTIONAL, STRAIGHT
 from wmrgen.scenario import load_scenario, scenario_reference
 from wmrgen.sim import METRIC_DEFINITIONS
+from tiers import slow
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 BUNDLED = sorted(p.stem for p in bundled_scenarios().glob("*.toml"))
@@ -187,6 +188,7 @@ def test_module_entry_point_exit_codes(tmp_path):
 
 # -- report ---------------------------------------------------------------------
 
+@slow  # every paper figure drawn; test_report.py checks the report fast
 def test_report_writes_figures_and_claims_from_saved_runs(paper_run, tmp_path, capsys):
     for name in (STRAIGHT, CIRCLE, CONVENTIONAL):  # the report needs only the paper's three
         shutil.copytree(paper_run.out / name, tmp_path / name)
@@ -244,6 +246,7 @@ def test_sweep_of_a_bad_scenario_is_a_scenario_error(tmp_path, capsys):
 
 # -- verify ---------------------------------------------------------------------
 
+@slow  # a whole verify; test_verify.py checks the command's output fast
 def test_verify_one_scenario_writes_its_verdicts(tmp_path, capsys):
     assert main(["verify", "--out", str(tmp_path), str(SCENARIOS / "straight_proposed.toml")]) == 0
     out = capsys.readouterr().out

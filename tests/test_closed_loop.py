@@ -26,6 +26,7 @@ from wmrgen.model import _closed_loop as loop
 from wmrgen.scenario import Scenario
 from wmrgen.sim import simulate
 from wmrgen.spec import NORMALISED_ERROR, Signal, elements
+from tiers import exhaustive
 
 # ----------------------------------------------------------------------------- tolerances
 
@@ -115,7 +116,8 @@ def test_reference_model_columns_are_the_signal_order(scenario):
     assert ("e_D_norm" in columns) == (scenario.structure.law == "bflbc")
 
 
-@pytest.mark.parametrize("scenario", RUNS.values(), ids=RUNS.keys())
+@pytest.mark.parametrize("scenario", exhaustive(RUNS, fast={"circle_bflbc_ndob", "circle_bflbc_ndob_zoh",
+                                                          "circle_point_ndob"}))
 def test_compiled_run_matches_numpy_model(scenario):
     result = simulate(scenario)  # the compiled library of the scenario's own structure
     assert result.backend == "compiled"

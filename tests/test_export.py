@@ -24,6 +24,7 @@ from wmrgen.codegen._export_folder import MARKER, previous_export
 from wmrgen.codegen._plan import export_plan, struct_fields
 from wmrgen.codegen._templates import text_of
 from wmrgen.errors import ExportError
+from tiers import exhaustive, slow
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 TEMPLATES = files("wmrgen.codegen") / "templates"
@@ -96,6 +97,7 @@ def test_builds_without_warnings_and_matches_the_simulator(circle_export, tmp_pa
 
 
 @pytest.mark.parametrize("compiler", ["gcc", "clang"])
+@slow
 def test_runs_clean_under_address_and_undefined_behaviour_sanitizers(circle_export, tmp_path,
                                                                      compiler):
     cc = _tool(compiler)
@@ -110,6 +112,7 @@ def test_runs_clean_under_address_and_undefined_behaviour_sanitizers(circle_expo
     assert "runtime error" not in completed.stderr and "AddressSanitizer" not in completed.stderr
 
 
+@slow
 def test_valgrind_reports_no_errors_and_no_leaks(circle_export, tmp_path):
     valgrind = _tool("valgrind")
     folder = _copy(circle_export, tmp_path, "valgrind")
@@ -144,6 +147,7 @@ def test_no_allocation_and_no_mutable_global_state(circle_export, tmp_path, posi
         assert data == 0 and bss == 0, line  # no writable globals at all
 
 
+@slow
 def test_cmake_builds_the_example(circle_export, tmp_path):
     cmake = _tool("cmake")
     folder = _copy(circle_export, tmp_path, "cmake")
@@ -155,7 +159,8 @@ def test_cmake_builds_the_example(circle_export, tmp_path):
     assert _csv(folder / "t.csv").shape[1] == 19  # BFLBC records e_D_norm
 
 
-@pytest.mark.parametrize("name, n_columns", [
+#: (name, CSV columns): one case per law, path kind and slip model.
+OTHER_EXPORTS = [
     ("straight_proposed", 19),
     ("circle_conventional", 18),  # BC has no normalised error: no e_D_norm column
     ("circle_bflbc_r0", 19),  # r = 0, no compensation
@@ -166,7 +171,12 @@ def test_cmake_builds_the_example(circle_export, tmp_path):
     ("expression_wave", 19),
     ("circle_point", 18),  # the point law records no signal of its own
     ("straight_point_no_disturbance", 18),
-])
+]
+
+
+@pytest.mark.parametrize("name, n_columns", exhaustive(
+    {f"{name}-{n}": (name, n) for name, n in OTHER_EXPORTS},
+    fast={"circle_conventional-18", "waypoints_loop-19"}, unpack=True))
 def test_other_laws_paths_and_slip_models_match_the_simulator(name, n_columns, tmp_path):
     scenario = _zoh(name, t_end=SHORT)
     export_c(scenario, tmp_path / name)
@@ -624,3 +634,19 @@ def test_a_template_block_is_repeated_per_item_and_blocks_do_not_nest():
         fill(text, {"rows": [{"name": "a"}]})  # no value for @x@
     with pytest.raises(ValueError, match="blocks do not nest"):
         fill("@each a@\n@each b@\n@end@\n@end@\n", {"a": [{}], "b": []})
+
+
+def test_the_same_c_is_measured_once_and_changed_c_again(tmp_path, monkeypatch):
+    from wmrgen.codegen import _measure
+
+    calls = []
+    real = _measure._measure
+    monkeypatch.setattr(_measure, "_measured", {})
+    monkeypatch.setattr(_measure, "_measure", lambda *a: calls.append(a) or real(*a))
+    scenario = _zoh("circle_proposed", t_end=SHORT)
+    export_c(scenario, tmp_path / "a")
+    export_c(scenario, tmp_path / "b")  # the same C: measured once
+    assert len(calls) == 1
+    assert (tmp_path / "a" / "README.md").read_text() == (tmp_path / "b" / "README.md").read_text()
+    export_c(_zoh("circle_conventional", t_end=SHORT), tmp_path / "c")  # other C: measured
+    assert len(calls) == 2

@@ -329,6 +329,11 @@ class Probe:
                 self.calls.setdefault(kind, []).append((call, int(code), field, bool(int(same))))
 
 
+#: The slow tier: every probe is built under the address and undefined-behaviour
+#: sanitizers by gcc and clang.
+pytestmark = pytest.mark.slow
+
+
 @pytest.fixture(scope="module")
 def probes(tmp_path_factory):
     """probe(scenario, compiler): the probe built in an export of ``scenario`` and run

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tiers import slow
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "custom_law"
@@ -50,6 +51,7 @@ def test_nothing_under_wmrgen_names_the_plugin():
     assert found.stdout == ""
 
 
+@slow  # the example package installed by pip
 def test_sim_runs_the_plugin_law(plugin):
     work, _ = plugin
     completed = wmrgen(plugin, "sim", "custom_law/saturated_bc.toml", "--out", "out")
@@ -63,6 +65,7 @@ def test_sim_runs_the_plugin_law(plugin):
         "control.png", "errors.png", "trajectory.png", "ndob_D.png", "ndob_L.png"}
 
 
+@slow  # the example package installed by pip, and a verify of its law
 def test_verify_proves_the_plugin_claim_for_the_unicycle(plugin):
     work, _ = plugin
     wmrgen(plugin, "verify", "custom_law/saturated_bc.toml", "--out", "out")
@@ -76,6 +79,7 @@ def test_verify_proves_the_plugin_claim_for_the_unicycle(plugin):
     assert rows["bc_sat r=0 nominal", "the paper, eq (14)"]["identity"] == "no claim"
 
 
+@slow  # the example package installed by pip
 def test_export_c_of_the_plugin_matches_the_simulator(plugin):
     work, env = plugin
     short = work / "short.toml"

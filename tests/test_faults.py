@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tiers import slow
 
 #: Kills per kind of output (the issue's count).
 TRIALS = 10
@@ -64,6 +65,7 @@ def rng():
     return np.random.default_rng(20261215)
 
 
+@slow
 def test_a_killed_run_leaves_the_old_or_the_new_complete_folder(tmp_path, rng):
     for kD, name in ((3.0, "old.toml"), (2.0, "new.toml")):
         (tmp_path / name).write_text('name = "long"\n' + LONG_RUN.format(kD=kD))
@@ -103,6 +105,7 @@ def _a_complete_sweep(folder: Path) -> int:
     return summary["runs"]
 
 
+@slow
 def test_a_killed_sweep_leaves_the_previous_complete_sweep(tmp_path, rng):
     (tmp_path / "s.toml").write_text('name = "s"\n' + SWEEP.format(kD=3.0))
     sweep = lambda n: _wmrgen("sweep", "s.toml", "--n", str(n), "--vary", "gains.kD=2:4",

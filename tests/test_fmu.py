@@ -15,6 +15,7 @@ import wmrgen
 from wmrgen.cli import main
 from wmrgen.codegen._fmu import export_fmu
 from wmrgen.codegen._plan import export_plan
+from tiers import exhaustive
 from wmrgen.spec import elements
 
 fmpy = pytest.importorskip("fmpy")
@@ -41,26 +42,37 @@ def _zoh(name: str, t_end: float | None = None):
     return scenario.with_values({"time.t_end": t_end}) if t_end else scenario
 
 
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    """name -> (controller FMU, closed-loop FMU) of each case."""
-    root = tmp_path_factory.mktemp("fmus")
-    out = {}
-    for name in CASES:
+class _FMUs(dict):
+    """name -> (controller FMU, closed-loop FMU) of a case, exported when first asked for."""
+
+    def __init__(self, root: Path):
+        super().__init__()
+        self.root = root
+
+    def __missing__(self, name: str):
         scenario = _zoh(name)
-        out[name] = tuple(export_fmu(scenario, root / f"{name}-{kind}.fmu",
-                                                         closed_loop=kind == "loop")
-                          for kind in ("controller", "loop"))
-    return out
+        self[name] = tuple(export_fmu(scenario, self.root / f"{name}-{kind}.fmu",
+                                      closed_loop=kind == "loop")
+                           for kind in ("controller", "loop"))
+        return self[name]
 
 
-@pytest.mark.parametrize("name", CASES)
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory) -> _FMUs:
+    return _FMUs(tmp_path_factory.mktemp("fmus"))
+
+
+#: The paper's circle in every tier, the other cases in the slow tier.
+TIERED_CASES = exhaustive(CASES, fast={"circle_proposed"})
+
+
+@pytest.mark.parametrize("name", TIERED_CASES)
 def test_fmpy_validates_both_fmus(fmus, name):
     for fmu in fmus[name]:
         assert validate_fmu(str(fmu)) == [], fmu.name
 
 
-@pytest.mark.parametrize("name", CASES)
+@pytest.mark.parametrize("name", TIERED_CASES)
 def test_the_closed_loop_fmu_reproduces_wmrgen_sim(fmus, name):
     scenario = _zoh(name)
     result = fmpy.simulate_fmu(str(fmus[name][1]), stop_time=scenario["time.t_end"],

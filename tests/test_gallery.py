@@ -18,6 +18,7 @@ from wmrgen.paper._beyond import table_markdown
 from wmrgen.paper._gallery import (ANIMATION, BEYOND, BEYOND_END, BEYOND_FIGURES, BEYOND_START,
                                    COMPARISON, END, GALLERY_DPI, START)
 from wmrgen.scenario import Scenario
+from tiers import exhaustive
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The columns each paper run writes: the BFLBC runs have e_D_norm, the BC run has not.
@@ -128,11 +129,11 @@ def test_a_missing_readme_is_a_readme_error(tmp_path):
         update_readme(tmp_path / "README.md", tmp_path / "report.json")
 
 
-@pytest.mark.parametrize("case, message", [
-    ("no-runs", "no runs for fig04_circle_proposed_trajectory"),
-    ("no-report", "report.json: no such file; run `wmrgen report --out"),
-    ("no-markers", "README.md: markers <!-- claims-table:start -->"),
-], ids=["no-runs", "no-report", "no-markers"])
+@pytest.mark.parametrize("case, message", exhaustive({
+    "no-runs": ("no-runs", "no runs for fig04_circle_proposed_trajectory"),
+    "no-report": ("no-report", "report.json: no such file; run `wmrgen report --out"),
+    "no-markers": ("no-markers", "README.md: markers <!-- claims-table:start -->"),
+}, fast={"no-runs"}, unpack=True))
 def test_gallery_command_prints_the_librarys_error_in_one_line(tmp_path, rng, capsys, case,
                                                                message):
     """`wmrgen gallery` prints what the library raised (a RunError, a ReadmeError), once,

@@ -30,6 +30,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from tiers import slow
 from wmrgen.cli import main
 from wmrgen.model import LAWS, PATHS
 from wmrgen.scenario import Scenario, accepted_parameters, load_scenario
@@ -73,6 +74,8 @@ CORPUS = sorted(p.name for p in HOSTILE.glob("*.toml") if p.name != "EXPECTED.to
 
 def _param(name: str, expect: dict):
     marks = [pytest.mark.xfail(strict=True, reason=expect["xfail"])] if "xfail" in expect else []
+    if "25mb" in name:  # seconds of parsing each: the slow tier
+        marks.append(slow)
     return pytest.param(name, id=name.removesuffix(".toml"), marks=marks)
 
 

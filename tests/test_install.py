@@ -12,6 +12,9 @@ from pathlib import Path
 
 import pytest
 
+#: The slow tier: a wheel built and installed, and the paper's whole verify run in it.
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 #: Files of the checkout a wheel is built from.
 SOURCES = ("pyproject.toml", "README.md", "wmrgen", "scenarios")

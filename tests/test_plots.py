@@ -35,6 +35,7 @@ from wmrgen.plots import (CYCLE, OKABE_ITO, break_wraps, comparison_figure,
 from wmrgen.scenario import Scenario, load_scenario
 from wmrgen.sim import read_run
 from wmrgen.spec import CORE_SIGNALS, Signal
+from tiers import exhaustive, slow
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -613,6 +614,7 @@ def test_a_missing_run_folder_is_an_error_naming_its_trajectory(tmp_path):
         read_run(tmp_path / "nothing")
 
 
+@slow  # every figure of a run drawn and saved
 def test_plot_command_titles_figures_from_scenario_json(tmp_path, capsys):
     folder = save_run(tmp_path / "run", synthetic_run(), {**DOCUMENT, "signals": DECLARED})
     assert main(["plot", str(folder)]) == 0
@@ -664,7 +666,8 @@ def run_python(code: str, **env) -> subprocess.CompletedProcess:
 
 
 #: The run folder is read by the figures and the report: it loads no CasADi either.
-@pytest.mark.parametrize("module", ["wmrgen.plots", "wmrgen.paper", "wmrgen.sim._run_folder"])
+@pytest.mark.parametrize("module", exhaustive(["wmrgen.plots", "wmrgen.paper",
+                                                "wmrgen.sim._run_folder"], fast={"wmrgen.paper"}))
 def test_plots_and_paper_do_not_import_casadi_or_pyplot(module):
     code = (f"import sys, {module}; "
             "assert 'casadi' not in sys.modules, 'casadi was imported'; "
@@ -681,7 +684,8 @@ BACKEND_PROBE = ("import matplotlib; before = matplotlib.get_backend().lower(); 
                  "assert before == after, f'backend {{before}} -> {{after}}'")
 
 
-@pytest.mark.parametrize("module", ["wmrgen.plots", "wmrgen.paper"])
+@pytest.mark.parametrize("module", exhaustive(["wmrgen.plots", "wmrgen.paper"],
+                                               fast={"wmrgen.paper"}))
 def test_importing_plots_and_paper_keeps_matplotlibs_backend(module):
     done = run_python(BACKEND_PROBE.format(statement=f"import {module}"), MPLBACKEND="svg")
     assert done.returncode == 0, done.stderr

@@ -21,6 +21,7 @@ from wmrgen.sim import RunFolder
 from wmrgen.verify import (Configuration, Reach, Setting, default_box, equilibrium,
                            heading_offset, input_bound, observed_reach, verify_configuration)
 from wmrgen.verify._zero_dynamics import HEADING_TOL
+from tiers import exhaustive
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 POINT = Configuration(law="point", r=1.0)
@@ -56,13 +57,15 @@ def test_the_closed_loop_jacobian_is_finite_with_point_c_on_the_path():
 
 # -- can any input hold e = 0? ------------------------------------------------------------
 
-@pytest.mark.parametrize("config, condition, circle, line", [
-    (Configuration(), None, "everywhere", "everywhere"),  # the unicycle: e = 0 always
-    (Configuration(r=1.0), "w_r = 0", "nowhere", "everywhere"),
-    (Configuration(r=1.0, disturbance=True), "-w_r + tanh(w_r)/5 = 0", "nowhere", "everywhere"),
-    (Configuration(disturbance=True), "tanh(w_r)/5 = 0", "nowhere", "everywhere"),
-    (POINT_DISTURBED, "-r*w_r + tanh(w_r)/5 = 0", "nowhere", "everywhere"),
-], ids=["unicycle", "r=1", "r=1-slip", "unicycle-slip", "point-r-box-slip"])
+@pytest.mark.parametrize("config, condition, circle, line", exhaustive({
+    "unicycle": (Configuration(), None, "everywhere", "everywhere"),  # e = 0 always
+    "r=1": (Configuration(r=1.0), "w_r = 0", "nowhere", "everywhere"),
+    "r=1-slip": (Configuration(r=1.0, disturbance=True), "-w_r + tanh(w_r)/5 = 0", "nowhere",
+                 "everywhere"),
+    "unicycle-slip": (Configuration(disturbance=True), "tanh(w_r)/5 = 0", "nowhere",
+                      "everywhere"),
+    "point-r-box-slip": (POINT_DISTURBED, "-r*w_r + tanh(w_r)/5 = 0", "nowhere", "everywhere"),
+}, fast={"unicycle", "r=1-slip"}, unpack=True))
 def test_whether_any_input_holds_e_zero(config, condition, circle, line):
     box = lambda v_r, w_r: {"v_r": (v_r, v_r), "w_r": (w_r, w_r), "theta_d": (-3.2, 3.2),
                             "robot.r": (0.8, 1.2)}

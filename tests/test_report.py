@@ -32,6 +32,7 @@ from wmrgen.scenario import Scenario, load_scenario
 from wmrgen.sim import (METRIC_DEFINITIONS, RunFolder, compute_metrics, load_run, simulate,
                         write_run)
 from wmrgen.verify import Configuration, own_candidate, verify, write_verdicts
+from tiers import slow
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 SCENARIO_FILES = sorted(SCENARIO_DIR.glob("*.toml"))
@@ -799,6 +800,7 @@ def test_c8_verdict_from_verify_rows(rows, kind):
         assert all(label in failed_part and label not in proved_part for label in failed), verdict
 
 
+@slow  # the real verify of the paper's circle; C8 of made-up rows runs fast
 def test_c8_from_the_real_verify_of_the_paper_circle(reproduction, tmp_path):
     """`wmrgen verify` on the paper's circle, written into a copy of the run directory:
     the nominal unicycle BFLBC (Theorem 1's own setting) is proved, and so is the

@@ -22,6 +22,7 @@ from wmrgen.sim._sweep_files import PERCENTILES, SUMMARY_METRICS
 from wmrgen.sim._sweep_plan import sweep_inputs, varied_columns
 from wmrgen.sim._sweep_run import kernel_metrics
 from wmrgen.sim._sweep_spec import Variation
+from tiers import slow
 
 #: Sweep metrics (batch simulator) vs compute_metrics of wmrgen.simulate: the
 #: signals agree to ~1e-12 (-ffast-math reassociation, libmvec <= 4 ulp, see
@@ -427,6 +428,7 @@ def test_cli_sweep_errors(scenario_file, tmp_path, capsys, arguments, status, me
     assert not out.exists()
 
 
+@slow  # the circle and the line are swept in the tests above
 @pytest.mark.parametrize("name, varied", [
     ("lemniscate_proposed", ["gains.kD=2:4", "path.omega=0.3:0.6", "path.half_width=2:4"]),
     ("lemniscate_conventional", ["gains.k1=2:6", "path.center[0]=14:16"]),

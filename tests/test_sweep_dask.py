@@ -29,6 +29,10 @@ def _files(result) -> dict[str, bytes]:
     return {name: (result.directory / name).read_bytes() for name in FILES}
 
 
+#: The slow tier: clusters of worker processes, one killed.
+pytestmark = pytest.mark.slow
+
+
 @pytest.fixture(scope="module")
 def on_threads(tmp_path_factory):
     out = tmp_path_factory.mktemp("threads")

@@ -33,6 +33,7 @@ from wmrgen.verify import (GAIN_SPREAD, NEAR_EQUILIBRIUM, OBSERVER_BOUND, OBSERV
                            observer_bound_excess, observer_identity, observer_rows, table_header,
                            table_row, vdot_function, verify, verify_configuration,
                            write_verdicts)
+from tiers import slow
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -233,6 +234,7 @@ def test_long_remainder_is_cut_in_the_table(verdicts):
     assert line.endswith(f"... ({len(remainder)} characters, see verify.json)")
 
 
+@slow  # two whole verifies
 def test_verify_runs_the_paper_laws_first_then_the_scenarios():
     """Each law's nominal setting first (the point law's at r = 1, on a box of r), then
     the scenarios'; each against its own candidate, then the paper's eq (14); after
@@ -251,6 +253,7 @@ def test_verify_runs_the_paper_laws_first_then_the_scenarios():
     assert [v.config for v in verify([], progress=None)] == [BFLBC, BC, BC, POINT, POINT]
 
 
+@slow  # a whole verify with a box override
 def test_verify_applies_the_override_where_the_name_exists():
     """An override names one configuration's inputs; other configurations ignore it."""
     found = verify([], box_override={"e_D": (-5.0, 5.0), "gains.k1": (1.0, 2.0)}, progress=None)
@@ -368,6 +371,7 @@ def test_verify_checks_the_observer_bound_on_the_runs_it_is_given(circle_run):
     assert all(v.findings.observer is None for v in without_runs) and not observer_rows(without_runs)
 
 
+@slow  # two whole verifies
 def test_box_override_from_text_and_from_python_is_the_same():
     text = verify([], box_override=[BoxRange.parse("e_D=-5:5"), BoxRange.parse("e_D=-4:4")],
                   progress=None)
@@ -645,6 +649,7 @@ def test_a_configuration_on_several_paths_gets_the_hull_of_their_boxes():
     assert hull["v_r"][0] < 1.0 < hull["v_r"][1]  # the slower paths widen it
 
 
+@slow  # the circle and the line run in the tests above
 @pytest.mark.parametrize("name", ["lemniscate_proposed", "waypoints_loop", "expression_wave",
                                   "lemniscate_conventional"])
 def test_verify_runs_on_every_path_kind(name, tmp_path, capsys):

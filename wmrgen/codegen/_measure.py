@@ -3,10 +3,14 @@
 The objects of ``wmr.c`` and the generated unit are compiled with
 ``-fstack-usage`` by the compiler every build runs (:func:`~._compiler.compile_c`),
 and measured with ``size``; without a compiler or ``size`` nothing is measured.
+The same sources with the same compiler measure the same: a process measures
+them once (re-exports of one structure, an FMU and its C folder).
 """
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import re
 import shutil
 import subprocess
@@ -25,6 +29,13 @@ _BOILERPLATE = re.compile(r"_(checkout|release|incref|decref|n_in|n_out|name_in|
                           r"casadi_int_size|casadi_real_size)$")
 
 
+#: The measured sources, in the order they are compiled.
+MEASURED = ("wmr.c", f"{GENERATED}_unit.c")
+#: Measurements of this process by the digest of what shapes them (sources, compiler,
+#: flags, size); a re-export of the same C does not compile it again.
+_measured: dict[str, dict] = {}
+
+
 def measure(directory: Path, compiler: str | None = None) -> dict:
     """Stack use (-fstack-usage) and code size (size) of the controller objects."""
     try:
@@ -34,10 +45,32 @@ def measure(directory: Path, compiler: str | None = None) -> dict:
     size = shutil.which("size")
     if not size:
         return {}
+    digest = hashlib.sha256("\0".join([_program(cc), _program(size), *MEASURE_FLAGS]).encode())
+    for path in sorted([*directory.glob("*.c"), *directory.glob("*.h")]):  # what they include
+        digest.update(b"\0" + path.name.encode() + b"\0" + path.read_bytes())
+    key = digest.hexdigest()
+    if key not in _measured:
+        _measured[key] = _measure(directory, cc, size)
+    return copy.deepcopy(_measured[key])
+
+
+def _program(name: str) -> str:
+    """A program's path with its size and modification time: a changed compiler is a
+    new key (its own version is not asked: a compiler that does not run must fail
+    where it is run, in the measurement, with its own output)."""
+    path = shutil.which(name) or name
+    try:
+        stat = Path(path).stat()
+    except OSError:
+        return path
+    return f"{path} {stat.st_size} {stat.st_mtime_ns}"
+
+
+def _measure(directory: Path, cc: str, size: str) -> dict:
     with tempfile.TemporaryDirectory() as scratch:
         scratch = Path(scratch)
         objects = []
-        for source in ("wmr.c", f"{GENERATED}_unit.c"):
+        for source in MEASURED:
             objects.append(compile_c(cc, [*MEASURE_FLAGS, "-fstack-usage", "-c"],
                                      [directory / source], scratch / source.replace(".c", ".o"),
                                      what=f"measuring {source} with {cc}", libraries=(),
