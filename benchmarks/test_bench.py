@@ -433,7 +433,7 @@ def test_write_report(results):
     report["targets"] = targets(report)
     out = ROOT / "out" / "bench.json"
     out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(report, indent=2) + "\n")
+    out.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
     if report["scaling"]:
         scaling_figure(report["scaling"]).savefig(ROOT / "docs" / "bench_scaling.png", dpi=110)
     (ROOT / "docs" / "BENCHMARKS.md").write_text(markdown(report))

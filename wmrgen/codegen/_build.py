@@ -35,7 +35,7 @@ from pathlib import Path
 import casadi as ca
 
 from ..errors import BuildError, DamagedBuild
-from .._io import atomic_write
+from .._io import atomic_write, json_text
 from ._cache import (MANIFEST_NAME, remove_leftovers, set_aside, sha256_of, staging_prefix,
                      verify_build)
 from ._compiler import compile_c, compiler_identity, environment_flags, find_compiler
@@ -178,7 +178,7 @@ def build_library(functions, root: Path, compiler: str | None = None,
                     **(about or {}),
                     "library": {"file": library.name, "sha256": sha,
                                 "bytes": library.stat().st_size}}
-        (staging / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2, allow_nan=False) + "\n")
+        (staging / MANIFEST_NAME).write_text(json_text(manifest))
         staging.chmod(0o755)
         build = done(_install(staging, directory, generator.library_name, sha), False)
         _remember(known, key)
