@@ -21,7 +21,7 @@ from wmrgen.cli import main
 from wmrgen.codegen import _export
 from wmrgen.codegen._export import STRICT_FLAGS, export_c
 from wmrgen.codegen._export_folder import MARKER, previous_export
-from wmrgen.codegen._plan import export_plan, struct_fields
+from wmrgen.codegen._plan import export_plan
 from wmrgen.codegen._templates import text_of
 from wmrgen.errors import ExportError
 from tiers import exhaustive, slow
@@ -44,6 +44,11 @@ def _zoh(name: str, t_end: float = 40.0) -> wmrgen.Scenario:
     """A bundled scenario run as the sampled controller export-c writes."""
     scenario = wmrgen.load_scenario(SCENARIOS / f"{name}.toml")
     return scenario.with_values({"time.control": "zoh", "time.t_end": t_end})
+
+
+def _fields(scenario: wmrgen.Scenario) -> list[str]:
+    """C names of the fields of the scenario's exported parameter struct, in the order of q."""
+    return [e.c_name for e in export_plan(scenario).entries]
 
 
 def _tool(name: str) -> str:
@@ -216,7 +221,7 @@ def _defaults(source: str) -> dict[str, float]:
 ])
 def test_struct_fields_are_the_structures_entries(name, present, absent):
     scenario = _zoh(name)
-    fields = struct_fields(scenario)
+    fields = _fields(scenario)
     assert fields == [e.c_name for e in scenario.assembly.entries]
     assert present <= set(fields) and not absent & set(fields)
 
@@ -224,7 +229,7 @@ def test_struct_fields_are_the_structures_entries(name, present, absent):
 def test_struct_holds_the_scenarios_numbers(circle_export):
     scenario = _zoh("circle_proposed")
     header = (circle_export / "wmr.h").read_text()
-    fields = struct_fields(scenario)
+    fields = _fields(scenario)
     for name in fields:
         assert f"double {name};" in header
     defaults = _defaults((circle_export / "wmr.c").read_text())
@@ -237,7 +242,7 @@ def test_struct_defaults_follow_a_changed_scenario(tmp_path):
         {"gains.kD": 2.25, "observer.C[1]": 0.7, "path.phase": 0.1})
     export_c(scenario, tmp_path / "changed")
     defaults = _defaults((tmp_path / "changed" / "wmr.c").read_text())
-    assert defaults == dict(zip(struct_fields(scenario), scenario.parameter_vector()))
+    assert defaults == dict(zip(_fields(scenario), scenario.parameter_vector()))
     assert (defaults["gains_kD"], defaults["observer_C_1"], defaults["path_phase"]) == (2.25, 0.7, 0.1)
     assert "#define N_STEPS 500L" in (tmp_path / "changed" / "main.c").read_text()
 
@@ -558,7 +563,7 @@ def r0_harness(tmp_path_factory):
 @pytest.mark.parametrize("case", R0_CASES, ids=[f"{f}={v}" for f, v, _ in R0_CASES])
 def test_wmr_step_accepts_r_zero_without_compensation(r0_harness, case):
     """No compensation, no constraint on r: the r = 0 export runs (its own default)."""
-    assert "observer_C_0" not in struct_fields(_zoh("circle_bflbc_r0"))
+    assert "observer_C_0" not in _fields(_zoh("circle_bflbc_r0"))
     assert _outcome(r0_harness, R0_CASES, case) == _expected(case)
 
 

@@ -14,7 +14,7 @@ import pytest
 
 import wmrgen
 from wmrgen.codegen._export import STRICT_FLAGS, export_c
-from wmrgen.codegen._plan import struct_fields
+from wmrgen.codegen._plan import export_plan
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 SANITIZE = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",
@@ -436,7 +436,8 @@ def test_building_blocks_and_null_pointers(probes, compiler, scenario):
 @pytest.mark.parametrize("scenario", PROBED)
 def test_names_of_fields_and_codes(probes, scenario, compiler):
     probe = probes(scenario, compiler)
-    fields = struct_fields(wmrgen.load_scenario(SCENARIOS / f"{scenario}.toml"))
+    plan = export_plan(wmrgen.load_scenario(SCENARIOS / f"{scenario}.toml"))
+    fields = [e.c_name for e in plan.entries]
     assert probe.names == {-1: NONE, **dict(enumerate(fields)), len(fields): NONE}
     assert probe.codes == {**CODES, "(unknown code)": CODES["WMR_ERR_OUTPUT"] + 1}
     assert probe.no_field == -1

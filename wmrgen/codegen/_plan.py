@@ -45,11 +45,6 @@ def export_structure(scenario: Scenario) -> Structure:
     return dataclasses.replace(scenario.structure, control="zoh")
 
 
-def struct_fields(scenario: Scenario) -> list[str]:
-    """C names of the exported parameter struct's fields, in the order of q."""
-    return [entry.c_name for entry in export_structure(scenario).assemble().entries]
-
-
 @dataclass(frozen=True)
 class Check:
     """One flag of the exported ``wmr_params_valid``: 1 when the rule holds.
