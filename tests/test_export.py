@@ -279,7 +279,7 @@ def test_readme_parameter_rows_have_five_cells(circle_export):
 RENDERED_TO = {"wmr.h.in": "wmr.h", "wmr.c.in": "wmr.c", "main.c.in": "main.c",
                "unit.c.in": "wmr_generated_unit.c", "Makefile.in": "Makefile",
                "CMakeLists.txt.in": "CMakeLists.txt", "README.md.in": "README.md",
-               "runner.c.in": None, "size.md.in": None}
+               "size.md.in": None}
 #: Templates of other renderings: the code generator's own, for every build
 #: (test_fast_tanh); export-fmu's (test_fmu); the batch kernels' (test_batch).
 ELSEWHERE = ("tanh.c.in", "fmu.c.in", "modelDescription.xml.in", "batch_metrics.c.in",
@@ -313,8 +313,10 @@ def test_every_template_is_used_and_renders_a_written_file(tmp_path, monkeypatch
     for template, target in RENDERED_TO.items():
         if target is not None:
             assert _template_pattern(template).fullmatch(written[target]), template
-    assert len(_template_pattern("runner.c.in").findall(written["wmr.c"])) == len(
-        export_plan(scenario).functions)  # one runner per exported function
+    functions = export_plan(scenario).functions  # one runner per exported function
+    assert written["wmr.c"].count("\nstatic int run_") == len(functions)
+    assert all(f"\nstatic int run_{f.name()}(const wmr_params *p," in written["wmr.c"]
+               for f in functions)
     assert _template_pattern("size.md.in").search(written["README.md"])
 
 

@@ -35,8 +35,6 @@ from ._templates import c_double, render
 __all__ = ["STRICT_FLAGS", "export_c", "write_export"]
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion")
-#: CSV values main.c writes per fprintf call.
-ROW_VALUES = 5
 
 
 def _comment(text: str) -> str:
@@ -49,23 +47,24 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
-def _runner(f: ca.Function) -> str:
-    """A static C function calling generated ``f`` with stack work arrays; its last
-    input, the parameter vector q, is packed from the struct."""
-    return render("runner.c.in", name=f.name(), sz_arg=f.sz_arg(), sz_res=f.sz_res(),
-                  sz_iw=max(f.sz_iw(), 1), sz_w=max(f.sz_w(), 1), q_index=f.n_in() - 1,
-                  n_out=f.n_out())
+def _runner(f: ca.Function) -> dict:
+    """What wmr.c's runner of generated ``f`` is sized by (its work arrays, on the
+    stack; its last input is the parameter vector q)."""
+    return {"name": f.name(), "sz_arg": f.sz_arg(), "sz_res": f.sz_res(),
+            "sz_iw": max(f.sz_iw(), 1), "sz_w": max(f.sz_w(), 1), "q_index": f.n_in() - 1,
+            "n_out": f.n_out()}
 
 
 def _results(plan: Export, controller: ca.Function) -> list[dict]:
-    """Where wmr_step lets wmr_controller write each result: the temporaries of the
-    control and the observer state, else the member of the output being made."""
+    """Where wmr_step lets wmr_controller write each result (the temporaries of the
+    control and the observer state, else the member of the output being made) and
+    how many values it has (all checked finite)."""
     members = {m.name: m for m in plan.members}
     targets = []
     for i, name in enumerate(controller.name_out()):
         member = members.get(name)
         target = name if member is None else f"next.{name}" if member.array else f"&next.{name}"
-        targets.append({"index": i, "target": target})
+        targets.append({"index": i, "target": target, "nnz": controller.nnz_out(i)})
     return targets
 
 
@@ -75,18 +74,6 @@ def _member_comment(member) -> str:
         return _comment(f"{s.meaning} [{s.unit}]")
     parts = ", ".join(f"{s.name} [{s.unit}]" for s in member.signals)
     return _comment(f"{SOURCES[member.name]}: {parts}")
-
-
-def _rows(plan: Export) -> list[dict]:
-    """main.c's fprintf calls of one CSV row, ROW_VALUES values each."""
-    values = [plan.c_value(s, "out", "pose") for s in plan.signals]
-    rows = []
-    for start in range(0, len(values), ROW_VALUES):
-        chunk = values[start:start + ROW_VALUES]
-        last = start + ROW_VALUES >= len(values)
-        rows.append({"formats": ",".join(["%.17g"] * len(chunk)) + ("\\n" if last else ","),
-                     "values": ", ".join(chunk)})
-    return rows
 
 
 def context(plan: Export) -> dict:
@@ -104,33 +91,32 @@ def context(plan: Export) -> dict:
                 "units": ", ".join(s.unit for s in m.signals),
                 "meaning": _cell(m.signals[0].meaning if not m.array else "; ".join(
                     f"{s.name}: {s.meaning}" for s in m.signals))} for m in plan.members]
+    split = [{"name": s.name, "index": s.index} for source in SPLIT
+             for s in elements(plan.signals, source)]
     return {"scenario": plan.scenario.name, "generated": GENERATED, "structure": structure,
             "strict_flags": " ".join(STRICT_FLAGS), "n_observer": a.observer.n_states,
             "dt_field": DT.entries()[0].c_name, "n_params": len(entries), "params": params,
             "members": members, "n_ref": len(elements(a.signals, "ref")),
-            "ref_names": ", ".join(s.name for s in elements(a.signals, "ref"))}
+            "ref_names": ", ".join(s.name for s in elements(a.signals, "ref")),
+            "split": split, "n_u": len(elements(a.signals, "u"))}
 
 
 def _files(plan: Export, common: dict) -> dict[str, str]:
     """The text files but the README; ``common`` is the plan's :func:`context`."""
     controller = plan.function("wmr_controller")
-    split = [{"name": s.name, "index": s.index} for source in SPLIT
-             for s in elements(plan.signals, source)]
     return {
         "wmr.h": render("wmr.h.in", **common),
         "wmr.c": render("wmr.c.in", **common, n_checks=len(plan.checks),
                         checks=[{"index": i, "field": k.field, "code": k.code,
                                  "text": _comment(k.text)} for i, k in enumerate(plan.checks)],
-                        finite_results=" &&\n          ".join(
-                            f"all_finite(res[{i}], {controller.nnz_out(i)})"
-                            for i in range(controller.n_out())),
-                        pack=", ".join(f"p->{e.c_name}" for e in plan.entries),
-                        runners="\n".join(_runner(f) for f in plan.functions),
-                        n_results=controller.n_out(), results=_results(plan, controller),
-                        split=split, n_u=len(elements(plan.signals, "u"))),
+                        runners=[_runner(f) for f in plan.functions],
+                        n_results=controller.n_out(), results=_results(plan, controller)),
         "main.c": render("main.c.in", **common, n_steps=plan.scenario.n_steps,
                          pose0=", ".join(c_double(v) for v in plan.scenario.initial_pose),
-                         header=",".join(s.name for s in plan.signals), rows=_rows(plan)),
+                         header=",".join(s.name for s in plan.signals),
+                         n_columns=len(plan.signals),
+                         columns=[{"index": i, "value": plan.c_value(s, "out", "pose")}
+                                  for i, s in enumerate(plan.signals)]),
         f"{GENERATED}_unit.c": render("unit.c.in", **common),
         "Makefile": render("Makefile.in", **common),
         "CMakeLists.txt": render("CMakeLists.txt.in", **common),
