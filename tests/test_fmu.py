@@ -5,6 +5,8 @@ against a plant written in Python, two instances in one process, and bad input."
 from __future__ import annotations
 
 import math
+import re
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -287,3 +289,24 @@ def test_inputs_and_outputs_are_the_signal_declarations(fmus, closed_loop):
             assert v.unit == s.unit
     e_D = next(s for s in expected if s.name == "e_D")
     assert variables["e_D"].description.startswith(e_D.meaning)  # the drift the issue saw
+
+
+@pytest.mark.parametrize("closed_loop", [False, True], ids=["controller", "loop"])
+def test_the_value_references_of_the_c_are_those_of_the_description(fmus, closed_loop):
+    """fmu.c's VR_* and the description's valueReference are one layout: the struct's
+    fields from 0, the initial pose (closed loop), the inputs, the outputs in order."""
+    fmu = fmus["circle_proposed"][int(closed_loop)]
+    with zipfile.ZipFile(fmu) as archive:
+        source = archive.read("sources/fmu.c").decode()
+    vr = {name: int(value) for name, value in
+          re.findall(r"^#define (VR_POSE0|VR_INPUT|VR_OUTPUT) (\d+)$", source, re.MULTILINE)}
+    plan = export_plan(_zoh("circle_proposed"))
+    n_pose = len(elements(plan.signals, "pose"))
+    assert vr == {"VR_POSE0": len(plan.entries), "VR_INPUT": len(plan.entries) + n_pose,
+                  "VR_OUTPUT": len(plan.entries) + 2 * n_pose}
+    variables = read_model_description(str(fmu)).modelVariables
+    refs = lambda kind: [v.valueReference for v in variables if v.causality == kind]
+    first_output = vr["VR_OUTPUT"]
+    assert refs("parameter") == list(range(vr["VR_POSE0"] + (n_pose if closed_loop else 0)))
+    assert refs("input") == ([] if closed_loop else list(range(vr["VR_INPUT"], first_output)))
+    assert refs("output") == list(range(first_output, first_output + len(refs("output"))))

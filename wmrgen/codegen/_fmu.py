@@ -34,23 +34,23 @@ from ..model._plant import INITIAL_POSE
 from ..scenario import Scenario
 from ..spec import Signal, elements
 from ._compiler import compile_c, find_compiler
-from ._export import write_export
-from ._plan import Export, export_plan
-from ._templates import render
+from ._export import context, write_export
+from ._plan import GENERATED, Export, export_plan
+from ._templates import c_double, render
 
 #: The C files of export-c that the binary is compiled from.
-SOURCES = ("wmr.c", "wmr.h", "wmr_generated.c", "wmr_generated.h", "wmr_generated_unit.c")
+SOURCES = ("wmr.c", "wmr.h", f"{GENERATED}.c", f"{GENERATED}.h", f"{GENERATED}_unit.c")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 #: The translation units of the binary (SourceFiles: an importer can rebuild it elsewhere).
-COMPILED = ("fmu.c", "wmr.c", "wmr_generated_unit.c")
+COMPILED = ("fmu.c", "wmr.c", f"{GENERATED}_unit.c")
 FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared")
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 #: Units the description leaves out (FMI: no unit is a dimensionless number).
 DIMENSIONLESS = ("", "-")
-#: Value references: the parameter struct's fields, then the initial pose (three
-#: parameters of the closed loop), then the inputs (three, the controller's), then
-#: the outputs (fmu.c's VR_POSE0, VR_INPUT, VR_OUTPUT).
-POSE_SIZE = 3
+#: Relative slack on the importer's communication points: fmi2DoStep refuses a step
+#: whose start |t - k dt| or size |h - dt| is off by more than this (times max(t, 1) s,
+#: dt), so rounding of t = k dt passes and a skipped or repeated step does not.
+STEP_SLACK = 1e-9
 
 
 def platform_folder() -> str:
@@ -60,6 +60,15 @@ def platform_folder() -> str:
     if system is None:
         raise ExportError(f"no FMI 2.0 binaries folder for {platform.system()}")
     return system + bits
+
+
+def value_references(plan: Export) -> dict[str, int]:
+    """The first value reference of each kind of variable (fmu.c's VR_* and the
+    description's valueReference): the fields of wmr_params from 0, then the initial
+    pose (parameters of the closed loop), then the inputs (the controller's pose),
+    then the outputs."""
+    n, n_pose = len(plan.entries), len(elements(plan.signals, "pose"))
+    return {"vr_pose0": n, "vr_input": n + n_pose, "vr_output": n + 2 * n_pose}
 
 
 def outputs(plan: Export, closed_loop: bool) -> tuple[Signal, ...]:
@@ -81,6 +90,7 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
     """modelDescription.xml, from the parameter and signal declarations of the plan."""
     scenario, entries = plan.scenario, plan.entries
     pose = elements(plan.signals, "pose")
+    vr = value_references(plan)
     parameters = [{"name": _attribute(e.name), "vr": vr,
                    "variability": "fixed" if e.parameter is DT else "tunable",
                    "description": _attribute(f"{e.parameter.meaning} [{e.parameter.unit}], "
@@ -89,20 +99,20 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
                    "start": repr(value), "unit": _unit(e.parameter.unit),
                    "unit_name": e.parameter.unit}
                   for vr, (e, value) in enumerate(zip(entries, plan.defaults))]
-    n = len(entries)
     if closed_loop:
-        parameters += [{"name": _attribute(f"{INITIAL_POSE.key}[{s.index}]"), "vr": n + s.index,
+        parameters += [{"name": _attribute(f"{INITIAL_POSE.key}[{s.index}]"),
+                        "vr": vr["vr_pose0"] + s.index,
                         "variability": "fixed", "description": _attribute(f"initial {s.meaning}"),
                         "start": repr(float(scenario.initial_pose[s.index])), "unit": _unit(s.unit),
                         "unit_name": s.unit} for s in pose]
     inputs = [] if closed_loop else [
-        {"name": _attribute(s.name), "vr": n + POSE_SIZE + s.index, "unit": _unit(s.unit),
+        {"name": _attribute(s.name), "vr": vr["vr_input"] + s.index, "unit": _unit(s.unit),
          "description": _attribute(f"measured {s.meaning} (read at each sample)"),
          "start": repr(float(scenario.initial_pose[s.index])), "unit_name": s.unit}
         for s in pose]
     first = len(parameters) + len(inputs) + 1  # ModelStructure indices are 1-based
     signals = outputs(plan, closed_loop)
-    described = [{"name": _attribute(s.name), "vr": n + 2 * POSE_SIZE + i, "index": first + i,
+    described = [{"name": _attribute(s.name), "vr": vr["vr_output"] + i, "index": first + i,
                   "description": _attribute(f"{s.meaning} (at the current sample)"),
                   "unit": _unit(s.unit), "unit_name": s.unit} for i, s in enumerate(signals)]
     units = sorted({v["unit_name"] for v in (*parameters, *inputs, *described)}
@@ -120,9 +130,9 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
 def _fmu_c(plan: Export, closed_loop: bool, identifier: str, guid: str) -> str:
     dt_index = [e.name for e in plan.entries].index(DT.key)
     signals = outputs(plan, closed_loop)
-    return render("fmu.c.in", guid=guid, model_identifier=identifier,
-                  scenario=plan.scenario.name, closed_loop=int(closed_loop),
-                  n_outputs=len(signals), dt_field=DT.entries()[0].c_name, dt_index=dt_index,
+    return render("fmu.c.in", **context(plan), **value_references(plan), guid=guid,
+                  model_identifier=identifier, closed_loop=int(closed_loop),
+                  n_outputs=len(signals), dt_index=dt_index, step_slack=c_double(STEP_SLACK),
                   outputs=[{"index": i, "expression": plan.c_value(s, "o", "m->pose")}
                            for i, s in enumerate(signals)],
                   pose0=[{"index": i, "value": repr(float(v))}
