@@ -173,7 +173,7 @@ def emit_metrics_kernel(initial: ca.Function, derived: ca.Function, core: ca.Fun
         reductions=[{"name": name, "index": i} for i, name in enumerate(REDUCTIONS)],
         reduced=[{"name": name, "index": signals.index(name)} for name in REDUCED_SIGNALS],
         w_initial=max(initial.sz_w(), 1), w_derived=max(derived.sz_w(), 1), w_core=core.sz_w(),
-        not_finite=" | ".join(f"not_finite(Y[{j}][i])" for j in range(ny)),
+        signals=[{"name": name, "index": j} for j, name in enumerate(signals)],
         initial=lane_loops(initial, ("POSE", "P"), ("X",), "wi", 4),
         derived=lane_loops(derived, ("P",), ("Q",), "wd", 4),
         step=lane_loops(core, ("X", "K", "P", "Q"), ("Xn", "Y")))
