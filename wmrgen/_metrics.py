@@ -9,16 +9,16 @@ The status of a run (:data:`STATUSES`):
 
 - ``diverged``: a signal is not finite, or the run leaves the bounds its own
   scenario explains: |v| above :data:`DIVERGENCE_FACTOR` times the largest of
-  |v(0)|, the reference speed so far and :data:`SCALE_FLOOR` (1 m/s); |w|
-  likewise with |w(0)|, |w_r| and 1 rad/s; the position error |p_d - p| above
-  DIVERGENCE_FACTOR times the larger of its initial value and 1 m. No law and
-  path of a tracking problem need more: beyond that the run is numerically
-  lost, however finite.
+  |v(0)|, the reference speed so far and :data:`SCALE_FLOOR` [m/s]; |w|
+  likewise with |w(0)|, |w_r| and SCALE_FLOOR [rad/s]; the position error
+  |p_d - p| above DIVERGENCE_FACTOR times the larger of its initial value and
+  SCALE_FLOOR [m]. No law and path of a tracking problem need more: beyond
+  that the run is numerically lost, however finite.
 - ``not converged``: finite and bounded, but it does not track: the RMS
-  position error over the last 10 s (the last half of a run shorter than
-  20 s, so that a short run is not judged on its transient) is above both
-  :data:`NOT_CONVERGED_FRACTION` of the initial position error and
-  :data:`TRACKING_FLOOR`.
+  position error over the last :data:`FINAL_WINDOW` (the last half of a run
+  shorter than twice that, so that a short run is not judged on its
+  transient) is above both :data:`NOT_CONVERGED_FRACTION` of the initial
+  position error and :data:`TRACKING_FLOOR`.
 - ``ok``: otherwise.
 """
 
