@@ -83,6 +83,9 @@ def _attribute(text) -> str:
 
 
 def _unit(unit: str) -> str:
+    """The ``unit`` attribute of a <Real> element, or nothing for a dimensionless
+    number (an optional attribute inside a repeated block: the templates have no
+    conditionals)."""
     return "" if unit in DIMENSIONLESS else f' unit="{_attribute(unit)}"'
 
 
@@ -90,7 +93,7 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
     """modelDescription.xml, from the parameter and signal declarations of the plan."""
     scenario, entries = plan.scenario, plan.entries
     pose = elements(plan.signals, "pose")
-    vr = value_references(plan)
+    refs = value_references(plan)
     parameters = [{"name": _attribute(e.name), "vr": vr,
                    "variability": "fixed" if e.parameter is DT else "tunable",
                    "description": _attribute(f"{e.parameter.meaning} [{e.parameter.unit}], "
@@ -101,18 +104,18 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
                   for vr, (e, value) in enumerate(zip(entries, plan.defaults))]
     if closed_loop:
         parameters += [{"name": _attribute(f"{INITIAL_POSE.key}[{s.index}]"),
-                        "vr": vr["vr_pose0"] + s.index,
+                        "vr": refs["vr_pose0"] + s.index,
                         "variability": "fixed", "description": _attribute(f"initial {s.meaning}"),
                         "start": repr(float(scenario.initial_pose[s.index])), "unit": _unit(s.unit),
                         "unit_name": s.unit} for s in pose]
     inputs = [] if closed_loop else [
-        {"name": _attribute(s.name), "vr": vr["vr_input"] + s.index, "unit": _unit(s.unit),
+        {"name": _attribute(s.name), "vr": refs["vr_input"] + s.index, "unit": _unit(s.unit),
          "description": _attribute(f"measured {s.meaning} (read at each sample)"),
          "start": repr(float(scenario.initial_pose[s.index])), "unit_name": s.unit}
         for s in pose]
     first = len(parameters) + len(inputs) + 1  # ModelStructure indices are 1-based
     signals = outputs(plan, closed_loop)
-    described = [{"name": _attribute(s.name), "vr": vr["vr_output"] + i, "index": first + i,
+    described = [{"name": _attribute(s.name), "vr": refs["vr_output"] + i, "index": first + i,
                   "description": _attribute(f"{s.meaning} (at the current sample)"),
                   "unit": _unit(s.unit), "unit_name": s.unit} for i, s in enumerate(signals)]
     units = sorted({v["unit_name"] for v in (*parameters, *inputs, *described)}
