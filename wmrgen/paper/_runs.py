@@ -10,8 +10,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from .._metrics import Tracker, as_figures
 from ..errors import RunError
 from ..sim._run_folder import RunFolder, read_document, read_runs
@@ -30,11 +28,6 @@ def figures_of(run: RunFolder) -> dict:
     tracker = Tracker(float(signals["t"][-1]))
     tracker.update(signals)
     return {**as_figures(tracker.metric_arrays()), "status": str(tracker.statuses()[()])}
-
-
-def folder_of(name: str, signals: dict[str, np.ndarray]) -> RunFolder:
-    """A run held in memory (no files, no metrics.json) as the report reads a folder."""
-    return RunFolder(Path(name), signals)
 
 
 def load_runs(directory: Path) -> dict[str, RunFolder]:
