@@ -10,6 +10,7 @@ normalised error ``e_D_norm``; a BC run (the conventional law) has none.
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import re
@@ -459,10 +460,36 @@ def test_conventional_errors_figure_has_no_normalised_error():
         == ["$e_D$", "$n(e_D)$"]
 
 
-def test_paper_declaration_of_the_normalised_error_is_the_laws():
-    """wmrgen.paper repeats the BFLBC's own signal (it draws without CasADi): the same."""
+def _makes_a_signal(call: ast.Call) -> bool:
+    """``Signal(...)``, ``spec.Signal(...)`` or a changed copy (``dataclasses.replace``)."""
+    f = call.func
+    if isinstance(f, ast.Name):
+        return f.id in ("Signal", "replace")
+    return isinstance(f, ast.Attribute) and (f.attr == "Signal" or (
+        f.attr == "replace" and isinstance(f.value, ast.Name) and f.value.id == "dataclasses"))
+
+
+def _signals_made_in(path: Path) -> list[int]:
+    """Lines of ``path`` that construct a Signal."""
+    return [node.lineno for node in ast.walk(ast.parse(path.read_text()))
+            if isinstance(node, ast.Call) and _makes_a_signal(node)]
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "wmrgen" / "paper").glob("*.py"))
+                         + sorted((ROOT / "wmrgen" / "plots").glob("*.py")),
+                         ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_paper_and_plots_declare_no_signal_of_their_own(path):
+    """A figure labels a signal from its one declaration (wmrgen.spec or the law's): no
+    module of wmrgen.paper or wmrgen.plots makes a Signal (or a changed copy of one)."""
+    assert _signals_made_in(path) == [], path
+
+
+def test_paper_labels_the_normalised_error_by_the_laws_own_declaration():
+    """The signal the paper's figs 3 and 8 label from runs saved without declarations is
+    the object the BFLBC law declares, not a copy of it."""
     own = [s for s in BFLBC_SIGNALS if s.name not in CORE]
-    assert list(PAPER_LAW_SIGNALS) == own
+    assert len(own) == len(PAPER_LAW_SIGNALS) == 1
+    assert all(mine is law for mine, law in zip(PAPER_LAW_SIGNALS, own))
 
 
 def test_paper_figures_are_drawn_by_the_run_figure_functions():

@@ -17,9 +17,9 @@ from ..spec import NORMALISED_ERROR, Signal
 
 #: The paper's experiments (sections 4.1, 4.2) as scenario names.
 STRAIGHT, CIRCLE, CONVENTIONAL = "straight_proposed", "circle_proposed", "circle_conventional"
-#: The BFLBC's own signal as figs 3 and 8 show it beside e_D: the declaration the law
-#: records it by (wmrgen.spec, no CasADi), so that the paper's figures are labelled from
-#: runs saved without signal declarations too.
+#: The BFLBC's own signal as figs 3 and 8 show it beside e_D: the law's declaration
+#: itself (it lives in wmrgen.spec, no CasADi), which labels it in runs saved without
+#: signal declarations too.
 PAPER_LAW_SIGNALS = (NORMALISED_ERROR,)
 
 
