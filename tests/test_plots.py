@@ -45,6 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BFLBC_NAMES = Scenario().assembly.signal_names
 BC_NAMES = Scenario(values={"controller.law": "bc"}).assembly.signal_names
 BFLBC_SIGNALS = Scenario().assembly.signals
+BC_SIGNALS = Scenario(values={"controller.law": "bc"}).assembly.signals
 CORE = {s.name: s for group in CORE_SIGNALS for s in group}
 SCENARIOS = ROOT / "scenarios"
 #: Rotated disturbance vs the test's own rotation: both are a couple of double
@@ -609,6 +610,34 @@ def test_read_run_takes_law_signal_declarations_from_scenario_json(tmp_path, sig
     assert [line.get_label() for line in fig.axes[0].lines] == ["$e_D$", "$n(e_D)$"]
 
 
+@pytest.mark.parametrize("signals", [BFLBC_SIGNALS, BC_SIGNALS], ids=["bflbc", "bc"])
+def test_a_scenario_json_written_before_signals_had_a_source_is_read(tmp_path, signals):
+    """scenario.json used to list name, unit, meaning and label only: a core signal then
+    takes its source and index from the core declarations, a law's own is the law's."""
+    old = [{k: getattr(s, k) for k in ("name", "unit", "meaning", "label")} for s in signals]
+    folder = save_run(tmp_path / "run", synthetic_run(names=[s.name for s in signals]),
+                      {**DOCUMENT, "signals": old})
+    assert read_run(folder).declared == signals
+    law = [s for s in read_run(folder).declared if s.name not in CORE]
+    assert all((s.source, s.index) == ("law", None) for s in law)
+
+
+@pytest.mark.parametrize("signal", [s for group in CORE_SIGNALS for s in group],
+                         ids=lambda s: s.name)
+def test_a_run_folder_needs_every_core_column_but_the_slip_and_its_estimate(tmp_path, signal):
+    """The columns a reader needs come from the core declarations: a folder without one is
+    refused naming it; the disturbance d and the estimate d_hat are drawn when present."""
+    run = synthetic_run()
+    del run[signal.name]
+    folder = save_run(tmp_path / "run", run, DOCUMENT)
+    if signal.source in ("d", "d_hat"):
+        assert signal.name not in read_run(folder).signals
+    else:
+        with pytest.raises(RunError, match=f"trajectory.npz: cannot read a run: no column "
+                                           f"{signal.name}$"):
+            read_run(folder)
+
+
 def test_read_run_without_scenario_json_falls_back_to_the_folder_and_column_names(tmp_path):
     run = read_run(save_run(tmp_path / "old_run", synthetic_run()))
     assert (run.name, run.law, run.mode, run.offset, run.declared) == ("old_run", "", "", 0.0, ())
@@ -625,9 +654,16 @@ def test_read_run_without_scenario_json_falls_back_to_the_folder_and_column_name
     (lambda d: (d / "scenario.json").write_text("[1]"), "scenario.json", "a JSON object"),
     (lambda d: (d / "scenario.json").write_text(json.dumps({"signals": [{"unit": "m"}]})),
      "scenario.json", "cannot read its signals"),
+    (lambda d: (d / "scenario.json").write_text(json.dumps(
+        {"signals": [{"name": "x", "source": "pose", "index": "0"}]})),
+     "scenario.json", "cannot read its signals: signal x: index must be a whole number"),
+    (lambda d: (d / "scenario.json").write_text(json.dumps(
+        {"signals": [{"name": "x", "source": "elsewhere", "index": 0}]})),
+     "scenario.json", "cannot read its signals: signal x: source must be one of"),
     (lambda d: np.savez(d / "trajectory.npz", t=np.arange(3.0)), "trajectory.npz",
      "no column x, y"),
-], ids=["not-npz", "no-npz", "bad-json", "not-object", "bad-signals", "columns"])
+], ids=["not-npz", "no-npz", "bad-json", "not-object", "bad-signals", "bad-index",
+        "bad-source", "columns"])
 def test_a_damaged_run_folder_is_an_error_naming_the_file(tmp_path, damage, file, message):
     folder = save_run(tmp_path / "run", synthetic_run(), DOCUMENT)
     damage(folder)

@@ -124,6 +124,15 @@ def test_written_files_agree(request, run, header, tmp_path):
         "metrics.json", "scenario.json", "trajectory.csv", "trajectory.npz"]
 
 
+@pytest.mark.parametrize("run", ["paper_run", "conventional_run"], ids=["bflbc", "bc"])
+def test_a_written_run_reads_back_its_signal_declarations_whole(request, run, tmp_path):
+    """scenario.json's signals come back with every field: name, unit, meaning, label,
+    source and index (the law's own e_D_norm among them for the BFLBC)."""
+    result = request.getfixturevalue(run)
+    write_run(result, tmp_path / "run")
+    assert read_run(tmp_path / "run").declared == result.scenario.assembly.signals
+
+
 def test_load_run_gives_back_the_result_that_was_written(paper_run, tmp_path):
     write_run(paper_run, tmp_path / "run")
     loaded = wmrgen.load_run(tmp_path / "run")

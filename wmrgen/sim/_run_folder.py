@@ -29,11 +29,17 @@ import numpy as np
 
 from .._io import atomic_write, json_text, read_json_if_present, replace_directory, staging_directory
 from ..errors import OutputError, RunError
-from ..spec import Signal
+from ..spec import Signal, core_signals
 
 FILES = ("trajectory.csv", "trajectory.npz", "metrics.json", "scenario.json")
-#: Columns every reader of a run needs (the disturbance columns are drawn when present).
-REQUIRED = ("t", "x", "y", "theta", "v", "w", "x_d", "y_d", "e_D", "e_L", "e_theta")
+#: Sources of core signals a reader does without: the slip and the observer's estimate
+#: are drawn when present.
+OPTIONAL_SOURCES = ("d", "d_hat")
+#: Columns every reader of a run needs: the core signals of every other source.
+REQUIRED = tuple(s.name for s in core_signals() if s.source not in OPTIONAL_SOURCES)
+#: The core declarations by name: where a scenario.json written before signals recorded
+#: their source names a core signal, its source and index are the core declaration's.
+CORE_BY_NAME = {s.name: s for s in core_signals()}
 #: Bytes a kept value costs on disk while a run is written: about 24 in the CSV
 #: (%.17g and a comma), 8 in the npz and 8 in its staging .npy file.
 BYTES_PER_VALUE = 40
@@ -210,18 +216,33 @@ def _signals(path: Path) -> dict[str, np.ndarray]:
     return signals
 
 
+def _declared(entry: dict) -> Signal:
+    """One signal of scenario.json: name, unit, meaning, label, source and index; an entry
+    without a source (written before signals recorded one) takes the core declaration's
+    for a core signal, and is the law's own otherwise."""
+    name = str(entry["name"])
+    core = CORE_BY_NAME.get(name)
+    if "source" in entry:
+        source, index = str(entry["source"]), entry.get("index")
+    else:
+        source, index = (core.source, core.index) if core else ("law", None)
+    if index is not None and (isinstance(index, bool) or not isinstance(index, int)):
+        raise ValueError(f"signal {name}: index must be a whole number or null, got {index!r}")
+    return Signal(name, str(entry.get("unit", "")), str(entry.get("meaning", "")),
+                  str(entry.get("label", "") or ""), source, index)
+
+
 def declared_signals(document: dict | None, path: Path) -> tuple[Signal, ...]:
     """The signal declarations of a scenario.json document (``()`` when it has none):
-    a list of ``{"name", "unit", "meaning", "label"}`` objects, or an object of such
-    objects by name."""
+    a list of ``{"name", "unit", "meaning", "label", "source", "index"}`` objects, or an
+    object of such objects by name."""
     entries = (document or {}).get("signals")
     if entries is None:
         return ()
     if isinstance(entries, dict):
         entries = [{"name": name, **entry} for name, entry in entries.items()]
     try:
-        return tuple(Signal(str(e["name"]), str(e.get("unit", "")), str(e.get("meaning", "")),
-                            str(e.get("label", "") or "")) for e in entries)
+        return tuple(_declared(e) for e in entries)
     except (TypeError, KeyError, ValueError, AttributeError) as exc:
         raise RunError(f"{path}: cannot read its signals: {exc}") from None
 
