@@ -20,14 +20,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import wmrgen.paper._ablations as ablations
 import wmrgen.paper._claims as checks
 import wmrgen.paper._inconsistencies as findings
 import wmrgen.paper._report as report
+import wmrgen.paper._theorem as theorem
 from wmrgen.cli import main
 from wmrgen.errors import RunError
 from wmrgen.paper import CIRCLE, CONVENTIONAL, STRAIGHT, write_reproduction
-from wmrgen.paper._claims import (ACCURATE_RMS, CLAIMED_PEAK_V, CONTINUITY_STEP, CONVERGED,
+from wmrgen.paper._claims import (ACCURATE_RMS, CLAIMED_PEAK_V, CONTINUITY_STEP,
                                   NORMALISED_MATCH, TRACKING_FRACTION, ZERO_AT_START)
+from wmrgen.paper._measures import CONVERGED
 from wmrgen.scenario import Scenario, load_scenario
 from wmrgen.sim import (METRIC_DEFINITIONS, RunFolder, compute_metrics, load_run, simulate,
                         write_run)
@@ -123,7 +126,7 @@ def values(out) -> dict[str, dict]:
 # ------------------------------------------------------------------ every scenario file
 
 def test_full_length_runs_are_exactly_the_scenarios_the_report_quotes():
-    quoted = {name for module in (checks, findings)
+    quoted = {name for module in (checks, findings, ablations)
               for name in re.findall(r'"([a-z0-9_]+)"', inspect.getsource(module))}
     shipped = {p.stem for p in SCENARIO_FILES}
     assert set(FULL_LENGTH) <= shipped
@@ -778,7 +781,7 @@ def _row(label, certificate, counterexample=True):
 ], ids=["missing", "empty", "all-proved", "some-proved", "some-proved-no-counterexample",
         "both-nominal-proved", "none-proved"])
 def test_c8_verdict_from_verify_rows(rows, kind):
-    verdict, evidence = checks.claim_c8(rows)
+    verdict, evidence = theorem.claim_c8(rows)
     assert verdict_kind(verdict) == kind, verdict
     if not rows:
         assert evidence == {}

@@ -17,10 +17,12 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
+from .._metrics import FINAL_WINDOW
 from ..plots import Run
 from ..plots._style import REFERENCE_COLOR, color, fit_title, new_figure
 from ..sim._run_folder import RunFolder
 from ._figures import CIRCLE, STRAIGHT
+from ._measures import LAST, final_window
 from ._runs import figures_of
 
 Runs = dict[str, RunFolder]
@@ -32,7 +34,7 @@ PATHS = {"circle": "circle, eq (21)", "straight": "line, section 4.1"}
 #: "Within 1 cm": the time after which the position error of point C stays below this [m].
 WITHIN = 0.01
 #: Targets of the point law on the paper's circle with r = 1 (the issue's goals): RMS
-#: position error over the last 10 s with the paper's slip [m]; without slip [m], where
+#: position error over the final window (FINAL_WINDOW) with the paper's slip [m]; without slip [m], where
 #: only the integrator's and the run's finite length remain; peak |v| [m/s], |w| [rad/s];
 #: on the line with slip [m].
 TARGET_RMS_SLIP = 0.02
@@ -40,8 +42,8 @@ TARGET_RMS_NO_SLIP = 1e-6
 TARGET_PEAK_V = 5.0
 TARGET_PEAK_W = 5.0
 TARGET_RMS_LINE = 1e-6
-#: The lag model eps' = -kP eps + (d_hat - d) is started this long [s] before the last
-#: 10 s, so its own start-up (exp(-kP t), below 1e-4 after 5 s at kP = 2) is gone.
+#: The lag model eps' = -kP eps + (d_hat - d) is started this long [s] before the final
+#: window, so its own start-up (exp(-kP t), below 1e-4 after 5 s at kP = 2) is gone.
 LAG_WARM_UP = 5.0
 
 
@@ -89,15 +91,16 @@ def lag_share(run: Run, kP: float) -> dict[str, float]:
     eps = p_d - xi obeys eps' = -kP n_vec(eps) + (d_hat - d); with |eps| ~ 1 cm,
     n_vec(eps) = eps + O(|eps|^3) (n'(0) = 1), so eps is the observer's error
     through the filter 1 / (s + kP). That filter is run exactly (the error held over
-    each step) from the measured eps, LAG_WARM_UP s before the last 10 s; its RMS
-    over the last 10 s against the measured one is the share of the lag.
+    each step) from the measured eps, LAG_WARM_UP s before the final window
+    (FINAL_WINDOW); its RMS over that window against the measured one is the share of
+    the lag.
     """
     t = run["t"]
     dt = float(t[1] - t[0])
     eps = np.c_[run["x_d"] - run["x"], run["y_d"] - run["y"]]
     delta = np.c_[run["d_hat_x"] - run["d_x"], run["d_hat_y"] - run["d_y"]]
-    start = int(np.searchsorted(t, t[-1] - 10.0 - LAG_WARM_UP))
-    tail = t >= t[-1] - 10.0
+    start = int(np.searchsorted(t, t[-1] - FINAL_WINDOW - LAG_WARM_UP))
+    tail = final_window(run)
     a = math.exp(-kP * dt)
     predicted = np.empty_like(eps)
     predicted[start] = eps[start]
@@ -120,7 +123,7 @@ def _target(value, limit: float, what: str) -> tuple[bool, str]:
 def target_findings(runs: Runs) -> list[dict]:
     """The point law's targets, each met or missed by how much."""
     checks = [("circle_point", "rms_pos_err_last10s", TARGET_RMS_SLIP,
-               "RMS position error over the last 10 s on the circle with slip, continuous [m]"),
+               f"RMS position error over {LAST} on the circle with slip, continuous [m]"),
               ("circle_point_zoh", "rms_pos_err_last10s", TARGET_RMS_SLIP,
                "the same as a sampled controller (zoh) [m]"),
               ("circle_point_no_disturbance", "rms_pos_err_last10s", TARGET_RMS_NO_SLIP,
@@ -221,7 +224,7 @@ def lag_finding(runs: Runs) -> dict:
         return {"finding": finding, "verdict": "not run (circle_point)", "evidence": {}}
     share = lag_share(run.signals, float(run.values["gains.kP"]))
     verdict = (f"{share['share']:.1%} of it: the observer's error d_hat - d through eps' = -kP eps "
-               f"+ (d_hat - d) gives an RMS of {share['rms_from_lag']:.4g} m over the last 10 s "
+               f"+ (d_hat - d) gives an RMS of {share['rms_from_lag']:.4g} m over {LAST} "
                f"against {share['rms_measured']:.4g} m measured (they differ by "
                f"{share['rms_difference']:.2g} m RMS)")
     return {"finding": finding, "verdict": verdict,
@@ -274,7 +277,7 @@ def table_markdown(rows: list[dict]) -> str:
             return "yes" if value else "no"
         return f"{value:.3g}" if isinstance(value, float) else str(value)
 
-    head = ["scenario", "law", "path", "slip", "RMS last 10 s [m]", "final e_D [m]",
+    head = ["scenario", "law", "path", "slip", f"RMS last {FINAL_WINDOW:g} s [m]", "final e_D [m]",
             "final e_L [m]", "final e_theta [rad]", "peak v [m/s]", "peak w [rad/s]",
             "within 1 cm from [s]"]
     keys = ["scenario", "law", "path", "slip", "rms_pos_err_last10s", "final_abs_e_D",

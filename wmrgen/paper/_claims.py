@@ -1,11 +1,11 @@
-"""The paper's claims C1-C8, each judged from the saved runs (C8 from verify.json).
+"""The paper's claims C1-C7, each judged from the saved runs (C8, from verify.json,
+is :mod:`._theorem`'s).
 
 A claim's check returns (verdict, evidence): the verdict starts with "holds",
-"holds only when", "does not hold" or "not yet checked" and quotes the numbers
-it rests on; the evidence holds them by name. The runs' figures come from
-metrics.json (every grid point, :func:`~wmrgen.paper._runs.figures_of`), the
-rest from the saved samples. Each threshold is named and says why it is what
-it is. Numpy only (no CasADi).
+"holds only when", "does not hold" or "not yet checked" and quotes the numbers it rests on; the
+evidence holds them by name. The runs' figures come from metrics.json (every
+grid point, :func:`~wmrgen.paper._runs.figures_of`), the rest from the saved
+samples. Each threshold is named and says why it is what it is. Numpy only (no CasADi).
 """
 
 from __future__ import annotations
@@ -14,19 +14,17 @@ import math
 
 import numpy as np
 
-from .._metrics import TIME_SLACK
-from ..plots import Run, robot_frame
+from ..plots import robot_frame
 from ..sim._run_folder import RunFolder
+from ._ablations import R_TWINS, r_explains_offset
 from ._beyond import equilibrium_finding
 from ._figures import CIRCLE, CONVENTIONAL, STRAIGHT
+from ._measures import (CONVERGED, LAST, SETTLED, after_settling, converged, errors_evidence,
+                        final_window, max_rate)
 from ._runs import figures_of
 
 Runs = dict[str, RunFolder]
 
-#: An error "goes to zero" when |e_D|, |e_L| [m] and |e_theta| [rad] all stay below
-#: this over the last 10 s of the 40 s run: 1 mm / 1 mrad is far below the
-#: metre-scale errors of the figures and far above integration error (~1e-9).
-CONVERGED = 1e-3
 #: A velocity "is zero at the start" when |v(0)|, |w(0)| are below this [m/s, rad/s]
 #: (double-precision evaluation of the law; any physical value is far larger).
 ZERO_AT_START = 1e-9
@@ -37,18 +35,17 @@ ZERO_AT_START = 1e-9
 #: out. Coarser samples (``--every K``) can leave a steep start unresolved: the part is
 #: then "not shown", never refuted.
 CONTINUITY_STEP = 0.5
-#: "Tracks accurately": RMS position error over the last 10 s below this [m],
-#: 2.5 % of the circle's 2 m radius.
+#: "Tracks accurately": RMS position error over the final window (FINAL_WINDOW) below
+#: this [m], 2.5 % of the circle's 2 m radius.
 ACCURATE_RMS = 0.05
 #: The conventional BC's forward velocity jump claimed in section 4.2 [m/s].
 CLAIMED_PEAK_V = 70.0
-#: "The NDOB estimates track the disturbance": max estimation error after 10 s below
-#: this fraction of the disturbance's peak magnitude over the same window.
+#: "The NDOB estimates track the disturbance": max estimation error from OBSERVER_SETTLE
+#: on below this fraction of the disturbance's peak magnitude over the same window.
 TRACKING_FRACTION = 0.1
 #: The normalised error "converges to the natural error": max |e_D_norm - e_D| [m]
-#: over the last 10 s below this (same scale as CONVERGED).
+#: over the final window below this (same scale as CONVERGED).
 NORMALISED_MATCH = 1e-3
-
 CLAIM_TEXT = {
     "C1": "The proposed controller's velocity signals are continuous, bounded and smooth, "
           "with zero value at the starting time (figs 2, 6)",
@@ -62,46 +59,6 @@ CLAIM_TEXT = {
     "C7": "The NDOB estimates track the true disturbances (figs 10, 11)",
     "C8": "Theorem 1: V_dot <= 0",
 }
-
-
-def _last(run: Run, seconds: float = 10.0) -> np.ndarray:
-    return run["t"] >= run["t"][-1] - seconds - TIME_SLACK * max(1.0, run["t"][-1])
-
-
-def max_tail_errors(run: Run) -> dict[str, float]:
-    """max |e_D|, |e_L|, |e_theta| over the last 10 s."""
-    tail = _last(run)
-    return {f"max_abs_{k}_last10s": float(np.max(np.abs(run[k][tail])))
-            for k in ("e_D", "e_L", "e_theta")}
-
-
-def converged(run: Run) -> bool:
-    return max(max_tail_errors(run).values()) < CONVERGED
-
-
-def settling_time(run: Run) -> float | None:
-    """First time [s] after which |e_D|, |e_L|, |e_theta| all stay below CONVERGED; None if never."""
-    inside = np.maximum.reduce([np.abs(run[k]) for k in ("e_D", "e_L", "e_theta")]) < CONVERGED
-    if not inside[-1]:
-        return None
-    outside = np.flatnonzero(~inside)
-    return float(run["t"][outside[-1] + 1]) if outside.size else 0.0
-
-
-def max_rate(run: Run, key: str) -> tuple[float, float]:
-    """(max |d signal / dt| by finite differences, time [s] where it occurs)."""
-    rates = np.abs(np.diff(run[key]) / np.diff(run["t"]))
-    i = int(np.argmax(rates))
-    return float(rates[i]), float(run["t"][i])
-
-
-def _errors_evidence(name: str, run: Run) -> dict[str, float]:
-    evidence = {f"{name}.{k}": v for k, v in max_tail_errors(run).items()}
-    settled = settling_time(run)
-    evidence[f"{name}.settled"] = float(settled is not None)
-    if settled is not None:
-        evidence[f"{name}.settling_time_s"] = settled
-    return evidence
 
 
 def _c1_run(name: str, folder: RunFolder) -> tuple[dict, dict]:
@@ -185,14 +142,14 @@ def claim_c1(runs: Runs):
 
 
 def claim_c2(runs: Runs):
-    evidence = _errors_evidence(STRAIGHT, runs[STRAIGHT].signals)
+    evidence = errors_evidence(STRAIGHT, runs[STRAIGHT].signals)
     if converged(runs[STRAIGHT].signals):
         return "holds", evidence
     conditions = []
     for name, condition in (("straight_proposed_no_disturbance", "the slip disturbance is off"),
                             ("straight_proposed_c_identity", "C = I in eq (13)")):
         if name in runs:
-            evidence.update(_errors_evidence(name, runs[name].signals))
+            evidence.update(errors_evidence(name, runs[name].signals))
             if converged(runs[name].signals):
                 conditions.append(condition)
     residual = evidence[f"{STRAIGHT}.max_abs_e_D_last10s"]
@@ -210,7 +167,7 @@ def claim_c3(runs: Runs):
     better = m_p["rms_pos_err_last10s"] < m_c["rms_pos_err_last10s"]
     if accurate and better:
         return "holds", evidence
-    return (f"does not hold: the proposed controller's RMS position error over the last 10 s "
+    return (f"does not hold: the proposed controller's RMS position error over {LAST} "
             f"is {m_p['rms_pos_err_last10s']:.3g} m ({'above' if not accurate else 'below'} "
             f"{ACCURATE_RMS} m), the conventional BC's {m_c['rms_pos_err_last10s']:.3g} m"), evidence
 
@@ -231,34 +188,34 @@ def claim_c5(runs: Runs):
     if "e_D_norm" not in run:
         return (f"not checked: the {CIRCLE} run has no normalised error e_D_norm (its law is not "
                 "the BFLBC of eq (6))"), {}
-    tail = _last(run)
+    tail = final_window(run)
     gap = float(np.max(np.abs(run["e_D_norm"][tail] - run["e_D"][tail])))
     evidence = {f"{CIRCLE}.max_abs_e_D_norm_minus_e_D_last10s": gap,
                 f"{CIRCLE}.max_abs_e_D_last10s": float(np.max(np.abs(run["e_D"][tail])))}
     if gap < NORMALISED_MATCH and converged(run):
-        return f"holds: |e_D_norm - e_D| <= {gap:.2g} m over the last 10 s", evidence
+        return f"holds: |e_D_norm - e_D| <= {gap:.2g} m over {LAST}", evidence
     if gap < NORMALISED_MATCH:
-        return (f"holds only when |e_D| is small: |e_D_norm - e_D| <= {gap:.2g} m over the last "
-                f"10 s because n(e) = e + O(e^3) (n'(0) = 1), while e_D itself stays up to "
+        return (f"holds only when |e_D| is small: |e_D_norm - e_D| <= {gap:.2g} m over {LAST} "
+                f"because n(e) = e + O(e^3) (n'(0) = 1), while e_D itself stays up to "
                 f"{evidence[CIRCLE + '.max_abs_e_D_last10s']:.3g} m"), evidence
-    return f"does not hold: |e_D_norm - e_D| reaches {gap:.3g} m over the last 10 s", evidence
+    return f"does not hold: |e_D_norm - e_D| reaches {gap:.3g} m over {LAST}", evidence
 
 
 def claim_c6(runs: Runs, verify: list | None = None):
-    evidence = {**_errors_evidence(CIRCLE, runs[CIRCLE].signals),
-                **_errors_evidence(CONVENTIONAL, runs[CONVENTIONAL].signals)}
+    evidence = {**errors_evidence(CIRCLE, runs[CIRCLE].signals),
+                **errors_evidence(CONVENTIONAL, runs[CONVENTIONAL].signals)}
     proposed = converged(runs[CIRCLE].signals)
     conventional = converged(runs[CONVENTIONAL].signals)
     if proposed and not conventional:
         return "holds", evidence
     text = ("does not hold: the conventional BC converges too" if proposed else
-            f"does not hold: over the last 10 s the proposed controller's |e_D| reaches "
+            f"does not hold: over {LAST} the proposed controller's |e_D| reaches "
             f"{evidence[CIRCLE + '.max_abs_e_D_last10s']:.3g} m, |e_L| "
             f"{evidence[CIRCLE + '.max_abs_e_L_last10s']:.3g} m, |e_theta| "
             f"{evidence[CIRCLE + '.max_abs_e_theta_last10s']:.3g} rad")
     for name in ("circle_proposed_no_disturbance", *R_TWINS):
         if name in runs:
-            evidence.update(_errors_evidence(name, runs[name].signals))
+            evidence.update(errors_evidence(name, runs[name].signals))
     if not proposed and r_explains_offset(runs):
         text += (f"; the same law without slip or compensation stays off the circle for r = 1 "
                  f"({R_TWINS[0]}) and converges for the unicycle r = 0 ({R_TWINS[1]}): with the "
@@ -278,22 +235,11 @@ def claim_c6(runs: Runs, verify: list | None = None):
     return text, evidence
 
 
-#: The same law (BFLBC, no compensation, no slip) on the circle for r = 1 and r = 0:
-#: the pair isolates the effect of r.
-R_TWINS = ("circle_bflbc_no_ndob_no_disturbance", "circle_bflbc_r0_no_disturbance")
-
-
-def r_explains_offset(runs: Runs) -> bool:
-    """True when the r = 1 twin stays off the circle and the r = 0 twin converges."""
-    return (all(name in runs for name in R_TWINS) and not converged(runs[R_TWINS[0]].signals)
-            and converged(runs[R_TWINS[1]].signals))
-
-
 def claim_c7(runs: Runs):
     """The largest estimation error from metrics.json (every grid point); the size of
     the disturbance and the error's components from the saved samples."""
     run, m = runs[CIRCLE].signals, figures_of(runs[CIRCLE])
-    after = run["t"] >= 10.0 * (1 - TIME_SLACK)
+    after = after_settling(run)
     size = float(np.max(np.hypot(run["d_x"], run["d_y"])[after]))
     d_D, d_L = robot_frame(run, "d_x", "d_y")
     h_D, h_L = robot_frame(run, "d_hat_x", "d_hat_y")
@@ -304,55 +250,8 @@ def claim_c7(runs: Runs):
                 f"{CIRCLE}.max_abs_err_L_after10s": float(np.max(np.abs(h_L - d_L)[after]))}
     ratio = error / size if size > 0 else math.inf
     if ratio < TRACKING_FRACTION:
-        return f"holds: the estimation error after 10 s is at most {ratio:.1%} of |d|", evidence
-    return f"does not hold: the estimation error after 10 s reaches {ratio:.1%} of |d|", evidence
-
-
-def _is_own(row: dict) -> bool:
-    """A row of the law's own candidate (verify.json before the paper's V was added to
-    every law has only those)."""
-    return row.get("lyapunov_of", "the law") == "the law"
-
-
-def _proved_label(row: dict) -> str:
-    condition = row.get("certificate_condition")
-    return row["config"]["label"] + (f" ({condition})" if condition else "")
-
-
-def claim_c8(verify: list | None):
-    """Each law against its own candidate; a point where V_dot > 0 refutes the proof made
-    with that V, not the stability of the loop. The paper's eq (14) applied to the other
-    laws is reported apart."""
-    if not verify:
-        return "not yet checked: run `wmrgen verify` (out/verify.json is missing)", {}
-    own = [row for row in verify if _is_own(row)]
-    failed = [row for row in own if row["certificate"] != "proved"]
-    evidence = {"configurations_checked": len(own), "configurations_proved": len(own) - len(failed)}
-    for row in failed:
-        if row.get("counterexample"):
-            evidence[f"vdot_counterexample[{row['config']['label']}]"] = row["counterexample"]["vdot"]
-        if row.get("counterexample_near_equilibrium"):
-            evidence[f"vdot_near_equilibrium[{row['config']['label']}]"] = \
-                row["counterexample_near_equilibrium"]["vdot"]
-    paper_v = [row["config"]["label"] for row in verify
-               if not _is_own(row) and row.get("counterexample")]
-    coda = ("; a point with V_dot > 0 refutes the proof made with that V, not the loop's "
-            "stability")
-    if paper_v:
-        coda += f"; the paper's eq (14) applied to the other laws fails for {', '.join(paper_v)}"
-    if not failed:
-        return "holds" + coda, evidence
-    proved = [_proved_label(row) for row in own if row["certificate"] == "proved"]
-    with_point = [r["config"]["label"] for r in failed if r.get("counterexample")]
-    without = [r["config"]["label"] for r in failed if not r.get("counterexample")]
-    parts = ([f"certified counterexamples the closed loop can reach for {', '.join(with_point)}"]
-             if with_point else []) + (
-        [f"not proved, and no reachable counterexample found, for {', '.join(without)}"]
-        if without else [])
-    if proved:
-        return (f"holds only when the configuration is one of: {', '.join(proved)}; "
-                + "; ".join(parts) + coda), evidence
-    return "does not hold: " + "; ".join(parts) + coda, evidence
+        return f"holds: the estimation error {SETTLED} is at most {ratio:.1%} of |d|", evidence
+    return f"does not hold: the estimation error {SETTLED} reaches {ratio:.1%} of |d|", evidence
 
 
 CLAIMS = {"C1": (claim_c1, ["fig02_straight_control", "fig06_circle_proposed_control"]),

@@ -10,8 +10,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..sim._run_folder import RunFolder
-from ._claims import NORMALISED_MATCH, R_TWINS, ZERO_AT_START, r_explains_offset
+from ._ablations import R_TWINS, r_explains_offset
+from ._claims import NORMALISED_MATCH, ZERO_AT_START
 from ._figures import CIRCLE, STRAIGHT
+from ._measures import LAST
 from ._runs import figures_of
 
 Runs = dict[str, RunFolder]
@@ -107,7 +109,7 @@ def _unicycle_dynamics(runs: Runs) -> dict:
     if not all(name in runs for name in R_TWINS):
         return {"where": "eq (16)", "issue": issue, "evidence": {}}
     rms = {name: figures_of(runs[name])["rms_pos_err_last10s"] for name in R_TWINS}
-    numbers = (f"RMS position error over the last 10 s {rms[R_TWINS[0]]:.3g} m for r = 1, "
+    numbers = (f"RMS position error over {LAST} {rms[R_TWINS[0]]:.3g} m for r = 1, "
                f"{rms[R_TWINS[1]]:.3g} m for r = 0")
     issue += ("; the same law without slip or compensation stays off the circle for r = 1 and "
               f"converges for r = 0 ({numbers})" if r_explains_offset(runs) else

@@ -13,11 +13,12 @@ from .._metrics import METRIC_DEFINITIONS
 from ..plots import save_figures
 from ..sim._run_folder import RunFolder
 from ._beyond import beyond_figure, beyond_findings, table_rows
-from ._claims import CLAIM_TEXT, CLAIMS, THRESHOLDS, claim_c8
+from ._claims import CLAIM_TEXT, CLAIMS, THRESHOLDS
 from ._figures import paper_figures
 from ._inconsistencies import inconsistencies
 from ._markdown import report_markdown
 from ._runs import figures_of, load_runs, load_verify
+from ._theorem import claim_c8
 
 
 def build_report(runs: dict[str, RunFolder], verify: list | None = None) -> dict:
