@@ -48,7 +48,8 @@ FULL_LENGTH = PAPER_RUNS + EVIDENCE_RUNS
 #: Horizon [s] of the other scenarios, where the point is only that they run.
 SHORT_T_END = 1.0
 CLAIM_IDS = [f"C{i}" for i in range(1, 9)]
-VERDICT_KINDS = ("holds only when", "does not hold", "holds", "not yet checked")  # longest first
+#: Longest first; "not shown": a part the data measures but cannot show (C1's continuity).
+VERDICT_KINDS = ("holds only when", "does not hold", "not shown", "holds", "not yet checked")
 
 #: Evidence recomputed here vs report.json: same doubles (CSV written with %.17g
 #: round-trips exactly) through the same arithmetic, so only summation order and
@@ -223,7 +224,7 @@ def test_report_json_lists_the_eight_claims_in_order(report_json):
 @pytest.mark.parametrize("claim", CLAIM_IDS)
 def test_verdict_vocabulary_and_evidence_are_numbers(claims, claim):
     c = claims[claim]
-    allowed = VERDICT_KINDS if claim == "C8" else VERDICT_KINDS[:3]
+    allowed = VERDICT_KINDS if claim == "C8" else VERDICT_KINDS[:-1]
     assert any(c["verdict"].startswith(kind) for kind in allowed), c["verdict"]
     for key, value in c["evidence"].items():
         assert isinstance(key, str) and key
@@ -307,8 +308,9 @@ def rms_position_error(run):
 
 def expect_c1(runs, values):
     """Continuity is only ever shown or not shown, smoothness not measured: "zero at the
-    start" and peak |v| against eq (6)'s bound kD E + max v_r decide."""
-    evidence, refuted = {}, False
+    start" and peak |v| against eq (6)'s bound kD E + max v_r refute; else a step between
+    samples above CONTINUITY_STEP of the peak leaves the claim not shown."""
+    evidence, refuted, step = {}, False, 0.0
     for name in (STRAIGHT, CIRCLE):
         run = runs[name]
         evidence.update({f"{name}.v0": run["v"][0], f"{name}.w0": run["w"][0],
@@ -321,11 +323,13 @@ def expect_c1(runs, values):
             evidence[f"{name}.max_abs_rate_{key}"] = rate
             evidence[f"{name}.t_of_max_rate_{key}_s"] = t
             evidence[f"{name}.max_step_{key}"] = np.max(np.abs(np.diff(run[key])))
+            step = max(step, evidence[f"{name}.max_step_{key}"] / np.max(np.abs(run[key])))
         bound = (values[name]["gains.kD"] * values[name]["normaliser.E"]
                  + np.max(np.abs(run["v_r"])))
         evidence[f"{name}.bound_abs_v"] = bound
         refuted |= np.max(np.abs(run["v"])) > bound
-    return evidence, "does not hold" if refuted else "holds"
+    return evidence, ("does not hold" if refuted else
+                      "not shown" if step > CONTINUITY_STEP else "holds")
 
 
 def expect_c2(runs, values):
@@ -411,13 +415,16 @@ def test_verdict_follows_the_exported_thresholds(claims, runs, values, claim):
     assert verdict_kind(claims[claim]["verdict"]) == kind, claims[claim]["verdict"]
 
 
-def test_c2_names_the_conditions_under_which_it_holds(claims, runs):
+def test_c2_names_the_conditions_under_which_it_holds(claims, runs, values):
+    """The conditions, and the line run's own setting, come from the recorded values."""
     verdict = claims["C2"]["verdict"]
     if verdict_kind(verdict) != "holds only when":
         pytest.skip(f"C2 verdict is {verdict!r}")
-    for name, words in (("straight_proposed_no_disturbance", "disturbance is off"),
-                        ("straight_proposed_c_identity", "C = I")):
-        assert (words in verdict) == converged(runs[name]), (name, verdict)
+    for name, words in (("straight_proposed_no_disturbance", "the slip disturbance off"),
+                        ("straight_proposed_c_identity", "C = I in eq (13)")):
+        assert (f"with {words} ({name})" in verdict) == converged(runs[name]), (name, verdict)
+    c = values[STRAIGHT]["observer.C"]
+    assert c[0] == c[1] and f"C = {c[0]:g} I in eq (13) ({STRAIGHT})" in verdict, verdict
 
 
 def test_c1_verdict_quotes_the_recomputed_numbers(claims, runs):
@@ -428,6 +435,7 @@ def test_c1_verdict_quotes_the_recomputed_numbers(claims, runs):
                    f"|dw/dt| = {rate:.3g} rad/s^2 at t = {t:.3g} s"):
         assert quoted in verdict, (quoted, verdict)
     if verdict_kind(verdict) == "does not hold":
+        assert verdict.startswith("does not hold (zero at the start"), verdict
         for name in (CIRCLE, STRAIGHT):
             run = runs[name]
             assert f"v(0) = {run['v'][0]:.3g} m/s, w(0) = {run['w'][0]:.3g} rad/s" in verdict, name
@@ -444,14 +452,19 @@ def test_c5_verdict_quotes_the_recomputed_gap(claims, runs):
         assert f"e_D itself stays up to {np.max(np.abs(runs[CIRCLE]['e_D'][tail])):.3g} m" in verdict
 
 
-def test_c6_explains_the_offset_only_when_the_ablations_show_it(claims, runs):
+def test_c6_explains_the_offset_only_when_the_ablations_show_it(claims, runs, values):
     verdict = claims["C6"]["verdict"]
     if verdict_kind(verdict) != "does not hold":
         pytest.skip(f"C6 verdict is {verdict!r}")
-    explained = (not converged(runs[CIRCLE])
-                 and not converged(runs["circle_bflbc_no_ndob_no_disturbance"])
-                 and converged(runs["circle_bflbc_r0_no_disturbance"]))
+    twins = ("circle_bflbc_no_ndob_no_disturbance", "circle_bflbc_r0_no_disturbance")
+    differ = {k for k in values[twins[0]].keys() | values[twins[1]].keys()
+              if values[twins[0]].get(k) != values[twins[1]].get(k)}
+    explained = (not converged(runs[CIRCLE]) and not converged(runs[twins[0]])
+                 and converged(runs[twins[1]]) and differ == {"robot.r"})
     assert ("-r w e_L" in verdict) == explained, verdict
+    if explained:  # each twin's r as recorded
+        for name in twins:
+            assert f"{name} (r = {values[name]['robot.r']:g})" in verdict, verdict
 
 
 def test_c4_verdict_quotes_the_recomputed_peak(claims, runs):
@@ -499,10 +512,29 @@ def saved_metrics(run: dict[str, np.ndarray]) -> dict:
             "status": "ok"}
 
 
-def folders(runs: dict[str, dict[str, np.ndarray]]) -> dict[str, RunFolder]:
-    """Made-up runs as the report reads saved ones: samples and metrics.json."""
-    return {name: RunFolder(Path(name), signals, metrics=saved_metrics(signals))
+def folders(runs: dict[str, dict[str, np.ndarray]],
+            recorded: dict[str, dict] | None = None) -> dict[str, RunFolder]:
+    """Made-up runs as the report reads saved ones: samples, metrics.json and, for the
+    runs named in ``recorded``, a scenario.json recording those values."""
+    recorded = recorded or {}
+    return {name: RunFolder(Path(name), signals,
+                            {"name": name, "values": recorded[name]} if name in recorded else None,
+                            saved_metrics(signals))
             for name, signals in runs.items()}
+
+
+#: Values the ablations record, as the bundled scenarios do (what differs is what matters):
+#: the line with the paper's slip and C = 1.3 I, without slip, with C = I; the circle
+#: twins without compensation or slip for r = 1 and r = 0, and the paper's circle.
+LINE_VALUES = {"controller.ndob": True, "disturbance.model": "paper", "robot.r": 1.0,
+               "disturbance.scale": 1.0, "observer.C": [1.3, 1.3]}
+NO_SLIP_VALUES = {"controller.ndob": True, "disturbance.model": "none", "robot.r": 1.0,
+                  "observer.C": [1.3, 1.3]}
+C_IDENTITY_VALUES = {**LINE_VALUES, "observer.C": [1.0, 1.0]}
+CIRCLE_VALUES = {**LINE_VALUES, "path.kind": "circle"}
+R1_VALUES = {"controller.ndob": False, "disturbance.model": "none", "robot.r": 1.0,
+             "path.kind": "circle"}
+R0_VALUES = {**R1_VALUES, "robot.r": 0.0}
 
 
 @pytest.mark.parametrize("v0, w0, kind", [
@@ -525,14 +557,20 @@ MADE_UP_BOUND = 3.0
 @pytest.mark.parametrize("jump, peak, gains, kind, parts", [
     (0.0, None, None, "holds", ("continuous: holds", "not measured for v")),
     (0.0, None, (3.0, 1.0), "holds", ("continuous: holds", "bounded: holds for v")),
-    (2.0, None, None, "holds", ("continuous: not shown",)),
+    (2.0, None, None, "not shown", ("not shown (continuous): ", "continuous: not shown")),
+    (2.0, MADE_UP_BOUND + 0.5, (3.0, 1.0), "does not hold",
+     ("does not hold (bounded): ", "continuous: not shown", "bounded: does not hold for v")),
     (0.0, MADE_UP_BOUND + 0.5, (3.0, 1.0), "does not hold", ("bounded: does not hold for v",)),
-    (0.0, MADE_UP_BOUND - 0.5, (3.0, 1.0), "holds", ("bounded: holds for v",)),
-], ids=["no-values", "within-bound", "jump", "above-bound", "below-bound"])
+    # the spike of MADE_UP_BOUND - 0.5 m/s in one sample is a step no sampling shows continuous
+    (0.0, MADE_UP_BOUND - 0.5, (3.0, 1.0), "not shown",
+     ("not shown (continuous): ", "bounded: holds for v")),
+], ids=["no-values", "within-bound", "jump", "jump-and-above-bound", "above-bound",
+        "below-bound"])
 def test_c1_gives_a_verdict_per_measured_part(jump, peak, gains, kind, parts):
     """Continuity: the largest step between samples against CONTINUITY_STEP of the peak;
     boundedness: peak |v| against kD E + max v_r where the run records kD and E; w's bound
-    and smoothness are never claimed."""
+    and smoothness are never claimed. A part refuted makes it "does not hold (part)", a
+    measured part not shown "not shown (part)", never "holds"."""
     runs = {name: made_up(peak_v=peak) for name in (STRAIGHT, CIRCLE)}
     runs[CIRCLE]["w"][5:] += jump  # a step of `jump` rad/s between two samples
     document = None if gains is None else {"values": {"gains.kD": gains[0],
@@ -543,6 +581,7 @@ def test_c1_gives_a_verdict_per_measured_part(jump, peak, gains, kind, parts):
     assert verdict_kind(verdict) == kind, verdict
     for part in parts:
         assert part in verdict, (part, verdict)
+    assert verdict.startswith("holds for what is measured: ") == (kind == "holds"), verdict
     assert "not measured for w" in verdict and "smooth: not measured" in verdict
     step = max(np.max(np.abs(np.diff(run[key]))) / np.max(np.abs(run[key]))
                for run in runs.values() for key in ("v", "w"))
@@ -580,7 +619,8 @@ def test_inconsistencies_are_stated_from_their_evidence():
            "w_r = 0 rad/s" in items["section 3"]["issue"]
     assert "(15, 12.4)" in items["section 4.2"]["issue"]
     assert "v(0) = 2 m/s, w(0) = 0 rad/s" in items["section 4, figs 2 and 6"]["issue"]
-    assert "differ at the start: e_D(0) = 15 m, n(e_D(0)) = 1 m" in items["eq (17)-(19)"]["issue"]
+    assert "differ at the start: e_D(0) = 15 m, n(e_D(0)) = 1 m" in \
+        items["eq (17)-(19) on the circle"]["issue"]
     assert "diag(1.3, 1.3)" in items["eq (11)-(13)"]["issue"]
     assert "(-0.3, -0.3) d uncompensated" in items["eq (11)-(13)"]["issue"]
     # the text's own contradictions have no evidence to give
@@ -592,11 +632,12 @@ def test_inconsistencies_are_stated_from_their_evidence():
     ({"error": findings.PAPER_INITIAL_ERROR}, "section 4.2", None),
     ({"error": (15.0, 14.0)}, "section 4.2", "(15, 14)"),
     ({"v0": 0.0}, "section 4, figs 2 and 6", None),
-    ({"n0": 15.0}, "eq (17)-(19)", "agree at the start: e_D(0) = 15 m, n(e_D(0)) = 15 m"),
+    ({"n0": 15.0}, "eq (17)-(19) on the circle", None),
+    ({"n0": 3.0}, "eq (17)-(19) on the circle", "e_D(0) = 15 m, n(e_D(0)) = 3 m"),
     ({"C": [1.0, 1.0]}, "eq (11)-(13)", None),
     ({"C": [0.5, 1.0]}, "eq (11)-(13)", "(0.5, 0) d uncompensated"),
 ], ids=["speeds-fit-the-circle", "stated-error", "other-error", "zero-start", "n-equals-e",
-        "c-identity", "other-c"])
+        "other-n", "c-identity", "other-c"])
 def test_a_changed_evidence_changes_the_statement(changes, where, expected):
     """Each measured statement follows its evidence, and is left out where the runs do not
     show the inconsistency."""
@@ -608,25 +649,53 @@ def test_a_changed_evidence_changes_the_statement(changes, where, expected):
     assert items.keys() - {where} == _where(findings.inconsistencies(_paper_like())).keys() - {where}
 
 
-def test_the_r_twins_decide_what_eq_16_says():
+R1_TWIN, R0_TWIN = "circle_bflbc_no_ndob_no_disturbance", "circle_bflbc_r0_no_disturbance"
+
+
+def _with_twins(runs, floors=(0.2, 0.0), values=(R1_VALUES, R0_VALUES)) -> dict[str, RunFolder]:
+    """``runs`` and the two r twins, whose errors settle at ``floors`` and which record
+    ``values`` (None: no scenario.json)."""
+    twins = {R1_TWIN: made_up(floors[0]), R0_TWIN: made_up(floors[1])}
+    recorded = {name: v for name, v in zip(twins, values) if v is not None}
+    return {**runs, **folders(twins, recorded)}
+
+
+def test_eq_16_is_a_text_finding_and_measured_only_where_the_twins_single_out_r():
     runs = _paper_like()
-    assert _where(findings.inconsistencies(runs))["eq (16)"]["evidence"] == {}
-    twins = {R1_TWIN: made_up(0.2), R0_TWIN: made_up(0.0)}
-    runs |= {name: RunFolder(Path(name), run, None, saved_metrics(run)) for name, run in twins.items()}
-    item = _where(findings.inconsistencies(runs))["eq (16)"]
-    assert "stays off the circle for r = 1 and converges for r = 0" in item["issue"]
-    runs[R0_TWIN] = runs[R1_TWIN]
-    item = _where(findings.inconsistencies(runs))["eq (16)"]
-    assert "do not single r out" in item["issue"]
-    assert item["evidence"][f"{R0_TWIN}.rms_pos_err_last10s"] == \
-        item["evidence"][f"{R1_TWIN}.rms_pos_err_last10s"]
+    items = _where(findings.inconsistencies(runs))
+    assert items["eq (16)"]["evidence"] == {} and "eq (16) on the circle" not in items
+    item = _where(findings.inconsistencies(_with_twins(runs)))["eq (16) on the circle"]
+    assert (f"{R1_TWIN} (r = 1) stays off the circle and {R0_TWIN} (r = 0) converges, their "
+            "recorded values differing in r alone") in item["issue"], item["issue"]
+    assert item["evidence"][f"{R1_TWIN}.rms_pos_err_last10s"] > \
+        item["evidence"][f"{R0_TWIN}.rms_pos_err_last10s"]
+
+
+@pytest.mark.parametrize("floors, values", [
+    ((0.2, 0.2), (R1_VALUES, R0_VALUES)), ((0.0, 0.0), (R1_VALUES, R0_VALUES)),
+    ((0.2, 0.0), (R1_VALUES, {**R0_VALUES, "disturbance.model": "paper"})),
+    ((0.2, 0.0), (R1_VALUES, R1_VALUES)), ((0.2, 0.0), (R0_VALUES, R1_VALUES)),
+    ((0.2, 0.0), (None, None)),
+], ids=["r0-stays-off", "r1-converges", "differ-in-slip-too", "same-r", "r-swapped",
+        "not-recorded"])
+def test_twins_that_do_not_single_out_r_say_nothing_of_eq_16(floors, values):
+    """The measured statement needs the twins' errors and their recorded r: both runs
+    there, differing in robot.r alone, r != 0 off the circle and r = 0 on it."""
+    runs = _with_twins(_paper_like(), floors, values)
+    assert "eq (16) on the circle" not in _where(findings.inconsistencies(runs))
+    assert "-r w e_L" not in checks.claim_c6(runs)[0]
+
+
+#: The values the line and its ablations record.
+C2_RECORDED = {STRAIGHT: LINE_VALUES, "straight_proposed_no_disturbance": NO_SLIP_VALUES,
+               "straight_proposed_c_identity": C_IDENTITY_VALUES}
 
 
 @pytest.mark.parametrize("straight, no_disturbance, c_identity, kind, named", [
     (0.0, None, None, "holds", ()),
-    (0.05, 0.0, 0.05, "holds only when", ("disturbance is off",)),
+    (0.05, 0.0, 0.05, "holds only when", ("slip disturbance off",)),
     (0.05, 0.05, 0.0, "holds only when", ("C = I",)),
-    (0.05, 0.0, 0.0, "holds only when", ("disturbance is off", "C = I")),
+    (0.05, 0.0, 0.0, "holds only when", ("slip disturbance off", "C = I")),
     (0.05, 0.05, 0.05, "does not hold", ()),
     (0.05, None, None, "does not hold", ()),
 ], ids=["converges", "no-disturbance", "c-identity", "both", "neither", "no-ablations"])
@@ -636,13 +705,39 @@ def test_c2_verdict_and_the_conditions_it_names(straight, no_disturbance, c_iden
                         ("straight_proposed_c_identity", c_identity)):
         if floor is not None:
             runs[name] = made_up(floor)
-    verdict, _ = checks.claim_c2(folders(runs))
+    verdict, _ = checks.claim_c2(folders(runs, C2_RECORDED))
     assert verdict_kind(verdict) == kind, verdict
-    for words in ("disturbance is off", "C = I"):
+    for words in ("slip disturbance off", "C = I"):
         assert (words in verdict) == (words in named), verdict
     if kind != "holds":
         residual = np.max(np.abs(runs[STRAIGHT]["e_D"][last_window(runs[STRAIGHT])]))
         assert f"{residual:.3g} m" in verdict, verdict
+
+
+@pytest.mark.parametrize("line, ablation, expected", [
+    (LINE_VALUES, C_IDENTITY_VALUES,
+     "holds only when run with C = I in eq (13) (straight_proposed_c_identity): with C = 1.3 I in "
+     "eq (13) (straight_proposed), e_D settles at"),
+    ({**LINE_VALUES, "observer.C": [1.2, 1.4]}, C_IDENTITY_VALUES,
+     ": with C = diag(1.2, 1.4) in eq (13) (straight_proposed), e_D settles at"),
+    (LINE_VALUES, {**LINE_VALUES, "observer.C": [0.5, 1.0]},
+     "run with C = diag(0.5, 1) in eq (13) (straight_proposed_c_identity): with C = 1.3 I"),
+    (LINE_VALUES, {**LINE_VALUES, "gains.kD": 5.0},
+     "run with gains.kD = 5 (straight_proposed_c_identity): e_D settles at"),
+    (LINE_VALUES, LINE_VALUES, "run as in straight_proposed_c_identity (which records the values "
+                               "of straight_proposed): e_D settles at"),
+    (None, C_IDENTITY_VALUES, "run as in straight_proposed_c_identity (what it changes is not "
+                              "recorded): e_D settles at"),
+], ids=["paper", "other-line-c", "other-ablation-c", "other-key", "same-values", "not-recorded"])
+def test_c2_words_its_conditions_from_the_recorded_values(line, ablation, expected):
+    """What the ablation changes, and the line run's own setting, are read from the values
+    they record, never typed: other values, another statement."""
+    runs = {STRAIGHT: made_up(0.05), "straight_proposed_c_identity": made_up(0.0)}
+    recorded = {name: v for name, v in ((STRAIGHT, line), ("straight_proposed_c_identity", ablation))
+                if v is not None}
+    verdict, _ = checks.claim_c2(folders(runs, recorded))
+    assert verdict_kind(verdict) == "holds only when", verdict
+    assert expected in verdict, verdict
 
 
 @pytest.mark.parametrize("proposed, conventional, kind, side", [
@@ -682,9 +777,6 @@ def test_c5_compares_the_gap_with_normalised_match(gap, floor, kind):
                         rel_tol=EVIDENCE_RTOL)
 
 
-R1_TWIN, R0_TWIN = "circle_bflbc_no_ndob_no_disturbance", "circle_bflbc_r0_no_disturbance"
-
-
 @pytest.mark.parametrize("proposed, conventional, twins, verdict_start, explained", [
     (0.0, 0.2, None, "holds", False),
     (0.0, 0.0, None, "does not hold: the conventional BC converges too", False),
@@ -694,13 +786,52 @@ R1_TWIN, R0_TWIN = "circle_bflbc_no_ndob_no_disturbance", "circle_bflbc_r0_no_di
     (0.2, 0.2, None, "does not hold: over the last 10 s", False),
 ], ids=["holds", "both-converge", "r-explains", "r0-stays-off", "r1-converges", "no-twins"])
 def test_c6_and_the_r_explanation(proposed, conventional, twins, verdict_start, explained):
-    runs = {CIRCLE: made_up(proposed), CONVENTIONAL: made_up(conventional, columns=BC_COLUMNS)}
+    runs = folders({CIRCLE: made_up(proposed),
+                    CONVENTIONAL: made_up(conventional, columns=BC_COLUMNS)},
+                   {CIRCLE: CIRCLE_VALUES})
     if twins:
-        runs[R1_TWIN], runs[R0_TWIN] = made_up(twins[0]), made_up(twins[1])
-    verdict, _ = checks.claim_c6(folders(runs))
+        runs = _with_twins(runs, twins)
+    verdict, _ = checks.claim_c6(runs)
     assert verdict.startswith(verdict_start), verdict
     assert verdict_kind(verdict) == verdict_kind(verdict_start), verdict
     assert ("-r w e_L" in verdict) == explained, verdict
+    if explained:  # the twins' r and what they change from the circle run, as recorded
+        assert (f"{R1_TWIN} (r = 1) stays off the circle and {R0_TWIN} (r = 0) converges, their "
+                "recorded values differing in r alone (both with no NDOB compensation and the "
+                f"slip disturbance off, unlike {CIRCLE})") in verdict, verdict
+
+
+def _equilibrium_rows(circle_rates: tuple[str, ...], condition: str, circle_why: str,
+                      line_why: str) -> list[dict]:
+    """verify.json rows as `wmrgen verify` writes their equilibrium, for the circle's and
+    the line's configurations."""
+    def row(scenario, on_box, why):
+        return {"config": {"law": "bflbc", "label": "bflbc+ndob r=1 disturbed"},
+                "equilibrium": {"exists": "where", "condition": condition, "on_box": on_box,
+                                "derivation": [f"at e = 0: {rate}" for rate in circle_rates]
+                                + [f"left without an input: {condition}", why],
+                                "by_scenario": {scenario: {"on_box": on_box, "why": why}}}}
+    return [row(CIRCLE, "nowhere", circle_why), row(STRAIGHT, "everywhere", line_why)]
+
+
+@pytest.mark.parametrize("rates, condition, circle_why, line_why", [
+    (("e_L' = -w + tanh(w)/5", "e_theta' = -w + w_r"), "-w_r + tanh(w_r)/5 = 0",
+     "at w_r = 1: -w_r + tanh(w_r)/5 = -0.8477 != 0", "at w_r = 0: -w_r + tanh(w_r)/5 = 0"),
+    (("e_L' = -w/2", "e_theta' = -w + w_r"), "w_r/2 = 0", "at w_r = 3: w_r/2 = 3/2 != 0",
+     "at w_r = 0: w_r/2 = 0"),
+], ids=["paper-slip", "other-dynamics"])
+def test_c6_says_why_no_law_can_in_verify_jsons_own_words(rates, condition, circle_why, line_why):
+    """The error dynamics at e = 0, the condition and the circle's and line's values are
+    quoted from verify.json's derivation: other dynamics, another statement."""
+    runs = folders({CIRCLE: made_up(0.2), CONVENTIONAL: made_up(0.2, columns=BC_COLUMNS)})
+    verdict, evidence = checks.claim_c6(runs, _equilibrium_rows(rates, condition, circle_why,
+                                                                line_why))
+    assert (f"No control law can do it (`wmrgen verify`, equilibrium): at e = 0 the error "
+            f"dynamics give {', '.join(rates)}, which an input makes zero together only where "
+            f"{condition}; on the circle, {circle_why}: e = 0 is not an equilibrium for any "
+            f"input; on the line, {line_why}: it is") in verdict, verdict
+    assert "tanh(w)/5" not in verdict or "tanh(w)/5" in rates[0]
+    assert (evidence["equilibrium.circle"], evidence["equilibrium.line"]) == ("nowhere", "everywhere")
 
 
 @pytest.mark.parametrize("d_error, kind", [(0.01, "holds"), (0.1, "does not hold")])

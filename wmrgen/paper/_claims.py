@@ -2,10 +2,13 @@
 is :mod:`._theorem`'s).
 
 A claim's check returns (verdict, evidence): the verdict starts with "holds",
-"holds only when", "does not hold" or "not yet checked" and quotes the numbers it rests on; the
+"holds only when", "does not hold", "not shown" (a part the data measures but
+cannot show) or "not yet checked" and quotes the numbers it rests on; the
 evidence holds them by name. The runs' figures come from metrics.json (every
 grid point, :func:`~wmrgen.paper._runs.figures_of`), the rest from the saved
-samples. Each threshold is named and says why it is what it is. Numpy only (no CasADi).
+samples; what an ablation changes comes from the runs' recorded values
+(:mod:`._ablations`), what the paper's text says is marked as such. Each
+threshold is named and says why it is what it is. Numpy only (no CasADi).
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ import numpy as np
 
 from ..plots import robot_frame
 from ..sim._run_folder import RunFolder
-from ._ablations import R_TWINS, r_explains_offset
+from ._ablations import (LINE_ABLATIONS, R_TWINS, changed_keys, r_explains_offset, r_twins_text,
+                         setting)
 from ._beyond import equilibrium_finding
 from ._figures import CIRCLE, CONVENTIONAL, STRAIGHT
 from ._measures import (CONVERGED, LAST, SETTLED, after_settling, converged, errors_evidence,
@@ -94,7 +98,8 @@ def claim_c1(runs: Runs):
     not shown, never refuted). Bounded: peak |v| (every grid point) within eq (6)'s
     bound kD E + max v_r; eq (6) bounds w only through e_L, so no bound on w is
     measured. Zero at the start: |v(0)|, |w(0)| below ZERO_AT_START. Smoothness is
-    not measured: samples do not show a derivative's continuity."""
+    not measured: samples do not show a derivative's continuity. The verdict names the
+    parts refuted ("does not hold (...)"), else those not shown ("not shown (...)")."""
     evidence, shows = {}, {}
     for name in (STRAIGHT, CIRCLE):
         found, shows[name] = _c1_run(name, runs[name])
@@ -136,26 +141,45 @@ def claim_c1(runs: Runs):
             "w(0) = w_r + kL v_r e_L(0) + ktheta sin e_theta(0); only the feedback term "
             "kD (1 - exp(-t/T)) e_Dnorm starts at zero")
     text["smooth"] = "not measured (samples do not show a derivative's continuity)"
-    verdict = "does not hold" if refuted else "holds for what is measured"
+    not_shown = [] if continuous else ["continuous"]
+    verdict = (f"does not hold ({', '.join(refuted)})" if refuted else
+               f"not shown ({', '.join(not_shown)})" if not_shown else "holds for what is measured")
     return (f"{verdict}: " + "; ".join(f"{part}: {what}" for part, what in text.items()),
             evidence)
 
 
+def _condition(name: str, run: RunFolder, reference: RunFolder) -> tuple[str, list[str]]:
+    """How ``run`` (an ablation of ``reference``) is run, in words, and the keys it changes."""
+    keys = changed_keys(run, reference)
+    if keys is None:
+        return f"as in {name} (what it changes is not recorded)", []
+    if not keys:
+        return f"as in {name} (which records the values of {reference.name})", []
+    return f"with {' and '.join(setting(k, run.values[k]) for k in keys)} ({name})", keys
+
+
 def claim_c2(runs: Runs):
-    evidence = errors_evidence(STRAIGHT, runs[STRAIGHT].signals)
-    if converged(runs[STRAIGHT].signals):
+    """The line's errors over the final window; where they stay, the ablations of
+    LINE_ABLATIONS that converge name the conditions by what their recorded values
+    change, and the line run's own values of those keys are quoted."""
+    line = runs[STRAIGHT]
+    evidence = errors_evidence(STRAIGHT, line.signals)
+    if converged(line.signals):
         return "holds", evidence
-    conditions = []
-    for name, condition in (("straight_proposed_no_disturbance", "the slip disturbance is off"),
-                            ("straight_proposed_c_identity", "C = I in eq (13)")):
+    conditions, keys = [], []
+    for name in LINE_ABLATIONS:
         if name in runs:
             evidence.update(errors_evidence(name, runs[name].signals))
             if converged(runs[name].signals):
+                condition, changed = _condition(name, runs[name], line)
                 conditions.append(condition)
+                keys += [k for k in changed if k not in keys]
     residual = evidence[f"{STRAIGHT}.max_abs_e_D_last10s"]
     if conditions:
-        return (f"holds only when {' or '.join(conditions)}: with the paper's C = 1.3 I and "
-                f"the disturbance on, e_D settles at {residual:.3g} m"), evidence
+        own = [setting(k, line.values[k]) for k in keys if k in line.values]
+        return (f"holds only when run {' or '.join(conditions)}: "
+                + (f"with {' and '.join(own)} ({STRAIGHT}), " if own else "")
+                + f"e_D settles at {residual:.3g} m"), evidence
     return f"does not hold: e_D stays at {residual:.3g} m", evidence
 
 
@@ -196,12 +220,33 @@ def claim_c5(runs: Runs):
         return f"holds: |e_D_norm - e_D| <= {gap:.2g} m over {LAST}", evidence
     if gap < NORMALISED_MATCH:
         return (f"holds only when |e_D| is small: |e_D_norm - e_D| <= {gap:.2g} m over {LAST} "
-                f"because n(e) = e + O(e^3) (n'(0) = 1), while e_D itself stays up to "
-                f"{evidence[CIRCLE + '.max_abs_e_D_last10s']:.3g} m"), evidence
+                f"because n(e) = e + O(e^3) (n'(0) = 1, reading R5), while e_D itself stays up "
+                f"to {evidence[CIRCLE + '.max_abs_e_D_last10s']:.3g} m"), evidence
     return f"does not hold: |e_D_norm - e_D| reaches {gap:.3g} m over {LAST}", evidence
 
 
+def _equilibria(verify: list, name: str) -> dict:
+    """verify.json's equilibrium of the configuration that ran scenario ``name``."""
+    return next(r["equilibrium"] for r in verify
+                if name in (r.get("equilibrium") or {}).get("by_scenario", {}))
+
+
+def _no_law_can(verify: list) -> str:
+    """Why no input holds e = 0 on the circle, in verify.json's own derivation."""
+    circle, line = _equilibria(verify, CIRCLE), _equilibria(verify, STRAIGHT)
+    rates = [step.removeprefix("at e = 0: ") for step in circle.get("derivation", [])
+             if step.startswith("at e = 0: ")]
+    return ("No control law can do it (`wmrgen verify`, equilibrium):"
+            + (f" at e = 0 the error dynamics give {', '.join(rates)}," if rates else "")
+            + f" which an input makes zero together only where {circle['condition']}; on the "
+            f"circle, {circle['by_scenario'][CIRCLE]['why']}: e = 0 is not an equilibrium for "
+            f"any input; on the line, {line['by_scenario'][STRAIGHT]['why']}: it is")
+
+
 def claim_c6(runs: Runs, verify: list | None = None):
+    """The circle's errors against the conventional BC's; where the proposed law's stay,
+    what the r twins show (:func:`~._ablations.r_explains_offset`) and, from verify.json,
+    why no law can hold e = 0 there."""
     evidence = {**errors_evidence(CIRCLE, runs[CIRCLE].signals),
                 **errors_evidence(CONVENTIONAL, runs[CONVENTIONAL].signals)}
     proposed = converged(runs[CIRCLE].signals)
@@ -217,19 +262,12 @@ def claim_c6(runs: Runs, verify: list | None = None):
         if name in runs:
             evidence.update(errors_evidence(name, runs[name].signals))
     if not proposed and r_explains_offset(runs):
-        text += (f"; the same law without slip or compensation stays off the circle for r = 1 "
-                 f"({R_TWINS[0]}) and converges for the unicycle r = 0 ({R_TWINS[1]}): with the "
-                 "paper's r = 1, e_L' gains the term -r w that eq (16) omits (and V_dot the "
-                 "term -r w e_L)")
+        text += (f"; {r_twins_text(runs, CIRCLE)}: r decides it; the paper's eq (16) is the "
+                 "unicycle's (r = 0), without the term -r w of e_L' and -r w e_L of V_dot "
+                 "(in the text)")
     attainable = equilibrium_finding(verify)
     if not proposed and attainable["verdict"].startswith("holds"):
-        rows = [r for r in verify if CIRCLE in r["equilibrium"].get("by_scenario", {})]
-        condition = rows[0]["equilibrium"]["condition"]
-        why = rows[0]["equilibrium"]["by_scenario"][CIRCLE]["why"]
-        text += (f". No control law can do it: at e = 0 the error dynamics give e_theta' = "
-                 f"w_r - w and e_L' = -r w (plus the slip's tanh(w)/5), zero together only "
-                 f"where {condition}, and on the circle, {why}: e = 0 is not an equilibrium "
-                 f"for any input; on the line (w_r = 0) it is (`wmrgen verify`, equilibrium)")
+        text += ". " + _no_law_can(verify)
         evidence["equilibrium.circle"] = attainable["evidence"][CIRCLE]
         evidence["equilibrium.line"] = attainable["evidence"][STRAIGHT]
     return text, evidence

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..sim._run_folder import RunFolder
-from ._ablations import R_TWINS, r_explains_offset
+from ._ablations import R_TWINS, r_explains_offset, r_twins_text
 from ._claims import NORMALISED_MATCH, ZERO_AT_START
 from ._figures import CIRCLE, STRAIGHT
 from ._measures import LAST
@@ -29,6 +29,11 @@ TEXT_FINDINGS = (
                   "does not involve e_L (needs an invariance/Barbalat argument and persistent "
                   "v_r); the theorem is for eq (6) without disturbance, the experiments use the "
                   "composite law with disturbance"),
+    ("eq (17)-(19)", "the proof replaces e_Dnorm = n(e_D) of eq (6) by e_D: with the law as "
+                     "stated, V_dot's first term is -kD (1 - exp(-t/T)) e_D n(e_D)"),
+    ("eq (16)", "the error dynamics are those of the unicycle r = 0; for r != 0, e_L' gains "
+                "the term -r w (V_dot the term -r w e_L), so Theorem 1 does not cover a robot "
+                "with r != 0"),
 )
 #: The paper's reference speeds (section 3) and the initial error it states (section 4.2).
 PAPER_SPEEDS = (1.0, 1.0)
@@ -86,36 +91,38 @@ def _zero_start(runs: Runs) -> dict | None:
             "evidence": {"circle.v0": m["v0"], "circle.w0": m["w0"]}}
 
 
-def _normalised_in_proof(runs: Runs) -> dict:
-    """Eq (17)-(19): the proof's e_D in place of the law's n(e_D), and how far apart they are."""
-    issue = ("the proof replaces e_Dnorm = n(e_D) of eq (6) by e_D: with the law as stated, "
-             "V_dot's first term is -kD (1 - exp(-t/T)) e_D n(e_D)")
+def _normalised_in_proof(runs: Runs) -> dict | None:
+    """Eq (17)-(19) on the circle: the proof's e_D and the law's n(e_D) at the start,
+    stated where they differ (the replacement itself is a TEXT_FINDINGS entry)."""
     s = runs[CIRCLE].signals if CIRCLE in runs else {}
     if "e_D_norm" not in s:
-        return {"where": "eq (17)-(19)", "issue": issue, "evidence": {}}
+        return None
     e_D, n = float(s["e_D"][0]), float(s["e_D_norm"][0])
-    apart = abs(e_D - n) > NORMALISED_MATCH
-    issue += (f"; on the circle they {'differ' if apart else 'agree'} at the start: "
-              f"e_D(0) = {e_D:.3g} m, n(e_D(0)) = {n:.3g} m")
-    return {"where": "eq (17)-(19)", "issue": issue,
+    if abs(e_D - n) <= NORMALISED_MATCH:
+        return None
+    return {"where": "eq (17)-(19) on the circle",
+            "issue": f"the proof's e_D is not the law's n(e_D) on the circle, where they differ "
+                     f"at the start: e_D(0) = {e_D:.3g} m, n(e_D(0)) = {n:.3g} m",
             "evidence": {"circle.e_D(0)": e_D, "circle.e_Dnorm(0)": n}}
 
 
-def _unicycle_dynamics(runs: Runs) -> dict:
-    """Eq (16): the unicycle's error dynamics, and what the r = 1 / r = 0 twins show."""
-    issue = ("the error dynamics are those of the unicycle r = 0; with the paper's r = 1, e_L' "
-             "gains the term -r w (V_dot the term -r w e_L), so Theorem 1 does not cover the "
-             "simulated robot")
-    if not all(name in runs for name in R_TWINS):
-        return {"where": "eq (16)", "issue": issue, "evidence": {}}
+def _unicycle_dynamics(runs: Runs) -> dict | None:
+    """Eq (16) on the circle: stated where the r twins show that r decides the offset
+    (the unicycle's dynamics themselves are a TEXT_FINDINGS entry)."""
+    if not r_explains_offset(runs):
+        return None
     rms = {name: figures_of(runs[name])["rms_pos_err_last10s"] for name in R_TWINS}
-    numbers = (f"RMS position error over {LAST} {rms[R_TWINS[0]]:.3g} m for r = 1, "
-               f"{rms[R_TWINS[1]]:.3g} m for r = 0")
-    issue += ("; the same law without slip or compensation stays off the circle for r = 1 and "
-              f"converges for r = 0 ({numbers})" if r_explains_offset(runs) else
-              f"; the twins without slip or compensation do not single r out ({numbers})")
-    return {"where": "eq (16)", "issue": issue,
-            "evidence": {f"{name}.rms_pos_err_last10s": value for name, value in rms.items()}}
+    evidence = {f"{name}.rms_pos_err_last10s": value for name, value in rms.items()}
+    r = runs[CIRCLE].values.get("robot.r") if CIRCLE in runs else None
+    offset = isinstance(r, (int, float)) and not isinstance(r, bool) and r != 0
+    if offset:
+        evidence["circle.robot.r"] = float(r)
+    return {"where": "eq (16) on the circle",
+            "issue": f"the RMS position error over {LAST} is {rms[R_TWINS[0]]:.3g} m for "
+                     f"{R_TWINS[0]} and {rms[R_TWINS[1]]:.3g} m for {R_TWINS[1]}: "
+                     f"{r_twins_text(runs, CIRCLE)}; the term -r w that eq (16) leaves out "
+                     "decides it" + (f", and {CIRCLE} runs with r = {r:g}" if offset else ""),
+            "evidence": evidence}
 
 
 def _compensation_gain(runs: Runs) -> dict | None:
