@@ -216,7 +216,7 @@ def test_report_without_runs_says_what_to_run_and_writes_nothing(tmp_path, capsy
 @pytest.mark.parametrize("extra, message", [
     # changed on purpose: a grid alone is a sweep too (issue 14)
     # changed on purpose: the messages of the library's rules, under the command's options
-    pytest.param([], "nothing to vary; give --vary KEY=LO:HI or --grid KEY=LO:HI:N",
+    pytest.param([], "nothing to vary; give --vary (keys drawn at random) or --grid (a grid",
                  id="without-vary"),
     pytest.param(["--vary", "gains.kD"], "--vary 'gains.kD': expected KEY=LO:HI", id="no-range"),
     pytest.param(["--vary", "gains.kD=1:2", "--n", "0"],

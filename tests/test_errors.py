@@ -5,11 +5,15 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import pickle
 import pkgutil
+
+import pytest
 
 import wmrgen
 from wmrgen.cli import main
-from wmrgen.errors import WmrgenError
+from wmrgen.errors import ArgumentError, WmrgenError
+from wmrgen.sim import GridAxis, SweepSpec
 
 #: Modules that need an optional extra or import the CLI's process-level set-up.
 OPTIONAL = ("wmrgen.sim._sweep_dask",)
@@ -40,3 +44,34 @@ def test_a_damaged_run_folder_is_one_line_naming_the_file(tmp_path, capsys):
     assert main(["plot", str(tmp_path / "run")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("wmrgen: error: ") and "run" in err[0]
+
+
+# -- a rule between arguments, said in the caller's words ---------------------------------
+
+def test_a_rule_between_arguments_is_said_in_python_words_and_pickles():
+    error = ArgumentError.between("sweep", "{n=} without {vary}: leave {n} out; {'x': 1} stays",
+                                  n=3, vary=None)
+    assert str(error) == "sweep: n=3 without vary: leave n out; {'x': 1} stays"
+    assert error.reason == "n=3 without vary: leave n out; {'x': 1} stays"
+    option = lambda name, value: f"--{name}" + ("" if value is None else f" {value}")
+    assert error.worded(option) == "--n 3 without --vary: leave --n out; {'x': 1} stays"
+    again = pickle.loads(pickle.dumps(error))
+    assert (str(again), again.worded(option)) == (str(error), error.worded(option))
+
+
+def test_the_library_speaks_python_and_the_command_its_options(tmp_path, capsys):
+    """SweepSpec words its rule by argument; `wmrgen sweep` says the same rule with its
+    options (and its usage)."""
+    grid = (GridAxis("gains.kD", (2.0, 3.0)),)
+    with pytest.raises(ArgumentError) as caught:
+        SweepSpec(grid, n=4)
+    assert str(caught.value) == ("sweep: n=4 without vary would repeat identical runs; give "
+                                 "vary for random draws, or leave n out for one run per cell")
+    scenario = tmp_path / "s.toml"
+    scenario.write_text('name = "s"\n')
+    assert main(["sweep", str(scenario), "--grid", "gains.kD=2,3", "--n", "4"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: wmrgen sweep")
+    assert err.splitlines()[-1] == (
+        "wmrgen sweep: error: --n 4 without --vary would repeat identical runs; give --vary "
+        "for random draws, or leave --n out for one run per cell")

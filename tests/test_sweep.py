@@ -120,8 +120,8 @@ DEFAULT_KEYS = ", ".join(e.name for e in Scenario().assembly.entries)
 ])
 def test_a_key_that_is_not_a_runtime_number_is_refused(scenario, key):
     names = ", ".join(e.name for e in scenario.assembly.entries)
-    message = (re.escape(f"--vary {key}: not a number of this scenario's graph (its runtime "
-                         f"keys: {names}; and robot.initial_pose[0..2])"))
+    message = re.escape(f"the varied key {key}: not a number of this scenario's graph (its "
+                        f"runtime keys: {names}; and robot.initial_pose[0..2])")
     with pytest.raises(ScenarioError, match=message):
         varied_columns(scenario, [Variation(key, 1.0, 2.0)])
 
@@ -285,15 +285,15 @@ def test_a_drawn_value_outside_its_range_is_refused_before_any_run(tmp_path, var
             invalid.append(True)
     first = invalid.index(True)  # the range does produce an invalid run
     expected = re.escape(f"sweep run {first} ({variation.key}={values[first]:g}): {key}: {reason}")
-    with pytest.raises(ScenarioError, match=expected + ".*narrow the --vary range"):
+    with pytest.raises(ScenarioError, match=expected + ".*narrow the ranges drawn from"):
         _sweep(tmp_path, n=50, seed=0, varied=[varied])
     assert not any(tmp_path.iterdir())  # nothing written, no run started
 
 
 @pytest.mark.parametrize("key", ["gains.nope", "time.t_end", "controller.law", "gains.k1"])
 def test_bad_key_is_rejected_before_anything_is_written(tmp_path, key):
-    with pytest.raises(ScenarioError, match=re.escape(f"--vary {key}: ") + ".*runtime keys: "
-                       + re.escape(DEFAULT_KEYS)):
+    with pytest.raises(ScenarioError, match=re.escape(f"the varied key {key}: ")
+                       + ".*runtime keys: " + re.escape(DEFAULT_KEYS)):
         _sweep(tmp_path, n=4, varied=[f"{key}=1:2"])
     assert not any(tmp_path.iterdir())
 
@@ -410,13 +410,14 @@ def test_cli_sweep_shows_a_progress_bar(scenario_file, tmp_path, capsys):
     (["--vary", "gains.kD=4:2"], 2, "wmrgen sweep: error: --vary 'gains.kD=4:2': need finite "
                                     "LO <= HI"),
     # changed on purpose: the library's rule and message, the CLI naming its option
-    ([], 2, "wmrgen sweep: error: nothing to vary; give --vary KEY=LO:HI or --grid KEY=LO:HI:N"),
+    ([], 2, "wmrgen sweep: error: nothing to vary; give --vary (keys drawn at random) or "
+         "--grid (a grid of values)"),
     (["--vary", "gains.kD=2:4", "--n", "0"], 2,
      "wmrgen sweep: error: --n must be a whole number >= 1, got 0"),
-    (["--vary", "gains.nope=1:2"], 1, "wmrgen: error: --vary gains.nope: not a number of this "
-                                      "scenario's graph"),
-    (["--vary", "gains.k1=1:2"], 1, "wmrgen: error: --vary gains.k1: not a number of this "
-                                    "scenario's graph"),
+    (["--vary", "gains.nope=1:2"], 1, "wmrgen: error: the varied key gains.nope: not a number of "
+                                      "this scenario's graph"),
+    (["--vary", "gains.k1=1:2"], 1, "wmrgen: error: the varied key gains.k1: not a number of "
+                                    "this scenario's graph"),
     (["--vary", "gains.kL=-1:1", "--n", "50"], 1, "wmrgen: error: sweep run "),
 ])
 def test_cli_sweep_errors(scenario_file, tmp_path, capsys, arguments, status, message):

@@ -86,9 +86,9 @@ def test_keep_false_holds_no_runs_and_writes_the_same_files(tmp_path):
 # changed on purpose: arguments wrong whatever the scenario raise ArgumentError (a
 # ValueError), those the scenario refuses ScenarioError
 @pytest.mark.parametrize("kwargs, error, message", [
-    ({}, ArgumentError, "sweep: nothing to vary; give --vary KEY=LO:HI or --grid KEY=..."),
+    ({}, ArgumentError, r"sweep: nothing to vary; give vary \(keys drawn at random\) or grid"),
     ({"grid": {"gains.kD": [2.0]}, "n": 5}, ArgumentError,
-     "sweep: --n 5 without --vary would repeat identical"),
+     "sweep: n=5 without vary would repeat identical"),
     ({"vary": {"gains.kD": (2, 3)}}, ArgumentError, "sweep: give n, the number of draws"),
     ({"vary": {"gains.kD": (2, 3)}, "n": 2, "grid": {"gains.kD": [2.0]}}, ArgumentError,
      "sweep: gains.kD is given twice"),
@@ -98,7 +98,8 @@ def test_keep_false_holds_no_runs_and_writes_the_same_files(tmp_path):
      "sweep cell time.dt=0.07: .*time.dt: must divide time.t_end = 12.0 into whole steps"),
     ({"grid": {"controller.law": ["bflbc", "bc"]}, "vary": {"gains.kD": (2, 3)}, "n": 2},
      ScenarioError,
-     r"sweep cell controller.law=bc: --vary gains.kD: not a number of this scenario's graph"),
+     r"sweep cell controller.law=bc: the varied key gains.kD: not a number of this "
+     r"scenario's graph"),
     ({"grid": {"gains.kD": "2,3"}}, ArgumentError,
      r"sweep: grid\['gains.kD'\] must be a list of values"),
 ])

@@ -153,7 +153,7 @@ GRID = (GridAxis("controller.law", ("bc", "point")),)
 
 @pytest.mark.parametrize("kwargs, message", [
     ({}, "sweep: nothing to vary"),
-    ({"axes": GRID, "n": 3}, "sweep: --n 3 without --vary would repeat identical runs"),
+    ({"axes": GRID, "n": 3}, "sweep: n=3 without vary would repeat identical runs"),
     ({"variations": VARY}, "sweep: give n, the number of draws"),
     ({"variations": VARY, "n": 0}, "sweep: n must be a whole number >= 1, got 0"),
     ({"variations": VARY, "n": 2, "seed": -1}, "sweep: seed must be a whole number >= 0, got -1"),

@@ -110,14 +110,53 @@ class ArgumentError(WmrgenError, ValueError):
     LO <= HI, text that is not ``KEY=LO:HI``, a count below its least value, a sweep with
     nothing to vary. ``reason`` is what is wrong without its subject and ``argument`` the
     parameter it concerns (when one does), so the command line can name its own option
-    where it shows the error as a usage mistake."""
+    where it shows the error as a usage mistake.
 
-    def __init__(self, message: str, reason: str | None = None, argument: str | None = None):
-        super().__init__(message, reason, argument)  # args as given, so it pickles
+    A rule between arguments is made with :meth:`between`: its ``template`` names each
+    argument as ``{name}``, or as ``{name=}`` with the value given, and :meth:`worded`
+    says it in a caller's words (Python's ``n=3``, the command line's ``--n 3``)."""
+
+    def __init__(self, message: str, reason: str | None = None, argument: str | None = None,
+                 template: str | None = None, values: dict | None = None):
+        super().__init__(message, reason, argument, template, values)  # so it pickles
         self.message, self.reason, self.argument = message, reason or message, argument
+        self.template, self.values = template, dict(values or {})
+
+    @classmethod
+    def between(cls, where: str, template: str, **values) -> ArgumentError:
+        """The error of the call ``where`` whose reason is ``template`` in Python's words;
+        ``values`` holds every argument it names (None for one named without a value)."""
+        reason = _worded(template, values, _python_term)
+        return cls(f"{where}: {reason}", reason, None, template, values)
+
+    def worded(self, term) -> str:
+        """The reason with each argument of the template said by ``term(name, value)``
+        (``value`` None where the template names the argument alone)."""
+        return self.reason if self.template is None else _worded(self.template, self.values, term)
 
     def __str__(self) -> str:
         return self.message
+
+
+def _python_term(name: str, value) -> str:
+    return name if value is None else f"{name}={value!r}"
+
+
+def _worded(template: str, values: dict, term) -> str:
+    """``template`` with ``{name}`` and ``{name=}`` of the arguments in ``values`` said by
+    ``term``; other braces are text."""
+    out, rest = [], template
+    while "{" in rest:
+        head, _, tail = rest.partition("{")
+        field, close, after = tail.partition("}")
+        name = field[:-1] if field.endswith("=") else field
+        if close and name in values:
+            out.append(head + term(name, values[name] if field.endswith("=") else None))
+            rest = after
+        else:
+            out.append(head + "{")
+            rest = tail
+    return "".join(out) + rest
 
 
 # -- the command line ---------------------------------------------------------------------

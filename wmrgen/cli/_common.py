@@ -74,17 +74,25 @@ def relative(path: Path) -> str:
         return str(path)
 
 
+def _option(name: str, value) -> str:
+    """A Python argument as this command's option: ``n`` -> ``--n``, ``n=3`` -> ``--n 3``."""
+    return f"--{name}" if value is None else f"--{name} {value}"
+
+
 @contextmanager
 def usage_errors(option: str | None = None):
     """The library's ArgumentError raised inside as this command's usage mistake: named
     by ``option`` when the text of that option was being read (``--vary 'k=4:2': need
-    finite LO <= HI ...``), else by the option of the argument it concerns (``--n``),
-    else said as the library says it without naming its call."""
+    finite LO <= HI ...``), else with the options of the arguments it concerns (``--n``;
+    a rule between arguments: ``--n 3 without --vary ...``), else said as the library
+    says it without naming its call."""
     try:
         yield
     except ArgumentError as exc:
         if option:
             raise UsageError(f"{option} {exc}") from None
+        if exc.template is not None:
+            raise UsageError(exc.worded(_option)) from None
         if exc.argument:
             raise UsageError(f"--{exc.argument} {exc.reason}") from None
         raise UsageError(exc.reason) from None

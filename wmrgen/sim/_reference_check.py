@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ScenarioError
 from ..model import T_END
 from ..model._closed_loop import reference_function
-from ..scenario import Scenario, ScenarioError
+from ..scenario import Scenario
 
 #: Points of the horizon the reference is evaluated at (at most: a run's grid if shorter).
 PROFILE_POINTS = 20_001

@@ -21,8 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ScenarioError
 from ..model._plant import INITIAL_POSE
-from ..scenario import Scenario, ScenarioError
+from ..scenario import Scenario
 from ..spec import slices, split_element
 from ._reference_check import check_reference, first_bad_reference
 from ._sweep_spec import SweepSpec, Variation
@@ -44,8 +45,9 @@ def varied_columns(scenario: Scenario, variations: Sequence[Variation]) -> list[
         if base == INITIAL_POSE.key and index is not None and index < len(INITIAL_POSE.default):
             places.append(("pose", index))
             continue
-        raise ScenarioError(f"--vary {v.key}: not a number of this scenario's graph (its runtime "
-                            f"keys: {', '.join(names)}; and robot.initial_pose[0..2])")
+        raise ScenarioError(f"the varied key {v.key}: not a number of this scenario's graph "
+                            f"(its runtime keys: {', '.join(names)}; and "
+                            "robot.initial_pose[0..2])")
     return places
 
 
@@ -107,7 +109,7 @@ def _first_failure(variations, values, bad: np.ndarray, key: str, message: str,
     i = int(np.argmax(bad))
     drawn = ", ".join(f"{v.key}={x:g}" for v, x in zip(variations, values[i]))
     where = f"sweep run {first + i}" + (f" ({drawn})" if drawn else "")
-    raise ScenarioError(f"{where}: {key}: {message}; narrow the --vary range")
+    raise ScenarioError(f"{where}: {key}: {message}; narrow the ranges drawn from")
 
 
 @dataclass(frozen=True)

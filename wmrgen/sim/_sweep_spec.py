@@ -152,21 +152,23 @@ class SweepSpec:
         keys = [a.key for a in axes] + [v.key for v in variations]
         twice = sorted({k for k in keys if keys.count(k) > 1})
         if twice:
-            reason = f"{twice[0]} is given twice (grid axes and --vary keys must differ)"
-            raise ArgumentError(f"sweep: {reason}", reason)
+            raise ArgumentError.between(
+                "sweep", twice[0] + " is given twice (grid axes and {vary} keys must differ)",
+                vary=None)
         if not keys:
-            reason = ("nothing to vary; give --vary KEY=LO:HI or --grid KEY=LO:HI:N (from "
-                      "Python: vary or grid)")
-            raise ArgumentError(f"sweep: {reason}", reason)
+            raise ArgumentError.between(
+                "sweep", "nothing to vary; give {vary} (keys drawn at random) or {grid} "
+                         "(a grid of values)", vary=None, grid=None)
         if self.n is not None:
             whole_number(self.n, "n")
         if not variations and self.n not in (None, 1):
-            reason = (f"--n {self.n} without --vary would repeat identical runs; give --vary "
-                      "for random draws, or leave --n out for one run per cell")
-            raise ArgumentError(f"sweep: {reason}", reason)
+            raise ArgumentError.between(
+                "sweep", "{n=} without {vary} would repeat identical runs; give {vary} for "
+                         "random draws, or leave {n} out for one run per cell",
+                n=self.n, vary=None)
         if variations and self.n is None:
-            reason = "give n, the number of draws (per grid cell)"
-            raise ArgumentError(f"sweep: {reason}", reason)
+            raise ArgumentError.between("sweep", "give {n}, the number of draws (per grid cell)",
+                                        n=None)
         whole_number(self.seed, "seed", least=0)
         _cells_allowed(math.prod(len(a.values) for a in axes))
         object.__setattr__(self, "axes", axes)
