@@ -291,10 +291,12 @@ def test_default_box_spreads_the_scenario_values():
 ], ids=["missing", "unknown", "infinite", "lo>hi", "kL-low-end", "kL-both-ends", "T<=0",
         "kD<0", "E*slope<2", "E*slope-one-corner", "t<0"])
 def test_check_box_errors(box, change, match):
+    """Each refusal is the library's ArgumentError (a ValueError), naming verify and the
+    range."""
     bad = {k: v for k, v in {**box, **change}.items() if v is not None}
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(ArgumentError, match="^verify: .*" + match):
         check_box(bad, BFLBC)
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(ArgumentError, match="^verify: .*" + match):
         verify_configuration(BFLBC, bad)
 
 
@@ -309,8 +311,27 @@ def test_default_box_is_accepted(boxes, config):
 
 
 def test_box_of_another_law_is_refused(boxes):
-    with pytest.raises(ValueError, match="the box lacks gains.k1, gains.k2, gains.k3"):
+    with pytest.raises(ArgumentError, match="the box lacks gains.k1, gains.k2, gains.k3"):
         check_box(boxes[BFLBC], BC)
+
+
+def test_a_box_name_no_configuration_has_is_an_argument_error():
+    with pytest.raises(ArgumentError, match=r"^verify: box e_d: unknown name \(known: .*e_D"):
+        verify([], box_override={"e_d": (-5.0, 5.0)}, progress=None)
+
+
+def test_the_command_shows_what_verify_raised_and_relabels_nothing(tmp_path, monkeypatch):
+    """An internal fault of verify (here a ValueError) is not turned into a one-line
+    scenario error: it propagates as the fault it is."""
+    import wmrgen.verify as verifying
+
+    def broken(*args, **kwargs):
+        raise ValueError("an internal fault")
+
+    monkeypatch.setattr(verifying, "verify", broken)
+    with pytest.raises(ValueError, match="^an internal fault$"):
+        main(["verify", "--out", str(tmp_path), str(SCENARIOS / "circle_proposed.toml")])
+    assert not (tmp_path / "verify.json").exists()
 
 
 def test_observer_identity():

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..codegen import load_library
-from ..errors import ScenarioError
 from ._common import DEFAULT_OUT, build_options, scenario_arguments, scenarios_of, usage_errors
 
 def _verify(args) -> int:
@@ -26,10 +25,7 @@ def _verify(args) -> int:
         return results[scenario]
 
     print(table_header())
-    try:
-        verdicts = verify(scenarios, seed=args.seed, box_override=box, run=run)
-    except ValueError as exc:
-        raise ScenarioError(f"verify: {exc}") from None
+    verdicts = verify(scenarios, seed=args.seed, box_override=box, run=run)
     observer = "proved" if observer_identity() else "NOT proved"
     print(f"observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: {observer}")
     for row in observer_rows(verdicts):

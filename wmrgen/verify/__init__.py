@@ -17,7 +17,7 @@ from ._observer_check import (OBSERVER_BOUND, OBSERVER_BOUND_SLACK, ObserverBoun
 from ._reachable import Reach, observed_reach
 from ._verdict import (NEAR_EQUILIBRIUM, Findings, Verdict, findings_rows, observer_rows,
                        table_header, table_row, write_verdicts)
-from ._verify import (DEFAULT_RANGES, GAIN_SPREAD, BoxRange, box_bounds, check_box,
+from ._verify import (DEFAULT_RANGES, GAIN_SPREAD, BoxRange, check_box,
                       configuration_of, configurations, default_box, explain_terms,
                       near_equilibrium, nominal_configuration, verify, verify_configuration)
 from ._zero_dynamics import HeadingOffset, heading_offset
@@ -26,7 +26,7 @@ __all__ = ["BoxRange", "Certificate", "Configuration", "Counterexample", "DEFAUL
            "Equilibrium", "Findings", "GAIN_SPREAD", "HeadingOffset", "IdentityResult",
            "InputBound", "NEAR_EQUILIBRIUM", "OBSERVER_BOUND", "OBSERVER_BOUND_SLACK",
            "ObserverBound", "PAPER_CANDIDATE", "Reach", "Setting", "VARIABLES", "Verdict",
-           "box_bounds", "certified_value", "certify", "check_box", "check_identity",
+           "certified_value", "certify", "check_box", "check_identity",
            "configuration_of", "configurations", "default_box", "equilibrium",
            "estimation_error_bound", "exact_constant", "explain_terms", "findings_rows",
            "heading_offset", "input_bound", "is_odd", "near_equilibrium",

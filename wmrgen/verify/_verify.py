@@ -80,7 +80,7 @@ class BoxRange(Range):
     the configuration (``gains.kD``, ``observer.C[1]``), finite low <= high."""
 
     FORM = "NAME=LO:HI, e.g. e_D=-5:5"
-    LABEL = "box {key}"
+    LABEL = "verify: box {key}"
 
 
 def box_bounds(box) -> dict[str, tuple[float, float]]:
@@ -95,29 +95,35 @@ def box_bounds(box) -> dict[str, tuple[float, float]]:
                 low, high = bounds
             except (TypeError, ValueError):
                 reason = f"must be (low, high), got {bounds!r}"
-                raise ArgumentError(f"box {name} {reason}", reason) from None
+                raise ArgumentError(f"verify: box {name} {reason}", reason) from None
             ranges.append(BoxRange(name, low, high))
         box = ranges
     return {r.key: r.bounds for r in box}
 
 
+def _box_error(reason: str, name: str | None = None) -> ArgumentError:
+    """verify's error of the box (of its range ``name``, when one)."""
+    return ArgumentError(f"verify: {'box ' + name + ': ' if name else ''}{reason}", reason)
+
+
 def check_box(box: dict, config: Configuration) -> None:
-    """Reject a box that leaves the model's domain (clear message, no NaN later)."""
+    """Reject a box that leaves the model's domain (ArgumentError naming the range; no NaN
+    later)."""
     names = Setting(config).names
     missing = [n for n in names if n not in box]
     if missing:
-        raise ValueError(f"the box lacks {', '.join(missing)}")
+        raise _box_error(f"the box lacks {', '.join(missing)}")
     unknown = [n for n in box if n not in names]
     if unknown:
-        raise ValueError(f"box {unknown[0]}: unknown name (known: {', '.join(names)})")
+        raise _box_error(f"unknown name (known: {', '.join(names)})", unknown[0])
     box_bounds(box)  # each range finite, low <= high
     if box["t"][0] < 0:
-        raise ValueError(f"box t: must stay >= 0, got {box['t']}")
+        raise _box_error(f"must stay >= 0, got {box['t']}", "t")
     for entry in config.entries():
         lo, hi = box[entry.name]
         rule = entry.parameter.rule
         if not (rule.holds(lo) and rule.holds(hi)) or (rule is NONZERO_RULE and lo < 0 < hi):
-            raise ValueError(f"box {entry.name}: must stay {rule.text}, got {box[entry.name]}")
+            raise _box_error(f"must stay {rule.text}, got {box[entry.name]}", entry.name)
     scalar = {e.name: box[e.name] for e in config.entries() if e.index is None}
     constraints = [k for p in (config.component, config.composite) if p for k in p.constraints]
     for constraint in constraints:
@@ -127,8 +133,8 @@ def check_box(box: dict, config: Configuration) -> None:
         ranges = [scalar[k] if k in scalar else (fixed[k], fixed[k]) for k in constraint.keys]
         for corner in itertools.product(*ranges):
             if not bool(constraint.test(*corner)):
-                raise ValueError(f"box {', '.join(constraint.keys)}: must keep {constraint.text} "
-                                 f"(fails at {corner})")
+                raise _box_error(f"must keep {constraint.text} (fails at {corner})",
+                                 ", ".join(constraint.keys))
 
 
 def near_equilibrium(box: dict) -> dict:
@@ -290,7 +296,7 @@ def verify(scenarios: list[Scenario], seed: int = 0, box_override=None, progress
     known = set().union(*(Setting(p.config).names for p in plans))
     unknown = sorted(set(override) - known)
     if unknown:
-        raise ValueError(f"box {unknown[0]}: unknown name (known: {', '.join(sorted(known))})")
+        raise _box_error(f"unknown name (known: {', '.join(sorted(known))})", unknown[0])
     for plan in plans:
         names = set(Setting(plan.config).names)
         plan.box = {**plan.box, **{k: v for k, v in override.items() if k in names}}
