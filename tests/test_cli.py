@@ -323,6 +323,28 @@ def test_codegen_of_a_bad_scenario_builds_nothing(tmp_path, capsys):
     assert not root.exists()
 
 
+# -- export-c, export-fmu ---------------------------------------------------------
+
+@pytest.mark.parametrize("command, name", [("export-c", "folder"), ("export-fmu", "c.fmu")])
+def test_an_export_that_cannot_write_names_the_file(tmp_path, capsys, command, name):
+    """An OSError of the export reaches main's one line for files that cannot be written
+    (the path and the system's reason), not relabelled as an export error."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    out = blocker / name
+    assert main([command, str(SCENARIOS / "circle_proposed.toml"), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    _assert_clean_error(err, 1)
+    assert err.startswith(f"wmrgen: error: cannot write {blocker}")
+    assert command not in err and blocker.read_text() == "not a folder"
+
+
+def test_an_export_error_is_the_library_s_own_line(tmp_path, capsys):
+    out = tmp_path / "c.zip"
+    assert main(["export-fmu", str(SCENARIOS / "circle_proposed.toml"), "--out", str(out)]) == 1
+    assert capsys.readouterr().err == f"wmrgen: error: {out}: the file must end in .fmu\n"
+
+
 # -- keys -----------------------------------------------------------------------
 
 def test_keys_prints_the_scenario_reference(capsys):

@@ -4,17 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import ExportError
 from ..scenario import load_scenario
 
 def _export(args) -> int:
     from ..codegen._export import export_c, export_structure
 
     scenario = load_scenario(args.scenario)
-    try:
-        files = export_c(scenario, Path(args.out), args.compiler, force=args.force)
-    except (ExportError, OSError) as exc:  # the command's name, then the cause
-        raise ExportError(f"export-c: {exc}") from None
+    files = export_c(scenario, Path(args.out), args.compiler, force=args.force)
     print(f"wrote {len(files)} files to {args.out}/ for {scenario.name} "
           f"({export_structure(scenario).label}); `make -C {args.out} run` builds the example")
     return 0
@@ -33,10 +29,7 @@ def _export_fmu(args) -> int:
     from ..codegen._fmu import export_fmu
 
     scenario = load_scenario(args.scenario)
-    try:
-        path = export_fmu(scenario, Path(args.out), args.closed_loop, args.compiler)
-    except (ExportError, OSError) as exc:  # the command's name, then the cause
-        raise ExportError(f"export-fmu: {exc}") from None
+    path = export_fmu(scenario, Path(args.out), args.closed_loop, args.compiler)
     kind = "controller and example plant" if args.closed_loop else "controller"
     print(f"wrote {path} ({path.stat().st_size // 1024} kB): FMI 2.0 co-simulation FMU of the "
           f"{kind} of {scenario.name}, communication step {scenario.dt:g} s")
