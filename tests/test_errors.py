@@ -38,12 +38,20 @@ def test_every_exception_class_lives_in_errors_under_the_root():
         assert issubclass(cls, WmrgenError), f"{name} does not derive from WmrgenError"
 
 
-def test_a_damaged_run_folder_is_one_line_naming_the_file(tmp_path, capsys):
-    (tmp_path / "run").mkdir()
-    (tmp_path / "run" / "trajectory.csv").write_text("not,a,run\n")
-    assert main(["plot", str(tmp_path / "run")]) == 1
+@pytest.mark.parametrize("npz", [None, b"not an npz archive"], ids=["missing", "damaged"])
+def test_a_damaged_run_folder_is_one_line_naming_the_file(tmp_path, capsys, npz):
+    """The run folder's own error, said once: the file and why it cannot be read, not
+    relabelled (it is no scenario error)."""
+    folder = tmp_path / "saved"
+    folder.mkdir()
+    (folder / "trajectory.csv").write_text("not,a,run\n")
+    if npz is not None:
+        (folder / "trajectory.npz").write_bytes(npz)
+    assert main(["plot", str(folder)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("wmrgen: error: ") and "run" in err[0]
+    assert len(err) == 1
+    assert err[0].startswith(f"wmrgen: error: {folder / 'trajectory.npz'}: cannot read")
+    assert "scenario" not in err[0]
 
 
 # -- a rule between arguments, said in the caller's words ---------------------------------
