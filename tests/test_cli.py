@@ -56,6 +56,31 @@ def paper_run(tmp_path_factory):
                            files={p.relative_to(out).as_posix() for p in out.rglob("*")})
 
 
+# -- main -----------------------------------------------------------------------
+
+def test_warnings_are_one_line_inside_main_only(monkeypatch, capsys):
+    """main shows a warning as one 'wmrgen: warning:' line and gives the process its own
+    warning format back when it returns (it is called in-process by tests and notebooks)."""
+    import warnings
+
+    import wmrgen.cli._build as build_commands
+
+    def warn(args):
+        warnings.warn("something to know", UserWarning)
+        return 0
+
+    monkeypatch.setattr(build_commands, "_keys", warn)
+    before = warnings.formatwarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = lambda message, category, filename, lineno, file=None, \
+            line=None: sys.stderr.write(warnings.formatwarning(message, category, filename,
+                                                               lineno, line))
+        assert main(["keys"]) == 0
+    assert capsys.readouterr().err == "wmrgen: warning: something to know\n"
+    assert warnings.formatwarning is before
+
+
 # -- sim ------------------------------------------------------------------------
 
 def test_sim_paper_runs_every_bundled_scenario(paper_run):

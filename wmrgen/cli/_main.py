@@ -41,6 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.command in ("codegen", "verify") and args.scenarios:
         args.paper = False  # named scenarios replace the default set
+    previous = warnings.formatwarning
     warnings.formatwarning = _one_line_warning  # the command speaks in one-line messages
     try:
         return args.run(args)
@@ -54,3 +55,5 @@ def main(argv: list[str] | None = None) -> int:
         where = f" {exc.filename}" if exc.filename else ""
         print(f"wmrgen: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
         return 1
+    finally:  # a caller of main in its own process keeps its own warning format
+        warnings.formatwarning = previous
