@@ -7,13 +7,17 @@ import importlib
 import inspect
 import pickle
 import pkgutil
+from types import SimpleNamespace
 
 import pytest
 
 import wmrgen
 from wmrgen.cli import main
-from wmrgen.errors import ArgumentError, WmrgenError
-from wmrgen.sim import GridAxis, SweepSpec
+from wmrgen.codegen import Library
+from wmrgen.codegen._library import structure_of
+from wmrgen.errors import ArgumentError, ArgumentTypeError, UnknownFunction, WmrgenError
+from wmrgen.sim import GridAxis, SweepSpec, run_to_folder
+from wmrgen.verify import Configuration, Setting, own_candidate
 
 #: Modules that need an optional extra or import the CLI's process-level set-up.
 OPTIONAL = ("wmrgen.sim._sweep_dask",)
@@ -83,3 +87,42 @@ def test_the_library_speaks_python_and_the_command_its_options(tmp_path, capsys)
     assert err.splitlines()[-1] == (
         "wmrgen sweep: error: --n 4 without --vary would repeat identical runs; give --vary "
         "for random draws, or leave --n out for one run per cell")
+
+
+# -- the Python API refuses with the package's classes, keeping their built-in kinds ------
+
+def test_simulate_refuses_its_arguments_with_the_package_s_classes(library, tmp_path):
+    scenario = wmrgen.Scenario()
+    with pytest.raises(ArgumentTypeError, match="^simulate: scenario must be a wmrgen.Scenario"):
+        wmrgen.simulate({"gains.kD": 3.0}, library)
+    for every in (0, 1.0, True):
+        with pytest.raises(ArgumentError, match=r"^simulate: every must be a whole number >= 1"):
+            wmrgen.simulate(scenario, library, every=every)
+        with pytest.raises(ArgumentError, match=r"^run_to_folder: every must be a whole number"):
+            run_to_folder(scenario, tmp_path / "run", library, every)
+    assert not (tmp_path / "run").exists()
+    other = scenario.with_values({"controller.law": "bc", "controller.ndob": False})
+    with pytest.raises(ArgumentError, match="^simulate: the library is built for bflbc") as caught:
+        wmrgen.simulate(other, library)
+    assert caught.value.argument == "library"
+
+
+def test_a_library_refuses_with_the_package_s_classes(library):
+    with pytest.raises(ArgumentError, match="unknown backend 'gpu'; expected one of compiled"):
+        Library(library.structure, "gpu")
+    with pytest.raises(UnknownFunction) as caught:
+        library.function("nope")
+    assert isinstance(caught.value, KeyError)
+    assert str(caught.value).startswith("no generated function named 'nope'; available: ")
+    with pytest.raises(ArgumentTypeError, match=r"^plant takes 4 inputs \(s, u, r, scale\)"):
+        library.plant([0, 0, 0], [1, 0], 1.0, 1.0, extra=2.0)
+    with pytest.raises(ArgumentTypeError, match="expected a Scenario or a Structure, got int"):
+        structure_of(3)
+
+
+def test_verify_s_settings_refuse_with_argument_errors():
+    with pytest.raises(ArgumentError, match=r"^verify: the composite law needs r != 0"):
+        Setting(Configuration(ndob=True, r=0.0))
+    lawless = SimpleNamespace(law="mine", component=SimpleNamespace(candidates=()))
+    with pytest.raises(ArgumentError, match="^verify: law 'mine' declares no Lyapunov candidate"):
+        own_candidate(lawless)

@@ -77,6 +77,13 @@ class ExportError(WmrgenError, RuntimeError):
     folder, failed compile or measurement."""
 
 
+class UnknownFunction(WmrgenError, KeyError):
+    """A generated function a library does not have; the message lists those it has."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
 # -- runs and their files ---------------------------------------------------------------
 class SimulationDiverged(WmrgenError, RuntimeError):
     """The run diverged (see :mod:`wmrgen._metrics`); the message names the time and
@@ -157,6 +164,11 @@ def _worded(template: str, values: dict, term) -> str:
             out.append(head + "{")
             rest = tail
     return "".join(out) + rest
+
+
+class ArgumentTypeError(WmrgenError, TypeError):
+    """An argument of a Python call of the wrong type or count (a scenario that is not a
+    Scenario, a generated function given inputs it does not take)."""
 
 
 # -- the command line ---------------------------------------------------------------------

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .._locations import default_build_root
 from ..model import Structure, library_functions
-from ..errors import CompilerNotFound
+from ..errors import ArgumentError, ArgumentTypeError, CompilerNotFound, UnknownFunction
 from ._build import Build, build_library
 from ._cache import built_and_loaded
 from ._compiled import CompiledFunction, VirtualFunction, load_compiled
@@ -37,7 +37,8 @@ class Library:
 
     def __init__(self, structure: Structure, backend: str, build: Build | None = None):
         if backend not in BACKENDS:
-            raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+            reason = f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}"
+            raise ArgumentError(f"Library: {reason}", reason, "backend")
         self.structure = structure
         self.backend = backend
         self.build = build
@@ -54,8 +55,8 @@ class Library:
         cache = self._local.__dict__.setdefault("functions", {})
         if name not in cache:
             if name not in self._symbolic:
-                raise KeyError(f"no generated function named {name!r}; "
-                               f"available: {', '.join(self.names)}")
+                raise UnknownFunction(f"no generated function named {name!r}; "
+                                      f"available: {', '.join(self.names)}")
             cache[name] = (CompiledFunction(self._cdll, name) if self._cdll is not None
                            else VirtualFunction(self._symbolic[name]))
         return cache[name]
@@ -90,8 +91,9 @@ def _caller(library: Library, name: str, names_in: list[str], names_out: list[st
             try:
                 args = signature.bind(*args, **kwargs).args
             except TypeError as exc:
-                raise TypeError(f"{name} takes {len(names_in)} inputs ({', '.join(names_in)}), "
-                                f"got {len(args) + len(kwargs)}: {exc}") from None
+                raise ArgumentTypeError(f"{name} takes {len(names_in)} inputs "
+                                        f"({', '.join(names_in)}), got "
+                                        f"{len(args) + len(kwargs)}: {exc}") from None
         return _unwrap(library.function(name)(*args))
 
     call.__name__ = call.__qualname__ = name
@@ -121,7 +123,7 @@ def structure_of(what) -> Structure:
         return what
     structure = getattr(what, "structure", None)
     if not isinstance(structure, Structure):
-        raise TypeError(f"expected a Scenario or a Structure, got {type(what).__name__}")
+        raise ArgumentTypeError(f"expected a Scenario or a Structure, got {type(what).__name__}")
     return structure
 
 

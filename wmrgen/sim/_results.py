@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._arguments import whole_number
 from .._metrics import METRIC_DEFINITIONS, STATUSES, Tracker
 from ..codegen import Library, load_library
 from ..errors import RunError, SimulationDiverged
@@ -46,8 +47,7 @@ def run_to_folder(scenario: Scenario, directory: Path, library: Library | None =
     status are those of metrics.json. A diverged run raises SimulationDiverged
     and leaves ``directory`` as it was.
     """
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise ValueError(f"every must be a whole number >= 1, got {every!r}")
+    whole_number(every, "every", where="run_to_folder")
     directory = Path(directory)
     library = library or load_library(scenario)
     names = scenario.assembly.signal_names

@@ -16,8 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import SimulationDiverged
+from .._arguments import whole_number
 from .._metrics import Divergence, Tracker, as_figures
+from ..errors import ArgumentError, ArgumentTypeError, SimulationDiverged
 from ..codegen import Library, load_library
 from ..model import CHUNK_LENGTHS, DT, GAIN, T_END, simulator_name
 from ..scenario import Scenario
@@ -143,14 +144,14 @@ def simulate(scenario: Scenario, library: Library | None = None, every: int = 1,
     warns first.
     """
     if not isinstance(scenario, Scenario):
-        raise TypeError(f"simulate: scenario must be a wmrgen.Scenario, got "
-                        f"{type(scenario).__name__}")
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise ValueError(f"simulate: every must be a whole number >= 1, got {every!r}")
+        raise ArgumentTypeError(f"simulate: scenario must be a wmrgen.Scenario, got "
+                                f"{type(scenario).__name__}")
+    whole_number(every, "every", where="simulate")
     library = library or load_library(scenario)
     if library.structure != scenario.structure:
-        raise ValueError(f"simulate: the library is built for {library.structure.label}, the "
-                         f"scenario needs {scenario.structure.label}")
+        reason = (f"the library is built for {library.structure.label}, the scenario needs "
+                  f"{scenario.structure.label}")
+        raise ArgumentError(f"simulate: {reason}", reason, "library")
     check_reference(scenario)
     for message in foreseen_instabilities(scenario):
         warnings.warn(message, RuntimeWarning, stacklevel=2)

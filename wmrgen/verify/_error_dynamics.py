@@ -21,6 +21,7 @@ from functools import cached_property
 
 import casadi as ca
 
+from ..errors import ArgumentError
 from ..model import LAWS, Candidate, Law, LawContext, Reference, Values
 from ..model._closed_loop import law_output
 from ..model._lyapunov import lyapunov
@@ -113,7 +114,8 @@ class Setting:
 
     def __init__(self, config: Configuration):
         if config.ndob and config.r == 0:
-            raise ValueError("the composite law needs r != 0 (det g = r, reading R3)")
+            reason = "the composite law needs r != 0 (det g = r, reading R3)"
+            raise ArgumentError(f"verify: {reason}", reason)
         self.config = config
         self.variables = {name: ca.SX.sym(name) for name in VARIABLES}
         self.entries = config.entries()
@@ -201,5 +203,6 @@ def vdot_function(config: Configuration, candidate: Candidate | None = None) -> 
 def own_candidate(config: Configuration) -> Candidate:
     candidates = config.component.candidates
     if not candidates:
-        raise ValueError(f"law {config.law!r} declares no Lyapunov candidate")
+        reason = f"law {config.law!r} declares no Lyapunov candidate; pass one"
+        raise ArgumentError(f"verify: {reason}", reason)
     return candidates[0]
