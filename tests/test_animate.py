@@ -17,6 +17,7 @@ import pytest
 from PIL import Image
 
 from wmrgen.cli import main
+from wmrgen.errors import ArgumentError
 from wmrgen.plots import (DEFAULT_FPS, animation_figure, figure_title, frame_indices,
                           render_animation)
 from wmrgen.plots._animate import RobotScene, axle_centre
@@ -72,6 +73,22 @@ def test_a_frame_shows_the_last_grid_point_at_or_before_its_time():
     frames = frame_indices(t, 4)
     times = np.linspace(0.0, 10.0, 40)
     assert np.all(t[frames] <= times + 1e-12) and np.all(times - t[frames] < 0.5)
+
+
+@pytest.mark.parametrize("fps, speed, duration, argument", [
+    (0, 1.0, None, "fps"), (float("inf"), 1.0, None, "fps"), ("20", 1.0, None, "fps"),
+    (20, -1.0, None, "speed"), (20, 0.0, None, "speed"), (20, float("inf"), None, "speed"),
+    (20, 1.0, float("nan"), "duration"), (20, 1.0, float("inf"), "duration"),
+])
+def test_frame_rate_speed_and_duration_are_finite_positive_numbers(fps, speed, duration,
+                                                                   argument):
+    """The one rule of the three (the command shows it under its option): an infinite
+    duration or speed no longer overflows or gives one frame."""
+    t = np.linspace(0.0, 4.0, 401)
+    with pytest.raises(ArgumentError, match=rf"^frame_indices: {argument} must be a positive "
+                                            r"number, got ") as caught:
+        frame_indices(t, fps, speed, duration)
+    assert caught.value.argument == argument
 
 
 # ------------------------------------------------------------------ drawing
@@ -177,10 +194,12 @@ def test_mp4_with_ffmpeg(run_dir, tmp_path):
 @pytest.mark.parametrize("options, code, message", [
     (["--out", "x.avi"], 1, "cannot write .avi: give a .gif or .mp4 file"),
     (["--fps", "60"], 1, "a GIF plays at most 50 frames per second"),
-    (["--fps", "0"], 2, "--fps must be positive"),
+    # changed on purpose: the library's rule, said under the option (one wording for all three)
+    (["--fps", "0"], 2, "wmrgen animate: error: --fps must be a positive number, got 0"),
     (["--speed", "-1"], 2, "--speed must be a positive number"),
+    (["--speed", "0"], 2, "--speed must be a positive number, got 0.0"),
     (["--duration", "nan"], 2, "--duration must be a positive number"),
-], ids=["format", "gif-fps", "fps", "speed", "duration"])
+], ids=["format", "gif-fps", "fps", "speed", "speed-zero", "duration"])
 def test_bad_options_are_clear_errors(run_dir, tmp_path, monkeypatch, capsys, options, code,
                                       message):
     monkeypatch.chdir(tmp_path)

@@ -111,6 +111,20 @@ def test_sim_columns_follow_the_structure(paper_run, name, law_signal):
     assert len(header) == (19 if law_signal else 18)
 
 
+@pytest.mark.parametrize("every", ["0", "-3"])
+def test_sim_every_is_the_library_rule_under_the_option(library, tmp_path, capsys, every):
+    """run_to_folder checks ``every`` before anything runs; the command shows it as a
+    usage mistake under --every."""
+    out = tmp_path / "out"
+    assert main(["sim", "--out", str(out), "--every", every,
+                 str(SCENARIOS / "circle_proposed.toml")]) == 2
+    err = capsys.readouterr().err
+    _assert_clean_error(err, 2, "sim")
+    assert err.splitlines()[-1] == (f"wmrgen sim: error: --every must be a whole number >= 1, "
+                                    f"got {every}")
+    assert not out.exists()
+
+
 def test_sim_takes_a_directory_of_scenarios(library, tmp_path, capsys):
     one = tmp_path / "one"  # a directory stands for the *.toml files in it
     one.mkdir()
@@ -252,11 +266,12 @@ def test_report_without_runs_says_what_to_run_and_writes_nothing(tmp_path, capsy
                  "--seed must be a whole number >= 0, got -1", id="seed"),
 ])
 def test_sweep_usage_mistakes(tmp_path, capsys, extra, message):
+    """sweep's own check of its arguments, before the command says what it would run."""
     out = tmp_path / "out"
     assert main(["sweep", str(SCENARIOS / "circle_proposed.toml"), "--out", str(out), *extra]) == 2
-    err = capsys.readouterr().err
-    _assert_clean_error(err, 2, "sweep")
-    assert message in err
+    captured = capsys.readouterr()
+    _assert_clean_error(captured.err, 2, "sweep")
+    assert message in captured.err and captured.out == ""
     assert not out.exists()
 
 

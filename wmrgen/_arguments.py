@@ -1,5 +1,5 @@
 """Arguments that check themselves: a named range ``NAME=LO:HI`` (a sweep's varied key,
-a range of the verifier's box) and a whole-number count.
+a range of the verifier's box), a whole-number count and a positive number.
 
 The command line and the Python functions build the same objects: the text is parsed
 here, once (:meth:`Range.parse`), and each rule is checked in one place, the
@@ -85,3 +85,13 @@ def whole_number(value, argument: str, least: int = 1, where: str = "sweep") -> 
         reason = f"must be a whole number >= {least}, got {value!r}"
         raise ArgumentError(f"{where}: {argument} {reason}", reason, argument)
     return int(value)
+
+
+def positive_number(value, argument: str, where: str) -> float:
+    """``value`` as a float when it is a finite real number > 0; else an ArgumentError
+    naming ``argument`` of the call ``where``."""
+    number = real(value)
+    if number is None or not (math.isfinite(number) and number > 0):
+        reason = f"must be a positive number, got {value!r}"
+        raise ArgumentError(f"{where}: {argument} {reason}", reason, argument)
+    return number

@@ -3,12 +3,11 @@ reports from saved runs."""
 
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
 from ..errors import UsageError
-from ._common import DEFAULT_OUT
+from ._common import DEFAULT_OUT, usage_errors
 
 def _read_runs(names: list[str], metrics: bool = False) -> list:
     """The run folders named on the command line, all read before anything is written;
@@ -83,16 +82,12 @@ def _animate(args) -> int:
 
     from ..plots import figure_title, frame_indices, render_animation
 
-    if args.fps <= 0:
-        raise UsageError(f"--fps must be positive, got {args.fps}")
-    for name in ("speed", "duration"):
-        value = getattr(args, name)
-        if value is not None and not (math.isfinite(value) and value > 0):
-            raise UsageError(f"--{name} must be a positive number, got {value}")
     (run,) = _read_runs([args.run_dir])
     out = Path(args.out) if args.out else run.directory / "animation.gif"
     start = time.perf_counter()
-    frames = frame_indices(run.signals["t"], args.fps, args.speed or 1.0, args.duration)
+    with usage_errors():  # the library's rules of --fps, --speed and --duration
+        frames = frame_indices(run.signals["t"], args.fps,
+                               1.0 if args.speed is None else args.speed, args.duration)
     with tqdm(total=len(frames), desc=out.name, unit="frame", file=sys.stderr,
               disable=None, leave=False) as bar:
         title = figure_title(run, with_name=args.name)

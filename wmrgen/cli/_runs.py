@@ -7,7 +7,6 @@ from pathlib import Path
 
 from .._locations import bundled_scenarios
 from ..codegen import BACKENDS, load_library
-from ..errors import UsageError
 from ..scenario import load_scenario
 from ._common import (DEFAULT_OUT, build_options, relative, scenario_arguments, scenarios_of,
                       usage_errors)
@@ -15,14 +14,13 @@ from ._common import (DEFAULT_OUT, build_options, relative, scenario_arguments, 
 def _sim(args) -> int:
     from ..sim import run_to_folder
 
-    if args.every < 1:
-        raise UsageError(f"--every must be at least 1, got {args.every}")
     scenarios = scenarios_of(args)
     width = max(len(s.name) for s in scenarios)
     for scenario in scenarios:
         library = load_library(scenario, args.backend, Path(args.build_root), args.compiler)
         directory = Path(args.out) / scenario.name
-        result = run_to_folder(scenario, directory, library, args.every)
+        with usage_errors():  # --every is checked before anything runs or is written
+            result = run_to_folder(scenario, directory, library, args.every)
         m = result.metrics
         print(f"{scenario.name:<{width}}  {scenario.structure.label:<34}  {result.status:<13}  "
               f"peak|v|={m['peak_abs_v']:7.3f} m/s  v0={m['v0']:6.3f}  "
@@ -46,18 +44,17 @@ def add_sim(commands) -> None:
 DEFAULT_DRAWS = 100
 
 def _sweep(args) -> int:
-    from .._arguments import whole_number
-    from ..sim import GridAxis, SweepSpec, Variation, sweep
+    from ..sim import GridAxis, Variation, sweep
+    from ..sim._sweep import sweep_arguments
     from ..sim._sweep_files import PERCENTILES, SUMMARY_METRICS
 
     with usage_errors("--vary"):
         variations = [Variation.parse(text) for text in args.vary]
     with usage_errors("--grid"):
         grid = [GridAxis.parse(text) for text in args.grid]
-    with usage_errors():
+    with usage_errors():  # sweep's own check of its arguments, before anything is said
         n = args.n if args.n is not None or not variations else DEFAULT_DRAWS
-        spec = SweepSpec(grid, variations, n, args.seed)
-        whole_number(args.threads, "threads")
+        spec = sweep_arguments(variations, grid, n, args.seed, args.threads)
     scenario = load_scenario(args.scenario)
     where = "on " + (f"the Dask scheduler {args.dask}" if args.dask not in (None, "local")
                      else f"a local Dask cluster of {args.threads} workers" if args.dask
@@ -112,16 +109,14 @@ def add_sweep(commands) -> None:
     sub.set_defaults(run=_sweep, usage=sub.format_usage)
 
 def _sample_times(args) -> int:
-    from .._arguments import whole_number
     from .._io import save_figure, write_json
     from ..plots import sample_time_figure
     from ..sim._sample_times import TRACKING_GROWTH, sample_time_study
 
-    with usage_errors():
-        whole_number(args.threads, "threads", where="sample-times")
     folder = Path(args.scenarios) if args.scenarios else bundled_scenarios()
     print(f"sample-time study of the paper's circle (zoh), scenarios from {relative(folder)}")
-    study = sample_time_study(folder, args.threads)
+    with usage_errors():  # --threads, as its sweeps check it before their first run
+        study = sample_time_study(folder, args.threads)
     out = Path(args.out)
     write_json(out / "sample_times.json", study)
     save_figure(sample_time_figure(study, TRACKING_GROWTH), Path(args.figure), dpi=110)

@@ -30,8 +30,9 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 from PIL import Image
 
-from ..errors import AnimationError
+from .._arguments import positive_number
 from .._io import FILE_MODE
+from ..errors import AnimationError
 from ._figures import Run
 from ._style import (OKABE_ITO, REFERENCE_COLOR, axis_label, color, fit_title, new_figure,
                      signal_table)
@@ -67,15 +68,13 @@ def frame_indices(t: np.ndarray, fps: float, speed: float = 1.0,
                   duration: float | None = None) -> np.ndarray:
     """The grid point each frame shows: ``duration`` seconds of animation (default: the
     run's time span over ``speed``) at ``fps`` frames per second, spread evenly over
-    the run from its first grid point to its last."""
-    if not fps > 0:
-        raise AnimationError(f"the frame rate must be positive, got {fps}")
+    the run from its first grid point to its last. Each of ``fps``, ``speed`` and
+    ``duration`` must be a finite number > 0 (ArgumentError)."""
+    fps = positive_number(fps, "fps", "frame_indices")
     if duration is None:
-        if not speed > 0:
-            raise AnimationError(f"the speed must be positive, got {speed}")
-        duration = float(t[-1] - t[0]) / speed
-    elif not duration > 0:
-        raise AnimationError(f"the duration must be positive, got {duration}")
+        duration = float(t[-1] - t[0]) / positive_number(speed, "speed", "frame_indices")
+    else:
+        duration = positive_number(duration, "duration", "frame_indices")
     n = max(1, round(duration * fps))
     times = np.linspace(t[0], t[-1], n)
     return np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 1)

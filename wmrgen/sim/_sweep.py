@@ -82,6 +82,18 @@ def _progress(done: int, total: int, start: float, stream=None) -> None:
     stream.flush()
 
 
+def sweep_arguments(vary=None, grid=None, n: int | None = None, seed: int = 0,
+                    threads: int = 1, chunk_runs: int | None = None) -> SweepSpec:
+    """The spec of a :func:`sweep` of these arguments, each checked as far as it can be
+    without the scenario (ArgumentError): what :func:`sweep` checks first, and what a
+    caller checks before it says what it is about to run."""
+    spec = SweepSpec.of(vary, grid, n, seed)
+    whole_number(threads, "threads")
+    if chunk_runs is not None:
+        whole_number(chunk_runs, "chunk_runs")
+    return spec
+
+
 def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int = 1,
           out: Path | None = None, *, grid=None, client=None, keep: bool = True,
           progress: bool = False, root: Path | None = None, compiler: str | None = None,
@@ -111,10 +123,7 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
     """
     from ..scenario import load_scenario
 
-    spec = SweepSpec.of(vary, grid, n, seed)
-    whole_number(threads, "threads")
-    if chunk_runs is not None:
-        whole_number(chunk_runs, "chunk_runs")
+    spec = sweep_arguments(vary, grid, n, seed, threads, chunk_runs)
     if out is None and not keep:
         reason = "keep=False without out would keep the runs nowhere"
         raise ArgumentError(f"sweep: {reason}", reason)
