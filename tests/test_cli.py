@@ -81,6 +81,21 @@ def test_warnings_are_one_line_inside_main_only(monkeypatch, capsys):
     assert warnings.formatwarning is before
 
 
+@pytest.mark.parametrize("argv, default", [
+    (["sim", "s.toml"], "out"), (["sweep", "s.toml"], "out"), (["verify"], "out"),
+    (["sample-times"], "out"), (["compare", "a", "b"], "out/compare"),
+])
+def test_the_output_folder_option_is_declared_once(argv, default, capsys):
+    """``--out`` of the commands that write a folder (out_option): its default, said in
+    the help."""
+    from wmrgen.cli import parser
+
+    assert parser().parse_args(argv).out == default
+    with pytest.raises(SystemExit):
+        parser().parse_args([argv[0], "--help"])
+    assert f"(default: {default})" in " ".join(capsys.readouterr().out.split())
+
+
 # -- sim ------------------------------------------------------------------------
 
 def test_sim_paper_runs_every_bundled_scenario(paper_run):

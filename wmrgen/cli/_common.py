@@ -31,8 +31,9 @@ def scenario_arguments(sub, default_paper: bool) -> None:
                          help="also the paper's scenarios that ship with wmrgen")
 
 
-def out_option(sub, what: str = "output directory") -> None:
-    sub.add_argument("--out", default=str(DEFAULT_OUT), help=f"{what} (default: out)")
+def out_option(sub, what: str = "output directory", default: Path = DEFAULT_OUT) -> None:
+    """``--out``: the folder the command writes into, ``what`` it holds, its default."""
+    sub.add_argument("--out", default=str(default), help=f"{what} (default: {default})")
 
 
 def expand(paths: list[str]) -> list[Path]:

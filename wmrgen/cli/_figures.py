@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import UsageError
-from ._common import DEFAULT_OUT, usage_errors
+from ._common import DEFAULT_OUT, out_option, usage_errors
 
 def _read_runs(names: list[str], metrics: bool = False) -> list:
     """The run folders named on the command line, all read before anything is written;
@@ -70,9 +70,7 @@ def add_compare(commands) -> None:
                                               "errors, inputs) and a table of their metrics")
     sub.add_argument("runs", nargs="+", metavar="RUN_DIR",
                      help="two or more folders written by `wmrgen sim`")
-    sub.add_argument("--out", default=str(DEFAULT_OUT / "compare"),
-                     help="where the figures, compare.md and compare.csv go "
-                          "(default: out/compare)")
+    out_option(sub, "where the figures, compare.md and compare.csv go", DEFAULT_OUT / "compare")
     sub.set_defaults(run=_compare, usage=sub.format_usage)
 
 def _animate(args) -> int:

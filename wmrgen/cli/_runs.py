@@ -8,7 +8,7 @@ from pathlib import Path
 from .._locations import bundled_scenarios
 from ..codegen import BACKENDS, load_library
 from ..scenario import load_scenario
-from ._common import (DEFAULT_OUT, build_options, relative, scenario_arguments, scenarios_of,
+from ._common import (build_options, out_option, relative, scenario_arguments, scenarios_of,
                       usage_errors)
 
 def _sim(args) -> int:
@@ -32,7 +32,7 @@ def _sim(args) -> int:
 def add_sim(commands) -> None:
     sub = commands.add_parser("sim", help="simulate scenario files and write out/<name>/")
     scenario_arguments(sub, default_paper=False)
-    sub.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
+    out_option(sub)
     sub.add_argument("--backend", choices=BACKENDS, default="compiled",
                      help="compiled C (default) or CasADi's virtual machine")
     sub.add_argument("--every", type=int, default=1, metavar="K",
@@ -104,7 +104,7 @@ def add_sweep(commands) -> None:
     sub.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     sub.add_argument("--threads", type=int, default=os.cpu_count() or 1,
                      help="threads (default: all cores)")
-    sub.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default: out)")
+    out_option(sub)
     build_options(sub)
     sub.set_defaults(run=_sweep, usage=sub.format_usage)
 
@@ -133,7 +133,7 @@ def add_sample_times(commands) -> None:
     sub.add_argument("--scenarios", default=None,
                      help="folder of circle_proposed/conventional/point.toml (default: the "
                           "bundled ones)")
-    sub.add_argument("--out", default=str(DEFAULT_OUT), help="where sample_times.json goes")
+    out_option(sub, "where sample_times.json goes")
     sub.add_argument("--figure", default="docs/sample_times.png", help="the figure to write")
     sub.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="threads")
     sub.set_defaults(run=_sample_times, usage=sub.format_usage)
