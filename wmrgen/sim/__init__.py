@@ -9,14 +9,11 @@ the report without loading CasADi.
 from importlib import import_module
 
 _EXPORTS = {
-    "Divergence": ".._metrics", "METRIC_DEFINITIONS": ".._metrics", "STATUSES": ".._metrics",
-    "Tracker": ".._metrics", "compute_metrics": ".._metrics", "metric_arrays": ".._metrics",
-    "OutputError": "._run_folder", "RunError": "._run_folder", "RunFolder": "._run_folder",
-    "metrics_document": "._run_folder", "read_run": "._run_folder",
-    "read_runs": "._run_folder", "scenario_document": "._run_folder",
+    "METRIC_DEFINITIONS": ".._metrics", "compute_metrics": ".._metrics",
+    "SimulationDiverged": "..errors",
+    "RunFolder": "._run_folder", "read_run": "._run_folder",
     "load_run": "._results", "run_to_folder": "._results", "write_run": "._results",
-    "SimulationDiverged": "._simulate", "SimulationResult": "._simulate",
-    "chunk_plan": "._simulate", "foreseen_instabilities": "._simulate", "simulate": "._simulate",
+    "SimulationResult": "._simulate", "chunk_plan": "._simulate", "simulate": "._simulate",
     "SweepResult": "._sweep", "sweep": "._sweep",
     "GridAxis": "._sweep_spec", "SweepSpec": "._sweep_spec", "Variation": "._sweep_spec",
 }
