@@ -15,13 +15,13 @@ from ._observer import GAIN, NDOB
 from ._plant import (DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R, disturbance,
                      input_matrix, plant_rhs)
 from ._reference import path_derivatives, reference, reference_from
-from ._registry import LAW_GROUP, LAWS, PATH_GROUP, PATHS, ComponentError
+from ._registry import LAW_GROUP, LAWS, PATH_GROUP, PATHS
 from ._structure import COMPENSATE, LAW, PATH_KIND, STRUCTURAL, Assembly, Structure
 from ._time import CONTROL, CONTROL_MODES, DT, MAX_STEPS, T_END, n_steps
 from ._tracking import posture_error, posture_error_along, wrap_angle
 
 __all__ = ["Assembly", "BLOCKS", "BOUND", "CHUNK_LENGTHS", "COMPENSATE", "CONTROL",
-           "CONTROL_MODES", "Candidate", "Component", "ComponentError", "DISTURBANCE_MODEL",
+           "CONTROL_MODES", "Candidate", "Component", "DISTURBANCE_MODEL",
            "DISTURBANCE_SCALE", "DT", "EstimationError", "GAIN", "INDEFINITE", "INITIAL_POSE", "LAW", "LAWS",
            "LAW_GROUP", "Law", "LawContext", "MAX_STEPS", "NDOB", "PATHS", "PATH_GROUP",
            "PATH_KIND", "Path", "R", "Reference", "SLOPE", "SQUARE", "STRUCTURAL", "Sector",

@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ..errors import ComponentError
 from ..spec import Signal
 from . import _time
-from ._component import ComponentError, LawContext, Values
+from ._component import LawContext, Values
 from ._structure import Assembly
 from ._plant import DISTURBANCE_SCALE, R, disturbance, plant_rhs
 from ._reference import REFERENCE_NAMES, reference

@@ -14,7 +14,6 @@ from typing import Callable, Mapping
 import casadi as ca
 
 from ..spec import Constraint, Parameter, Signal
-from ..errors import ComponentError, InvalidValue  # noqa: F401 (the components' API)
 
 
 class Values(Mapping):
@@ -43,7 +42,7 @@ class Component:
     """Base of every component: a name, a description, its parameters and constraints.
 
     ``validate(value_of)`` may refuse a combination of values that a rule or a
-    constraint cannot state (raise :class:`InvalidValue` naming the key).
+    constraint cannot state (raise :class:`~wmrgen.errors.InvalidValue` naming the key).
     """
 
     name: str = ""

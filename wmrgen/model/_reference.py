@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ._component import ComponentError, Path, Reference, Values
+from ..errors import ComponentError
 from ..spec import core_signals, elements
+from ._component import Path, Reference, Values
 
 #: The reference's outputs, as the signal declarations name them (source ``ref``).
 REFERENCE_NAMES = tuple(s.name for s in elements(core_signals(), "ref"))

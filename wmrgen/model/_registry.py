@@ -16,8 +16,9 @@ from importlib.metadata import entry_points
 import casadi as ca
 import numpy as np
 
+from ..errors import ComponentError
 from ..spec import CORE_SIGNALS, Parameter, Signal
-from ._component import Candidate, ComponentError, Law, Path
+from ._component import Candidate, Law, Path
 from .laws import BoundedFuzzyBackstepping, Composite, ConventionalBackstepping, PointLaw
 from .paths import Circle, ExpressionPath, Lemniscate, Line, Waypoints
 

@@ -15,10 +15,11 @@ from functools import cached_property, lru_cache
 import casadi as ca
 import numpy as np
 
+from ..errors import ComponentError
 from ..spec import CORE_SIGNALS, Constraint, Entry, Parameter, Signal, choice, entries_of, slices
 from . import _time
 from ._component import Law, Path, Values
-from ._registry import LAWS, PATHS, ComponentError
+from ._registry import LAWS, PATHS
 from .laws import COMPENSATE, Composite
 from ._observer import NDOB
 from ._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, R

@@ -20,12 +20,11 @@ import numpy as np
 
 from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, STRUCTURAL, T_END,
                      Assembly, Structure, n_steps)
-from ..model._component import InvalidValue
 from ..model.laws import Composite
 from ..model._observer import NDOB
 from ..model._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
-from ..spec import Parameter, Rejected, shown, split_element
-from ..errors import ScenarioError
+from ..spec import Parameter, shown, split_element
+from ..errors import InvalidValue, Rejected, ScenarioError
 
 #: Keys of the loop itself, whatever the components.
 CORE = (T_END, DT, CONTROL, R, INITIAL_POSE, DISTURBANCE_MODEL, DISTURBANCE_SCALE, LAW, COMPENSATE,

@@ -6,8 +6,9 @@ import math
 
 import casadi as ca
 
+from ...errors import InvalidValue
 from ...spec import NONZERO, POSITIVE, Parameter
-from .._component import InvalidValue, Path, Values
+from .._component import Path, Values
 
 CENTER = Parameter("path.center", (15.0, 15.0), "m", "centre (cx, cy)", "eq (21)")
 RADIUS = Parameter("path.radius", 2.0, "m", "radius R", "eq (21)", POSITIVE)

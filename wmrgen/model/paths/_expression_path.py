@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ...errors import ExpressionError, InvalidValue
 from ...spec import Parameter
-from .._component import InvalidValue, Path, Values
-from ._expression import FUNCTIONS, ExpressionError, parse
+from .._component import Path, Values
+from ._expression import FUNCTIONS, parse
 
 _GRAMMAR = ("an expression of t with numbers, pi, + - * / **, parentheses and "
             + ", ".join(sorted(FUNCTIONS)))

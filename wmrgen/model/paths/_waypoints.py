@@ -17,8 +17,9 @@ import math
 import casadi as ca
 import numpy as np
 
+from ...errors import InvalidValue
 from ...spec import POSITIVE, Parameter
-from .._component import InvalidValue, Path, Values
+from .._component import Path, Values
 from .._time import T_END
 
 #: Most points a path may have (each adds a segment to every evaluation of the graph).
