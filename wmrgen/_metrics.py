@@ -77,7 +77,7 @@ class Tracker:
     """Running metrics and status of one run or a batch of runs.
 
     ``t_end`` [s] places the final window; feed the chunks in time order with
-    :meth:`update`, then read :meth:`metrics`, :meth:`statuses`, :meth:`divergences`.
+    :meth:`update`, then read :meth:`metric_arrays`, :meth:`statuses`, :meth:`divergences`.
     """
 
     def __init__(self, t_end: float):

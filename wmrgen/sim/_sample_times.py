@@ -23,9 +23,9 @@ from ._sweep import sweep
 
 #: Sample times [s] dividing 40 s into whole steps, from the paper's 0.01 s up.
 SAMPLE_TIMES = (0.01, 0.02, 0.025, 0.04, 0.05, 0.08, 0.1, 0.125, 0.16, 0.2, 0.25, 0.4, 0.5)
-#: Each law's scenario of the paper's circle (file stem under scenarios/).
 #: How much worse than at the smallest dt a law may track and still count as tracking.
 TRACKING_GROWTH = 2.0
+#: Each law's scenario of the paper's circle (file stem under scenarios/).
 LAW_SCENARIOS = {"proposed (BFLBC + NDOB)": "circle_proposed",
                  "conventional (BC)": "circle_conventional",
                  "point law + NDOB": "circle_point"}
