@@ -449,7 +449,9 @@ def test_force_writes_into_a_foreign_folder_and_keeps_the_other_files(tmp_path, 
     arguments = ["export-c", str(SCENARIOS / "circle_proposed.toml"), "--out", str(target)]
     assert main(arguments) == 1
     err = capsys.readouterr().err
-    assert "wmrgen: error: export-c:" in err and "keep.txt, wmr.h" in err and "--force" in err
+    # changed on purpose: the library's ExportError as it is, no "export-c:" relabel
+    assert err.startswith(f"wmrgen: error: {target} is not empty")
+    assert "keep.txt, wmr.h" in err and "--force" in err
     assert main([*arguments, "--force"]) == 0
     assert (target / "keep.txt").read_text() == "mine"
     assert "wmr_step" in (target / "wmr.h").read_text()
