@@ -56,6 +56,46 @@ def paper_run(tmp_path_factory):
                            files={p.relative_to(out).as_posix() for p in out.rglob("*")})
 
 
+# -- main -----------------------------------------------------------------------
+
+def test_warnings_are_one_line_inside_main_only(monkeypatch, capsys):
+    """main shows a warning as one 'wmrgen: warning:' line and gives the process its own
+    warning format back when it returns (it is called in-process by tests and notebooks)."""
+    import warnings
+
+    import wmrgen.cli._build as build_commands
+
+    def warn(args):
+        warnings.warn("something to know", UserWarning)
+        return 0
+
+    monkeypatch.setattr(build_commands, "_keys", warn)
+    before = warnings.formatwarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = lambda message, category, filename, lineno, file=None, \
+            line=None: sys.stderr.write(warnings.formatwarning(message, category, filename,
+                                                               lineno, line))
+        assert main(["keys"]) == 0
+    assert capsys.readouterr().err == "wmrgen: warning: something to know\n"
+    assert warnings.formatwarning is before
+
+
+@pytest.mark.parametrize("argv, default", [
+    (["sim", "s.toml"], "out"), (["sweep", "s.toml"], "out"), (["verify"], "out"),
+    (["sample-times"], "out"), (["compare", "a", "b"], "out/compare"),
+])
+def test_the_output_folder_option_is_declared_once(argv, default, capsys):
+    """``--out`` of the commands that write a folder (out_option): its default, said in
+    the help."""
+    from wmrgen.cli import parser
+
+    assert parser().parse_args(argv).out == default
+    with pytest.raises(SystemExit):
+        parser().parse_args([argv[0], "--help"])
+    assert f"(default: {default})" in " ".join(capsys.readouterr().out.split())
+
+
 # -- sim ------------------------------------------------------------------------
 
 def test_sim_paper_runs_every_bundled_scenario(paper_run):
@@ -84,6 +124,20 @@ def test_sim_columns_follow_the_structure(paper_run, name, law_signal):
     header = (paper_run.out / name / "trajectory.csv").read_text().partition("\n")[0].split(",")
     assert ("e_D_norm" in header) is law_signal
     assert len(header) == (19 if law_signal else 18)
+
+
+@pytest.mark.parametrize("every", ["0", "-3"])
+def test_sim_every_is_the_library_rule_under_the_option(library, tmp_path, capsys, every):
+    """run_to_folder checks ``every`` before anything runs; the command shows it as a
+    usage mistake under --every."""
+    out = tmp_path / "out"
+    assert main(["sim", "--out", str(out), "--every", every,
+                 str(SCENARIOS / "circle_proposed.toml")]) == 2
+    err = capsys.readouterr().err
+    _assert_clean_error(err, 2, "sim")
+    assert err.splitlines()[-1] == (f"wmrgen sim: error: --every must be a whole number >= 1, "
+                                    f"got {every}")
+    assert not out.exists()
 
 
 def test_sim_takes_a_directory_of_scenarios(library, tmp_path, capsys):
@@ -216,7 +270,7 @@ def test_report_without_runs_says_what_to_run_and_writes_nothing(tmp_path, capsy
 @pytest.mark.parametrize("extra, message", [
     # changed on purpose: a grid alone is a sweep too (issue 14)
     # changed on purpose: the messages of the library's rules, under the command's options
-    pytest.param([], "nothing to vary; give --vary KEY=LO:HI or --grid KEY=LO:HI:N",
+    pytest.param([], "nothing to vary; give --vary (keys drawn at random) or --grid (a grid",
                  id="without-vary"),
     pytest.param(["--vary", "gains.kD"], "--vary 'gains.kD': expected KEY=LO:HI", id="no-range"),
     pytest.param(["--vary", "gains.kD=1:2", "--n", "0"],
@@ -227,11 +281,12 @@ def test_report_without_runs_says_what_to_run_and_writes_nothing(tmp_path, capsy
                  "--seed must be a whole number >= 0, got -1", id="seed"),
 ])
 def test_sweep_usage_mistakes(tmp_path, capsys, extra, message):
+    """sweep's own check of its arguments, before the command says what it would run."""
     out = tmp_path / "out"
     assert main(["sweep", str(SCENARIOS / "circle_proposed.toml"), "--out", str(out), *extra]) == 2
-    err = capsys.readouterr().err
-    _assert_clean_error(err, 2, "sweep")
-    assert message in err
+    captured = capsys.readouterr()
+    _assert_clean_error(captured.err, 2, "sweep")
+    assert message in captured.err and captured.out == ""
     assert not out.exists()
 
 
@@ -321,6 +376,28 @@ def test_codegen_of_a_bad_scenario_builds_nothing(tmp_path, capsys):
     _assert_clean_error(err, 1)
     assert "bad.toml: time.control: must be one of continuous, zoh" in err
     assert not root.exists()
+
+
+# -- export-c, export-fmu ---------------------------------------------------------
+
+@pytest.mark.parametrize("command, name", [("export-c", "folder"), ("export-fmu", "c.fmu")])
+def test_an_export_that_cannot_write_names_the_file(tmp_path, capsys, command, name):
+    """An OSError of the export reaches main's one line for files that cannot be written
+    (the path and the system's reason), not relabelled as an export error."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    out = blocker / name
+    assert main([command, str(SCENARIOS / "circle_proposed.toml"), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    _assert_clean_error(err, 1)
+    assert err.startswith(f"wmrgen: error: cannot write {blocker}")
+    assert command not in err and blocker.read_text() == "not a folder"
+
+
+def test_an_export_error_is_the_library_s_own_line(tmp_path, capsys):
+    out = tmp_path / "c.zip"
+    assert main(["export-fmu", str(SCENARIOS / "circle_proposed.toml"), "--out", str(out)]) == 1
+    assert capsys.readouterr().err == f"wmrgen: error: {out}: the file must end in .fmu\n"
 
 
 # -- keys -----------------------------------------------------------------------
