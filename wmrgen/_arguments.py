@@ -77,6 +77,24 @@ class Range:
     def bounds(self) -> tuple[float, float]:
         return self.low, self.high
 
+    @classmethod
+    def all_of(cls, ranges) -> tuple:
+        """``ranges`` as ranges of this kind: a dict ``{key: (low, high)}``, or ranges
+        (given as they are); None is none."""
+        if ranges is None:
+            return ()
+        if not isinstance(ranges, dict):
+            return tuple(ranges)
+        out = []
+        for key, bounds in ranges.items():
+            try:
+                low, high = bounds
+            except (TypeError, ValueError):
+                reason = f"must be (low, high), got {bounds!r}"
+                raise ArgumentError(f"{cls.LABEL.format(key=key)} {reason}", reason) from None
+            out.append(cls(key, low, high))
+        return tuple(out)
+
 
 def whole_number(value, argument: str, least: int = 1, where: str = "sweep") -> int:
     """``value`` when it is a whole number >= ``least`` (an int, not a bool); else an

@@ -7,7 +7,8 @@ from pathlib import Path
 from ..scenario import load_scenario
 
 def _export(args) -> int:
-    from ..codegen._export import export_c, export_structure
+    from ..codegen._export import export_c
+    from ..codegen._plan import export_structure
 
     scenario = load_scenario(args.scenario)
     files = export_c(scenario, Path(args.out), args.compiler, force=args.force)

@@ -29,7 +29,6 @@ from ._export_folder import claim, mark
 from ._generate import generate_sources
 from ._measure import measure
 from ._plan import GENERATED, SPLIT, Export, constraint_field, export_plan, runtime_constraints
-from ._plan import export_structure  # noqa: F401  (cli/_export.py imports it from here)
 from ._templates import c_double, render
 
 __all__ = ["STRICT_FLAGS", "export_c", "write_export"]

@@ -178,7 +178,7 @@ class SweepSpec:
     def of(cls, vary=None, grid=None, n: int | None = None, seed: int = 0) -> SweepSpec:
         """The spec of :func:`wmrgen.sweep`'s arguments: ``vary`` a dict ``{key: (low,
         high)}`` or Variations, ``grid`` a dict ``{key: [values]}`` or GridAxes."""
-        return cls(_axes(grid), _variations(vary), n, seed)
+        return cls(_axes(grid), Variation.all_of(vary), n, seed)
 
     @property
     def runs_per_cell(self) -> int:
@@ -193,22 +193,6 @@ class SweepSpec:
     def numeric(self) -> list[bool]:
         """Whether each column of :attr:`keys` holds numbers (else names)."""
         return [a.numeric for a in self.axes] + [True] * len(self.variations)
-
-
-def _variations(vary) -> tuple:
-    if vary is None:
-        return ()
-    if not isinstance(vary, dict):
-        return tuple(vary)
-    out = []
-    for key, bounds in vary.items():
-        try:
-            low, high = bounds
-        except (TypeError, ValueError):
-            reason = f"must be (low, high), got {bounds!r}"
-            raise ArgumentError(f"sweep: vary[{key!r}] {reason}", reason) from None
-        out.append(Variation(key, low, high))
-    return tuple(out)
 
 
 def _axes(grid) -> tuple:

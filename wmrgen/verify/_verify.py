@@ -86,18 +86,7 @@ class BoxRange(Range):
 def box_bounds(box) -> dict[str, tuple[float, float]]:
     """``box`` (a dict ``{name: (low, high)}``, or BoxRanges) as checked bounds by name; a
     later range of a name replaces an earlier one."""
-    if box is None:
-        return {}
-    if isinstance(box, dict):
-        ranges = []
-        for name, bounds in box.items():
-            try:
-                low, high = bounds
-            except (TypeError, ValueError):
-                reason = f"must be (low, high), got {bounds!r}"
-                raise ArgumentError(f"verify: box {name} {reason}", reason) from None
-            ranges.append(BoxRange(name, low, high))
-        box = ranges
+    box = BoxRange.all_of(box)
     return {r.key: r.bounds for r in box}
 
 
