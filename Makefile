@@ -46,13 +46,14 @@ sample-times: codegen
 docs: $(STAMP)
 	$(PY) -m wmrgen keys --builtin --write docs/SCENARIOS.md
 
-# Every test, the slow tier included, on every core (what CI runs).
+# Every test, the slow tier included, on every core (what CI runs); each test file
+# runs in one worker, so a module's fixtures (runs, builds, FMUs) are made once.
 test: codegen
-	$(PY) -m pytest --benchmark-skip -q -n logical
+	$(PY) -m pytest --benchmark-skip -q -n logical --dist loadfile
 
 # The edit loop: every test but the slow tier (`pytest -m slow --co` lists it).
 test-fast: codegen
-	$(PY) -m pytest --benchmark-skip -q -n logical -m "not slow"
+	$(PY) -m pytest --benchmark-skip -q -n logical --dist loadfile -m "not slow"
 
 BENCH_STAMP := $(VENV)/.bench-stamp
 $(BENCH_STAMP): $(STAMP)
