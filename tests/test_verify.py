@@ -378,6 +378,7 @@ def test_observer_bound_on_runs_gives_a_verdict_per_run(circle_run):
     assert not ObserverBound.applies(circle_run.scenario.with_values({"disturbance.model": "none"}))
 
 
+@slow  # two whole verifies; the bound's own checks above run fast
 def test_verify_checks_the_observer_bound_on_the_runs_it_is_given(circle_run):
     scenario = circle_run.scenario
     found = verify([scenario], progress=None, run=lambda s: circle_run)
