@@ -26,6 +26,7 @@ import sympy as sp
 
 from ._algebra import _monotone, to_sympy
 from ._error_dynamics import Configuration, error_rate
+from ._stored import stored
 
 ERRORS = ("e_D", "e_L", "e_theta")
 
@@ -61,9 +62,12 @@ def _rates(config: Configuration):
     graph = ca.Function("rate", list(sx.values()), [rate[i] for i in range(3)])
     assumptions = {"v_r": {"positive": True}, "r": {"positive": True}}
     symbols = {n: sp.Symbol(n, real=True, **assumptions.get(n, {})) for n in names}
-    rates = [sp.simplify(sp.trigsimp(r[0])) for r in
-             to_sympy(graph, [[symbols[n]] for n in names])]
-    return rates, symbols
+    raw = tuple(r[0] for r in to_sympy(graph, [[symbols[n]] for n in names]))
+    return list(stored("equilibrium-rates", _simplified, raw)), symbols
+
+
+def _simplified(rates: tuple) -> tuple:
+    return tuple(sp.simplify(sp.trigsimp(r)) for r in rates)
 
 
 def _slope_sign(slope) -> int:

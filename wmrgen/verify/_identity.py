@@ -24,6 +24,7 @@ import sympy as sp
 from ..spec import NONNEGATIVE, POSITIVE
 from ._algebra import to_sympy
 from ._error_dynamics import VARIABLES, Configuration, Setting, own_candidate
+from ._stored import stored
 
 #: Proofs a process keeps (a configuration and candidate each): sympy takes seconds
 #: per proof, and verify, the report and a notebook ask for the same ones again.
@@ -148,7 +149,8 @@ def check_identity(config: Configuration, candidate=None) -> IdentityResult:
     A graph with guards (the branch-free ``x == 0`` of a safe division) is proved case
     by case, each guard 0 or 1 with the equation it implies, and with B^2 = x for each
     sqrt(x) = B: exact algebra on every point, the guarded ones included. Once per
-    configuration, law object and candidate in a process (the result is immutable)."""
+    configuration, law object and candidate in a process (the result is immutable),
+    and once per residual in the store (:mod:`._stored`)."""
     return _proof(config, config.component, candidate)
 
 
@@ -158,18 +160,23 @@ def _proof(config: Configuration, law, candidate) -> IdentityResult:
     if found is None:
         return IdentityResult(False, False, None, None)
     difference, closed, symbols = found
+    proved, remainder = stored("identity", _prove, difference, tuple(symbols))
+    return IdentityResult(True, proved, remainder, closed)
+
+
+def _prove(difference: sp.Expr, symbols: tuple) -> tuple[bool, sp.Expr]:
+    """(proved, remainder) of the residual V_dot - closed form over ``symbols``."""
     by_name = {s.name: s for s in symbols}
     angles = [by_name["theta_d"], by_name["e_theta"]]
     num, den, back = reduce_trig(difference, angles)
     if sp.expand(num) == 0:
-        return IdentityResult(True, True, sp.Integer(0), closed)
+        return True, sp.Integer(0)
     cases = guarded_cases(difference)
     if all(sp.expand(reduce_trig(case, angles, relations, roots=True)[0]) == 0
            for case, relations in cases):
-        return IdentityResult(True, True, sp.Integer(0), closed)
+        return True, sp.Integer(0)
     # back-substitute twice: opaque atoms may contain the sin/cos symbols
-    remainder = sp.factor_terms(sp.expand((num / den).xreplace(back).xreplace(back)))
-    return IdentityResult(True, False, remainder, closed)
+    return False, sp.factor_terms(sp.expand((num / den).xreplace(back).xreplace(back)))
 
 
 def check_zero(setting: Setting, expression) -> bool:

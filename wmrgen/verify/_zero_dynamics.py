@@ -20,6 +20,7 @@ from ..model._plant import R
 from ._algebra import to_sympy
 from ._error_dynamics import Configuration, Setting
 from ._identity import sympy_symbols
+from ._stored import stored
 
 
 #: A run's final e_theta against the offset [rad]: the run approaches (e_D, e_L) = 0
@@ -97,14 +98,19 @@ def _derivation(config: Configuration, law) -> tuple:
         on_goal[by_name["robot.r"]] = by_name["robot.r"] = positive
     else:
         by_name["robot.r"] = sp.nsimplify(config.r)
-    rates = [sp.simplify(sp.expand_trig(r[0].subs(on_goal)))
-             for r in to_sympy(graph, [[s] for s in symbols])]
+    rates = tuple(r[0].subs(on_goal) for r in to_sympy(graph, [[s] for s in symbols]))
+    offset, steps, root = stored("heading", _zero_dynamics, rates, by_name["e_theta"])
+    return offset, steps, root, (by_name if root is not None else {})
+
+
+def _zero_dynamics(rates: tuple, e_theta) -> tuple:
+    """(offset text or None, steps, root or None) from the error rates on (e_D, e_L) = 0."""
+    rates = [sp.simplify(sp.expand_trig(r)) for r in rates]
     steps = [f"on (e_D, e_L) = 0 with d_hat = 0: e_D' = {sp.sstr(rates[0])}, "
              f"e_L' = {sp.sstr(rates[1])}"]
     if rates[0] != 0 or rates[1] != 0:
         steps.append("the law does not hold (e_D, e_L) = 0: no zero dynamics")
-        return None, tuple(steps), None, {}
-    e_theta = by_name["e_theta"]
+        return None, tuple(steps), None
     F = rates[2]
     slope = sp.simplify(sp.diff(F, e_theta))
     steps.append(f"there e_theta' = F(e_theta) = {sp.sstr(F)}, dF/de_theta = {sp.sstr(slope)}")
@@ -113,11 +119,11 @@ def _derivation(config: Configuration, law) -> tuple:
     stable = [x for x in roots if _settles(slope, e_theta, x)]
     if len(stable) != 1:
         steps.append("no single root with dF/de_theta < 0: undecided")
-        return None, tuple(steps), None, {}
+        return None, tuple(steps), None
     (root,) = stable
     steps.append(f"dF/de_theta = {sp.sstr(sp.simplify(slope.subs(e_theta, root)))} < 0 at "
                  f"e_theta = {sp.sstr(root)} (|r w_r / v_r| < 1, r > 0): the heading settles there")
-    return sp.sstr(root), tuple(steps), root, by_name
+    return sp.sstr(root), tuple(steps), root
 
 
 def _settles(slope, e_theta, root) -> bool:
