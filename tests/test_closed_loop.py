@@ -378,8 +378,12 @@ def test_a_signal_is_read_from_its_declared_source():
     values = {"t": ca.SX.sym("t"), "ref": ca.SX.sym("ref", 5)}
     assert str(loop.read(Signal("v_r", "m/s", "", source="ref", index=3), values, {})) == "ref_3"
     assert loop.read(Signal("t", "s", "", source="t"), values, {}) is values["t"]
-    recorded = {"e_D_norm": ca.SX.sym("n")}
-    assert loop.read(NORMALISED_ERROR, values, recorded) is recorded["e_D_norm"]
+    recorded = {"law": {"e_D_norm": ca.SX.sym("n")}, "plant": {"wheel": ca.SX.sym("w")}}
+    assert loop.read(NORMALISED_ERROR, values, recorded) is recorded["law"]["e_D_norm"]
+    wheel = Signal("wheel", "rad/s", "", source="plant")
+    assert loop.read(wheel, values, recorded) is recorded["plant"]["wheel"]
+    with pytest.raises(ComponentError, match="plant signal wheel is declared but not recorded"):
+        loop.read(wheel, values, {"law": {}, "plant": {}})
     with pytest.raises(ComponentError, match="signal w_x is element 5 of ref, which has 5"):
         loop.read(Signal("w_x", "rad/s", "", source="ref", index=5), values, {})
 

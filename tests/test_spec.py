@@ -260,8 +260,9 @@ def test_a_signal_names_its_source_and_takes_the_index_its_source_needs():
     own = Signal("e_D_norm", "m", "normalised error")
     assert (own.source, own.index) == ("law", None)  # a law's own, recorded by name
     with pytest.raises(ValueError, match=r"signal x: source must be one of t, pose, u, .*, "
-                                         r"got 'plant'"):
-        Signal("x", "m", "", source="plant")
+                                         r"got 'robot'"):
+        Signal("x", "m", "", source="robot")
+    assert Signal("wheel", "rad/s", "", source="plant").index is None  # a plant's, by name
     with pytest.raises(ValueError, match=r"signal v_r: source 'ref' takes an index >= 0, got None"):
         Signal("v_r", "m/s", "", source="ref")
     with pytest.raises(ValueError, match=r"signal t: source 't' takes no index, got 0"):
@@ -270,7 +271,7 @@ def test_a_signal_names_its_source_and_takes_the_index_its_source_needs():
 
 def test_the_core_signals_are_every_element_of_their_sources_once():
     signals = core_signals()
-    assert {s.source for s in signals} == set(SOURCES) - {"law"}
+    assert {s.source for s in signals} == set(SOURCES) - {"law", "plant"}
     for source in set(SOURCES) - set(SCALAR_SOURCES):
         assert [s.index for s in elements(signals, source)] == list(range(len(
             elements(signals, source))))

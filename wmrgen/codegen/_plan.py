@@ -185,7 +185,7 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
                     ["z_next"]),
         ca.Function("wmr_reference", [t, q], dense([loop.reference(a.path, t, prm).vector()]),
                     ["t", "q"], ["ref"]),
-        ca.Function("wmr_plant_step", [pose, u, q], dense([loop.held_plant_step(a, pose, u, prm)]),
+        ca.Function("wmr_plant_step", [pose, u, q], dense([loop.held_plant_step(a, pose, ca.SX(0, 1), u, prm)[0]]),
                     ["pose", "u", "q"], ["pose_next"]),
         ca.Function("wmr_disturbance", [pose, u, q], dense([disturbance(pose[2], u, scale)]),
                     ["pose", "u", "q"], ["d"]),

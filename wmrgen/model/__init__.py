@@ -1,4 +1,4 @@
-"""The symbolic model: components (paths, laws, observer) as CasADi graphs,
+"""The symbolic model: components (paths, laws, observer, plants) as CasADi graphs,
 assembled per structure into the closed loop and its integrator.
 
 Nothing here compiles or simulates; :mod:`wmrgen.codegen` turns the functions
@@ -7,7 +7,7 @@ of :func:`library_functions` into C.
 
 from ._closed_loop import CHUNK_LENGTHS, simulator_name
 from ._component import (INDEFINITE, SQUARE, Candidate, Component, EstimationError, Law,
-                         LawContext, Path, Reference, Sector, Term, Values)
+                         LawContext, Path, Plant, Reference, Sector, State, Term, Values)
 from ._functions import BLOCKS, library_functions
 from ._lyapunov import lyapunov
 from ._normaliser import BOUND, SLOPE, membership_centre, memberships, normalise, normalised
@@ -15,8 +15,8 @@ from ._observer import GAIN, NDOB
 from ._plant import (DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R, disturbance,
                      input_matrix, plant_rhs)
 from ._reference import path_derivatives, reference, reference_from
-from ._registry import LAW_GROUP, LAWS, PATH_GROUP, PATHS
-from ._structure import COMPENSATE, LAW, PATH_KIND, STRUCTURAL, Assembly, Structure
+from ._registry import LAW_GROUP, LAWS, PATH_GROUP, PATHS, PLANT_GROUP, PLANTS
+from ._structure import COMPENSATE, LAW, PATH_KIND, PLANT_KIND, STRUCTURAL, Assembly, Structure
 from ._time import CONTROL, CONTROL_MODES, DT, MAX_STEPS, T_END, n_steps
 from ._tracking import posture_error, posture_error_along, wrap_angle
 
@@ -24,7 +24,7 @@ __all__ = ["Assembly", "BLOCKS", "BOUND", "CHUNK_LENGTHS", "COMPENSATE", "CONTRO
            "CONTROL_MODES", "Candidate", "Component", "DISTURBANCE_MODEL",
            "DISTURBANCE_SCALE", "DT", "EstimationError", "GAIN", "INDEFINITE", "INITIAL_POSE", "LAW", "LAWS",
            "LAW_GROUP", "Law", "LawContext", "MAX_STEPS", "NDOB", "PATHS", "PATH_GROUP",
-           "PATH_KIND", "Path", "R", "Reference", "SLOPE", "SQUARE", "STRUCTURAL", "Sector",
+           "PATH_KIND", "PLANTS", "PLANT_GROUP", "PLANT_KIND", "Path", "Plant", "R", "Reference", "SLOPE", "SQUARE", "STRUCTURAL", "Sector", "State",
            "Structure", "T_END", "Term", "Values", "disturbance", "input_matrix",
            "library_functions", "lyapunov", "membership_centre", "memberships", "n_steps",
            "normalise", "normalised", "path_derivatives", "plant_rhs", "posture_error",

@@ -1,14 +1,17 @@
 """The closed loop of one structure and its fixed-step RK4 integrator (reading R6).
 
-The state is X = (x, y, theta, z) with z the observer's state; the parameters
-are the structure's runtime vector p. Time is t = k dt with the step counter
+The state is X = (x, y, theta, s, z) with s the plant's own states (none for
+the kinematic plant) and z the observer's; the parameters are the
+structure's runtime vector p. The plant moves point C by eq (1) with the
+velocity it achieves (the command itself on the kinematic plant). Time is t = k dt with the step counter
 k carried through the integrator, so the grid is exact and time cannot stand
 still inside a horizon.
 
 ``continuous``: control and observer are re-evaluated at every RK4 stage (RK4
 of the whole closed-loop ODE). ``zoh``: at each sample the controller reads the
 pose, computes u from the current estimate and holds it while RK4 integrates
-the plant; the observer takes its discrete update at the same samples.
+the plant (or the plant solves its states over the sample itself,
+``Plant.held``); the observer takes its discrete update at the same samples.
 """
 
 from __future__ import annotations
@@ -62,13 +65,18 @@ def law_output(law, context: LawContext) -> ca.SX:
     return ca.SX(u)
 
 
+def pose_rate(a: Assembly, pose, u_achieved, prm: Values):
+    """Point C's pose rate, eq (1), with the achieved velocity and its slip, eq (2)-(4)."""
+    return plant_rhs(pose, u_achieved, prm[R], _scale(a, prm), a.structure.slip)
+
+
 def closed_loop_rhs(a: Assembly, t, X, prm: Values):
-    """X' of the continuous closed loop: plant eq (1) and observer eq (9)."""
-    pose, z = X[0:3], X[3:]
+    """X' of the continuous closed loop: plant eq (1), the plant's states, observer eq (9)."""
+    pose, s, z = a.split(X)
     d_hat = a.observer.estimate(z, pose[0:2], prm, "continuous", prm[_time.DT])
     u = control(a, t, pose, d_hat, prm)["u"]
-    return ca.vertcat(plant_rhs(pose, u, prm[R], _scale(a, prm), a.structure.slip),
-                      a.observer.rate(z, pose, u, prm))
+    return ca.vertcat(pose_rate(a, pose, a.plant.achieved(s, u, prm), prm),
+                      a.plant.rate(s, u, prm), a.observer.rate(z, pose, u, prm))
 
 
 def rk4(f, t, x, dt):
@@ -83,22 +91,39 @@ def rk4(f, t, x, dt):
 def signals(a: Assembly, t, X, prm: Values):
     """Signals at one grid point, in ``a.signals`` order (each read from its declared
     source, :func:`read`), and the control u."""
-    pose, z = X[0:3], X[3:]
+    pose, s, z = a.split(X)
     d_hat = a.observer.estimate(z, pose[0:2], prm, a.structure.control, prm[_time.DT])
     c = control(a, t, pose, d_hat, prm)
-    d = (disturbance(pose[2], c["u"], prm[DISTURBANCE_SCALE]) if a.structure.slip
+    achieved = achieved_at(a, s, c["u"], prm)
+    d = (disturbance(pose[2], achieved, prm[DISTURBANCE_SCALE]) if a.structure.slip
          else ca.SX.zeros(2))
     values = {"t": t, "pose": pose, "u": c["u"], "ref": c["ref"].vector(), "e": c["e"],
               "d": d, "d_hat": d_hat}
-    return ca.vertcat(*(read(s, values, c["recorded"]) for s in a.signals)), c["u"]
+    recorded = {"law": c["recorded"], "plant": a.plant.recorded(s, achieved, prm)}
+    return ca.vertcat(*(read(sig, values, recorded) for sig in a.signals)), c["u"]
+
+
+def achieved_at(a: Assembly, s, u, prm: Values):
+    """The velocity the plant achieves from a grid point: at that instant (continuous
+    mode), or its mean over the sample that starts there (zoh mode, where the plant
+    solves the sample itself): the velocity eq (1) and the slip act with."""
+    if a.structure.control == "zoh":
+        held = a.plant.held(s, u, prm, prm[_time.DT])
+        if held is not None:
+            return held[0]
+    return a.plant.achieved(s, u, prm)
 
 
 def read(signal: Signal, values: dict, recorded: dict):
     """The expression of ``signal``: element ``index`` of ``values[source]`` (the
     closed loop's quantities by :data:`~wmrgen.spec.SOURCES` name), the scalar
-    ``values["t"]``, or the law's value recorded under the signal's name."""
-    if signal.source == "law":
-        return recorded[signal.name]
+    ``values["t"]``, or the value the law or the plant recorded under the
+    signal's name (``recorded[source][name]``)."""
+    if signal.source in ("law", "plant"):
+        if signal.name not in recorded[signal.source]:
+            raise ComponentError(f"{signal.source} signal {signal.name} is declared but not "
+                                 "recorded")
+        return recorded[signal.source][signal.name]
     value = values[signal.source]
     if signal.index is None:
         return value
@@ -108,10 +133,21 @@ def read(signal: Signal, values: dict, recorded: dict):
     return value[signal.index]
 
 
-def held_plant_step(a: Assembly, pose, u, prm: Values):
-    """Pose after one RK4 step of length dt of the plant with u held (zoh mode)."""
-    plant = lambda tau, s: plant_rhs(s, u, prm[R], _scale(a, prm), a.structure.slip)
-    return rk4(plant, 0, pose, prm[_time.DT])
+def held_plant_step(a: Assembly, pose, s, u, prm: Values):
+    """(pose, plant state) after one step of length dt with u held (zoh mode): RK4 of
+    eq (1) with the plant's mean achieved velocity where it solves its states over
+    the sample (``Plant.held``), else RK4 of pose and state together."""
+    dt = prm[_time.DT]
+    held = a.plant.held(s, u, prm, dt)
+    if held is None and s.numel() == 0:  # eq (1) with u itself: the kinematic plant
+        held = (u, s)
+    if held is not None:
+        mean, s_next = held
+        return rk4(lambda tau, x: pose_rate(a, x, mean, prm), 0, pose, dt), s_next
+    joint = lambda tau, x: ca.vertcat(pose_rate(a, x[0:3], a.plant.achieved(x[3:], u, prm), prm),
+                                      a.plant.rate(x[3:], u, prm))
+    X = rk4(joint, 0, ca.vertcat(pose, s), dt)
+    return X[0:3], X[3:]
 
 
 def step(a: Assembly, X, k, prm: Values):
@@ -122,8 +158,8 @@ def step(a: Assembly, X, k, prm: Values):
     if a.structure.control == "continuous":
         X_next = rk4(lambda tau, x: closed_loop_rhs(a, tau, x, prm), t, X, dt)
     else:
-        pose, z = X[0:3], X[3:]
-        X_next = ca.vertcat(held_plant_step(a, pose, u_k, prm),
+        pose, s, z = a.split(X)
+        X_next = ca.vertcat(*held_plant_step(a, pose, s, u_k, prm),
                             a.observer.update(z, pose, u_k, prm, dt))
     return X_next, y
 
@@ -205,11 +241,13 @@ def simulator_functions(step_fn: ca.Function, hoist: bool = True) -> list[ca.Fun
 
 
 def initial_state_function(a: Assembly) -> ca.Function:
-    """``initial_state(pose0[3], p) -> X0`` with the observer started so that d_hat(0) = 0 (R2)."""
+    """``initial_state(pose0[3], p) -> X0``: the plant's states at their start (the robot
+    at rest) and the observer started so that d_hat(0) = 0 (R2)."""
     pose = ca.SX.sym("pose0", 3)
     p, prm = a.symbols()
     z0 = a.observer.initial_state(pose[0:2], prm, a.structure.control, prm[_time.DT])
-    return ca.Function("initial_state", [pose, p], [ca.densify(ca.vertcat(pose, z0))],
+    s0 = a.plant.initial_state(prm)
+    return ca.Function("initial_state", [pose, p], [ca.densify(ca.vertcat(pose, s0, z0))],
                        ["pose0", "p"], ["X0"])
 
 

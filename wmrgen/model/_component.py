@@ -221,3 +221,56 @@ class Path(Component):
         """Runtime values implied by settings: {key: value}; ``given`` holds the keys the
         scenario sets itself."""
         return {}
+
+
+@dataclass(frozen=True)
+class State:
+    """One internal state of a component: its name, unit and meaning."""
+
+    name: str
+    unit: str
+    meaning: str
+
+
+class Plant(Component):
+    """The robot a command u = (v [m/s], w [rad/s]) drives.
+
+    Point C's pose moves by eq (1) with the velocity the robot *achieves*,
+    u_a, and the slip of eq (2)-(4) at u_a. ``states`` declares the plant's own
+    states (wheel speeds, ...), which follow the pose in the closed-loop state;
+    ``signals`` the values it records by name (``recorded``).
+
+    - ``achieved(s, u, p)``: u_a at plant state s under command u.
+    - ``rate(s, u, p)``: s' (the ``continuous`` mode, and ``zoh`` unless ``held``).
+    - ``held(s, u, p, dt)``: (u_mean, s_next), the mean achieved velocity over one
+      sample with u held and the state after it, where the plant can solve its
+      states exactly over a sample (``zoh``); None: the loop integrates pose and
+      state together by RK4.
+    - ``mode_constraints(mode)``: constraints that hold only in one control mode.
+
+    The ``kinematic`` plant is eq (1) itself: no state, u_a = u.
+    """
+
+    states: tuple[State, ...] = ()
+    signals: tuple[Signal, ...] = ()
+
+    def initial_state(self, p: Values) -> ca.SX:
+        """s(0): the robot at rest (all states 0) unless a plant says otherwise."""
+        return ca.SX.zeros(len(self.states))
+
+    def achieved(self, s, u, p: Values):
+        return u
+
+    def rate(self, s, u, p: Values):
+        return ca.SX(0, 1)
+
+    def held(self, s, u, p: Values, dt):
+        return None
+
+    def recorded(self, s, u_achieved, p: Values) -> dict:
+        """The values of ``signals`` by name at state s, where the loop's achieved
+        velocity is ``u_achieved`` (in zoh mode the mean over the coming sample)."""
+        return {}
+
+    def mode_constraints(self, mode: str) -> tuple[Constraint, ...]:
+        return ()

@@ -1,7 +1,7 @@
 """The components a scenario can choose: built-in ones and those of installed packages.
 
-Packages add laws and paths through the entry-point groups ``wmrgen.laws``
-and ``wmrgen.paths`` (``docs/EXTENDING.md``); wmrgen declares its own the
+Packages add laws, paths and plants through the entry-point groups
+``wmrgen.laws``, ``wmrgen.paths`` and ``wmrgen.plants`` (``docs/EXTENDING.md``); wmrgen declares its own the
 same way in its ``pyproject.toml``. Built-ins and plug-ins pass the same
 protocol check; a plug-in that fails it is skipped with a warning naming its
 entry point, so a broken package cannot stop the rest of the toolkit.
@@ -18,14 +18,16 @@ import numpy as np
 
 from ..errors import ComponentError
 from ..spec import CORE_SIGNALS, Parameter, Signal
-from ._component import Candidate, Law, Path
+from ._component import Candidate, Law, Path, Plant, State
 from .laws import BoundedFuzzyBackstepping, Composite, ConventionalBackstepping, PointLaw
 from .paths import Circle, ExpressionPath, Lemniscate, Line, Waypoints
+from .plants import Actuated, Kinematic
 
 LAW_GROUP = "wmrgen.laws"
 PATH_GROUP = "wmrgen.paths"
+PLANT_GROUP = "wmrgen.plants"
 #: Tables a law's parameters may not use: they belong to the loop's own keys.
-RESERVED_SECTIONS = ("time", "robot", "disturbance", "controller", "path", "observer")
+RESERVED_SECTIONS = ("time", "robot", "disturbance", "controller", "path", "observer", "plant")
 #: Names a law's signal may not take: the core signals, the names of the generated
 #: functions' inputs and outputs, and C keywords (signals become C struct fields).
 RESERVED_SIGNALS = ({s.name for part in CORE_SIGNALS for s in part}
@@ -61,11 +63,13 @@ def _check_parameters(component, base: type) -> None:
     for p in params:
         if base is Path and (p.section != "path" or p.name == "kind"):
             _fail(f"path parameter {p.key} must be in the [path] table (and not be its kind)")
+        if base is Plant and (p.section != "plant" or p.name == "kind"):
+            _fail(f"plant parameter {p.key} must be in the [plant] table (and not be its kind)")
         if base is Law and p.section in RESERVED_SECTIONS:
             _fail(f"law parameter {p.key} may not use the [{p.section}] table")
         if p.role == "runtime" and p.kind not in ("number", "list"):
             _fail(f"runtime parameter {p.key} must be a number or a list of numbers")
-        if p.role != "runtime" and (base is Law or p.kind == "choice"):
+        if p.role != "runtime" and (base in (Law, Plant) or p.kind == "choice"):
             _fail(f"parameter {p.key} must be runtime (a path may declare structural keys and "
                   "settings too, not choices)")
         _probe(p.rule.test, [Parameter(p.key, 1.0)], f"the rule of {p.key}")
@@ -79,17 +83,28 @@ def _check_parameters(component, base: type) -> None:
                f"the constraint {constraint.text!r}")
 
 
-def _check_law(law: Law) -> None:
-    if not isinstance(law.signals, (tuple, list)) or not all(isinstance(s, Signal)
-                                                             for s in law.signals):
-        _fail("signals must be a tuple of wmrgen.components.Signal")
-    names = [s.name for s in law.signals]
+def _check_signals(component, source: str) -> None:
+    if not isinstance(component.signals, (tuple, list)) or not all(
+            isinstance(s, Signal) and s.source == source for s in component.signals):
+        _fail(f"signals must be a tuple of wmrgen.components.Signal with source {source!r}")
+    names = [s.name for s in component.signals]
     reserved = [n for n in names if n in RESERVED_SIGNALS or keyword.iskeyword(n)]
     if reserved:
         _fail(f"signal name {reserved[0]!r} is reserved (core signals, generated inputs and "
               "outputs, C keywords)")
     if len(set(names)) != len(names):
         _fail(f"two signals share a name: {names}")
+
+
+def _check_plant(plant: Plant) -> None:
+    _check_signals(plant, "plant")
+    if not isinstance(plant.states, (tuple, list)) or not all(isinstance(s, State)
+                                                              for s in plant.states):
+        _fail("states must be a tuple of wmrgen.components.State")
+
+
+def _check_law(law: Law) -> None:
+    _check_signals(law, "law")
     if not isinstance(law.candidates, (tuple, list)) or not all(
             isinstance(c, Candidate) and callable(c.lyapunov) and (c.claim is None or callable(c.claim))
             for c in law.candidates):
@@ -107,12 +122,14 @@ def _instance(obj, base: type):
         _fail(f"name must be a non-empty string of letters, digits, '_' or '-', got {name!r}")
     if not isinstance(component.description, str):
         _fail("description must be a string")
-    method = "control" if base is Law else "position"
-    if getattr(type(component), method) is getattr(base, method):
+    method = {Law: "control", Path: "position"}.get(base)  # a plant's defaults are eq (1)'s
+    if method and getattr(type(component), method) is getattr(base, method):
         _fail(f"{name} does not define {method}()")
     _check_parameters(component, base)
     if base is Law:
         _check_law(component)
+    if base is Plant:
+        _check_plant(component)
     return component
 
 
@@ -164,7 +181,7 @@ class Registry:
             if type(found[component.name]) is type(component):
                 return None  # a built-in listed in wmrgen's own entry points
             _fail(f"the name {component.name!r} is taken")
-        if self.base is Law:  # law keys are global; a path's [path] keys belong to its kind
+        if self.base in (Law, Plant):  # law and plant keys are global; [path] keys belong to a kind
             for p in component.parameters:
                 if p.key in keys and keys[p.key] is not p:
                     _fail(f"{p.key} is already declared by another component; share its "
@@ -186,3 +203,4 @@ class Registry:
 
 LAWS = Registry(Law, LAW_GROUP, (BoundedFuzzyBackstepping, ConventionalBackstepping, PointLaw))
 PATHS = Registry(Path, PATH_GROUP, (Circle, Line, Lemniscate, Waypoints, ExpressionPath))
+PLANTS = Registry(Plant, PLANT_GROUP, (Kinematic, Actuated))

@@ -1,7 +1,7 @@
 """The structure of a closed loop and the components it is assembled from.
 
 A :class:`Structure` is the set of structural choices of a scenario (law,
-compensation on or off, path kind, control mode, slip model): each gives one
+compensation on or off, path kind, control mode, slip model, plant kind): each gives one
 graph and one build. Its :class:`Assembly` holds the chosen components, the
 runtime parameters in vector order (the layout of ``p``), the constraints
 and the recorded signals. Numbers never enter a structure.
@@ -18,17 +18,19 @@ import numpy as np
 from ..errors import ComponentError
 from ..spec import CORE_SIGNALS, Constraint, Entry, Parameter, Signal, choice, entries_of, slices
 from . import _time
-from ._component import Law, Path, Values
-from ._registry import LAWS, PATHS
+from ._component import Law, Path, Plant, Values
+from ._registry import LAWS, PATHS, PLANTS
 from .laws import COMPENSATE, Composite
 from ._observer import NDOB
 from ._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, R
 
 LAW = choice("controller.law", "bflbc", LAWS.names, "the control law eta", "eq (5), (6), point law")
 PATH_KIND = choice("path.kind", "circle", PATHS.names, "shape of the reference path")
+PLANT_KIND = choice("plant.kind", "kinematic", PLANTS.names, "the robot the controller drives",
+                    "eq (1)-(4), docs/PLANTS.md")
 #: Structural parameters, each a field of :class:`Structure`.
 STRUCTURAL = {"law": LAW, "compensate": COMPENSATE, "path": PATH_KIND, "control": _time.CONTROL,
-              "disturbance": DISTURBANCE_MODEL}
+              "disturbance": DISTURBANCE_MODEL, "plant": PLANT_KIND}
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,7 @@ class Structure:
     path: str = PATH_KIND.default
     control: str = _time.CONTROL.default
     disturbance: str = DISTURBANCE_MODEL.default
+    plant: str = PLANT_KIND.default
     #: The path's structural values (waypoints, expressions): ``Path.shape``.
     path_shape: tuple = ()
 
@@ -55,9 +58,11 @@ class Structure:
 
     @property
     def label(self) -> str:
-        """Short text, e.g. ``bflbc+ndob circle continuous``."""
+        """Short text, e.g. ``bflbc+ndob circle continuous`` (``... on actuated`` for a
+        plant other than the kinematic one)."""
         law = self.law + ("+ndob" if self.compensate else "")
-        return f"{law} {self.path} {self.control}" + ("" if self.slip else " no-slip")
+        plant = "" if self.plant == PLANT_KIND.default else f" on {self.plant}"
+        return f"{law} {self.path} {self.control}" + ("" if self.slip else " no-slip") + plant
 
     def as_dict(self) -> dict:
         """The structural choices by key (the path's shape is in the scenario's values)."""
@@ -72,7 +77,7 @@ def _assemble(structure: Structure) -> "Assembly":
     law = LAWS.get(structure.law)
     composite = Composite() if structure.compensate and not law.own_compensation else None
     path = PATHS.get(structure.path).configured(structure.path_shape)
-    return Assembly(structure, law, path, composite, NDOB())
+    return Assembly(structure, law, path, composite, NDOB(), PLANTS.get(structure.plant))
 
 
 def _unique(parameters) -> tuple[Parameter, ...]:
@@ -95,10 +100,12 @@ class Assembly:
     path: Path
     composite: Composite | None
     observer: NDOB
+    plant: Plant
 
     @property
     def components(self) -> tuple:
-        return tuple(c for c in (self.path, self.law, self.composite, self.observer) if c)
+        return tuple(c for c in (self.path, self.law, self.composite, self.observer, self.plant)
+                     if c)
 
     @cached_property
     def parameters(self) -> tuple[Parameter, ...]:
@@ -114,13 +121,21 @@ class Assembly:
 
     @cached_property
     def constraints(self) -> tuple[Constraint, ...]:
-        return (*_time.CONSTRAINTS, *(k for c in self.components for k in c.constraints))
+        return (*_time.CONSTRAINTS, *(k for c in self.components for k in c.constraints),
+                *self.plant.mode_constraints(self.structure.control))
 
     @cached_property
     def signals(self) -> tuple[Signal, ...]:
-        """Recorded signals in CSV column order: the core ones, the law's after the errors."""
+        """Recorded signals in CSV column order: the core ones, the law's after the
+        errors, the plant's last."""
         before, after = CORE_SIGNALS
-        return (*before, *self.law.signals, *after)
+        signals = (*before, *self.law.signals, *after, *self.plant.signals)
+        names = [s.name for s in signals]
+        clash = sorted({n for n in names if names.count(n) > 1})
+        if clash:
+            raise ComponentError(f"law {self.law.name} and plant {self.plant.name} both record "
+                                 f"{', '.join(clash)}")
+        return signals
 
     @property
     def signal_names(self) -> tuple[str, ...]:
@@ -128,8 +143,13 @@ class Assembly:
 
     @property
     def n_states(self) -> int:
-        """Closed-loop state: pose (x, y, theta) and the observer's state."""
-        return 3 + self.observer.n_states
+        """Closed-loop state: pose (x, y, theta), the plant's states, the observer's state."""
+        return 3 + len(self.plant.states) + self.observer.n_states
+
+    def split(self, X) -> tuple:
+        """(pose, plant state, observer state) of a closed-loop state X."""
+        n = 3 + len(self.plant.states)
+        return X[0:3], X[3:n], X[n:]
 
     def values(self, p) -> Values:
         """The named view of a parameter vector symbol ``p`` (length ``len(entries)``)."""

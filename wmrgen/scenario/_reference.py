@@ -7,7 +7,7 @@ the file differs from what the declarations give.
 
 from __future__ import annotations
 
-from ..model import LAWS, PATHS, STRUCTURAL
+from ..model import LAWS, PATHS, PLANTS, STRUCTURAL
 from ..model.laws import Composite
 from ..model._observer import NDOB
 from ._scenario import CORE
@@ -28,7 +28,9 @@ rebuilds; a sweep may vary them, all but `time.dt`, since the runs of a sweep
 share one time grid); *setting* keys are used outside the graph.
 The `[gains]` table may hold the gains of every law; only the chosen law's
 reach the graph. The `[path]` table holds `kind` and the keys of that kind
-only.
+only. The `[plant]` table holds `kind` and the numbers of any plant (shared
+keys, such as the wheel radius, mean the same on every plant); only the
+chosen plant's reach the graph. docs/PLANTS.md gives the plants' equations.
 """
 
 
@@ -72,6 +74,17 @@ def _constraints(component) -> list[str]:
                                             for c in component.constraints) + "."]
 
 
+def _constraints_by_mode(plant) -> list[str]:
+    from ..model import CONTROL_MODES
+    lines = []
+    for mode in CONTROL_MODES:
+        found = plant.mode_constraints(mode)
+        if found:
+            lines += ["", f"In the {mode} mode: " + "; ".join(
+                f"`{c.text}` (reported at `{c.reported}`)" for c in found) + "."]
+    return lines
+
+
 def _component(title: str, component, extra: list[str] = ()) -> list[str]:
     lines = ["", f"### {title}", "", component.description[:1].upper() + component.description[1:]
              + ".", ""]
@@ -101,4 +114,14 @@ def scenario_reference(builtin_only: bool = True) -> str:
     lines += ["", "## Path kinds (`path.kind`)"]
     for name, path in paths.items():
         lines += _component(f"`{name}`", path)
+    lines += ["", "## Plants (`plant.kind`)"]
+    plants = PLANTS.builtin() if builtin_only else PLANTS.all()
+    for name, plant in plants.items():
+        states = [f"States: {', '.join(f'`{s.name}` [{s.unit}] ({s.meaning})' for s in plant.states)}."
+                  ] if plant.states else []
+        signals = [f"Records: {', '.join(f'`{s.name}` [{s.unit}] ({s.meaning})' for s in plant.signals)}."
+                   ] if plant.signals else []
+        lines += _component(f"`{name}`", plant, [x for part in (states, signals) if part
+                                                 for x in ("", *part)])
+        lines += _constraints_by_mode(plant)
     return "\n".join(lines).rstrip() + "\n"

@@ -2,9 +2,9 @@
 
 Which keys a scenario may hold follows from the components: the loop's own
 keys (time, robot, disturbance, controller), the keys of the chosen path kind
-(the ``[path]`` table belongs to its kind), and the gains of every registered
-law (a file may keep the gains of the law it does not use; only the chosen
-law's reach the graph). Every value is checked by its declaration, then every
+(the ``[path]`` table belongs to its kind), and the keys of every registered
+law and plant (a file may keep the gains of the law it does not use, or the
+numbers of another plant; only the chosen ones reach the graph). Every value is checked by its declaration, then every
 constraint of the chosen components; the first failure raises
 :class:`ScenarioError` naming the source and the key.
 """
@@ -18,8 +18,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, STRUCTURAL, T_END,
-                     Assembly, Structure, n_steps)
+from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, PLANT_KIND, PLANTS,
+                     STRUCTURAL, T_END, Assembly, Structure, n_steps)
 from ..model.laws import Composite
 from ..model._observer import NDOB
 from ..model._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
@@ -28,7 +28,7 @@ from ..errors import InvalidValue, Rejected, ScenarioError
 
 #: Keys of the loop itself, whatever the components.
 CORE = (T_END, DT, CONTROL, R, INITIAL_POSE, DISTURBANCE_MODEL, DISTURBANCE_SCALE, LAW, COMPENSATE,
-        PATH_KIND)
+        PATH_KIND, PLANT_KIND)
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 
@@ -46,8 +46,8 @@ def accepted_parameters(path_kind: str) -> dict[str, Parameter]:
     """Every key a scenario with this path kind may hold, by key."""
     table: dict[str, Parameter] = {p.key: p for p in CORE}
     others = [*PATHS.get(path_kind).parameters, *Composite.parameters, *NDOB.parameters]
-    for law in LAWS.all().values():
-        others += law.parameters
+    for component in (*LAWS.all().values(), *PLANTS.all().values()):
+        others += component.parameters
     for p in others:
         table.setdefault(p.key, p)
     return table
@@ -188,8 +188,8 @@ def _validated(values: dict, source: str) -> tuple[dict, dict]:
     """``values`` converted by their declarations, then the components' checks and the
     constraints; also the runtime values the path resolves from settings."""
     converted = {}
-    registries = {LAW.key: LAWS, PATH_KIND.key: PATHS}
-    for parameter in (LAW, PATH_KIND):  # these decide which other keys exist
+    registries = {LAW.key: LAWS, PATH_KIND.key: PATHS, PLANT_KIND.key: PLANTS}
+    for parameter in (LAW, PATH_KIND, PLANT_KIND):  # these decide which other keys exist
         if parameter.key in values:
             try:
                 converted[parameter.key] = parameter.convert(values[parameter.key])

@@ -26,16 +26,18 @@ SOURCES = {
     "d": "the slip disturbance in the world frame, eq (2)-(4)",
     "d_hat": "the observer's disturbance estimate in the world frame, eq (8)",
     "law": "a value the control law records by name",
+    "plant": "a value the plant records by name (wheel speeds, achieved velocity)",
 }
 #: Sources that are one scalar each (no index).
-SCALAR_SOURCES = ("t", "law")
+SCALAR_SOURCES = ("t", "law", "plant")
 
 
 @dataclass(frozen=True)
 class Signal:
     """One recorded signal: its column name, unit, meaning, a mathtext label, and
     its ``source`` (a key of :data:`SOURCES`) with the ``index`` of its element
-    there (None for a scalar source). A law's own signals keep the default source."""
+    there (None for a scalar source). A law's own signals keep the default source;
+    a plant's have source ``plant``."""
 
     name: str
     unit: str

@@ -1,0 +1,29 @@
+"""A differential drive's two wheels: (v, w) to wheel speeds and back.
+
+v is the forward speed of the axle midpoint, w the yaw rate; the right and
+left wheels, of radius rho on a track of width b, turn at
+omega_R,L = (v +- (b / 2) w) / rho (Siegwart, Nourbakhsh and Scaramuzza,
+*Introduction to Autonomous Mobile Robots*, 2nd ed., 2011, section 3.2.1).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ...spec import POSITIVE, Parameter
+
+WHEEL_RADIUS = Parameter("plant.wheel_radius", 0.15, "m", "radius of each driven wheel",
+                         "docs/PLANTS.md (W1)", POSITIVE)
+TRACK = Parameter("plant.track", 0.6, "m", "track width: distance between the two driven wheels",
+                  "docs/PLANTS.md (W1)", POSITIVE)
+
+
+def wheel_commands(u, rho, track):
+    """(omega_R, omega_L) [rad/s] that give u = (v, w), eq (W1)."""
+    half = 0.5 * track
+    return ca.vertcat(u[0] + half * u[1], u[0] - half * u[1]) / rho
+
+
+def achieved_velocity(omega, rho, track):
+    """(v, w) of the wheel speeds (omega_R, omega_L), the inverse of eq (W1)."""
+    return ca.vertcat(0.5 * rho * (omega[0] + omega[1]), rho * (omega[0] - omega[1]) / track)
