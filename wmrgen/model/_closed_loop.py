@@ -99,7 +99,7 @@ def signals(a: Assembly, t, X, prm: Values):
          else ca.SX.zeros(2))
     values = {"t": t, "pose": pose, "u": c["u"], "ref": c["ref"].vector(), "e": c["e"],
               "d": d, "d_hat": d_hat}
-    recorded = {"law": c["recorded"], "plant": a.plant.recorded(s, achieved, prm)}
+    recorded = {"law": c["recorded"], "plant": a.plant.recorded(s, c["u"], achieved, prm)}
     return ca.vertcat(*(read(sig, values, recorded) for sig in a.signals)), c["u"]
 
 
@@ -146,7 +146,9 @@ def held_plant_step(a: Assembly, pose, s, u, prm: Values):
         return rk4(lambda tau, x: pose_rate(a, x, mean, prm), 0, pose, dt), s_next
     joint = lambda tau, x: ca.vertcat(pose_rate(a, x[0:3], a.plant.achieved(x[3:], u, prm), prm),
                                       a.plant.rate(x[3:], u, prm))
-    X = rk4(joint, 0, ca.vertcat(pose, s), dt)
+    X, h = ca.vertcat(pose, s), dt / a.plant.substeps
+    for _ in range(a.plant.substeps):
+        X = rk4(joint, 0, X, h)
     return X[0:3], X[3:]
 
 

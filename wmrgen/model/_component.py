@@ -245,7 +245,7 @@ class Plant(Component):
     - ``held(s, u, p, dt)``: (u_mean, s_next), the mean achieved velocity over one
       sample with u held and the state after it, where the plant can solve its
       states exactly over a sample (``zoh``); None: the loop integrates pose and
-      state together by RK4.
+      state together by RK4, in ``substeps`` steps of dt / substeps.
     - ``mode_constraints(mode)``: constraints that hold only in one control mode.
 
     The ``kinematic`` plant is eq (1) itself: no state, u_a = u.
@@ -253,6 +253,7 @@ class Plant(Component):
 
     states: tuple[State, ...] = ()
     signals: tuple[Signal, ...] = ()
+    substeps: int = 1
 
     def initial_state(self, p: Values) -> ca.SX:
         """s(0): the robot at rest (all states 0) unless a plant says otherwise."""
@@ -267,9 +268,10 @@ class Plant(Component):
     def held(self, s, u, p: Values, dt):
         return None
 
-    def recorded(self, s, u_achieved, p: Values) -> dict:
-        """The values of ``signals`` by name at state s, where the loop's achieved
-        velocity is ``u_achieved`` (in zoh mode the mean over the coming sample)."""
+    def recorded(self, s, u, u_achieved, p: Values) -> dict:
+        """The values of ``signals`` by name at state s under command u, where the
+        loop's achieved velocity is ``u_achieved`` (in zoh mode, for a plant with
+        ``held``, the mean over the coming sample)."""
         return {}
 
     def mode_constraints(self, mode: str) -> tuple[Constraint, ...]:

@@ -89,7 +89,7 @@ class Actuated(Plant):
         end, mean = held_response(s, servo_target(u, p), p[TAU], p[ACCEL_MAX], dt)
         return achieved_velocity(mean, p[WHEEL_RADIUS], p[TRACK]), end
 
-    def recorded(self, s, u_achieved, p: Values) -> dict:
+    def recorded(self, s, u, u_achieved, p: Values) -> dict:
         v, w = ca.vertsplit(u_achieved)
         return {"wheel_speed_R": s[0], "wheel_speed_L": s[1], "v_achieved": v, "w_achieved": w}
 
