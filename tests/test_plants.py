@@ -262,3 +262,25 @@ def test_a_plant_plugin_runs_in_sim(tmp_path):
     assert names[-1] == "v_a"  # the plant's signal, after the core ones
     v, v_a = data[:, names.index("v")], data[:, -1]
     assert v_a[0] == 0.0 and abs(v_a[1] - v[0] * (1 - math.exp(-0.01 / 0.2))) < 1e-3
+
+
+# -- many runs at once ---------------------------------------------------------------------
+
+#: The SIMD batch against the scalar simulator: tests/test_batch.py's bound and reason.
+BATCH_ATOL = 1e-10
+
+
+def test_the_simd_batch_runs_the_actuated_plant_as_the_scalar_simulator(tmp_path):
+    from wmrgen.codegen import load_library
+    from wmrgen.testing import load_signal_batch
+    scenario = PAPER.with_values({"plant.kind": "actuated", "controller.ndob": False,
+                                  "time.t_end": 4.0})
+    scalar = wmrgen.simulate(scenario)
+    p = scenario.parameter_vector()
+    X0 = np.array(load_library(scenario.structure).function("initial_state")(
+        np.array(scenario.initial_pose), p)[0]).ravel()
+    batch = load_signal_batch(scenario.structure, root=tmp_path)
+    y = batch.run(X0[None, :], p[None, :], scenario.n_steps + 1)
+    worst = float(np.max(np.abs(y[:, :, 0] - scalar.signals)))
+    print(f"actuated plant: max |batch - scalar| = {worst:.2e}")
+    assert worst <= BATCH_ATOL

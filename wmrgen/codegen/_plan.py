@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from ..model import DT, Assembly, Structure
+from ..errors import ExportError
+from ..model import DT, PLANT_KIND, Assembly, Structure
 from ..model import _closed_loop as loop
 from ..model._plant import DISTURBANCE_SCALE, disturbance
 from ..scenario import Scenario
@@ -196,6 +197,11 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
 
 def export_plan(scenario: Scenario) -> Export:
     """The plan of ``scenario``'s export, made once: see the module docstring."""
+    if scenario.structure.plant != PLANT_KIND.default:
+        raise ExportError(f"{scenario.source}: plant.kind = {scenario.structure.plant!r}: the "
+                          "export's example plant and closed-loop FMU are the kinematic plant "
+                          "of eq (1)-(4) only, so far; the exported controller does not depend "
+                          "on the plant: export it with plant.kind = \"kinematic\"")
     a = export_structure(scenario).assemble()
     q = ca.SX.sym("q", len(a.entries))
     checks = param_checks(a, q)
