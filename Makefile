@@ -12,7 +12,7 @@ all: sim
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,dask]'
+	$(PY) -m pip install --quiet -e '.[test,dask,mujoco]'
 	touch $(STAMP)
 
 setup: $(STAMP)

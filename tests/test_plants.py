@@ -209,7 +209,7 @@ def test_the_actuated_plant_in_the_continuous_mode_needs_a_servo_rk4_can_follow(
 
 
 def test_the_registry_lists_the_plants():
-    assert list(PLANTS.builtin()) == ["kinematic", "actuated", "dynamic"]
+    assert list(PLANTS.builtin()) == ["kinematic", "actuated", "dynamic", "mujoco"]
 
 
 # -- a plug-in plant -------------------------------------------------------------------------

@@ -85,6 +85,10 @@ class UnknownFunction(WmrgenError, KeyError):
 
 
 # -- runs and their files ---------------------------------------------------------------
+class MissingExtra(WmrgenError, ImportError):
+    """An optional part is asked for and its extra is not installed; the message names it."""
+
+
 class SimulationDiverged(WmrgenError, RuntimeError):
     """The run diverged (see :mod:`wmrgen._metrics`); the message names the time and
     the signal, ``result`` holds the run for inspection."""

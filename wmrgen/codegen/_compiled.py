@@ -212,6 +212,22 @@ class CompiledFunction(_Checked):
         if status != 0:
             raise RuntimeError(f"generated function {self.name} reported an error")
 
+    def bound(self, arrays, outputs):
+        """A call with no arguments that evaluates from ``arrays`` into ``outputs``, whose
+        addresses are set once: for a loop that calls one function on the same buffers
+        at every step (float64, contiguous, right sizes; they must outlive the call, and
+        only this thread may use the function meanwhile)."""
+        for i, array in enumerate(arrays):
+            self._arg[i] = array.ctypes.data
+        for i, array in enumerate(outputs):
+            self._res[i] = None if array is None else array.ctypes.data
+        fn, args, name = self._fn, self._call_args, self.name
+
+        def call():
+            if fn(*args) != 0:
+                raise RuntimeError(f"generated function {name} reported an error")
+        return call
+
     def __del__(self):
         release = getattr(self, "_release", None)
         if release is not None:
@@ -242,6 +258,10 @@ class VirtualFunction(_Checked):
         arrays = self._inputs(inputs)
         self._outputs(outputs, arrays)
         self.call_checked(arrays, outputs)
+
+    def bound(self, arrays, outputs):
+        """As :meth:`CompiledFunction.bound`."""
+        return lambda: self.call_checked(arrays, outputs)
 
     def call_checked(self, arrays, outputs) -> None:
         for target, value in zip(outputs, self._evaluate(arrays)):

@@ -100,7 +100,26 @@ def signals(a: Assembly, t, X, prm: Values):
     values = {"t": t, "pose": pose, "u": c["u"], "ref": c["ref"].vector(), "e": c["e"],
               "d": d, "d_hat": d_hat}
     recorded = {"law": c["recorded"], "plant": a.plant.recorded(s, c["u"], achieved, prm)}
-    return ca.vertcat(*(read(sig, values, recorded) for sig in a.signals)), c["u"]
+    return ca.vertcat(*(read(sig, values, recorded) for sig in graph_signals(a))), c["u"]
+
+
+def graph_signals(a: Assembly) -> tuple[Signal, ...]:
+    """The signals the graphs compute: all, but an external plant's own (the
+    simulator reads those from the plant; they come last)."""
+    return tuple(s for s in a.signals if not (a.plant.external and s.source == "plant"))
+
+
+def controller_sample_function(a: Assembly) -> ca.Function:
+    """``controller_sample(X, k, p) -> (z_next, y)``: the sampled controller at grid point
+    k from X = (pose, z): the observer's next state and the graph's signals there
+    (:func:`graph_signals`), for a plant simulated outside the graphs."""
+    X, k = ca.SX.sym("X", a.n_states), ca.SX.sym("k")
+    p, prm = a.symbols()
+    dt = prm[_time.DT]
+    y, u = signals(a, k * dt, X, prm)
+    pose, _, z = a.split(X)
+    outputs = ca.cse([ca.densify(a.observer.update(z, pose, u, prm, dt)), ca.densify(y)])
+    return ca.Function("controller_sample", [X, k, p], outputs, ["X", "k", "p"], ["z_next", "y"])
 
 
 def achieved_at(a: Assembly, s, u, prm: Values):

@@ -254,6 +254,9 @@ class Plant(Component):
     states: tuple[State, ...] = ()
     signals: tuple[Signal, ...] = ()
     substeps: int = 1
+    #: True for a plant simulated outside the graphs (MuJoCo): the library then holds
+    #: the sampled controller only, and the plant records its signals itself.
+    external: bool = False
 
     def initial_state(self, p: Values) -> ca.SX:
         """s(0): the robot at rest (all states 0) unless a plant says otherwise."""

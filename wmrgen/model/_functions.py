@@ -27,8 +27,12 @@ BLOCKS = (plant_function, disturbance_function, plant_jacobian_function, posture
 def library_functions(structure: Structure) -> tuple[ca.Function, ...]:
     """Every function of ``structure``'s library, each with a stable name (its C symbol)."""
     a = structure.assemble()
-    step = loop.step_function(a)
     functions = [block() for block in BLOCKS]
+    if a.plant.external:  # the plant is simulated outside: the sampled controller only
+        functions += [loop.reference_function(a), loop.control_function(a),
+                      loop.initial_state_function(a), loop.controller_sample_function(a)]
+        return tuple(functions)
+    step = loop.step_function(a)
     functions += [loop.reference_function(a), loop.control_function(a),
                   loop.closed_loop_function(a), loop.closed_loop_jacobian_function(a),
                   step, loop.initial_state_function(a), *loop.simulator_functions(step)]

@@ -21,7 +21,7 @@ from ..spec import CORE_SIGNALS, Parameter, Signal
 from ._component import Candidate, Law, Path, Plant, State
 from .laws import BoundedFuzzyBackstepping, Composite, ConventionalBackstepping, PointLaw
 from .paths import Circle, ExpressionPath, Lemniscate, Line, Waypoints
-from .plants import Actuated, Dynamic, Kinematic
+from .plants import Actuated, Dynamic, Kinematic, Mujoco
 
 LAW_GROUP = "wmrgen.laws"
 PATH_GROUP = "wmrgen.paths"
@@ -203,4 +203,4 @@ class Registry:
 
 LAWS = Registry(Law, LAW_GROUP, (BoundedFuzzyBackstepping, ConventionalBackstepping, PointLaw))
 PATHS = Registry(Path, PATH_GROUP, (Circle, Line, Lemniscate, Waypoints, ExpressionPath))
-PLANTS = Registry(Plant, PLANT_GROUP, (Kinematic, Actuated, Dynamic))
+PLANTS = Registry(Plant, PLANT_GROUP, (Kinematic, Actuated, Dynamic, Mujoco))

@@ -24,8 +24,8 @@ from ..scenario import Scenario
 from ._reference_check import check_reference
 from ._run_folder import (RunFolder, RunWriter, check_disk, metrics_document, read_run,
                           scenario_document)
-from ._simulate import (SimulationResult, divergence_message, finish, foreseen_instabilities,
-                        signal_blocks)
+from ._simulate import (RunBlocks, SimulationResult, divergence_message, finish,
+                        foreseen_instabilities)
 
 
 def write_run(result: SimulationResult, directory: Path) -> dict:
@@ -58,10 +58,12 @@ def run_to_folder(scenario: Scenario, directory: Path, library: Library | None =
         warnings.warn(message, RuntimeWarning, stacklevel=2)
     tracker = Tracker(scenario[T_END])
     with RunWriter(directory, names, n_kept) as writer:
-        for start, signals in signal_blocks(scenario, library):
+        blocks = RunBlocks(scenario, library)
+        for start, signals in blocks:
             tracker.update({name: signals[:, i] for i, name in enumerate(names)}, signals)
             writer.append(signals[(-start) % every::every])
-        result = finish(scenario, np.empty((0, len(names))), library.backend, tracker, every)
+        result = finish(scenario, np.empty((0, len(names))), library.backend, tracker, every,
+                        blocks.reported)
         if result.status == "diverged":
             raise SimulationDiverged(divergence_message(result), result)
         writer.commit(metrics_document(result),

@@ -134,6 +134,24 @@ def signal_blocks(scenario: Scenario, library: Library, block: int = BLOCK_POINT
         yield start, signals
 
 
+class RunBlocks:
+    """The signal blocks of a run, :func:`signal_blocks`, or on a plant simulated outside
+    the graphs (MuJoCo) its whole run; after them, ``reported`` says where that plant
+    found the run unstable (None if it did not)."""
+
+    def __init__(self, scenario: Scenario, library: Library):
+        self.scenario, self.library = scenario, library
+        self.reported: Divergence | None = None
+
+    def __iter__(self):
+        if not self.scenario.assembly.plant.external:
+            yield from signal_blocks(self.scenario, self.library)
+            return
+        from ._mujoco import mujoco_signals
+        signals, self.reported = mujoco_signals(self.scenario, self.library)
+        yield 0, signals
+
+
 def simulate(scenario: Scenario, library: Library | None = None, every: int = 1,
              allow_divergence: bool = False) -> SimulationResult:
     """Simulate ``scenario`` on the generated code of its structure.
@@ -158,22 +176,35 @@ def simulate(scenario: Scenario, library: Library | None = None, every: int = 1,
     tracker = Tracker(scenario[T_END])
     kept = []
     names = scenario.assembly.signal_names
-    for start, signals in signal_blocks(scenario, library):
+    blocks = RunBlocks(scenario, library)
+    for start, signals in blocks:
         tracker.update({name: signals[:, i] for i, name in enumerate(names)}, signals)
         kept.append(signals[(-start) % every::every])
     signals = kept[0] if len(kept) == 1 else np.concatenate(kept)
-    result = finish(scenario, signals, library.backend, tracker, every)
+    result = finish(scenario, signals, library.backend, tracker, every, blocks.reported)
     if result.status == "diverged" and not allow_divergence:
         raise SimulationDiverged(divergence_message(result), result)
     return result
 
 
-def finish(scenario, signals, backend, tracker: Tracker, every: int) -> SimulationResult:
-    """The result of a tracked run."""
+def finish(scenario, signals, backend, tracker: Tracker, every: int,
+           reported: Divergence | None = None) -> SimulationResult:
+    """The result of a tracked run; ``reported`` is where the plant itself found the
+    run unstable (MuJoCo), unless the signals left their bounds first."""
+    metrics, status, divergence = judged(tracker, reported)
+    return SimulationResult(scenario, signals, backend, metrics, status, divergence, every)
+
+
+def judged(tracker: Tracker, reported: Divergence | None = None):
+    """(metrics, status, divergence) of one tracked run; ``reported`` is where the plant
+    itself found the run unstable (MuJoCo), unless the signals left their bounds first."""
     metrics = as_figures(tracker.metric_arrays())
     status = str(tracker.statuses()[()])
-    return SimulationResult(scenario, signals, backend, metrics, status, tracker.divergences(),
-                            every)
+    divergence = tracker.divergences()
+    if reported is not None and (divergence is None or reported.t <= divergence.t):
+        status, divergence = "diverged", reported
+        metrics = {k: None for k in metrics}
+    return metrics, status, divergence
 
 
 def divergence_message(result: SimulationResult) -> str:

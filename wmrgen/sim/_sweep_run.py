@@ -33,6 +33,8 @@ def run_chunk(structure, poses: np.ndarray, P: np.ndarray, dt_column: int, t_end
     """(metrics, statuses) of a chunk of runs of ``structure``, its batch library built
     (or reused) where this runs: a thread here or a Dask worker. Runs whose time
     grids differ (a varied ``time.dt``) go to the kernel in groups of one grid."""
+    if structure.assemble().plant.external:
+        return plant_metrics(structure, poses, P, t_end, root, compiler)
     simulator = load_batch(structure, root, compiler)
     dts = P[:, dt_column]
     lengths = np.array([grid_steps(t_end, dt) + 1 for dt in dts])
@@ -44,6 +46,31 @@ def run_chunk(structure, poses: np.ndarray, P: np.ndarray, dt_column: int, t_end
         for k in metrics:
             metrics[k][rows] = m[k]
         statuses[rows] = status
+    return metrics, statuses
+
+
+def plant_metrics(structure, poses: np.ndarray, P: np.ndarray, t_end: float,
+                  root: Path | None = None, compiler: str | None = None):
+    """(metrics, statuses) of runs on a plant simulated outside the graphs (MuJoCo), one
+    run at a time with its own model and data, judged by the Tracker like a run of
+    ``wmrgen.simulate``."""
+    from ..codegen import load_library
+    from ._mujoco import MujocoRun
+    from ._simulate import judged
+    library = load_library(structure, root=root, compiler=compiler)
+    names = structure.assemble().signal_names
+    metrics = {k: np.empty(len(P)) for k in METRIC_DEFINITIONS}
+    statuses = np.empty(len(P), dtype=object)
+    for i, (pose, p) in enumerate(zip(poses, P)):
+        run = MujocoRun(structure, library, p, pose)
+        dt = run.dt
+        signals, reported = run.run(grid_steps(t_end, dt) + 1, len(names))
+        tracker = Tracker(t_end)
+        tracker.update({name: signals[:, j] for j, name in enumerate(names)}, signals)
+        figures_of_run, statuses[i], _ = judged(tracker, reported)
+        for k in metrics:
+            value = figures_of_run[k]
+            metrics[k][i] = np.nan if value is None else value
     return metrics, statuses
 
 
