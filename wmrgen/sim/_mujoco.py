@@ -7,8 +7,9 @@ command, the observer's next state and the signals; the command becomes the
 two wheels' speed commands (W1) and MuJoCo takes dt / physics_step steps with
 it held. The plant's own signals (wheel speeds, the chassis's velocity, the
 actuators' torques) are read from MuJoCo at the sample. A MuJoCo instability
-(its warnings BADQPOS, BADQVEL, BADQACC) or a non-finite state ends the run:
-the remaining samples are NaN and the run is ``diverged`` at that time. One
+(its warnings BADQPOS, BADQVEL, BADQACC) or a chassis tipped over (tilted
+beyond :data:`TIP_OVER`) ends the run: the remaining samples are NaN and the
+run is ``diverged`` at that time, with the reason. One
 MjModel and MjData per run; the same keys give the same bytes.
 """
 
@@ -25,6 +26,9 @@ from ..model.plants import PHYSICS_STEP
 from ._mujoco_model import WHEELS, mjcf
 
 MISSING = "plant.kind = \"mujoco\" needs MuJoCo: pip install 'wmrgen[mujoco]'"
+#: Tilt of the chassis from upright [deg] beyond which it has tipped over: its wheels
+#: leave the ground and a differential drive cannot right itself.
+TIP_OVER = 45.0
 
 
 def import_mujoco():
@@ -62,6 +66,7 @@ class MujocoRun:
         self.bad = [int(getattr(self.mujoco.mjtWarning, f"mjWARN_BAD{w}"))
                     for w in ("QPOS", "QVEL", "QACC")]
         self.warnings = self.data.warning.number  # a live view of MuJoCo's counters
+        self.upright_limit = math.cos(math.radians(TIP_OVER))
         self.sample = library.function("controller_sample")
         self.p = np.ascontiguousarray(p, dtype=np.float64)
         (X,) = library.function("initial_state")(np.array(pose0, dtype=float), self.p)
@@ -70,6 +75,7 @@ class MujocoRun:
         self.n_graph = self.sample.shapes_out[1][0]
         names = a.signal_names
         self.command = (names.index("v"), names.index("w"))  # columns of the command
+        self.time = names.index("t")
 
     def pose(self) -> np.ndarray:
         """Point C's pose (x, y, theta) from the chassis, theta continuous in time."""
@@ -93,17 +99,25 @@ class MujocoRun:
                   + (1.0 - 2.0 * (qx * qx + qy * qy)) * wz)
         row[4], row[5] = d.actuator_force[self.actuators[0]], d.actuator_force[self.actuators[1]]
 
-    def unstable(self) -> str | None:
-        """MuJoCo's reason, if it found the state unstable in the last steps (its checks
-        of qpos, qvel and qacc for NaN, Inf and values beyond 1e10)."""
+    def unstable(self) -> tuple[str, float] | None:
+        """(why, value) if the run cannot go on: MuJoCo found the state unstable in the
+        last steps (its checks of qpos, qvel and qacc for NaN, Inf and values beyond
+        1e10), or the chassis tipped over (value: its tilt in degrees)."""
         for code, name in zip(self.bad, ("qpos", "qvel", "qacc")):
             if self.warnings[code] > 0:
-                return f"MuJoCo found a NaN, Inf or huge value in {name}: the physics is unstable"
+                return (f"MuJoCo found a NaN, Inf or huge value in {name}: the physics is "
+                        "unstable", math.nan)
+        qx, qy = self.data.qpos[4:6]
+        upright = 1.0 - 2.0 * (qx * qx + qy * qy)  # cosine of the tilt
+        if upright < self.upright_limit:
+            tilt = math.degrees(math.acos(max(-1.0, upright)))
+            return f"the chassis tipped over (tilted {tilt:.0f} degrees from upright)", tilt
         return None
 
     def run(self, n_points: int, n_signals: int):
         """(signals (n_points, n_signals), the Divergence MuJoCo reported or None)."""
         signals = np.full((n_points, n_signals), np.nan)
+        signals[:, self.time] = np.arange(n_points) * self.dt  # t = k dt, as the graphs
         z_next, y = np.empty(len(self.X) - 3), np.empty(self.n_graph)
         k_in = np.zeros(1)
         sample = self.sample.bound([self.X, k_in, self.p], [z_next, y])
@@ -126,9 +140,9 @@ class MujocoRun:
             ctrl[right] = (v + half * w) / rho
             ctrl[left] = (v - half * w) / rho
             step(model, data, nstep=self.n_sub)
-            reason = self.unstable()
-            if reason:
-                return signals, Divergence((k + 1) * self.dt, "mujoco", math.nan, reason)
+            failed = self.unstable()
+            if failed:
+                return signals, Divergence((k + 1) * self.dt, "mujoco", failed[1], failed[0])
             self.X[3:] = z_next
         return signals, None
 

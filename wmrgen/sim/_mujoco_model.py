@@ -57,7 +57,7 @@ def mjcf(keys: dict, axle_pose: tuple[float, float, float]) -> str:
         f'{_f(speed)}" forcerange="{_f(-torque)} {_f(torque)}"/>\n' for side in WHEELS)
     return f"""<mujoco model="wmrgen_diff_drive">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{_f(keys['plant.physics_step'])}" gravity="0 0 -9.81" integrator="implicitfast">
+  <option timestep="{_f(keys['plant.physics_step'])}" gravity="0 0 -9.81" integrator="implicitfast" cone="elliptic">
     <flag autoreset="disable"/>
   </option>
   <worldbody>
