@@ -271,7 +271,7 @@ def test_a_signal_names_its_source_and_takes_the_index_its_source_needs():
 
 def test_the_core_signals_are_every_element_of_their_sources_once():
     signals = core_signals()
-    assert {s.source for s in signals} == set(SOURCES) - {"law", "plant"}
+    assert {s.source for s in signals} == set(SOURCES) - {"law", "plant", "sensor"}
     for source in set(SOURCES) - set(SCALAR_SOURCES):
         assert [s.index for s in elements(signals, source)] == list(range(len(
             elements(signals, source))))
@@ -299,7 +299,11 @@ PACKAGE = Path(__file__).resolve().parents[1] / "wmrgen"
 def _declared_signals() -> list[Signal]:
     from wmrgen.model import LAWS
 
-    return [*core_signals(), *(s for name in LAWS.names() for s in LAWS.get(name).signals)]
+    from wmrgen.model import PLANTS
+    from wmrgen.model._sensor import SIGNALS as SENSOR_SIGNALS
+    plants = {s.name: s for name in PLANTS.names() for s in PLANTS.get(name).signals}
+    return [*core_signals(), *(s for name in LAWS.names() for s in LAWS.get(name).signals),
+            *plants.values(), *SENSOR_SIGNALS]
 
 
 @pytest.mark.parametrize("signal", _declared_signals(), ids=lambda s: s.name)
@@ -309,4 +313,4 @@ def test_each_signal_meaning_is_written_once_in_the_package(signal):
     holders = [path.relative_to(PACKAGE).as_posix() for path in sorted(PACKAGE.rglob("*"))
                if path.suffix in (".py", ".in", ".h", ".c", ".md", ".toml")
                and signal.meaning in path.read_text(encoding="utf-8")]
-    assert holders == ["spec/_signals.py"]
+    assert len(holders) == 1, holders

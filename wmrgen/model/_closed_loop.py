@@ -72,7 +72,7 @@ def pose_rate(a: Assembly, pose, u_achieved, prm: Values):
 
 def closed_loop_rhs(a: Assembly, t, X, prm: Values):
     """X' of the continuous closed loop: plant eq (1), the plant's states, observer eq (9)."""
-    pose, s, z = a.split(X)
+    pose, s, z, _ = a.split(X)  # no sensor in this mode (Sensor.validate)
     d_hat = a.observer.estimate(z, pose[0:2], prm, "continuous", prm[_time.DT])
     u = control(a, t, pose, d_hat, prm)["u"]
     return ca.vertcat(pose_rate(a, pose, a.plant.achieved(s, u, prm), prm),
@@ -88,19 +88,30 @@ def rk4(f, t, x, dt):
     return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def signals(a: Assembly, t, X, prm: Values):
-    """Signals at one grid point, in ``a.signals`` order (each read from its declared
-    source, :func:`read`), and the control u."""
-    pose, s, z = a.split(X)
-    d_hat = a.observer.estimate(z, pose[0:2], prm, a.structure.control, prm[_time.DT])
-    c = control(a, t, pose, d_hat, prm)
+def sample(a: Assembly, k, X, prm: Values) -> dict:
+    """The loop at grid point k (t = k dt): ``y``, the signals in :func:`graph_signals`
+    order (each read from its declared source, :func:`read`); ``u``, the control;
+    ``measured``, the pose the controller read; ``buffer``, the sensor's delayed
+    measurements after this sample.
+
+    The controller (law, compensation, observer) sees the measured pose; the
+    recorded pose and posture errors are the true ones.
+    """
+    t = k * prm[_time.DT]
+    pose, s, z, buffer = a.split(X)
+    measured, buffer = a.sensor.read(pose, buffer, k, prm) if a.sensor.active else (pose, buffer)
+    d_hat = a.observer.estimate(z, measured[0:2], prm, a.structure.control, prm[_time.DT])
+    c = control(a, t, measured, d_hat, prm)
+    e = c["e"] if not a.sensor.active else posture_error_along(pose, c["ref"].position,
+                                                               c["ref"].velocity)[0]
     achieved = achieved_at(a, s, c["u"], prm)
     d = (disturbance(pose[2], achieved, prm[DISTURBANCE_SCALE]) if a.structure.slip
          else ca.SX.zeros(2))
-    values = {"t": t, "pose": pose, "u": c["u"], "ref": c["ref"].vector(), "e": c["e"],
-              "d": d, "d_hat": d_hat}
+    values = {"t": t, "pose": pose, "u": c["u"], "ref": c["ref"].vector(), "e": e,
+              "d": d, "d_hat": d_hat, "sensor": measured}
     recorded = {"law": c["recorded"], "plant": a.plant.recorded(s, c["u"], achieved, prm)}
-    return ca.vertcat(*(read(sig, values, recorded) for sig in graph_signals(a))), c["u"]
+    y = ca.vertcat(*(read(sig, values, recorded) for sig in graph_signals(a)))
+    return {"y": y, "u": c["u"], "measured": measured, "buffer": buffer}
 
 
 def graph_signals(a: Assembly) -> tuple[Signal, ...]:
@@ -110,16 +121,18 @@ def graph_signals(a: Assembly) -> tuple[Signal, ...]:
 
 
 def controller_sample_function(a: Assembly) -> ca.Function:
-    """``controller_sample(X, k, p) -> (z_next, y)``: the sampled controller at grid point
-    k from X = (pose, z): the observer's next state and the graph's signals there
-    (:func:`graph_signals`), for a plant simulated outside the graphs."""
+    """``controller_sample(X, k, p) -> (state_next, y)``: the sampled controller at grid
+    point k from X = (pose, z, delayed measurements): the controller's next state (the
+    observer's and the sensor's, X[3:] of the next sample) and the graph's signals
+    there (:func:`graph_signals`), for a plant simulated outside the graphs."""
     X, k = ca.SX.sym("X", a.n_states), ca.SX.sym("k")
     p, prm = a.symbols()
-    dt = prm[_time.DT]
-    y, u = signals(a, k * dt, X, prm)
-    pose, _, z = a.split(X)
-    outputs = ca.cse([ca.densify(a.observer.update(z, pose, u, prm, dt)), ca.densify(y)])
-    return ca.Function("controller_sample", [X, k, p], outputs, ["X", "k", "p"], ["z_next", "y"])
+    at = sample(a, k, X, prm)
+    _, _, z, _ = a.split(X)
+    z_next = a.observer.update(z, at["measured"], at["u"], prm, prm[_time.DT])
+    outputs = ca.cse([ca.densify(ca.vertcat(z_next, at["buffer"])), ca.densify(at["y"])])
+    return ca.Function("controller_sample", [X, k, p], outputs, ["X", "k", "p"],
+                       ["state_next", "y"])
 
 
 def achieved_at(a: Assembly, s, u, prm: Values):
@@ -175,14 +188,15 @@ def step(a: Assembly, X, k, prm: Values):
     """(X_{k+1}, signals at grid point k) for one step of length dt from t = k dt."""
     dt = prm[_time.DT]
     t = k * dt
-    y, u_k = signals(a, t, X, prm)
+    at = sample(a, k, X, prm)
+    u_k = at["u"]
     if a.structure.control == "continuous":
         X_next = rk4(lambda tau, x: closed_loop_rhs(a, tau, x, prm), t, X, dt)
     else:
-        pose, s, z = a.split(X)
+        pose, s, z, _ = a.split(X)
         X_next = ca.vertcat(*held_plant_step(a, pose, s, u_k, prm),
-                            a.observer.update(z, pose, u_k, prm, dt))
-    return X_next, y
+                            a.observer.update(z, at["measured"], u_k, prm, dt), at["buffer"])
+    return X_next, at["y"]
 
 
 def step_function(a: Assembly) -> ca.Function:
@@ -268,7 +282,8 @@ def initial_state_function(a: Assembly) -> ca.Function:
     p, prm = a.symbols()
     z0 = a.observer.initial_state(pose[0:2], prm, a.structure.control, prm[_time.DT])
     s0 = a.plant.initial_state(prm)
-    return ca.Function("initial_state", [pose, p], [ca.densify(ca.vertcat(pose, s0, z0))],
+    X0 = ca.vertcat(pose, s0, z0, a.sensor.initial_state(pose))
+    return ca.Function("initial_state", [pose, p], [ca.densify(X0)],
                        ["pose0", "p"], ["X0"])
 
 

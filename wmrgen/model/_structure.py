@@ -23,6 +23,7 @@ from ._registry import LAWS, PATHS, PLANTS
 from .laws import COMPENSATE, Composite
 from ._observer import NDOB
 from ._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, R
+from ._sensor import DELAY, NOISE, SIGNALS as SENSOR_SIGNALS, Sensor
 
 LAW = choice("controller.law", "bflbc", LAWS.names, "the control law eta", "eq (5), (6), point law")
 PATH_KIND = choice("path.kind", "circle", PATHS.names, "shape of the reference path")
@@ -30,7 +31,8 @@ PLANT_KIND = choice("plant.kind", "kinematic", PLANTS.names, "the robot the cont
                     "eq (1)-(4), docs/PLANTS.md")
 #: Structural parameters, each a field of :class:`Structure`.
 STRUCTURAL = {"law": LAW, "compensate": COMPENSATE, "path": PATH_KIND, "control": _time.CONTROL,
-              "disturbance": DISTURBANCE_MODEL, "plant": PLANT_KIND}
+              "disturbance": DISTURBANCE_MODEL, "plant": PLANT_KIND, "noise": NOISE,
+              "delay": DELAY}
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,8 @@ class Structure:
     control: str = _time.CONTROL.default
     disturbance: str = DISTURBANCE_MODEL.default
     plant: str = PLANT_KIND.default
+    noise: bool = NOISE.default
+    delay: int = 0  # samples
     #: The path's structural values (waypoints, expressions): ``Path.shape``.
     path_shape: tuple = ()
 
@@ -50,6 +54,7 @@ class Structure:
     def from_values(cls, value_of) -> "Structure":
         """The structure of a scenario; ``value_of(key)`` gives a key's value."""
         choices = {name: value_of(p.key) for name, p in STRUCTURAL.items()}
+        choices["delay"] = int(choices["delay"])
         return cls(**choices, path_shape=PATHS.get(choices["path"]).shape(value_of))
 
     @property
@@ -62,7 +67,9 @@ class Structure:
         plant other than the kinematic one)."""
         law = self.law + ("+ndob" if self.compensate else "")
         plant = "" if self.plant == PLANT_KIND.default else f" on {self.plant}"
-        return f"{law} {self.path} {self.control}" + ("" if self.slip else " no-slip") + plant
+        sensor = (" noisy" if self.noise else "") + (f" delay {self.delay}" if self.delay else "")
+        return (f"{law} {self.path} {self.control}" + ("" if self.slip else " no-slip") + plant
+                + sensor)
 
     def as_dict(self) -> dict:
         """The structural choices by key (the path's shape is in the scenario's values)."""
@@ -77,7 +84,8 @@ def _assemble(structure: Structure) -> "Assembly":
     law = LAWS.get(structure.law)
     composite = Composite() if structure.compensate and not law.own_compensation else None
     path = PATHS.get(structure.path).configured(structure.path_shape)
-    return Assembly(structure, law, path, composite, NDOB(), PLANTS.get(structure.plant))
+    return Assembly(structure, law, path, composite, NDOB(), PLANTS.get(structure.plant),
+                    Sensor(structure.noise, structure.delay))
 
 
 def _unique(parameters) -> tuple[Parameter, ...]:
@@ -101,11 +109,13 @@ class Assembly:
     composite: Composite | None
     observer: NDOB
     plant: Plant
+    sensor: Sensor
 
     @property
     def components(self) -> tuple:
-        return tuple(c for c in (self.path, self.law, self.composite, self.observer, self.plant)
-                     if c)
+        sensor = self.sensor if self.sensor.active else None
+        return tuple(c for c in (self.path, self.law, self.composite, self.observer, self.plant,
+                                 sensor) if c)
 
     @cached_property
     def parameters(self) -> tuple[Parameter, ...]:
@@ -129,7 +139,8 @@ class Assembly:
         """Recorded signals in CSV column order: the core ones, the law's after the
         errors, the plant's last."""
         before, after = CORE_SIGNALS
-        signals = (*before, *self.law.signals, *after, *self.plant.signals)
+        signals = (*before, *self.law.signals, *after, *self.plant.signals,
+                   *(SENSOR_SIGNALS if self.sensor.active else ()))
         names = [s.name for s in signals]
         clash = sorted({n for n in names if names.count(n) > 1})
         if clash:
@@ -143,13 +154,15 @@ class Assembly:
 
     @property
     def n_states(self) -> int:
-        """Closed-loop state: pose (x, y, theta), the plant's states, the observer's state."""
-        return 3 + len(self.plant.states) + self.observer.n_states
+        """Closed-loop state: pose (x, y, theta), the plant's states, the observer's state,
+        the sensor's delayed measurements."""
+        return 3 + len(self.plant.states) + self.observer.n_states + self.sensor.n_states
 
     def split(self, X) -> tuple:
-        """(pose, plant state, observer state) of a closed-loop state X."""
+        """(pose, plant state, observer state, delayed measurements) of a closed-loop X."""
         n = 3 + len(self.plant.states)
-        return X[0:3], X[3:n], X[n:]
+        m = n + self.observer.n_states
+        return X[0:3], X[3:n], X[n:m], X[m:]
 
     def values(self, p) -> Values:
         """The named view of a parameter vector symbol ``p`` (length ``len(entries)``)."""

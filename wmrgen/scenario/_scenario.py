@@ -23,12 +23,13 @@ from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, PLANT
 from ..model.laws import Composite
 from ..model._observer import NDOB
 from ..model._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
+from ..model import _sensor
 from ..spec import Parameter, shown, split_element
 from ..errors import InvalidValue, Rejected, ScenarioError
 
 #: Keys of the loop itself, whatever the components.
 CORE = (T_END, DT, CONTROL, R, INITIAL_POSE, DISTURBANCE_MODEL, DISTURBANCE_SCALE, LAW, COMPENSATE,
-        PATH_KIND, PLANT_KIND)
+        PATH_KIND, PLANT_KIND, _sensor.NOISE, _sensor.DELAY, _sensor.SEED)
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 
@@ -45,7 +46,8 @@ def fail(source: str, key: str, message: str):
 def accepted_parameters(path_kind: str) -> dict[str, Parameter]:
     """Every key a scenario with this path kind may hold, by key."""
     table: dict[str, Parameter] = {p.key: p for p in CORE}
-    others = [*PATHS.get(path_kind).parameters, *Composite.parameters, *NDOB.parameters]
+    others = [*PATHS.get(path_kind).parameters, *Composite.parameters, *NDOB.parameters,
+              _sensor.SIGMA, _sensor.KEY, _sensor.STREAM]
     for component in (*LAWS.all().values(), *PLANTS.all().values()):
         others += component.parameters
     for p in others:
@@ -209,7 +211,8 @@ def _validated(values: dict, source: str) -> tuple[dict, dict]:
     given = lambda key: converted[key] if key in converted else table[key].default
     path = PATHS.get(given(PATH_KIND.key))
     try:
-        resolved = path.resolve(given, set(converted))
+        resolved = {**path.resolve(given, set(converted)),
+                    **_sensor.resolve(given, set(converted))}
         value_of = lambda key: resolved[key] if key in resolved else given(key)
         path.validate(value_of)  # before its shape is taken
         assembly = Structure.from_values(value_of).assemble()

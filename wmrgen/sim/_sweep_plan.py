@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ScenarioError
+from ..model._sensor import STREAM
 from ..model._plant import INITIAL_POSE
 from ..scenario import Scenario
 from ..spec import slices, split_element
@@ -54,12 +55,17 @@ def varied_columns(scenario: Scenario, variations: Sequence[Variation]) -> list[
 def sweep_inputs(scenario: Scenario, variations: Sequence[Variation], values: np.ndarray,
                  first: int = 0):
     """(poses (n, 3), P (n, n_p)) of every run, each drawn value checked by its
-    declaration's rule and the structure's constraints (all runs at once)."""
+    declaration's rule and the structure's constraints (all runs at once). With a
+    noisy sensor, run ``first + i`` draws the noise stream ``first + i`` (unless the
+    sweep varies ``sensor.stream`` itself)."""
     places = varied_columns(scenario, variations)
     n = len(values)
     P = np.tile(scenario.parameter_vector(), (n, 1))
     poses = np.tile(np.array(scenario.initial_pose, dtype=float), (n, 1))
     entries = scenario.assembly.entries
+    names = [e.name for e in entries]
+    if STREAM.key in names and ("p", names.index(STREAM.key)) not in places:
+        P[:, names.index(STREAM.key)] = first + np.arange(n)  # run i draws noise stream i
     for (target, index), column in zip(places, values.T):
         if target == "p":
             P[:, index] = column

@@ -27,6 +27,7 @@ SOURCES = {
     "d_hat": "the observer's disturbance estimate in the world frame, eq (8)",
     "law": "a value the control law records by name",
     "plant": "a value the plant records by name (wheel speeds, achieved velocity)",
+    "sensor": "the pose the controller reads: measured, with noise, delayed",
 }
 #: Sources that are one scalar each (no index).
 SCALAR_SOURCES = ("t", "law", "plant")

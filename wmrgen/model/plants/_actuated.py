@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ...spec import POSITIVE, Constraint, Parameter, Signal
+from ...spec import POSITIVE, Constraint, Parameter
 from .._component import Plant, State, Values
 from .. import _time
-from ._wheels import TRACK, WHEEL_RADIUS, achieved_velocity, wheel_commands
+from ._wheels import TRACK, WHEEL_RADIUS, WHEEL_SIGNALS, achieved_velocity, wheel_commands
 
 TAU = Parameter("plant.tau", 0.05, "s", "time constant of each wheel's velocity servo",
                 "docs/PLANTS.md (A1)", POSITIVE)
@@ -69,14 +69,8 @@ class Actuated(Plant):
     name = "actuated"
     description = "kinematic robot behind wheel velocity servos with lag and limits"
     parameters = (WHEEL_RADIUS, TRACK, TAU, SPEED_MAX, ACCEL_MAX)
-    states = (State("wheel_speed_R", "rad/s", "right wheel speed"),
-              State("wheel_speed_L", "rad/s", "left wheel speed"))
-    signals = (Signal("wheel_speed_R", "rad/s", "right wheel speed", r"$\omega_R$", "plant"),
-               Signal("wheel_speed_L", "rad/s", "left wheel speed", r"$\omega_L$", "plant"),
-               Signal("v_achieved", "m/s", "forward velocity the wheels achieve (zoh: its mean "
-                      "over the sample from t)", r"$v_a$", "plant"),
-               Signal("w_achieved", "rad/s", "turn rate the wheels achieve (zoh: its mean over "
-                      "the sample from t)", r"$\omega_a$", "plant"))
+    states = tuple(State(s.name, s.unit, s.meaning) for s in WHEEL_SIGNALS[:2])
+    signals = WHEEL_SIGNALS
 
     def achieved(self, s, u, p: Values):
         return achieved_velocity(s, p[WHEEL_RADIUS], p[TRACK])

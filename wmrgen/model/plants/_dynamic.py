@@ -29,7 +29,7 @@ from ...spec import POSITIVE, Constraint, Parameter, Signal
 from .. import _time
 from .._component import Plant, State, Values
 from ._actuated import SPEED_MAX, clamp
-from ._wheels import TRACK, WHEEL_RADIUS, wheel_commands
+from ._wheels import TORQUE_L, TORQUE_R, TRACK, WHEEL_RADIUS, WHEEL_SIGNALS, wheel_commands
 
 GRAVITY = 9.81  # m/s^2
 #: RK4 substeps of one sample (a sample of 10 ms gives a 1 ms physics step).
@@ -87,18 +87,8 @@ class Dynamic(Plant):
                               _substep_stable, _substep_message,
                               f"dt / {SUBSTEPS} x (K + rho^2 mu m g / (2 v_s)) / J <= {RK4_LIMIT}",
                               WHEEL_INERTIA.key),)
-    states = (State("v_achieved", "m/s", "forward velocity of the axle midpoint"),
-              State("w_achieved", "rad/s", "yaw rate"),
-              State("wheel_speed_R", "rad/s", "right wheel speed"),
-              State("wheel_speed_L", "rad/s", "left wheel speed"))
-    signals = (Signal("wheel_speed_R", "rad/s", "right wheel speed", r"$\omega_R$", "plant"),
-               Signal("wheel_speed_L", "rad/s", "left wheel speed", r"$\omega_L$", "plant"),
-               Signal("v_achieved", "m/s", "forward velocity the robot achieves", r"$v_a$",
-                      "plant"),
-               Signal("w_achieved", "rad/s", "turn rate the robot achieves", r"$\omega_a$",
-                      "plant"),
-               Signal("torque_R", "N m", "right wheel's motor torque", r"$\tau_R$", "plant"),
-               Signal("torque_L", "N m", "left wheel's motor torque", r"$\tau_L$", "plant"),
+    states = tuple(State(s.name, s.unit, s.meaning) for s in (*WHEEL_SIGNALS[2:], *WHEEL_SIGNALS[:2]))
+    signals = (*WHEEL_SIGNALS, TORQUE_R, TORQUE_L,
                Signal("slip_R", "m/s", "right wheel's slip speed rho omega_R - v_R", r"$s_R$",
                       "plant"),
                Signal("slip_L", "m/s", "left wheel's slip speed rho omega_L - v_L", r"$s_L$",

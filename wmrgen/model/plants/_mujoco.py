@@ -12,13 +12,13 @@ this plant's keys (:mod:`wmrgen.sim._mujoco_model`). Needs the optional extra
 from __future__ import annotations
 
 from ...errors import InvalidValue
-from ...spec import POSITIVE, Constraint, Parameter, Signal
+from ...spec import POSITIVE, Constraint, Parameter
 from .. import _time
 from .._component import Plant
 from .._plant import DISTURBANCE_MODEL
 from ._actuated import SPEED_MAX
 from ._dynamic import FRICTION, MASS, SERVO_GAIN, TORQUE_MAX
-from ._wheels import TRACK, WHEEL_RADIUS
+from ._wheels import TORQUE_L, TORQUE_R, TRACK, WHEEL_RADIUS, WHEEL_SIGNALS
 
 PHYSICS_STEP = Parameter("plant.physics_step", 0.001, "s", "MuJoCo's time step; it must divide "
                          "time.dt", "docs/PLANTS.md (MuJoCo)", POSITIVE)
@@ -45,13 +45,7 @@ class Mujoco(Plant):
     constraints = (Constraint((_time.DT.key, PHYSICS_STEP.key), _divides,
                               lambda dt, step: f"must divide time.dt = {dt} into whole physics "
                                                f"steps, got {step}", "dt / physics_step is whole"),)
-    signals = (Signal("wheel_speed_R", "rad/s", "right wheel speed", r"$\omega_R$", "plant"),
-               Signal("wheel_speed_L", "rad/s", "left wheel speed", r"$\omega_L$", "plant"),
-               Signal("v_achieved", "m/s", "forward velocity of the axle midpoint", r"$v_a$",
-                      "plant"),
-               Signal("w_achieved", "rad/s", "yaw rate of the chassis", r"$\omega_a$", "plant"),
-               Signal("torque_R", "N m", "right wheel's actuator torque", r"$\tau_R$", "plant"),
-               Signal("torque_L", "N m", "left wheel's actuator torque", r"$\tau_L$", "plant"))
+    signals = (*WHEEL_SIGNALS, TORQUE_R, TORQUE_L)
     #: Its dynamics are not a CasADi graph: the simulator steps MuJoCo itself.
     external = True
 

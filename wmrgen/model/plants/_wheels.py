@@ -10,12 +10,26 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ...spec import POSITIVE, Parameter
+from ...spec import POSITIVE, Parameter, Signal
 
 WHEEL_RADIUS = Parameter("plant.wheel_radius", 0.15, "m", "radius of each driven wheel",
                          "docs/PLANTS.md (W1)", POSITIVE)
 TRACK = Parameter("plant.track", 0.6, "m", "track width: distance between the two driven wheels",
                   "docs/PLANTS.md (W1)", POSITIVE)
+
+
+#: What a plant with wheels records (each plant's ``signals`` picks its own).
+WHEEL_SPEED_R = Signal("wheel_speed_R", "rad/s", "right wheel speed", r"$\omega_R$", "plant")
+WHEEL_SPEED_L = Signal("wheel_speed_L", "rad/s", "left wheel speed", r"$\omega_L$", "plant")
+V_ACHIEVED = Signal(
+    "v_achieved", "m/s", "forward velocity the robot achieves (actuated, zoh: mean over the sample)",
+    r"$v_a$", "plant")
+W_ACHIEVED = Signal(
+    "w_achieved", "rad/s", "turn rate the robot achieves (actuated, zoh: mean over the sample)",
+    r"$\omega_a$", "plant")
+TORQUE_R = Signal("torque_R", "N m", "right wheel's motor torque", r"$\tau_R$", "plant")
+TORQUE_L = Signal("torque_L", "N m", "left wheel's motor torque", r"$\tau_L$", "plant")
+WHEEL_SIGNALS = (WHEEL_SPEED_R, WHEEL_SPEED_L, V_ACHIEVED, W_ACHIEVED)
 
 
 def wheel_commands(u, rho, track):
