@@ -185,7 +185,8 @@ def test_an_unknown_plant_names_its_entry_point_group():
         wmrgen.Scenario(values={"plant.kind": "hovercraft"})
 
 
-@pytest.mark.parametrize("key", [p.key for p in (*Actuated.parameters, *Dynamic.parameters)])
+@pytest.mark.parametrize("key", sorted({p.key for p in (*Actuated.parameters, *Dynamic.parameters)
+                                         if p.rule.text == "> 0"}))
 @pytest.mark.parametrize("value", [0.0, -1.0])
 def test_a_non_positive_plant_number_is_refused_naming_its_key(key, value):
     with pytest.raises(ScenarioError, match=rf"{key}: must be > 0"):
@@ -284,3 +285,17 @@ def test_the_simd_batch_runs_the_actuated_plant_as_the_scalar_simulator(tmp_path
     worst = float(np.max(np.abs(y[:, :, 0] - scalar.signals)))
     print(f"actuated plant: max |batch - scalar| = {worst:.2e}")
     assert worst <= BATCH_ATOL
+
+
+# -- model mismatch ------------------------------------------------------------------------
+
+def test_the_robots_own_r_can_differ_from_the_controllers():
+    """plant.r_offset moves the plant's point C; the controller keeps robot.r (eq (1))."""
+    base = PAPER.with_values({"plant.kind": "actuated", "controller.ndob": False})
+    same = wmrgen.simulate(base)
+    assert np.array_equal(same.x, wmrgen.simulate(base.with_values({"plant.r_offset": 0.0})).x)
+    off = wmrgen.simulate(base.with_values({"plant.r_offset": 0.1}))
+    assert not np.array_equal(same.x, off.x)
+    assert off.w[0] == same.w[0]  # the same first command: the controller's model is unchanged
+    with pytest.raises(ScenarioError, match=r"plant\.r_offset: makes the robot's own r"):
+        PAPER.with_values({"plant.kind": "actuated", "plant.r_offset": -1.5})

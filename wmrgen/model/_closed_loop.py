@@ -24,6 +24,7 @@ from . import _time
 from ._component import LawContext, Values
 from ._structure import Assembly
 from ._plant import DISTURBANCE_SCALE, R, disturbance, plant_rhs
+from .plants import R_OFFSET
 from ._reference import REFERENCE_NAMES, reference
 from ._tracking import posture_error_along
 
@@ -67,7 +68,13 @@ def law_output(law, context: LawContext) -> ca.SX:
 
 def pose_rate(a: Assembly, pose, u_achieved, prm: Values):
     """Point C's pose rate, eq (1), with the achieved velocity and its slip, eq (2)-(4)."""
-    return plant_rhs(pose, u_achieved, prm[R], _scale(a, prm), a.structure.slip)
+    return plant_rhs(pose, u_achieved, plant_r(a, prm), _scale(a, prm), a.structure.slip)
+
+
+def plant_r(a: Assembly, prm: Values):
+    """The robot's own r [m]: robot.r (the controller's) plus the plant's offset, where
+    the plant declares one (model mismatch; the kinematic plant is the paper's model)."""
+    return prm[R] + prm[R_OFFSET] if R_OFFSET in a.plant.parameters else prm[R]
 
 
 def closed_loop_rhs(a: Assembly, t, X, prm: Values):

@@ -22,7 +22,7 @@ import numpy as np
 from .._metrics import Divergence
 from ..errors import MissingExtra
 from ..model import DT, R
-from ..model.plants import PHYSICS_STEP
+from ..model.plants import PHYSICS_STEP, R_OFFSET
 from ._mujoco_model import WHEELS, mjcf
 
 MISSING = "plant.kind = \"mujoco\" needs MuJoCo: pip install 'wmrgen[mujoco]'"
@@ -53,7 +53,7 @@ class MujocoRun:
         self.mujoco = import_mujoco()
         a = structure.assemble()
         keys = {e.name: float(value) for e, value in zip(a.entries, p)}
-        self.r, self.dt = keys[R.key], keys[DT.key]
+        self.r, self.dt = keys[R.key] + keys[R_OFFSET.key], keys[DT.key]  # the robot's own r
         self.n_sub = int(round(self.dt / keys[PHYSICS_STEP.key]))
         self.rho, self.track = keys["plant.wheel_radius"], keys["plant.track"]
         x, y, theta = (float(v) for v in pose0)

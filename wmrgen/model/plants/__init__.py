@@ -5,7 +5,7 @@ from ._actuated import Actuated
 from ._dynamic import Dynamic
 from ._kinematic import Kinematic
 from ._mujoco import PHYSICS_STEP, Mujoco
-from ._wheels import TRACK, WHEEL_RADIUS, achieved_velocity, wheel_commands
+from ._wheels import R_OFFSET, TRACK, WHEEL_RADIUS, achieved_velocity, wheel_commands
 
-__all__ = ["Actuated", "Dynamic", "Kinematic", "Mujoco", "PHYSICS_STEP", "TRACK", "WHEEL_RADIUS", "achieved_velocity",
+__all__ = ["R_OFFSET", "Actuated", "Dynamic", "Kinematic", "Mujoco", "PHYSICS_STEP", "TRACK", "WHEEL_RADIUS", "achieved_velocity",
            "wheel_commands"]

@@ -22,7 +22,8 @@ import casadi as ca
 from ...spec import POSITIVE, Constraint, Parameter
 from .._component import Plant, State, Values
 from .. import _time
-from ._wheels import TRACK, WHEEL_RADIUS, WHEEL_SIGNALS, achieved_velocity, wheel_commands
+from ._wheels import (R_OFFSET, R_OFFSET_RULE, TRACK, WHEEL_RADIUS, WHEEL_SIGNALS, achieved_velocity,
+                      wheel_commands)
 
 TAU = Parameter("plant.tau", 0.05, "s", "time constant of each wheel's velocity servo",
                 "docs/PLANTS.md (A1)", POSITIVE)
@@ -68,7 +69,8 @@ class Actuated(Plant):
 
     name = "actuated"
     description = "kinematic robot behind wheel velocity servos with lag and limits"
-    parameters = (WHEEL_RADIUS, TRACK, TAU, SPEED_MAX, ACCEL_MAX)
+    parameters = (WHEEL_RADIUS, TRACK, TAU, SPEED_MAX, ACCEL_MAX, R_OFFSET)
+    constraints = (R_OFFSET_RULE,)
     states = tuple(State(s.name, s.unit, s.meaning) for s in WHEEL_SIGNALS[:2])
     signals = WHEEL_SIGNALS
 

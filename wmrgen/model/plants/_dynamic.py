@@ -29,7 +29,8 @@ from ...spec import POSITIVE, Constraint, Parameter, Signal
 from .. import _time
 from .._component import Plant, State, Values
 from ._actuated import SPEED_MAX, clamp
-from ._wheels import TORQUE_L, TORQUE_R, TRACK, WHEEL_RADIUS, WHEEL_SIGNALS, wheel_commands
+from ._wheels import (R_OFFSET, R_OFFSET_RULE, TORQUE_L, TORQUE_R, TRACK, WHEEL_RADIUS, WHEEL_SIGNALS,
+                      wheel_commands)
 
 GRAVITY = 9.81  # m/s^2
 #: RK4 substeps of one sample (a sample of 10 ms gives a 1 ms physics step).
@@ -81,12 +82,12 @@ class Dynamic(Plant):
     description = ("rigid-body differential drive: mass, yaw inertia, torque-limited wheel servos, "
                    "traction limit mu m g with wheel slip")
     parameters = (WHEEL_RADIUS, TRACK, MASS, YAW_INERTIA, WHEEL_INERTIA, FRICTION, SLIP_SPEED,
-                  SERVO_GAIN, TORQUE_MAX, SPEED_MAX)
+                  SERVO_GAIN, TORQUE_MAX, SPEED_MAX, R_OFFSET)
     constraints = (Constraint((_time.DT.key, MASS.key, WHEEL_INERTIA.key, FRICTION.key,
                                SLIP_SPEED.key, SERVO_GAIN.key, WHEEL_RADIUS.key),
                               _substep_stable, _substep_message,
                               f"dt / {SUBSTEPS} x (K + rho^2 mu m g / (2 v_s)) / J <= {RK4_LIMIT}",
-                              WHEEL_INERTIA.key),)
+                              WHEEL_INERTIA.key), R_OFFSET_RULE)
     states = tuple(State(s.name, s.unit, s.meaning) for s in (*WHEEL_SIGNALS[2:], *WHEEL_SIGNALS[:2]))
     signals = (*WHEEL_SIGNALS, TORQUE_R, TORQUE_L,
                Signal("slip_R", "m/s", "right wheel's slip speed rho omega_R - v_R", r"$s_R$",

@@ -18,7 +18,7 @@ from .._component import Plant
 from .._plant import DISTURBANCE_MODEL
 from ._actuated import SPEED_MAX
 from ._dynamic import FRICTION, MASS, SERVO_GAIN, TORQUE_MAX
-from ._wheels import TORQUE_L, TORQUE_R, TRACK, WHEEL_RADIUS, WHEEL_SIGNALS
+from ._wheels import R_OFFSET, R_OFFSET_RULE, TORQUE_L, TORQUE_R, TRACK, WHEEL_RADIUS, WHEEL_SIGNALS
 
 PHYSICS_STEP = Parameter("plant.physics_step", 0.001, "s", "MuJoCo's time step; it must divide "
                          "time.dt", "docs/PLANTS.md (MuJoCo)", POSITIVE)
@@ -41,10 +41,11 @@ class Mujoco(Plant):
     description = ("MuJoCo physics: box chassis, two driven wheels with velocity servos, a "
                    "frictionless caster, on a plane with friction")
     parameters = (WHEEL_RADIUS, TRACK, MASS, FRICTION, SERVO_GAIN, TORQUE_MAX, SPEED_MAX,
-                  PHYSICS_STEP)
+                  PHYSICS_STEP, R_OFFSET)
     constraints = (Constraint((_time.DT.key, PHYSICS_STEP.key), _divides,
                               lambda dt, step: f"must divide time.dt = {dt} into whole physics "
-                                               f"steps, got {step}", "dt / physics_step is whole"),)
+                                               f"steps, got {step}", "dt / physics_step is whole"),
+                   R_OFFSET_RULE)
     signals = (*WHEEL_SIGNALS, TORQUE_R, TORQUE_L)
     #: Its dynamics are not a CasADi graph: the simulator steps MuJoCo itself.
     external = True

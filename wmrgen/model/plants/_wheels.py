@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ...spec import POSITIVE, Parameter, Signal
+from ...spec import POSITIVE, Constraint, Parameter, Signal
 
 WHEEL_RADIUS = Parameter("plant.wheel_radius", 0.15, "m", "radius of each driven wheel",
                          "docs/PLANTS.md (W1)", POSITIVE)
@@ -18,6 +18,12 @@ TRACK = Parameter("plant.track", 0.6, "m", "track width: distance between the tw
                   "docs/PLANTS.md (W1)", POSITIVE)
 
 
+R_OFFSET = Parameter("plant.r_offset", 0.0, "m", "the robot's own r minus robot.r, the r the "
+                     "law and observer assume (0: the model is right)", "docs/PLANTS.md (mismatch)")
+#: The robot's own r, robot.r + plant.r_offset, is a distance: not negative.
+R_OFFSET_RULE = Constraint(("robot.r", R_OFFSET.key), lambda r, offset: r + offset >= 0,
+                           lambda r, offset: f"makes the robot's own r = robot.r + plant.r_offset "
+                                             f"= {r + offset:g} m negative", "r + r_offset >= 0")
 #: What a plant with wheels records (each plant's ``signals`` picks its own).
 WHEEL_SPEED_R = Signal("wheel_speed_R", "rad/s", "right wheel speed", r"$\omega_R$", "plant")
 WHEEL_SPEED_L = Signal("wheel_speed_L", "rad/s", "left wheel speed", r"$\omega_L$", "plant")
