@@ -25,6 +25,7 @@ codegen: $(STAMP)
 sim: codegen
 	$(PY) -m wmrgen verify --out $(OUT) scenarios
 	$(PY) -m wmrgen sim --out $(OUT) scenarios
+	$(PY) -m wmrgen real-plants --out $(OUT)
 	$(PY) -m wmrgen report --out $(OUT)
 
 # README figures (docs/*.png) and claims table, from the last `make sim`

@@ -15,7 +15,7 @@ from wmrgen.errors import ReadmeError, RunError
 from wmrgen.paper import (CIRCLE, CONVENTIONAL, GALLERY, STRAIGHT, claims_table, paper_figures,
                           update_readme, write_gallery)
 from wmrgen.paper._beyond import table_markdown
-from wmrgen.paper._gallery import (ANIMATION, BEYOND, BEYOND_END, BEYOND_FIGURES, BEYOND_START,
+from wmrgen.paper._gallery import (ANIMATION, PLANTS_END, PLANTS_START, REAL_PLANTS, BEYOND, BEYOND_END, BEYOND_FIGURES, BEYOND_START,
                                    COMPARISON, END, GALLERY_DPI, START)
 from wmrgen.scenario import Scenario
 from tiers import exhaustive
@@ -163,5 +163,6 @@ def test_the_repository_readme_has_the_markers_and_shows_the_gallery():
     shown = set(re.findall(r"\]\(docs/([\w.-]+)\.(?:png|gif)\)", text))
     # changed on purpose: the sample-time study's figure, written by `make sample-times`
     assert shown == {*GALLERY, *(f"{BEYOND}_{stem}" for stem in BEYOND_FIGURES),
-                     ANIMATION.removesuffix(".gif"), COMPARISON, "sample_times"}
+                     ANIMATION.removesuffix(".gif"), COMPARISON, REAL_PLANTS, "sample_times"}
+    assert text.count(PLANTS_START) == 1 and text.index(PLANTS_START) < text.index(PLANTS_END)
     assert (ROOT / "docs" / "sample_times.png").is_file()

@@ -1,4 +1,5 @@
-"""``wmrgen sim``, ``sweep`` and ``sample-times``: runs of scenarios on the compiled code."""
+"""``wmrgen sim``, ``sweep``, ``sample-times`` and ``real-plants``: runs of scenarios on the
+compiled code."""
 
 from __future__ import annotations
 
@@ -39,6 +40,23 @@ def add_sim(commands) -> None:
                      help="keep every K-th grid point in the files (metrics use all; default 1)")
     build_options(sub)
     sub.set_defaults(run=_sim, usage=sub.format_usage)
+
+def _real_plants(args) -> int:
+    from ..sim._real_plants import write_real_plants
+
+    say = lambda name, plant: print(f"  {name} on {plant}", flush=True)
+    path = write_real_plants(Path(args.out), progress=say)
+    print(f"wrote {relative(path)}")
+    return 0
+
+
+def add_real_plants(commands) -> None:
+    sub = commands.add_parser("real-plants", help="the paper's law, BC and the point law on "
+                                                  "the actuated, dynamic and MuJoCo plants: "
+                                                  "out/real_plants.json for the report")
+    out_option(sub)
+    sub.set_defaults(run=_real_plants, usage=sub.format_usage)
+
 
 #: Draws per grid cell of ``wmrgen sweep --vary ...`` without ``--n``.
 DEFAULT_DRAWS = 100

@@ -14,6 +14,7 @@ from ..sim._run_folder import read_document, read_runs
 from ._beyond import beyond_figure, table_markdown
 from ._figures import paper_figures
 from ._markdown import claims_table
+from . import _real_plants
 
 #: Figures shown in the README, by file stem.
 GALLERY = ("fig04_circle_proposed_trajectory", "fig05_circle_conventional_trajectory",
@@ -29,6 +30,9 @@ ANIMATION = "animation_lemniscate.gif"
 ANIMATION_FPS, ANIMATION_SPEED = 10, 2.0
 START, END = "<!-- claims-table:start -->", "<!-- claims-table:end -->"
 BEYOND_START, BEYOND_END = "<!-- beyond-table:start -->", "<!-- beyond-table:end -->"
+PLANTS_START, PLANTS_END = "<!-- real-plants-table:start -->", "<!-- real-plants-table:end -->"
+#: The figure of the study on real plants (report's figures/real_plants).
+REAL_PLANTS = "real_plants"
 #: The comparison figure of the three laws on the circle (report's figures/beyond_circle).
 COMPARISON = "beyond_circle"
 
@@ -54,6 +58,9 @@ def write_gallery(out: Path, docs: Path) -> list[Path]:
     comparison = beyond_figure(runs)
     if comparison is not None:
         written.append(save_figure(comparison, docs / f"{COMPARISON}.png", dpi=GALLERY_DPI))
+    plants = _real_plants.figure(_real_plants.load_study(out))
+    if plants is not None:
+        written.append(save_figure(plants, docs / f"{REAL_PLANTS}.png", dpi=GALLERY_DPI))
     return written
 
 
@@ -83,4 +90,9 @@ def update_readme(readme: Path, report_json: Path) -> None:
     text = _between(readme.read_text(), START, END, claims_table(report), readme)
     text = _between(text, BEYOND_START, BEYOND_END, table_markdown(report["beyond_table"]),
                     readme)
+    if report.get("real_plants"):
+        text = _between(text, PLANTS_START, PLANTS_END,
+                        _real_plants.table_markdown(report["real_plants"]) + "\n\n"
+                        + "\n".join(f"- {f}" for f in _real_plants.findings(report["real_plants"])),
+                        readme)
     atomic_write(readme, text)

@@ -1,0 +1,59 @@
+"""*On a real plant* (wmrgen.sim._real_plants, wmrgen.paper._real_plants): the study's
+rows measured from runs, and the report's statements derived from the rows."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from wmrgen.paper import _real_plants as report
+from wmrgen.sim._real_plants import compensation_gain, run_row, study_scenario
+
+
+def test_a_row_measures_the_windup_of_the_paper_law_on_wheel_servos():
+    row = run_row("circle_proposed", "actuated")
+    assert row["status"] == "diverged" and row["divergence"]["t"] < 0.1
+    scenario = study_scenario("circle_proposed", "actuated")
+    assert row["compensation_gain"] == compensation_gain(scenario) == 1.3
+    for alpha, gain in zip(row["alpha"], row["loop_gain"]):
+        assert gain == pytest.approx(1.3 * (1 - alpha))
+    first = row["first"]
+    assert first["w"][0] == pytest.approx(25.8) and abs(first["w_achieved"][0]) < 0.1 * 25.8
+
+
+def test_the_kinematic_plant_achieves_everything_and_bc_has_no_compensation():
+    assert compensation_gain(study_scenario("circle_conventional", "kinematic")) == 0.0
+    assert compensation_gain(study_scenario("circle_point", "kinematic")) == 1.0  # its own d_hat
+    assert study_scenario("circle_point", "mujoco")["disturbance.model"] == "none"
+
+
+def _row(law, plant, status, alpha, gain, t=None):
+    return {"law": law, "plant": plant, "status": status, "scenario": "x",
+            "divergence": None if t is None else {"t": t, "signal": "v", "reason": ""},
+            "rms_pos_err_last10s": None if t else 0.25, "peak_v_commanded": 1.0,
+            "peak_w_commanded": 1.0, "peak_v_achieved": None, "peak_w_achieved": None,
+            "peak_wheel_speed": None, "peak_torque": None, "alpha": alpha, "loop_gain": gain}
+
+
+STUDY = {"windup_samples": 2, "mujoco_missing": None, "rows": [
+    _row("A", "kinematic", "ok", [1.0, 1.0], [0.0, 0.0]),
+    _row("A", "actuated", "diverged", [0.01, 0.02], [1.29, 1.27], t=0.07),
+    _row("B", "actuated", "ok", [0.0, 0.0], [0.0, 0.0])]}
+
+
+def test_the_findings_follow_the_rows():
+    found = report.findings(STUDY)
+    assert found[0].startswith("A diverges on 1 of 1 plants: wheel servos (actuated) at 0.07 s")
+    assert "loop gain C (1 - alpha) is 1.27 to 1.29 (above 1" in found[0]
+    assert found[1].startswith("B tracks on every plant")
+    calm = copy.deepcopy(STUDY)
+    calm["rows"][1]["loop_gain"] = [0.5, 0.4]
+    assert "above 1" not in report.findings(calm)[0]
+
+
+def test_the_table_has_a_row_per_run_and_says_when_mujoco_is_missing():
+    table = report.table_markdown({**STUDY, "mujoco_missing": "needs MuJoCo"})
+    assert sum(line.startswith("| A |") for line in table.splitlines()) == 2
+    assert "diverged at 0.07 s (v)" in table and "MuJoCo's rows are missing: needs MuJoCo" in table
+    assert report.markdown(None)[2].startswith("Not computed: run `wmrgen real-plants")
