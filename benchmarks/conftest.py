@@ -16,7 +16,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))  # the independent numpy model lives with the tests
 
-RESULTS: dict = {"per_sim_s": {}, "batch": {}, "codegen_s": {}, "levers": {}, "dask": {}}
+RESULTS: dict = {"per_sim_s": {}, "batch": {}, "codegen_s": {}, "levers": {}, "dask": {},
+                 "plants": {}}
 
 
 @pytest.fixture(scope="session")

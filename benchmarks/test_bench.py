@@ -45,6 +45,8 @@ ADAPTIVE_ATOL = 1e-6
 LSODA_ATOL = 2e-6
 #: The batch workload: varied initial poses, as a robustness study would.
 BATCH_RUNS = 2000
+#: The simulated length of the MuJoCo benchmark's run [s] (the scenario's t_end).
+MUJOCO_T_END = 40.0
 BATCH_SEED = 2026
 POSE_RANGES = {"robot.initial_pose[0]": (-2.0, 2.0), "robot.initial_pose[1]": (-1.0, 2.0),
                "robot.initial_pose[2]": (-0.5, 0.5)}
@@ -67,6 +69,10 @@ TARGETS = {"careful_c": ("generated / careful_c", 1.2, "<="),
                                0.9, ">="),
            "dask_memory": ("peak RSS of the Dask sweep's client [MB]", 500.0, "<="),
            "cold": ("cold `wmrgen codegen` [s]", 20.0, "<="),
+           "mujoco_loop": ("plain Python loop with the exported C / wmrgen's MuJoCo run", 2.0,
+                           ">="),
+           "mujoco_realtime": ("simulated / wall time of wmrgen's MuJoCo run", 50.0, ">="),
+           "actuated": ("actuated plant / kinematic plant, one run", 1.3, "<="),
            "warm": ("warm `wmrgen codegen` [s]", 0.5, "<=")}
 
 
@@ -385,12 +391,71 @@ def _versions() -> dict:
     return out
 
 
+# --- plants -------------------------------------------------------------------------------
+
+#: The paper's circle on MuJoCo (physics step 1 ms), compensation off so that it tracks for
+#: the whole 40 s (with it the run diverges at once: the report's On a real plant).
+MUJOCO_VALUES = {"time.control": "zoh", "plant.kind": "mujoco", "disturbance.model": "none",
+                 "controller.ndob": False, "plant.physics_step": 0.001}
+#: wmrgen's MuJoCo run against the plain loop's: the same model, the same controller's
+#: C (compiled apart), so the same trajectory to rounding amplified by 4000 contact steps.
+MUJOCO_POSE_ATOL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def mujoco_scenario(scenario):
+    pytest.importorskip("mujoco")
+    return scenario.with_values(MUJOCO_VALUES)
+
+
+def test_mujoco_generated(benchmark, results, mujoco_scenario):
+    library = wmrgen.load_library(mujoco_scenario)
+    result = benchmark.pedantic(wmrgen.simulate, (mujoco_scenario, library), rounds=10,
+                                warmup_rounds=1)
+    assert result.status == "ok"
+    results["plants"]["mujoco_generated_s"] = benchmark.stats.stats.min
+    results["plants"]["mujoco_trajectory"] = result.signals[:, 1:4]
+
+
+def test_mujoco_python_loop(benchmark, results, mujoco_scenario, tmp_path):
+    import mujoco_loop
+
+    loop = mujoco_loop.build(mujoco_scenario, tmp_path)
+    rows = benchmark.pedantic(loop.run, rounds=10, warmup_rounds=1)
+    results["plants"]["mujoco_python_loop_s"] = benchmark.stats.stats.min
+    if "mujoco_trajectory" in results["plants"]:
+        np.testing.assert_allclose(rows[:, 1:4], results["plants"]["mujoco_trajectory"],
+                                   rtol=0, atol=MUJOCO_POSE_ATOL)
+
+
+def test_mujoco_physics_only(benchmark, results, mujoco_scenario):
+    import mujoco_loop
+
+    benchmark.pedantic(mujoco_loop.physics_only(mujoco_scenario), rounds=10, warmup_rounds=1)
+    results["plants"]["mujoco_physics_only_s"] = benchmark.stats.stats.min
+
+
+@pytest.mark.parametrize("plant", ["kinematic", "actuated"])
+def test_plant_cost(benchmark, results, scenario, plant):
+    """One 40 s run of the paper's circle as a sampled controller, compensation off."""
+    run = scenario.with_values({"time.control": "zoh", "controller.ndob": False,
+                                "plant.kind": plant})
+    library = wmrgen.load_library(run)
+    benchmark.pedantic(wmrgen.simulate, (run, library), rounds=50, warmup_rounds=3)
+    results["plants"][f"{plant}_s"] = benchmark.stats.stats.min
+
+
 def targets(report: dict) -> list[dict]:
     """Each target of the benchmark with its measured value and whether it is met."""
     per_sim, batch, codegen = report["per_sim_s"], report["batch"], report["codegen_s"]
     sweep_1t = batch.get("per_sim_s_1t")
     ratio = lambda a, b: a / b if a is not None and b else None
+    plants = report.get("plants", {})
+    mujoco_s = plants.get("mujoco_generated_s")
     measured = {
+        "mujoco_loop": ratio(plants.get("mujoco_python_loop_s"), mujoco_s),
+        "mujoco_realtime": ratio(MUJOCO_T_END, mujoco_s),
+        "actuated": ratio(plants.get("actuated_s"), plants.get("kinematic_s")),
         "careful_c": ratio(per_sim.get("generated"), per_sim.get("careful_c")),
         "careful_batch": ratio(sweep_1t, batch.get("careful_batch_per_sim_s")),
         "jax_vmap": ratio(batch.get("jax_vmap_per_sim_s"), sweep_1t),
@@ -429,7 +494,8 @@ def test_write_report(results):
                            "peak_rss_mb": results.get("long_run_peak_rss_mb"),
                            "seconds": results.get("long_run_s")},
               "levers": results["levers"], "scaling": results.get("scaling", {}),
-              "dask": results["dask"]}
+              "dask": results["dask"],
+              "plants": {k: v for k, v in results["plants"].items() if k != "mujoco_trajectory"}}
     report["targets"] = targets(report)
     out = ROOT / "out" / "bench.json"
     out.parent.mkdir(exist_ok=True)
@@ -502,6 +568,21 @@ def markdown(report: dict) -> str:
     for name, seconds in sorted(per_sim.items(), key=lambda item: item[1]):
         lines.append(f"| {DESCRIPTIONS.get(name, name)} | {seconds * 1e3:.3f} | "
                      f"{ratios[name]:.2f} |")
+    plants = report.get("plants", {})
+    if plants:
+        lines += ["", "## Plants", "",
+                  "The paper's circle for 40 s as a sampled controller, compensation off "
+                  "(`MUJOCO_VALUES`); MuJoCo's physics step 1 ms.", "",
+                  "| run | time [ms] |", "|---|---|"]
+        plant_rows = [("`wmrgen.simulate`, plant.kind = mujoco", "mujoco_generated_s"),
+                      ("plain Python loop: MuJoCo + the exported C through ctypes",
+                       "mujoco_python_loop_s"),
+                      ("MuJoCo alone: 4000 x mj_step(nstep = 10), no controller",
+                       "mujoco_physics_only_s"),
+                      ("`wmrgen.simulate`, plant.kind = kinematic", "kinematic_s"),
+                      ("`wmrgen.simulate`, plant.kind = actuated", "actuated_s")]
+        lines += [f"| {what} | {_ms(plants.get(key))} |" for what, key in plant_rows
+                  if key in plants]
     lines += ["", f"## Many simulations ({batch.get('n')} initial poses)", "",
               "| implementation | time per run [ms] |", "|---|---|"]
     batch_rows = [("`wmrgen.sweep`, 1 thread", "per_sim_s_1t"),
