@@ -36,3 +36,24 @@ def map_chunks(simulator, chunks, n_points: int, reduce, threads: int = 1):
     own buffers, and the C is pure: nothing is shared between threads.
     """
     return ordered(lambda X0, P: reduce(simulator.run(X0, P, n_points)), chunks, threads)
+
+
+def sweep_files_everywhere(scenario, vary: dict, n: int, seed: int, out) -> dict:
+    """The bytes of runs.csv and runs.parquet of one sweep run on 1 thread, on 2 threads
+    and on a Dask LocalCluster of 2 worker processes (skipped without Dask), by where."""
+    import pytest
+
+    import wmrgen
+
+    files = lambda r: {name: (r.directory / name).read_bytes()
+                       for name in ("runs.csv", "runs.parquet")}
+    found = {f"{threads} threads": files(wmrgen.sweep(scenario, vary, n, seed=seed,
+                                                      threads=threads, out=out / str(threads)))
+             for threads in (1, 2)}
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0") as cluster, \
+            distributed.Client(cluster) as client:
+        found["dask"] = files(wmrgen.sweep(scenario, vary, n, seed=seed, client=client,
+                                           out=out / "dask"))
+    return found

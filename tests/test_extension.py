@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from plugin_site import plugin_site
 from tiers import slow
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -120,17 +121,11 @@ class FigureEight(Path):
 
 def test_a_path_plugin_runs_in_sim_and_export(tmp_path):
     """The path example of docs/EXTENDING.md, registered through a dist-info's entry point."""
-    site = tmp_path / "site"
-    site.mkdir()
-    (site / "my_paths.py").write_text(PATH_MODULE)
-    info = site / "my_paths-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-paths\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[wmrgen.paths]\nfigure_eight = my_paths:FigureEight\n")
+    env = plugin_site(tmp_path, "my_paths", PATH_MODULE,
+                      "[wmrgen.paths]\nfigure_eight = my_paths:FigureEight\n")
     (tmp_path / "eight.toml").write_text('name = "eight"\n[time]\nt_end = 2.0\ncontrol = "zoh"\n'
                                          '[path]\nkind = "figure_eight"\nsize = 2.0\n'
                                          '[robot]\ninitial_pose = [10.0, 10.0, 0.8]\n')
-    env = dict(os.environ, PYTHONPATH=str(site))
     _run([sys.executable, "-m", "wmrgen", "sim", "eight.toml", "--out", "out"], tmp_path, env)
     data = np.loadtxt(tmp_path / "out" / "eight" / "trajectory.csv", delimiter=",", skiprows=1)
     t, x_d = data[:, 0], data[:, 6]

@@ -14,6 +14,7 @@ import wmrgen
 from wmrgen.cli import main
 from wmrgen.errors import MissingExtra, ScenarioError
 from wmrgen.model.plants import Mujoco
+from sweep_helpers import sweep_files_everywhere
 from wmrgen.sim._mujoco_model import mjcf
 
 mujoco = pytest.importorskip("mujoco")
@@ -152,17 +153,9 @@ SWEEP_VARY = {"plant.friction": (0.5, 2.0), "robot.initial_pose[0]": (-0.5, 0.5)
 
 @pytest.mark.slow
 def test_a_sweep_of_64_mujoco_runs_gives_the_same_files_on_1_and_2_threads_and_on_dask(tmp_path):
-    files = lambda r: {n: (r.directory / n).read_bytes() for n in ("runs.csv", "runs.parquet")}
-    one = wmrgen.sweep(SWEEP, SWEEP_VARY, 64, seed=5, threads=1, out=tmp_path / "1")
-    two = wmrgen.sweep(SWEEP, SWEEP_VARY, 64, seed=5, threads=2, out=tmp_path / "2")
-    assert files(one) == files(two)
-    assert set(one.statuses) <= {"ok", "not converged"}
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as cluster, \
-            distributed.Client(cluster) as client:
-        on_dask = wmrgen.sweep(SWEEP, SWEEP_VARY, 64, seed=5, client=client, out=tmp_path / "d")
-    assert files(on_dask) == files(one)
+    found = sweep_files_everywhere(SWEEP, SWEEP_VARY, 64, 5, tmp_path)
+    assert found["1 threads"] == found["2 threads"] == found["dask"]
+    assert b"diverged" not in found["1 threads"]["runs.csv"]
 
 
 def test_a_sweep_run_equals_its_single_run():

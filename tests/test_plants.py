@@ -6,7 +6,6 @@ their limits against the kinematic plant, and in the runs they give."""
 from __future__ import annotations
 
 import math
-import os
 import subprocess
 import sys
 
@@ -15,6 +14,7 @@ import numpy as np
 import pytest
 
 import wmrgen
+from plugin_site import plugin_site
 from wmrgen.errors import ScenarioError, SimulationDiverged
 from wmrgen.model import PLANTS, Structure
 from wmrgen.model.plants import Actuated, Dynamic
@@ -244,17 +244,11 @@ class LaggedVelocity(Plant):
 @pytest.mark.slow
 def test_a_plant_plugin_runs_in_sim(tmp_path):
     """The plant example of docs/EXTENDING.md, registered through a dist-info's entry point."""
-    site = tmp_path / "site"
-    site.mkdir()
-    (site / "my_plants.py").write_text(PLANT_MODULE)
-    info = site / "my_plants-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-plants\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[wmrgen.plants]\nlagged = my_plants:LaggedVelocity\n")
+    env = plugin_site(tmp_path, "my_plants", PLANT_MODULE,
+                      "[wmrgen.plants]\nlagged = my_plants:LaggedVelocity\n")
     (tmp_path / "lag.toml").write_text('name = "lag"\n[time]\nt_end = 2.0\ncontrol = "zoh"\n'
                                        '[controller]\nndob = false\n'
                                        '[plant]\nkind = "lagged"\nvelocity_lag = 0.2\n')
-    env = dict(os.environ, PYTHONPATH=str(site))
     subprocess.run([sys.executable, "-m", "wmrgen", "sim", "lag.toml", "--out", "out"],
                    cwd=tmp_path, env=env, check=True, capture_output=True, text=True)
     folder = tmp_path / "out" / "lag"

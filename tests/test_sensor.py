@@ -11,6 +11,7 @@ import pytest
 import wmrgen
 from wmrgen.codegen import load_library
 from wmrgen.errors import ScenarioError
+from sweep_helpers import sweep_files_everywhere
 from wmrgen.testing import load_signal_batch
 
 ZOH = wmrgen.Scenario(name="sensed", values={"time.control": "zoh", "controller.ndob": False})
@@ -96,18 +97,9 @@ def test_a_sweep_gives_run_i_the_noise_stream_i():
 
 @pytest.mark.slow
 def test_a_noisy_sweep_gives_the_same_files_on_1_and_2_threads_and_on_dask(tmp_path):
-    scenario = NOISY.with_values({"time.t_end": 12.0})
-    vary = {"gains.kD": (2.0, 4.0)}
-    files = lambda r: {n: (r.directory / n).read_bytes() for n in ("runs.csv", "runs.parquet")}
-    one = wmrgen.sweep(scenario, vary, 200, seed=4, threads=1, out=tmp_path / "1")
-    two = wmrgen.sweep(scenario, vary, 200, seed=4, threads=2, out=tmp_path / "2")
-    assert files(one) == files(two)
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as cluster, \
-            distributed.Client(cluster) as client:
-        on_dask = wmrgen.sweep(scenario, vary, 200, seed=4, client=client, out=tmp_path / "d")
-    assert files(on_dask) == files(one)
+    found = sweep_files_everywhere(NOISY.with_values({"time.t_end": 12.0}),
+                                   {"gains.kD": (2.0, 4.0)}, 200, 4, tmp_path)
+    assert found["1 threads"] == found["2 threads"] == found["dask"]
 
 
 def test_noise_and_delay_need_the_sampled_controller():
