@@ -102,6 +102,20 @@ def test_the_same_mujoco_scenario_twice_gives_the_same_bytes(tmp_path):
         assert (tmp_path / "a" / "m" / name).read_bytes() == (tmp_path / "b" / "m" / name).read_bytes()
 
 
+def test_a_mujoco_run_folder_is_plotted_animated_and_compared_like_any_run(tmp_path):
+    scenario = tmp_path / "m.toml"
+    scenario.write_text('name = "m"\n[time]\ncontrol = "zoh"\nt_end = 4.0\n[controller]\n'
+                        'ndob = false\n[disturbance]\nmodel = "none"\n[plant]\nkind = "mujoco"\n')
+    run = tmp_path / "out" / "m"
+    assert main(["sim", str(scenario), "--out", str(tmp_path / "out")]) == 0
+    assert main(["plot", str(run)]) == 0 and (run / "figures" / "trajectory.png").is_file()
+    assert main(["animate", str(run), "--out", str(tmp_path / "m.gif"), "--fps", "2"]) == 0
+    assert main(["compare", str(run), str(run), "--out", str(tmp_path / "cmp")]) == 0
+    assert (tmp_path / "cmp" / "compare.csv").is_file()
+    loaded = wmrgen.load_run(run)
+    assert "wheel_speed_R" in loaded.names and loaded.status == "not converged"  # in 4 s
+
+
 @pytest.mark.parametrize("law", ["bflbc", "bc"])
 def test_stiff_servos_on_a_grippy_floor_track_as_the_kinematic_robot(law):
     """From rest on the path (from the paper's start a stiff robot tips over: see below)."""
