@@ -193,6 +193,32 @@ def test_other_laws_paths_and_slip_models_match_the_simulator(name, n_columns, t
     assert np.max(np.abs(exported - result.signals)) <= EQUIVALENCE_ATOL
 
 
+@pytest.mark.parametrize("plant, n_columns", [("actuated", 23), ("dynamic", 27)])
+def test_the_example_runs_the_scenarios_plant_as_the_simulator_does(plant, n_columns, tmp_path):
+    """The example plant is the scenario's: its states, limits and recorded signals."""
+    scenario = _zoh("circle_bflbc_no_ndob", t_end=SHORT).with_values({"plant.kind": plant})
+    export_c(scenario, tmp_path / plant)
+    _make(tmp_path / plant, f"CFLAGS={STRICT}", "run")
+    exported = _csv(tmp_path / plant / "trajectory.csv")
+    result = wmrgen.simulate(scenario)
+    assert _header(tmp_path / plant / "trajectory.csv") == ",".join(result.names)
+    assert exported.shape == result.signals.shape == (scenario.n_steps + 1, n_columns)
+    assert np.max(np.abs(exported - result.signals)) <= EQUIVALENCE_ATOL
+    header = (tmp_path / plant / "wmr.h").read_text()
+    assert "plant_tau" in header or "plant_mass" in header  # its numbers are fields of the struct
+
+
+@pytest.mark.parametrize("values, message", [
+    ({"plant.kind": "mujoco", "disturbance.model": "none"}, "the plant runs in MuJoCo"),
+    ({"sensor.noise": True}, "the sensor's noise and delay are not in the exported controller")])
+def test_a_plant_or_sensor_the_c_cannot_hold_is_refused_by_name(values, message, tmp_path):
+    if values.get("plant.kind") == "mujoco":
+        pytest.importorskip("mujoco")
+    with pytest.raises(ExportError, match=message):
+        export_c(_zoh("circle_proposed", t_end=SHORT).with_values(values), tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+
+
 # -- the parameter struct ---------------------------------------------------------------
 
 def _defaults(source: str) -> dict[str, float]:

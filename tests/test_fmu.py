@@ -87,6 +87,18 @@ def test_the_closed_loop_fmu_reproduces_wmrgen_sim(fmus, name):
     assert worst <= FMU_ATOL
 
 
+def test_the_closed_loop_fmu_of_a_plant_with_states_reproduces_wmrgen_sim(tmp_path):
+    scenario = _zoh("circle_bflbc_no_ndob", t_end=5.0).with_values({"plant.kind": "actuated"})
+    fmu = export_fmu(scenario, tmp_path / "actuated.fmu", closed_loop=True)
+    assert validate_fmu(str(fmu)) == []
+    result = fmpy.simulate_fmu(str(fmu), stop_time=5.0, step_size=scenario.dt,
+                               output_interval=scenario.dt)
+    run = wmrgen.simulate(scenario)
+    assert "wheel_speed_R" in result.dtype.names
+    worst = max(float(np.max(np.abs(result[n] - getattr(run, n)))) for n in run.names if n != "t")
+    assert worst <= FMU_ATOL
+
+
 class _Controller:
     """One instance of a controller FMU, driven by hand, with its log."""
 

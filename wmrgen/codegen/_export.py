@@ -97,7 +97,13 @@ def context(plan: Export) -> dict:
             "dt_field": DT.entries()[0].c_name, "n_params": len(entries), "params": params,
             "members": members, "n_ref": len(elements(a.signals, "ref")),
             "ref_names": ", ".join(s.name for s in elements(a.signals, "ref")),
-            "split": split, "n_u": len(elements(a.signals, "u"))}
+            "split": split, "n_u": len(elements(a.signals, "u")),
+            "plant": a.plant.name, "n_plant_states": len(a.plant.states),
+            "plant_states": ", ".join(s.name for s in a.plant.states) or "none",
+            "n_plant_signals": len(a.plant.signals),
+            "plant_signal_names": ", ".join(s.name for s in a.plant.signals) or "none",
+            "plant_states_size": max(1, len(a.plant.states)),
+            "plant_signals_size": max(1, len(a.plant.signals))}
 
 
 def _files(plan: Export, common: dict) -> dict[str, str]:

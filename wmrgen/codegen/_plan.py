@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from ..errors import ExportError
-from ..model import DT, PLANT_KIND, Assembly, Structure
+from ..model import DT, Assembly, Structure
 from ..model import _closed_loop as loop
 from ..model._plant import DISTURBANCE_SCALE, disturbance
 from ..scenario import Scenario
@@ -37,8 +37,9 @@ CONTROLLER_RESULTS = ("u", "z_next", "d_hat", "e", "law", "ref")
 #: (``out.v``, ``out.w``), not one array.
 SPLIT = ("u",)
 #: Sources the example and the closed-loop FMU take from the plant side, with the
-#: C array holding each there (the pose, the slip); time is ``t``.
-PLANT_SIDE = ("t", "pose", "d")
+#: C array holding each there (the pose, the slip, the plant's own signals in
+#: ``plant_values``, in the order of ``Export.plant_signals``); time is ``t``.
+PLANT_SIDE = ("t", "pose", "d", "plant")
 
 
 def export_structure(scenario: Scenario) -> Structure:
@@ -95,6 +96,11 @@ class Export:
         return self.assembly.signals
 
     @property
+    def plant_signals(self) -> tuple[Signal, ...]:
+        """The plant's own recorded signals (wheel speeds ...), in ``plant_values`` order."""
+        return self.assembly.plant.signals
+
+    @property
     def outputs(self) -> tuple[Signal, ...]:
         """The signals of wmr_output, in member order."""
         return tuple(s for m in self.members for s in m.signals)
@@ -114,6 +120,8 @@ class Export:
         ``t``, the slip in ``d``)."""
         if signal.source == "t":
             return "t"
+        if signal.source == "plant":
+            return f"plant_values[{self.plant_signals.index(signal)}]"
         if signal.source in PLANT_SIDE:
             return f"{pose if signal.source == 'pose' else signal.source}[{signal.index}]"
         return f"{output}.{self.member(signal)}"
@@ -165,6 +173,7 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
     prm = a.values(q)
     n_obs = a.observer.n_states
     t, pose, z, u = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("z", n_obs), ca.SX.sym("u", 2)
+    s = ca.SX.sym("s", len(a.plant.states))
     dt = prm[DT]
     d_hat = a.observer.estimate(z, pose[0:2], prm, "zoh", dt)
     c = loop.control(a, t, pose, d_hat, prm)
@@ -174,6 +183,8 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
              for n in ([s.name for s in a.law.signals] if r == "law" else [r])]
     results = [c["recorded"][n] if n not in values else values[n] for n in names]
     scale = prm[DISTURBANCE_SCALE] if a.structure.slip else 0.0
+    achieved = loop.achieved_at(a, s, u, prm)
+    plant_values = a.plant.recorded(s, u, achieved, prm)
     dense = lambda xs: [ca.densify(x) for x in xs]
     return [
         ca.Function("wmr_controller", [t, pose, z, q], dense(results), ["t", "pose", "z", "q"],
@@ -186,10 +197,17 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
                     ["z_next"]),
         ca.Function("wmr_reference", [t, q], dense([loop.reference(a.path, t, prm).vector()]),
                     ["t", "q"], ["ref"]),
-        ca.Function("wmr_plant_step", [pose, u, q], dense([loop.held_plant_step(a, pose, ca.SX(0, 1), u, prm)[0]]),
-                    ["pose", "u", "q"], ["pose_next"]),
-        ca.Function("wmr_disturbance", [pose, u, q], dense([disturbance(pose[2], u, scale)]),
-                    ["pose", "u", "q"], ["d"]),
+        ca.Function("wmr_plant_init", [pose, q], dense([a.plant.initial_state(prm)]),
+                    ["pose0", "q"], ["s0"]),
+        ca.Function("wmr_plant_step", [pose, s, u, q],
+                    dense(loop.held_plant_step(a, pose, s, u, prm)),
+                    ["pose", "s", "u", "q"], ["pose_next", "s_next"]),
+        ca.Function("wmr_disturbance", [pose, s, u, q],
+                    dense([disturbance(pose[2], achieved, scale)]), ["pose", "s", "u", "q"], ["d"]),
+        ca.Function("wmr_plant_signals", [pose, s, u, q],
+                    dense([ca.vertcat(*(plant_values[sig.name] for sig in a.plant.signals))
+                           if a.plant.signals else ca.SX(0, 1)]),
+                    ["pose", "s", "u", "q"], ["values"]),
         ca.Function("wmr_params_valid", [q], dense([ca.vertcat(*(k.flag for k in checks))]),
                     ["q"], ["valid"]),
     ]
@@ -197,11 +215,14 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
 
 def export_plan(scenario: Scenario) -> Export:
     """The plan of ``scenario``'s export, made once: see the module docstring."""
-    if scenario.structure.plant != PLANT_KIND.default:
-        raise ExportError(f"{scenario.source}: plant.kind = {scenario.structure.plant!r}: the "
-                          "export's example plant and closed-loop FMU are the kinematic plant "
-                          "of eq (1)-(4) only, so far; the exported controller does not depend "
-                          "on the plant: export it with plant.kind = \"kinematic\"")
+    a = scenario.assembly
+    if a.plant.external or a.sensor.active:
+        what = (f"plant.kind = {scenario.structure.plant!r}: the plant runs in MuJoCo, not in "
+                "the exported C" if a.plant.external else
+                "the sensor's noise and delay are not in the exported controller yet")
+        raise ExportError(f"{scenario.source}: {what}; the exported controller does not depend "
+                          "on the plant: export it with plant.kind = \"kinematic\" (and no "
+                          "sensor.noise or sensor.delay)")
     a = export_structure(scenario).assemble()
     q = ca.SX.sym("q", len(a.entries))
     checks = param_checks(a, q)
