@@ -5,6 +5,7 @@ kinematic plant, the paper's settings on it, and sweeps of it."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 import sys
 
 import numpy as np
@@ -177,3 +178,19 @@ def test_a_sweep_run_equals_its_single_run():
     friction = float(result.values[1, 0])
     single = wmrgen.simulate(SWEEP.with_values({"plant.friction": friction}))
     assert result.metrics["rms_pos_err_last10s"][1] == single.metrics["rms_pos_err_last10s"]
+
+
+def test_the_papers_law_with_its_estimate_bounded_does_not_diverge_on_mujoco():
+    """The bounded estimate alone keeps the paper's law from diverging; its RMS against
+    the kinematic plant's is printed (the 1.5 x target of the control-that-survives
+    issue needs the command shaping too)."""
+    bounded = wmrgen.load_scenario(
+        Path(__file__).resolve().parents[1] / "scenarios" / "circle_proposed_bounded.toml")
+    kinematic = wmrgen.simulate(bounded.with_values({"time.control": "zoh"}))
+    physical = wmrgen.simulate(bounded.with_values(
+        {"time.control": "zoh", "plant.kind": "mujoco", "disturbance.model": "none"}))
+    a, b = (r.metrics["rms_pos_err_last10s"] for r in (kinematic, physical))
+    print(f"bounded estimate: RMS kinematic {a:.4f} m, MuJoCo {b:.4f} m ({b / a:.2f} x)")
+    assert physical.status == "ok" and physical.divergence is None
+    assert max(np.max(np.abs(physical.wheel_speed_R)), np.max(np.abs(physical.wheel_speed_L))) \
+        <= 40.0 * 1.05  # the servo's command is clamped; the wheel may overshoot a little

@@ -224,3 +224,40 @@ def test_ndob_component_is_the_model_functions():
                                          (math.pi / 2, 2 / math.pi), (-math.pi, 0.0)])
 def test_sinc(a, expected):
     assert float(ca.evalf(sinc(ca.SX(a)))) == pytest.approx(expected, abs=EPS)
+
+
+# -- the bounded estimate (observer.bounded) -------------------------------------------------
+
+def test_the_projection_keeps_the_estimate_inside_and_bounds_it_outside():
+    from wmrgen.model._observer import projected
+    inside = ca.DM([0.3, -0.4])
+    assert np.array_equal(np.array(projected(inside, 1.0)), np.array(inside))  # bit for bit
+    outside = np.array(projected(ca.DM([3.0, 4.0]), 1.0)).ravel()
+    np.testing.assert_allclose(outside, [0.6, 0.8], rtol=1e-15)
+    d = ca.SX.sym("d", 2)
+    jac = ca.Function("j", [d], [ca.jacobian(projected(d, 1.0), d)])
+    assert np.all(np.isfinite(np.array(jac(ca.DM([0.0, 0.0])))))  # no NaN at 0
+
+
+def test_a_bound_never_reached_changes_no_bit_of_the_run():
+    import wmrgen
+    base = wmrgen.Scenario(values={"time.t_end": 10.0})
+    plain = wmrgen.simulate(base)
+    wide = wmrgen.simulate(base.with_values({"observer.bounded": True, "observer.d_max": 1e6}))
+    assert np.array_equal(plain.signals, wide.signals)
+    tight = wmrgen.simulate(base.with_values({"observer.bounded": True, "observer.d_max": 0.1}))
+    assert not np.array_equal(plain.v, tight.v)
+    assert np.array_equal(plain.d_hat_x[:1], tight.d_hat_x[:1])  # the observer's own estimate
+
+
+def test_a_compensation_that_can_wind_up_is_warned_about_before_the_run():
+    import warnings
+
+    import wmrgen
+    from wmrgen.sim._simulate import foreseen_instabilities
+    lagging = wmrgen.Scenario(values={"time.control": "zoh", "plant.kind": "actuated"})
+    (line,) = foreseen_instabilities(lagging)
+    assert "observer.C = 1.3 > 1 on the actuated plant" in line and "23%" in line
+    assert foreseen_instabilities(lagging.with_values({"observer.bounded": True})) == []
+    assert foreseen_instabilities(lagging.with_values({"observer.C": [1.0, 1.0]})) == []
+    assert foreseen_instabilities(wmrgen.Scenario()) == []  # the kinematic plant achieves u

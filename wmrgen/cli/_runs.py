@@ -14,10 +14,12 @@ from ._common import (build_options, out_option, relative, scenario_arguments, s
 
 def _sim(args) -> int:
     from ..sim import run_to_folder
+    from ..sim._simulate import require_extras
 
     scenarios = scenarios_of(args)
     width = max(len(s.name) for s in scenarios)
     for scenario in scenarios:
+        require_extras(scenario)  # before a build: one line naming a missing extra
         library = load_library(scenario, args.backend, Path(args.build_root), args.compiler)
         directory = Path(args.out) / scenario.name
         with usage_errors():  # --every is checked before anything runs or is written

@@ -44,6 +44,7 @@ def control(a: Assembly, t, pose, d_hat, prm: Values) -> dict:
     """
     ref = reference(a.path, t, prm)
     e, cos_e, sin_e = posture_error_along(pose, ref.position, ref.velocity)
+    d_hat = a.observer.used(d_hat, prm)
     context = LawContext(t, pose, ref, e, cos_e, sin_e, d_hat, a.structure.compensate, prm)
     u = law_output(a.law, context)
     if a.composite is not None:

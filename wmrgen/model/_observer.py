@@ -33,6 +33,20 @@ from ._plant import R, input_matrix
 
 GAIN = Parameter("observer.L", 28.0, "1/s", "observer gain, l = diag(L, L)", "eq (10), (20)",
                  POSITIVE)
+BOUNDED = Parameter("observer.bounded", False, "-", "the controller uses the estimate projected "
+                    "onto the disc |d_hat| <= observer.d_max (the observer itself is unchanged)",
+                    "docs/PLANTS.md (bounded estimate)", role="structural")
+D_MAX = Parameter("observer.d_max", 1.5, "m/s", "radius of the disc the estimate the controller "
+                  "uses is projected onto", "docs/PLANTS.md (bounded estimate)", POSITIVE)
+
+
+def projected(d_hat, d_max):
+    """d_hat projected onto the disc |d| <= d_max: itself inside (bit for bit: the scale
+    is d_max / sqrt(d_max^2) = 1), d_max d_hat / |d_hat| outside. The maximum inside
+    the root keeps it away from 0, so the derivative exists everywhere (a kink at
+    the circle, none at 0)."""
+    squared = d_hat[0] ** 2 + d_hat[1] ** 2
+    return d_hat * (d_max / ca.sqrt(ca.fmax(squared, d_max ** 2)))
 
 
 def estimate(z, xi, gain):
@@ -112,6 +126,17 @@ class NDOB(Component):
     description = "nonlinear disturbance observer, eq (7)-(10)"
     parameters = (GAIN,)
     n_states = 2
+
+    def __init__(self, bounded: bool = False):
+        self.bounded = bounded
+        self.parameters = (GAIN, D_MAX) if bounded else (GAIN,)
+
+    def used(self, d_hat, p: Values):
+        """The estimate the controller uses: d_hat, or its projection onto |d| <= d_max
+        (``observer.bounded``). The observer's own estimate and error dynamics stay
+        those of eq (7)-(10), so what is proved of them holds; the compensation is then
+        bounded by |C| d_max whatever the observer books."""
+        return projected(d_hat, p[D_MAX]) if self.bounded else d_hat
 
     def gain(self, p: Values, mode: str, dt):
         """p(xi) = gain xi: L in continuous mode, beta = (1 - exp(-L dt)) / dt in zoh."""

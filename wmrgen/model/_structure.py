@@ -21,7 +21,7 @@ from . import _time
 from ._component import Law, Path, Plant, Values
 from ._registry import LAWS, PATHS, PLANTS
 from .laws import COMPENSATE, Composite
-from ._observer import NDOB
+from ._observer import BOUNDED, NDOB
 from ._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, R
 from ._sensor import DELAY, NOISE, SIGNALS as SENSOR_SIGNALS, Sensor
 
@@ -32,7 +32,7 @@ PLANT_KIND = choice("plant.kind", "kinematic", PLANTS.names, "the robot the cont
 #: Structural parameters, each a field of :class:`Structure`.
 STRUCTURAL = {"law": LAW, "compensate": COMPENSATE, "path": PATH_KIND, "control": _time.CONTROL,
               "disturbance": DISTURBANCE_MODEL, "plant": PLANT_KIND, "noise": NOISE,
-              "delay": DELAY}
+              "delay": DELAY, "bounded": BOUNDED}
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,7 @@ class Structure:
     plant: str = PLANT_KIND.default
     noise: bool = NOISE.default
     delay: int = 0  # samples
+    bounded: bool = BOUNDED.default
     #: The path's structural values (waypoints, expressions): ``Path.shape``.
     path_shape: tuple = ()
 
@@ -68,6 +69,7 @@ class Structure:
         law = self.law + ("+ndob" if self.compensate else "")
         plant = "" if self.plant == PLANT_KIND.default else f" on {self.plant}"
         sensor = (" noisy" if self.noise else "") + (f" delay {self.delay}" if self.delay else "")
+        sensor += " bounded" if self.bounded else ""
         return (f"{law} {self.path} {self.control}" + ("" if self.slip else " no-slip") + plant
                 + sensor)
 
@@ -84,7 +86,8 @@ def _assemble(structure: Structure) -> "Assembly":
     law = LAWS.get(structure.law)
     composite = Composite() if structure.compensate and not law.own_compensation else None
     path = PATHS.get(structure.path).configured(structure.path_shape)
-    return Assembly(structure, law, path, composite, NDOB(), PLANTS.get(structure.plant),
+    return Assembly(structure, law, path, composite, NDOB(structure.bounded),
+                    PLANTS.get(structure.plant),
                     Sensor(structure.noise, structure.delay))
 
 

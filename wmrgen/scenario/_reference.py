@@ -110,7 +110,7 @@ def scenario_reference(builtin_only: bool = True) -> str:
     lines += ["", "## Compensation (`controller.ndob = true`)"]
     lines += _component("`composite`", Composite())
     lines += ["", "## Observer (always runs, reading R7)"]
-    lines += _component("`ndob`", NDOB())
+    lines += _component("`ndob`", NDOB(bounded=True))
     lines += ["", "## Path kinds (`path.kind`)"]
     for name, path in paths.items():
         lines += _component(f"`{name}`", path)

@@ -21,7 +21,7 @@ import numpy as np
 from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, PLANT_KIND, PLANTS,
                      STRUCTURAL, T_END, Assembly, Structure, n_steps)
 from ..model.laws import Composite
-from ..model._observer import NDOB
+from ..model._observer import BOUNDED, D_MAX, NDOB
 from ..model._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
 from ..model import _sensor
 from ..spec import Parameter, shown, split_element
@@ -29,7 +29,7 @@ from ..errors import InvalidValue, Rejected, ScenarioError
 
 #: Keys of the loop itself, whatever the components.
 CORE = (T_END, DT, CONTROL, R, INITIAL_POSE, DISTURBANCE_MODEL, DISTURBANCE_SCALE, LAW, COMPENSATE,
-        PATH_KIND, PLANT_KIND, _sensor.NOISE, _sensor.DELAY, _sensor.SEED)
+        PATH_KIND, PLANT_KIND, _sensor.NOISE, _sensor.DELAY, _sensor.SEED, BOUNDED)
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 
@@ -47,7 +47,7 @@ def accepted_parameters(path_kind: str) -> dict[str, Parameter]:
     """Every key a scenario with this path kind may hold, by key."""
     table: dict[str, Parameter] = {p.key: p for p in CORE}
     others = [*PATHS.get(path_kind).parameters, *Composite.parameters, *NDOB.parameters,
-              _sensor.SIGMA, _sensor.KEY, _sensor.STREAM]
+              _sensor.SIGMA, _sensor.KEY, _sensor.STREAM, D_MAX]
     for component in (*LAWS.all().values(), *PLANTS.all().values()):
         others += component.parameters
     for p in others:

@@ -2,7 +2,8 @@
 the plants that cannot achieve every command at once.
 
 Each bundled scenario of the three laws (``circle_proposed``,
-``circle_conventional``, ``circle_point``) is run as the sampled controller
+``circle_conventional``, ``circle_point``) and of the paper's law with its
+estimate bounded (``circle_proposed_bounded``) is run as the sampled controller
 (``zoh``) on the kinematic plant (the reference), the ``actuated`` and
 ``dynamic`` plants (with the paper's slip) and MuJoCo (its own traction, no
 added slip), with every other key as the file gives it. Diverged runs are kept
@@ -18,6 +19,7 @@ a law that subtracts the estimate itself; 0 without compensation).
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +32,8 @@ from ._simulate import simulate
 
 #: The laws, as the bundled scenario files that run them from the paper's start.
 LAWS = {"circle_proposed": "paper's law (BFLBC + NDOB)", "circle_conventional": "conventional BC",
-        "circle_point": "point law + NDOB"}
+        "circle_point": "point law + NDOB",
+        "circle_proposed_bounded": "paper's law, estimate bounded (d_max = 1.05 m/s)"}
 PLANT_KINDS = ("kinematic", "actuated", "dynamic", "mujoco")
 #: Samples at the start over which the windup is measured (0.05 s at dt = 0.01 s).
 WINDUP_SAMPLES = 5
@@ -69,7 +72,9 @@ def _peak(values: np.ndarray) -> float | None:
 def run_row(name: str, plant: str) -> dict:
     """One run of the study: its figures, its windup and its first instants."""
     scenario = study_scenario(name, plant)
-    result = simulate(scenario, allow_divergence=True)
+    with warnings.catch_warnings():  # the study runs the windup on purpose; its rows say so
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = simulate(scenario, allow_divergence=True)
     d = result.as_dict()
     k_end = len(d["t"]) if result.divergence is None else int(round(result.divergence.t
                                                                     / scenario.dt))
@@ -83,7 +88,7 @@ def run_row(name: str, plant: str) -> dict:
     shown = int(round(SHOWN / scenario.dt)) + 1
     path = slice(0, max(k_end, 1), PATH_EVERY)
     row = {"scenario": name, "law": LAWS[name], "plant": plant, "status": result.status,
-           "slip": scenario.structure.slip,
+           "slip": scenario.structure.slip, "bounded": scenario.structure.bounded,
            "divergence": None if result.divergence is None else {
                "t": result.divergence.t, "signal": result.divergence.signal,
                "reason": result.divergence.reason},

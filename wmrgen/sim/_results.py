@@ -25,7 +25,7 @@ from ._reference_check import check_reference
 from ._run_folder import (RunFolder, RunWriter, check_disk, metrics_document, read_run,
                           scenario_document)
 from ._simulate import (RunBlocks, SimulationResult, divergence_message, finish,
-                        foreseen_instabilities)
+                        foreseen_instabilities, require_extras)
 
 
 def write_run(result: SimulationResult, directory: Path) -> dict:
@@ -49,6 +49,7 @@ def run_to_folder(scenario: Scenario, directory: Path, library: Library | None =
     """
     whole_number(every, "every", where="run_to_folder")
     directory = Path(directory)
+    require_extras(scenario)
     library = library or load_library(scenario)
     names = scenario.assembly.signal_names
     n_kept = -(-(scenario.n_steps + 1) // every)

@@ -98,18 +98,47 @@ def foreseen_instabilities(scenario: Scenario) -> list[str]:
     of a feedback held over the step in ``zoh`` mode (the observer is exact there).
     """
     a = scenario.assembly
+    windup = windup_warning(scenario)
     dt, mode = scenario[DT], a.structure.control
     limit = RK4_STABILITY if mode == "continuous" else HELD_STABILITY
     over = [(p, scenario[p] * dt) for p in a.parameters
             if p.unit == "1/s" and not (mode == "zoh" and p is GAIN) and scenario[p] * dt > limit]
     if not over:
-        return []
+        return windup
     what = ("RK4's stability limit" if mode == "continuous"
             else "the limit of a feedback held over the step")
     products = ", ".join(f"{p.key} x {DT.key} = {x:.3g}" for p, x in over)
     hint = " or use time.control = \"zoh\"" if any(p is GAIN for p, _ in over) else ""
     return [f"scenario {scenario.name!r}: {products} exceed{'s' if len(over) == 1 else ''} "
-            f"{limit:.3g}, {what}: expect the run to diverge; lower {DT.key}{hint}"]
+            f"{limit:.3g}, {what}: expect the run to diverge; lower {DT.key}{hint}", *windup]
+
+
+def require_extras(scenario: Scenario) -> None:
+    """Before anything is said or built: the optional package a plant needs (MuJoCo),
+    or one line naming the extra to install."""
+    if scenario.assembly.plant.external:
+        from ._mujoco import import_mujoco
+        import_mujoco()
+
+
+def windup_warning(scenario: Scenario) -> list[str]:
+    """One line where the composite compensation can wind up: C > 1 on a plant that lags.
+
+    The observer reads the commanded u, so the part of it the robot does not achieve
+    (a fraction 1 - alpha) is booked as slip, and the compensation feeds C (1 - alpha)
+    of it back: a loop gain above 1 while alpha < 1 - 1/C (the real-plants study).
+    The bounded estimate (observer.bounded) caps what it feeds back.
+    """
+    a = scenario.assembly
+    if a.composite is None or a.plant.name == "kinematic" or a.observer.bounded:
+        return []
+    gain = max(scenario["observer.C"])
+    if gain <= 1:
+        return []
+    return [f"scenario {scenario.name!r}: observer.C = {gain:g} > 1 on the {a.plant.name} plant: "
+            f"where the robot achieves less than {1 - 1 / gain:.0%} of its command, the "
+            f"compensation's loop gain C (1 - alpha) exceeds 1 and the run can diverge; set "
+            f"observer.bounded = true (and observer.d_max), or C <= 1"]
 
 
 def signal_blocks(scenario: Scenario, library: Library, block: int = BLOCK_POINTS):
@@ -165,6 +194,7 @@ def simulate(scenario: Scenario, library: Library | None = None, every: int = 1,
         raise ArgumentTypeError(f"simulate: scenario must be a wmrgen.Scenario, got "
                                 f"{type(scenario).__name__}")
     whole_number(every, "every", where="simulate")
+    require_extras(scenario)
     library = library or load_library(scenario)
     if library.structure != scenario.structure:
         reason = (f"the library is built for {library.structure.label}, the scenario needs "
