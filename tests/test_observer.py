@@ -261,3 +261,41 @@ def test_a_compensation_that_can_wind_up_is_warned_about_before_the_run():
     assert foreseen_instabilities(lagging.with_values({"observer.bounded": True})) == []
     assert foreseen_instabilities(lagging.with_values({"observer.C": [1.0, 1.0]})) == []
     assert foreseen_instabilities(wmrgen.Scenario()) == []  # the kinematic plant achieves u
+
+
+# -- the observer's input (observer.input) ---------------------------------------------------
+
+#: With the achieved input and no slip the estimate is what the observer cannot explain:
+#: on the actuated plant eq (1) is driven by exactly the mean it reads (rounding only);
+#: on the dynamic plant w varies within a sample while G_k holds it (measured 7e-4 m/s).
+NO_SLIP_ESTIMATE = {"actuated": 1e-6, "dynamic": 2e-3}
+
+
+@pytest.mark.parametrize("control", ["zoh", "continuous"])
+def test_the_achieved_input_on_the_kinematic_plant_is_the_commanded_one_exactly(control):
+    import wmrgen
+    base = wmrgen.Scenario(values={"time.control": control, "time.t_end": 10.0})
+    commanded = wmrgen.simulate(base)
+    achieved = wmrgen.simulate(base.with_values({"observer.input": "achieved"}))
+    assert np.array_equal(commanded.signals, achieved.signals)
+
+
+@pytest.mark.parametrize("plant", sorted(NO_SLIP_ESTIMATE))
+def test_the_achieved_input_books_no_unachieved_command_as_slip(plant):
+    import wmrgen
+    base = wmrgen.Scenario(values={"time.control": "zoh", "plant.kind": plant,
+                                   "disturbance.model": "none", "controller.ndob": False})
+    largest = {}
+    for source in ("commanded", "achieved"):
+        run = wmrgen.simulate(base.with_values({"observer.input": source}))
+        largest[source] = float(np.max(np.hypot(run.d_hat_x, run.d_hat_y)))
+    print(f"{plant}, no slip: max |d_hat| {largest}")
+    assert largest["achieved"] <= NO_SLIP_ESTIMATE[plant] < 1.0 < largest["commanded"]
+
+
+@pytest.mark.parametrize("plant", ["actuated", "dynamic"])
+def test_with_the_achieved_input_the_papers_law_tracks_on_a_plant_that_lags(plant):
+    import wmrgen
+    run = wmrgen.simulate(wmrgen.Scenario(values={"time.control": "zoh", "plant.kind": plant,
+                                                  "observer.input": "achieved"}))
+    assert run.status == "ok"

@@ -216,6 +216,10 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
 def export_plan(scenario: Scenario) -> Export:
     """The plan of ``scenario``'s export, made once: see the module docstring."""
     a = scenario.assembly
+    if a.structure.observer_input == "achieved":
+        raise ExportError(f"{scenario.source}: observer.input = \"achieved\": the exported "
+                          "wmr_step does not take measured wheel speeds yet; export with "
+                          "\"commanded\"")
     if a.plant.external or a.sensor.active:
         what = (f"plant.kind = {scenario.structure.plant!r}: the plant runs in MuJoCo, not in "
                 "the exported C" if a.plant.external else

@@ -83,8 +83,10 @@ def closed_loop_rhs(a: Assembly, t, X, prm: Values):
     pose, s, z, _ = a.split(X)  # no sensor in this mode (Sensor.validate)
     d_hat = a.observer.estimate(z, pose[0:2], prm, "continuous", prm[_time.DT])
     u = control(a, t, pose, d_hat, prm)["u"]
-    return ca.vertcat(pose_rate(a, pose, a.plant.achieved(s, u, prm), prm),
-                      a.plant.rate(s, u, prm), a.observer.rate(z, pose, u, prm))
+    achieved = a.plant.achieved(s, u, prm)
+    observed = achieved if a.structure.observer_input == "achieved" else u
+    return ca.vertcat(pose_rate(a, pose, achieved, prm),
+                      a.plant.rate(s, u, prm), a.observer.rate(z, pose, observed, prm))
 
 
 def rk4(f, t, x, dt):
@@ -173,23 +175,32 @@ def read(signal: Signal, values: dict, recorded: dict):
     return value[signal.index]
 
 
-def held_plant_step(a: Assembly, pose, s, u, prm: Values):
+def held_plant_step(a: Assembly, pose, s, u, prm: Values, with_mean: bool = False):
     """(pose, plant state) after one step of length dt with u held (zoh mode): RK4 of
     eq (1) with the plant's mean achieved velocity where it solves its states over
-    the sample (``Plant.held``), else RK4 of pose and state together."""
+    the sample (``Plant.held``), else RK4 of pose and state together. ``with_mean``
+    adds the mean achieved velocity over the sample (what wheel encoders measure:
+    the second element of ``held``, or RK4 of its integral alongside)."""
     dt = prm[_time.DT]
     held = a.plant.held(s, u, prm, dt)
     if held is None and s.numel() == 0:  # eq (1) with u itself: the kinematic plant
         held = (u, s)
     if held is not None:
         mean, s_next = held
-        return rk4(lambda tau, x: pose_rate(a, x, mean, prm), 0, pose, dt), s_next
-    joint = lambda tau, x: ca.vertcat(pose_rate(a, x[0:3], a.plant.achieved(x[3:], u, prm), prm),
-                                      a.plant.rate(x[3:], u, prm))
-    X, h = ca.vertcat(pose, s), dt / a.plant.substeps
+        pose_next = rk4(lambda tau, x: pose_rate(a, x, mean, prm), 0, pose, dt)
+        return (pose_next, s_next, mean) if with_mean else (pose_next, s_next)
+    n = 3 + s.numel()
+
+    def joint(tau, x):
+        achieved = a.plant.achieved(x[3:n], u, prm)
+        rate = ca.vertcat(pose_rate(a, x[0:3], achieved, prm), a.plant.rate(x[3:n], u, prm))
+        return ca.vertcat(rate, achieved) if with_mean else rate
+
+    X = ca.vertcat(pose, s, ca.SX.zeros(2)) if with_mean else ca.vertcat(pose, s)
+    h = dt / a.plant.substeps
     for _ in range(a.plant.substeps):
         X = rk4(joint, 0, X, h)
-    return X[0:3], X[3:]
+    return (X[0:3], X[3:n], X[n:] / dt) if with_mean else (X[0:3], X[3:n])
 
 
 def step(a: Assembly, X, k, prm: Values):
@@ -202,8 +213,12 @@ def step(a: Assembly, X, k, prm: Values):
         X_next = rk4(lambda tau, x: closed_loop_rhs(a, tau, x, prm), t, X, dt)
     else:
         pose, s, z, _ = a.split(X)
-        X_next = ca.vertcat(*held_plant_step(a, pose, s, u_k, prm),
-                            a.observer.update(z, at["measured"], u_k, prm, dt), at["buffer"])
+        if a.structure.observer_input == "achieved":
+            pose_next, s_next, observed = held_plant_step(a, pose, s, u_k, prm, with_mean=True)
+        else:
+            (pose_next, s_next), observed = held_plant_step(a, pose, s, u_k, prm), u_k
+        X_next = ca.vertcat(pose_next, s_next,
+                            a.observer.update(z, at["measured"], observed, prm, dt), at["buffer"])
     return X_next, at["y"]
 
 

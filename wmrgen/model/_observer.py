@@ -27,12 +27,17 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..spec import POSITIVE, Parameter
+from ..spec import POSITIVE, Parameter, choice
 from ._component import Component, Values
 from ._plant import R, input_matrix
 
 GAIN = Parameter("observer.L", 28.0, "1/s", "observer gain, l = diag(L, L)", "eq (10), (20)",
                  POSITIVE)
+INPUT = choice("observer.input", "commanded", ("commanded", "achieved"),
+               "the (v, w) the observer's model g(theta) u reads: the command (eq (9), the "
+               "paper), or the velocity the robot achieved (its wheel speeds, measured): on a "
+               "plant that lags, the commanded u books the part not achieved as slip",
+               "eq (7)-(9), docs/PLANTS.md (observer input)")
 BOUNDED = Parameter("observer.bounded", False, "-", "the controller uses the estimate projected "
                     "onto the disc |d_hat| <= observer.d_max (the observer itself is unchanged)",
                     "docs/PLANTS.md (bounded estimate)", role="structural")

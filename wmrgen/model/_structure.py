@@ -21,7 +21,7 @@ from . import _time
 from ._component import Law, Path, Plant, Values
 from ._registry import LAWS, PATHS, PLANTS
 from .laws import COMPENSATE, Composite
-from ._observer import BOUNDED, NDOB
+from ._observer import BOUNDED, INPUT as OBSERVER_INPUT, NDOB
 from ._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, R
 from ._sensor import DELAY, NOISE, SIGNALS as SENSOR_SIGNALS, Sensor
 
@@ -32,7 +32,7 @@ PLANT_KIND = choice("plant.kind", "kinematic", PLANTS.names, "the robot the cont
 #: Structural parameters, each a field of :class:`Structure`.
 STRUCTURAL = {"law": LAW, "compensate": COMPENSATE, "path": PATH_KIND, "control": _time.CONTROL,
               "disturbance": DISTURBANCE_MODEL, "plant": PLANT_KIND, "noise": NOISE,
-              "delay": DELAY, "bounded": BOUNDED}
+              "delay": DELAY, "bounded": BOUNDED, "observer_input": OBSERVER_INPUT}
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,7 @@ class Structure:
     noise: bool = NOISE.default
     delay: int = 0  # samples
     bounded: bool = BOUNDED.default
+    observer_input: str = OBSERVER_INPUT.default
     #: The path's structural values (waypoints, expressions): ``Path.shape``.
     path_shape: tuple = ()
 
@@ -70,6 +71,7 @@ class Structure:
         plant = "" if self.plant == PLANT_KIND.default else f" on {self.plant}"
         sensor = (" noisy" if self.noise else "") + (f" delay {self.delay}" if self.delay else "")
         sensor += " bounded" if self.bounded else ""
+        sensor += " achieved-input" if self.observer_input == "achieved" else ""
         return (f"{law} {self.path} {self.control}" + ("" if self.slip else " no-slip") + plant
                 + sensor)
 

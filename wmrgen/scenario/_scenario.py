@@ -21,7 +21,7 @@ import numpy as np
 from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, PLANT_KIND, PLANTS,
                      STRUCTURAL, T_END, Assembly, Structure, n_steps)
 from ..model.laws import Composite
-from ..model._observer import BOUNDED, D_MAX, NDOB
+from ..model._observer import BOUNDED, D_MAX, INPUT as OBSERVER_INPUT, NDOB
 from ..model._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
 from ..model import _sensor
 from ..spec import Parameter, shown, split_element
@@ -29,7 +29,8 @@ from ..errors import InvalidValue, Rejected, ScenarioError
 
 #: Keys of the loop itself, whatever the components.
 CORE = (T_END, DT, CONTROL, R, INITIAL_POSE, DISTURBANCE_MODEL, DISTURBANCE_SCALE, LAW, COMPENSATE,
-        PATH_KIND, PLANT_KIND, _sensor.NOISE, _sensor.DELAY, _sensor.SEED, BOUNDED)
+        PATH_KIND, PLANT_KIND, _sensor.NOISE, _sensor.DELAY, _sensor.SEED, BOUNDED,
+        OBSERVER_INPUT)
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 

@@ -130,7 +130,8 @@ def windup_warning(scenario: Scenario) -> list[str]:
     The bounded estimate (observer.bounded) caps what it feeds back.
     """
     a = scenario.assembly
-    if a.composite is None or a.plant.name == "kinematic" or a.observer.bounded:
+    if (a.composite is None or a.plant.name == "kinematic" or a.observer.bounded
+            or a.structure.observer_input == "achieved"):
         return []
     gain = max(scenario["observer.C"])
     if gain <= 1:
