@@ -180,6 +180,32 @@ def test_a_sweep_run_equals_its_single_run():
     assert result.metrics["rms_pos_err_last10s"][1] == single.metrics["rms_pos_err_last10s"]
 
 
+def test_the_encoders_feed_the_observer_and_not_the_control_when_the_compensation_is_off():
+    base = MUJOCO.with_values({"controller.ndob": False, "time.t_end": 5.0})
+    commanded = wmrgen.simulate(base)
+    achieved = wmrgen.simulate(base.with_values({"observer.input": "achieved"}))
+    np.testing.assert_array_equal(commanded.x, achieved.x)  # the observer does not steer
+    assert not np.array_equal(commanded.d_hat_x, achieved.d_hat_x)
+
+
+def test_the_papers_law_with_the_achieved_input_and_the_bound_tracks_on_mujoco():
+    """Both remedies of the control-that-survives issue from the paper's start: the
+    observer reads the encoders, the compensation is bounded; RMS against 1.5 x the
+    same law on the kinematic plant (that issue's target)."""
+    bounded = wmrgen.load_scenario(
+        Path(__file__).resolve().parents[1] / "scenarios" / "circle_proposed_bounded.toml")
+    kinematic = wmrgen.simulate(bounded.with_values({"time.control": "zoh"}))
+    both = wmrgen.simulate(bounded.with_values({"time.control": "zoh", "plant.kind": "mujoco",
+                                                "disturbance.model": "none",
+                                                "observer.input": "achieved"}))
+    alone = wmrgen.simulate(MUJOCO.with_values({"observer.input": "achieved"}),
+                            allow_divergence=True)
+    a, b = (r.metrics["rms_pos_err_last10s"] for r in (kinematic, both))
+    print(f"MuJoCo: achieved input alone {alone.status}; with the bound RMS {b:.4f} m against "
+          f"{a:.4f} m kinematic ({b / a:.2f} x)")
+    assert both.status == "ok" and b <= 1.5 * a
+
+
 def test_the_papers_law_with_its_estimate_bounded_does_not_diverge_on_mujoco():
     """The bounded estimate alone keeps the paper's law from diverging; its RMS against
     the kinematic plant's is printed (the 1.5 x target of the control-that-survives

@@ -145,6 +145,21 @@ def controller_sample_function(a: Assembly) -> ca.Function:
                        ["state_next", "y"])
 
 
+def controller_observe_function(a: Assembly) -> ca.Function:
+    """``controller_observe(X, k, u_obs, p) -> state_next``: the controller's next state
+    as :func:`controller_sample_function` gives it, with the observer reading ``u_obs``,
+    the velocity the robot achieved over the sample (``observer.input = "achieved"``
+    on a plant simulated outside the graphs: its measured wheel speeds)."""
+    X, k, u_obs = ca.SX.sym("X", a.n_states), ca.SX.sym("k"), ca.SX.sym("u_obs", 2)
+    p, prm = a.symbols()
+    at = sample(a, k, X, prm)
+    _, _, z, _ = a.split(X)
+    z_next = a.observer.update(z, at["measured"], u_obs, prm, prm[_time.DT])
+    return ca.Function("controller_observe", [X, k, u_obs, p],
+                       [ca.densify(ca.vertcat(z_next, at["buffer"]))],
+                       ["X", "k", "u_obs", "p"], ["state_next"])
+
+
 def achieved_at(a: Assembly, s, u, prm: Values):
     """The velocity the plant achieves from a grid point: at that instant (continuous
     mode), or its mean over the sample that starts there (zoh mode, where the plant

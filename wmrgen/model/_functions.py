@@ -31,6 +31,8 @@ def library_functions(structure: Structure) -> tuple[ca.Function, ...]:
     if a.plant.external:  # the plant is simulated outside: the sampled controller only
         functions += [loop.reference_function(a), loop.control_function(a),
                       loop.initial_state_function(a), loop.controller_sample_function(a)]
+        if structure.observer_input == "achieved":
+            functions.append(loop.controller_observe_function(a))
         return tuple(functions)
     step = loop.step_function(a)
     functions += [loop.reference_function(a), loop.control_function(a),

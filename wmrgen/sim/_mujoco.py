@@ -62,6 +62,9 @@ class MujocoRun:
         self.data = self.mujoco.MjData(self.model)
         self.mujoco.mj_forward(self.model, self.data)
         self.wheels = [self.model.joint(side).dofadr[0] for side in WHEELS]
+        self.angles = [self.model.joint(side).qposadr[0] for side in WHEELS]
+        self.observe = (library.function("controller_observe")
+                        if structure.observer_input == "achieved" else None)
         self.actuators = [self.model.actuator(side).id for side in WHEELS]
         self.bad = [int(getattr(self.mujoco.mjtWarning, f"mjWARN_BAD{w}"))
                     for w in ("QPOS", "QVEL", "QACC")]
@@ -121,6 +124,10 @@ class MujocoRun:
         z_next, y = np.empty(len(self.X) - 3), np.empty(self.n_graph)
         k_in = np.zeros(1)
         sample = self.sample.bound([self.X, k_in, self.p], [z_next, y])
+        u_obs = np.zeros(2)
+        observe = (self.observe.bound([self.X, k_in, u_obs, self.p], [z_next])
+                   if self.observe is not None else None)
+        qpos = self.data.qpos
         half, rho, n_graph = 0.5 * self.track, self.rho, self.n_graph
         iv, iw = self.command
         ctrl, right, left = self.data.ctrl, self.actuators[0], self.actuators[1]
@@ -139,7 +146,14 @@ class MujocoRun:
                 return signals, None  # the tracker judges the command itself
             ctrl[right] = (v + half * w) / rho
             ctrl[left] = (v - half * w) / rho
+            before = (qpos[self.angles[0]], qpos[self.angles[1]])
             step(model, data, nstep=self.n_sub)
+            if observe is not None:  # the encoders: the mean wheel speeds over the sample
+                right_mean = (qpos[self.angles[0]] - before[0]) / self.dt
+                left_mean = (qpos[self.angles[1]] - before[1]) / self.dt
+                u_obs[0] = 0.5 * rho * (right_mean + left_mean)
+                u_obs[1] = rho * (right_mean - left_mean) / self.track
+                observe()
             failed = self.unstable()
             if failed:
                 return signals, Divergence((k + 1) * self.dt, "mujoco", failed[1], failed[0])

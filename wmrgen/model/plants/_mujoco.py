@@ -54,9 +54,6 @@ class Mujoco(Plant):
         if value_of(_time.CONTROL.key) != "zoh":
             raise InvalidValue(_time.CONTROL.key, "the mujoco plant is stepped between the "
                                "samples of a sampled controller: set time.control = \"zoh\"")
-        if value_of("observer.input") == "achieved":
-            raise InvalidValue("observer.input", "the mujoco plant does not give the observer "
-                               "its measured wheel speeds yet: use \"commanded\"")
         if value_of(DISTURBANCE_MODEL.key) != "none":
             raise InvalidValue(DISTURBANCE_MODEL.key, "the mujoco plant has its own traction "
                                "and slip; the slip of eq (2)-(4) is not added to it: set "
