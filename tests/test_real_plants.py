@@ -46,7 +46,7 @@ def test_the_findings_follow_the_rows():
     found = report.findings(STUDY)
     assert found[0].startswith("A diverges on 1 of 1 plants: wheel servos (actuated) at 0.07 s")
     assert "loop gain C (1 - alpha) is 1.27 to 1.29 (above 1" in found[0]
-    assert found[1].startswith("B tracks on every plant")
+    assert found[1].startswith("B does not diverge on any plant")
     calm = copy.deepcopy(STUDY)
     calm["rows"][1]["loop_gain"] = [0.5, 0.4]
     assert "above 1" not in report.findings(calm)[0]

@@ -71,7 +71,7 @@ def findings(study: dict) -> list[str]:
             gain = max(g for r in mine for g in r["loop_gain"] if g is not None)
             capped = (" (above 1, but the compensation is capped by the bounded estimate)"
                       if gain > 1 and any(r.get("bounded") for r in mine) else "")
-            out.append(f"{law} tracks on every plant (RMS over the last 10 s: {rms}); its "
+            out.append(f"{law} does not diverge on any plant (status ok; RMS over the last 10 s: {rms}); its "
                        f"loop gain C (1 - alpha) at the start is {_n(gain)}{capped}.")
     return out
 

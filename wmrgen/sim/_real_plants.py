@@ -2,8 +2,9 @@
 the plants that cannot achieve every command at once.
 
 Each bundled scenario of the three laws (``circle_proposed``,
-``circle_conventional``, ``circle_point``) and of the paper's law with its
-estimate bounded (``circle_proposed_bounded``) is run as the sampled controller
+``circle_conventional``, ``circle_point``) and of the remedies (the estimate
+bounded, ``circle_proposed_bounded``; the observer reading the achieved
+velocity as well, ``circle_proposed_anti_windup``, ``circle_point_anti_windup``) is run as the sampled controller
 (``zoh``) on the kinematic plant (the reference), the ``actuated`` and
 ``dynamic`` plants (with the paper's slip) and MuJoCo (its own traction, no
 added slip), with every other key as the file gives it. Diverged runs are kept
@@ -33,7 +34,9 @@ from ._simulate import simulate
 #: The laws, as the bundled scenario files that run them from the paper's start.
 LAWS = {"circle_proposed": "paper's law (BFLBC + NDOB)", "circle_conventional": "conventional BC",
         "circle_point": "point law + NDOB",
-        "circle_proposed_bounded": "paper's law, estimate bounded (d_max = 1.05 m/s)"}
+        "circle_proposed_bounded": "paper's law, estimate bounded (d_max = 1.05 m/s)",
+        "circle_proposed_anti_windup": "paper's law, encoders + bounded estimate",
+        "circle_point_anti_windup": "point law, encoders + bounded estimate"}
 PLANT_KINDS = ("kinematic", "actuated", "dynamic", "mujoco")
 #: Samples at the start over which the windup is measured (0.05 s at dt = 0.01 s).
 WINDUP_SAMPLES = 5
