@@ -183,12 +183,17 @@ OTHER_EXPORTS = [
     {f"{name}-{n}": (name, n) for name, n in OTHER_EXPORTS},
     fast={"circle_conventional-18", "waypoints_loop-19"}, unpack=True))
 def test_other_laws_paths_and_slip_models_match_the_simulator(name, n_columns, tmp_path):
-    scenario = _zoh(name, t_end=SHORT)
-    export_c(scenario, tmp_path / name)
-    _make(tmp_path / name, f"CFLAGS={STRICT}", "run")
-    exported = _csv(tmp_path / name / "trajectory.csv")
+    _example_matches_the_simulator(_zoh(name, t_end=SHORT), tmp_path / name, n_columns)
+
+
+def _example_matches_the_simulator(scenario, folder: Path, n_columns: int) -> None:
+    """export-c of ``scenario`` into ``folder``, built strict and run: its CSV is the run
+    of ``wmrgen sim``, column for column."""
+    export_c(scenario, folder)
+    _make(folder, f"CFLAGS={STRICT}", "run")
+    exported = _csv(folder / "trajectory.csv")
     result = wmrgen.simulate(scenario)
-    assert _header(tmp_path / name / "trajectory.csv") == ",".join(result.names)
+    assert _header(folder / "trajectory.csv") == ",".join(result.names)
     assert exported.shape == result.signals.shape == (scenario.n_steps + 1, n_columns)
     assert np.max(np.abs(exported - result.signals)) <= EQUIVALENCE_ATOL
 
@@ -197,13 +202,7 @@ def test_other_laws_paths_and_slip_models_match_the_simulator(name, n_columns, t
 def test_the_example_runs_the_scenarios_plant_as_the_simulator_does(plant, n_columns, tmp_path):
     """The example plant is the scenario's: its states, limits and recorded signals."""
     scenario = _zoh("circle_bflbc_no_ndob", t_end=SHORT).with_values({"plant.kind": plant})
-    export_c(scenario, tmp_path / plant)
-    _make(tmp_path / plant, f"CFLAGS={STRICT}", "run")
-    exported = _csv(tmp_path / plant / "trajectory.csv")
-    result = wmrgen.simulate(scenario)
-    assert _header(tmp_path / plant / "trajectory.csv") == ",".join(result.names)
-    assert exported.shape == result.signals.shape == (scenario.n_steps + 1, n_columns)
-    assert np.max(np.abs(exported - result.signals)) <= EQUIVALENCE_ATOL
+    _example_matches_the_simulator(scenario, tmp_path / plant, n_columns)
     header = (tmp_path / plant / "wmr.h").read_text()
     assert "plant_tau" in header or "plant_mass" in header  # its numbers are fields of the struct
 
