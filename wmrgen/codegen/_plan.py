@@ -216,6 +216,10 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
 def export_plan(scenario: Scenario) -> Export:
     """The plan of ``scenario``'s export, made once: see the module docstring."""
     a = scenario.assembly
+    if a.law.states:
+        raise ExportError(f"{scenario.source}: law {a.law.name} has states of its own "
+                          f"({', '.join(s.name for s in a.law.states)}): the exported "
+                          "controller does not hold them yet")
     if a.structure.observer_input == "achieved":
         raise ExportError(f"{scenario.source}: observer.input = \"achieved\": the exported "
                           "wmr_step does not take measured wheel speeds yet; export with "

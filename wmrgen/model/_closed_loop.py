@@ -36,20 +36,25 @@ def _scale(a: Assembly, prm: Values):
     return prm[DISTURBANCE_SCALE] if a.structure.slip else 0.0
 
 
-def control(a: Assembly, t, pose, d_hat, prm: Values) -> dict:
+def control(a: Assembly, t, pose, d_hat, prm: Values, law_state=None) -> dict:
     """Control u = eta (+ mu d_hat, eq 11) and the signals it uses.
 
-    Returns a dict with ``u`` (2), ``ref`` (a Reference), ``e`` (3) and
-    ``recorded`` (the law's own signals by name).
+    Returns a dict with ``u`` (2), ``ref`` (a Reference), ``e`` (3),
+    ``recorded`` (the law's own signals by name, its states among them) and
+    ``context`` (the :class:`LawContext`, for the law's state rate or update).
     """
     ref = reference(a.path, t, prm)
     e, cos_e, sin_e = posture_error_along(pose, ref.position, ref.velocity)
     d_hat = a.observer.used(d_hat, prm)
-    context = LawContext(t, pose, ref, e, cos_e, sin_e, d_hat, a.structure.compensate, prm)
+    state = ca.SX(0, 1) if law_state is None else law_state
+    context = LawContext(t, pose, ref, e, cos_e, sin_e, d_hat, a.structure.compensate, prm,
+                         state=state)
     u = law_output(a.law, context)
     if a.composite is not None:
         u = u + a.composite.compensation(pose[2], d_hat, prm)
-    return {"u": u, "ref": ref, "e": e, "recorded": context.recorded}
+    recorded = dict(context.recorded)
+    recorded.update({s.name: state[i] for i, s in enumerate(a.law.states)})
+    return {"u": u, "ref": ref, "e": e, "recorded": recorded, "context": context}
 
 
 def law_output(law, context: LawContext) -> ca.SX:
@@ -80,13 +85,15 @@ def plant_r(a: Assembly, prm: Values):
 
 def closed_loop_rhs(a: Assembly, t, X, prm: Values):
     """X' of the continuous closed loop: plant eq (1), the plant's states, observer eq (9)."""
-    pose, s, z, _ = a.split(X)  # no sensor in this mode (Sensor.validate)
+    pose, s, z, q, _ = a.split(X)  # no sensor in this mode (Sensor.validate)
     d_hat = a.observer.estimate(z, pose[0:2], prm, "continuous", prm[_time.DT])
-    u = control(a, t, pose, d_hat, prm)["u"]
+    c = control(a, t, pose, d_hat, prm, q)
+    u = c["u"]
     achieved = a.plant.achieved(s, u, prm)
     observed = achieved if a.structure.observer_input == "achieved" else u
+    q_rate = a.law.state_rate(c["context"]) if a.law.states else ca.SX(0, 1)
     return ca.vertcat(pose_rate(a, pose, achieved, prm),
-                      a.plant.rate(s, u, prm), a.observer.rate(z, pose, observed, prm))
+                      a.plant.rate(s, u, prm), a.observer.rate(z, pose, observed, prm), q_rate)
 
 
 def rk4(f, t, x, dt):
@@ -108,10 +115,12 @@ def sample(a: Assembly, k, X, prm: Values) -> dict:
     recorded pose and posture errors are the true ones.
     """
     t = k * prm[_time.DT]
-    pose, s, z, buffer = a.split(X)
+    pose, s, z, q, buffer = a.split(X)
     measured, buffer = a.sensor.read(pose, buffer, k, prm) if a.sensor.active else (pose, buffer)
     d_hat = a.observer.estimate(z, measured[0:2], prm, a.structure.control, prm[_time.DT])
-    c = control(a, t, measured, d_hat, prm)
+    c = control(a, t, measured, d_hat, prm, q)
+    q_next = (a.law.state_update(c["context"], prm[_time.DT]) if a.law.states
+              else ca.SX(0, 1))
     e = c["e"] if not a.sensor.active else posture_error_along(pose, c["ref"].position,
                                                                c["ref"].velocity)[0]
     achieved = achieved_at(a, s, c["u"], prm)
@@ -121,7 +130,7 @@ def sample(a: Assembly, k, X, prm: Values) -> dict:
               "d": d, "d_hat": d_hat, "sensor": measured}
     recorded = {"law": c["recorded"], "plant": a.plant.recorded(s, c["u"], achieved, prm)}
     y = ca.vertcat(*(read(sig, values, recorded) for sig in graph_signals(a)))
-    return {"y": y, "u": c["u"], "measured": measured, "buffer": buffer}
+    return {"y": y, "u": c["u"], "measured": measured, "buffer": ca.vertcat(q_next, buffer)}
 
 
 def graph_signals(a: Assembly) -> tuple[Signal, ...]:
@@ -138,7 +147,7 @@ def controller_sample_function(a: Assembly) -> ca.Function:
     X, k = ca.SX.sym("X", a.n_states), ca.SX.sym("k")
     p, prm = a.symbols()
     at = sample(a, k, X, prm)
-    _, _, z, _ = a.split(X)
+    _, _, z, _, _ = a.split(X)
     z_next = a.observer.update(z, at["measured"], at["u"], prm, prm[_time.DT])
     outputs = ca.cse([ca.densify(ca.vertcat(z_next, at["buffer"])), ca.densify(at["y"])])
     return ca.Function("controller_sample", [X, k, p], outputs, ["X", "k", "p"],
@@ -153,7 +162,7 @@ def controller_observe_function(a: Assembly) -> ca.Function:
     X, k, u_obs = ca.SX.sym("X", a.n_states), ca.SX.sym("k"), ca.SX.sym("u_obs", 2)
     p, prm = a.symbols()
     at = sample(a, k, X, prm)
-    _, _, z, _ = a.split(X)
+    _, _, z, _, _ = a.split(X)
     z_next = a.observer.update(z, at["measured"], u_obs, prm, prm[_time.DT])
     return ca.Function("controller_observe", [X, k, u_obs, p],
                        [ca.densify(ca.vertcat(z_next, at["buffer"]))],
@@ -227,7 +236,7 @@ def step(a: Assembly, X, k, prm: Values):
     if a.structure.control == "continuous":
         X_next = rk4(lambda tau, x: closed_loop_rhs(a, tau, x, prm), t, X, dt)
     else:
-        pose, s, z, _ = a.split(X)
+        pose, s, z, _, _ = a.split(X)
         if a.structure.observer_input == "achieved":
             pose_next, s_next, observed = held_plant_step(a, pose, s, u_k, prm, with_mean=True)
         else:
@@ -320,7 +329,7 @@ def initial_state_function(a: Assembly) -> ca.Function:
     p, prm = a.symbols()
     z0 = a.observer.initial_state(pose[0:2], prm, a.structure.control, prm[_time.DT])
     s0 = a.plant.initial_state(prm)
-    X0 = ca.vertcat(pose, s0, z0, a.sensor.initial_state(pose))
+    X0 = ca.vertcat(pose, s0, z0, a.law.initial_state(prm), a.sensor.initial_state(pose))
     return ca.Function("initial_state", [pose, p], [ca.densify(X0)],
                        ["pose0", "p"], ["X0"])
 
@@ -343,14 +352,18 @@ def closed_loop_jacobian_function(a: Assembly) -> ca.Function:
 
 def control_function(a: Assembly) -> ca.Function:
     """``control(t, pose[3], d_hat[2], p) -> (u[2], e[3], ...)``: the law (+ eq 11) and
-    its recorded signals."""
+    its recorded signals; a law with states takes them too, ``control(t, pose, d_hat,
+    law_state, p)``."""
     t, pose, d_hat = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("d_hat", 2)
+    q = ca.SX.sym("law_state", len(a.law.states))
     p, prm = a.symbols()
-    c = control(a, t, pose, d_hat, prm)
+    c = control(a, t, pose, d_hat, prm, q if a.law.states else None)
     extra = [s.name for s in a.law.signals]
     outputs = [c["u"], c["e"], *(c["recorded"][n] for n in extra)]
-    return ca.Function("control", [t, pose, d_hat, p], [ca.densify(x) for x in outputs],
-                       ["t", "pose", "d_hat", "p"], ["u", "e", *extra])
+    inputs, names = ([t, pose, d_hat, q, p], ["t", "pose", "d_hat", "law_state", "p"]) \
+        if a.law.states else ([t, pose, d_hat, p], ["t", "pose", "d_hat", "p"])
+    return ca.Function("control", inputs, [ca.densify(x) for x in outputs], names,
+                       ["u", "e", *extra])
 
 
 def reference_function(a: Assembly) -> ca.Function:

@@ -92,6 +92,8 @@ class LawContext:
     compensate: bool
     p: Values
     recorded: dict = field(default_factory=dict)
+    #: The law's own states (``Law.states``, in order), an empty SX for a law without any.
+    state: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
 
     def record(self, name: str, value) -> None:
         """Record a law signal declared in the law's ``signals`` (e.g. ``e_D_norm``)."""
@@ -171,6 +173,12 @@ class Law(Component):
     ``control(c)`` returns u as a 2x1 SX from a :class:`LawContext`.
     ``signals`` declares extra signals the law records with ``c.record``.
     ``candidates`` lists its Lyapunov candidates, the first its own.
+    ``states`` declares states of its own (an integral of e_D, a filter), read
+    as ``c.state``: they start at ``initial_state(p)`` (zeros by default), move
+    by ``state_rate(c)`` in the continuous mode (integrated with the loop) and by
+    ``state_update(c, dt)`` at each sample in the zoh mode (by default one
+    forward-Euler step of ``state_rate``); they are recorded as signals of their
+    own names.
     With ``controller.ndob = true`` the loop adds the composite compensation
     of eq (13) to u, unless ``own_compensation`` is set: then the law uses
     ``c.d_hat`` itself when ``c.compensate`` is true. ``unicycle`` false: the
@@ -182,9 +190,20 @@ class Law(Component):
     candidates: tuple[Candidate, ...] = ()
     own_compensation: bool = False
     unicycle: bool = True
+    states: tuple["State", ...] = ()
 
     def control(self, c: LawContext) -> ca.SX:
         raise NotImplementedError
+
+    def initial_state(self, p: Values) -> ca.SX:
+        return ca.SX.zeros(len(self.states))
+
+    def state_rate(self, c: LawContext) -> ca.SX:
+        return ca.SX.zeros(len(self.states))
+
+    def state_update(self, c: LawContext, dt) -> ca.SX:
+        """The state at the next sample (zoh): forward Euler of ``state_rate``."""
+        return c.state + dt * self.state_rate(c)
 
     def velocity_parts(self, c: LawContext) -> list[tuple[str, ca.SX, ca.SX]] | None:
         """Optional: (v, r w), the commanded velocity of point C in the robot frame, as

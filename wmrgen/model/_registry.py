@@ -105,6 +105,15 @@ def _check_plant(plant: Plant) -> None:
 
 def _check_law(law: Law) -> None:
     _check_signals(law, "law")
+    if not isinstance(law.states, (tuple, list)) or not all(isinstance(s, State)
+                                                            for s in law.states):
+        _fail("states must be a tuple of wmrgen.components.State")
+    names = [s.name for s in law.states]
+    taken = {s.name for s in law.signals} | RESERVED_SIGNALS
+    clash = [n for n in names if n in taken or not n.isidentifier() or keyword.iskeyword(n)]
+    if clash or len(set(names)) != len(names):
+        _fail(f"state name {(clash or names)[0]!r} clashes with a signal, a generated name or "
+              "another state (states are recorded as signals of their names)")
     if not isinstance(law.candidates, (tuple, list)) or not all(
             isinstance(c, Candidate) and callable(c.lyapunov) and (c.claim is None or callable(c.claim))
             for c in law.candidates):

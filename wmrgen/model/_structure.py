@@ -144,7 +144,8 @@ class Assembly:
         """Recorded signals in CSV column order: the core ones, the law's after the
         errors, the plant's last."""
         before, after = CORE_SIGNALS
-        signals = (*before, *self.law.signals, *after, *self.plant.signals,
+        own = tuple(Signal(s.name, s.unit, s.meaning, source="law") for s in self.law.states)
+        signals = (*before, *self.law.signals, *own, *after, *self.plant.signals,
                    *(SENSOR_SIGNALS if self.sensor.active else ()))
         names = [s.name for s in signals]
         clash = sorted({n for n in names if names.count(n) > 1})
@@ -161,13 +162,16 @@ class Assembly:
     def n_states(self) -> int:
         """Closed-loop state: pose (x, y, theta), the plant's states, the observer's state,
         the sensor's delayed measurements."""
-        return 3 + len(self.plant.states) + self.observer.n_states + self.sensor.n_states
+        return (3 + len(self.plant.states) + self.observer.n_states + len(self.law.states)
+                + self.sensor.n_states)
 
     def split(self, X) -> tuple:
-        """(pose, plant state, observer state, delayed measurements) of a closed-loop X."""
+        """(pose, plant state, observer state, the law's states, delayed measurements) of
+        a closed-loop X."""
         n = 3 + len(self.plant.states)
         m = n + self.observer.n_states
-        return X[0:3], X[3:n], X[n:m], X[m:]
+        q = m + len(self.law.states)
+        return X[0:3], X[3:n], X[n:m], X[m:q], X[q:]
 
     def values(self, p) -> Values:
         """The named view of a parameter vector symbol ``p`` (length ``len(entries)``)."""

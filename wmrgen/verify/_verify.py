@@ -168,6 +168,10 @@ def verify_configuration(config: Configuration, box: dict, seed: int = 0, candid
     """One row: ``config`` against ``candidate`` (the law's own first one by default)."""
     check_box(box, config)
     reach = reach or Reach(config.disturbance)
+    if getattr(config.component, "states", ()):
+        return Verdict(config, None, "no candidate", None, "not checked",
+                       ["the law has states of its own: verify does not build its error "
+                        "dynamics over them yet"], box, None, None)
     if candidate is None:
         if not config.component.candidates:
             return Verdict(config, None, "no candidate", None, "not checked",
@@ -290,6 +294,9 @@ def verify(scenarios: list[Scenario], seed: int = 0, box_override=None, progress
         names = set(Setting(plan.config).names)
         plan.box = {**plan.box, **{k: v for k, v in override.items() if k in names}}
         check_box(plan.box, plan.config)
+        if getattr(plan.config.component, "states", ()):  # not built over law states yet
+            verdicts.append(verify_configuration(plan.config, plan.box, seed))
+            continue
         findings = _findings(plan, run)
         candidates = list(plan.config.candidates())
         if not plan.config.component.candidates:

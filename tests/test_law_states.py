@@ -1,0 +1,100 @@
+"""Laws with states of their own (Law.states): an integral of e_D joins the closed-loop
+state, is recorded, runs in sim and sweeps, and is refused where it is not built yet."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import wmrgen
+from wmrgen.components import NONNEGATIVE, ConventionalBackstepping, Law, Parameter, State
+from wmrgen.errors import ComponentError, ExportError
+from wmrgen.model import LAWS
+from wmrgen.model._registry import _instance
+
+KI = Parameter("gains.ki", 0.5, "1/s^2", "integral gain on e_D", rule=NONNEGATIVE)
+#: The batch against the scalar simulator: tests/test_batch.py's bound and reason.
+BATCH_ATOL = 1e-10
+
+
+class IntegralBC(ConventionalBackstepping):
+    """Eq (5) with integral action on the forward error: v += ki q, q' = e_D."""
+
+    name = "bc_integral"
+    description = "conventional backstepping with integral action on e_D"
+    parameters = (*ConventionalBackstepping.parameters, KI)
+    candidates = ()
+    states = (State("integral_e_D", "m s", "integral of e_D"),)
+
+    def control(self, c):
+        u = super().control(c)
+        return ca.vertcat(u[0] + c.p[KI] * c.state[0], u[1])
+
+    def state_rate(self, c):
+        return c.e[0]
+
+
+@pytest.fixture
+def integral_law(monkeypatch):
+    monkeypatch.setitem(LAWS.all(), IntegralBC.name, _instance(IntegralBC, Law))
+    return wmrgen.Scenario(values={"controller.law": "bc_integral", "controller.ndob": False,
+                                   "time.t_end": 10.0})
+
+
+def test_the_state_is_recorded_and_moves_by_its_update_in_zoh(integral_law):
+    run = wmrgen.simulate(integral_law.with_values({"time.control": "zoh"}))
+    q, e_D, dt = run.integral_e_D, run.e_D, integral_law.dt
+    assert q[0] == 0.0
+    np.testing.assert_array_equal(q[1:], q[:-1] + dt * e_D[:-1])  # forward Euler, exactly
+
+
+#: Each step's increment of q against the trapezoid rule on e_D, once e_D is smooth
+#: (after 1 s): the rule's own error, dt^3 |e_D''| / 12, is below 1e-7 there.
+TRAPEZOID_ATOL = 1e-6
+
+
+def test_the_state_is_integrated_with_the_loop_in_the_continuous_mode(integral_law):
+    run = wmrgen.simulate(integral_law)
+    dt, later = integral_law.dt, run.t[:-1] >= 1.0
+    increments = np.diff(run.integral_e_D)
+    trapezoid = dt * (run.e_D[1:] + run.e_D[:-1]) / 2
+    assert np.max(np.abs(increments - trapezoid)[later]) < TRAPEZOID_ATOL
+
+
+def test_with_no_integral_gain_the_law_is_eq_5(integral_law):
+    plain = wmrgen.simulate(integral_law.with_values({"controller.law": "bc"}))
+    none = wmrgen.simulate(integral_law.with_values({"gains.ki": 0.0}))
+    np.testing.assert_array_equal(none.x, plain.x)
+    assert wmrgen.simulate(integral_law).x[-1] != plain.x[-1]
+
+
+def test_the_simd_batch_runs_the_law_state_as_the_scalar_simulator(integral_law, tmp_path):
+    from wmrgen.codegen import load_library
+    from wmrgen.testing import load_signal_batch
+    scenario = integral_law.with_values({"time.control": "zoh"})
+    scalar = wmrgen.simulate(scenario)
+    p = scenario.parameter_vector()
+    X0 = np.ravel(load_library(scenario).function("initial_state")(
+        np.array(scenario.initial_pose), p)[0])
+    y = load_signal_batch(scenario.structure, root=tmp_path).run(X0[None, :], p[None, :],
+                                                                 scenario.n_steps + 1)
+    assert np.max(np.abs(y[:, :, 0] - scalar.signals)) <= BATCH_ATOL
+
+
+def test_export_and_verify_say_what_they_do_not_do_yet(integral_law, tmp_path):
+    from wmrgen.codegen._export import export_c
+    with pytest.raises(ExportError, match=r"law bc_integral has states of its own \(integral_e_D\)"):
+        export_c(integral_law, tmp_path / "x")
+    from wmrgen.verify import verify
+    rows = [r for r in verify([integral_law], progress=lambda *_: None)
+            if r.config.law == "bc_integral"]
+    assert rows and all(r.certificate == "not checked" and "states of its own" in r.certificate_steps[0]
+                        for r in rows)
+
+
+def test_a_state_named_like_a_signal_is_refused():
+    class Clash(IntegralBC):
+        states = (State("e_D", "m", "clashes with the core signal"),)
+    with pytest.raises(ComponentError, match=r"state name 'e_D' clashes"):
+        _instance(Clash, Law)
