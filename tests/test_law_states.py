@@ -9,7 +9,7 @@ import pytest
 
 import wmrgen
 from wmrgen.components import NONNEGATIVE, ConventionalBackstepping, Law, Parameter, State
-from wmrgen.errors import ComponentError, ExportError
+from wmrgen.errors import ComponentError
 from wmrgen.model import LAWS
 from wmrgen.model._registry import _instance
 
@@ -82,10 +82,7 @@ def test_the_simd_batch_runs_the_law_state_as_the_scalar_simulator(integral_law,
     assert np.max(np.abs(y[:, :, 0] - scalar.signals)) <= BATCH_ATOL
 
 
-def test_export_and_verify_say_what_they_do_not_do_yet(integral_law, tmp_path):
-    from wmrgen.codegen._export import export_c
-    with pytest.raises(ExportError, match=r"law bc_integral has states of its own \(integral_e_D\)"):
-        export_c(integral_law, tmp_path / "x")
+def test_verify_says_it_does_not_check_law_states_yet(integral_law):
     from wmrgen.verify import verify
     rows = [r for r in verify([integral_law], progress=lambda *_: None)
             if r.config.law == "bc_integral"]
@@ -98,3 +95,30 @@ def test_a_state_named_like_a_signal_is_refused():
         states = (State("e_D", "m", "clashes with the core signal"),)
     with pytest.raises(ComponentError, match=r"state name 'e_D' clashes"):
         _instance(Clash, Law)
+
+
+def test_the_exported_controller_holds_the_law_state_and_matches_the_simulator(integral_law,
+                                                                               tmp_path):
+    import subprocess
+
+    from wmrgen.codegen._export import export_c
+    scenario = integral_law.with_values({"time.control": "zoh", "time.t_end": 5.0})
+    export_c(scenario, tmp_path / "c")
+    subprocess.run(["make", "-C", str(tmp_path / "c"), "run"], check=True, capture_output=True)
+    exported = np.loadtxt(tmp_path / "c" / "trajectory.csv", delimiter=",", skiprows=1)
+    run = wmrgen.simulate(scenario)
+    header = (tmp_path / "c" / "trajectory.csv").read_text().splitlines()[0]
+    assert header == ",".join(run.names) and "integral_e_D" in header
+    assert np.max(np.abs(exported - run.signals)) <= 1e-12  # the bound
+    assert "double z[3];" in (tmp_path / "c" / "wmr.h").read_text()  # 2 observer + 1 law
+
+
+def test_the_controller_fmu_and_the_closed_loop_fmu_carry_the_law_state(integral_law, tmp_path):
+    fmpy = pytest.importorskip("fmpy")
+    from wmrgen.codegen._fmu import export_fmu
+    scenario = integral_law.with_values({"time.control": "zoh", "time.t_end": 3.0})
+    fmu = export_fmu(scenario, tmp_path / "loop.fmu", closed_loop=True)
+    result = fmpy.simulate_fmu(str(fmu), stop_time=3.0, step_size=scenario.dt,
+                               output_interval=scenario.dt)
+    run = wmrgen.simulate(scenario)
+    assert np.max(np.abs(result["integral_e_D"] - run.integral_e_D)) <= 1e-12

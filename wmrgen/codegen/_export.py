@@ -28,7 +28,8 @@ from ..spec import SOURCES, elements
 from ._export_folder import claim, mark
 from ._generate import generate_sources
 from ._measure import measure
-from ._plan import GENERATED, SPLIT, Export, constraint_field, export_plan, runtime_constraints
+from ._plan import (GENERATED, SPLIT, Export, constraint_field, controller_state_size, export_plan,
+                    runtime_constraints)
 from ._templates import c_double, render
 
 __all__ = ["STRICT_FLAGS", "export_c", "write_export"]
@@ -93,11 +94,12 @@ def context(plan: Export) -> dict:
     split = [{"name": s.name, "index": s.index} for source in SPLIT
              for s in elements(plan.signals, source)]
     return {"scenario": plan.scenario.name, "generated": GENERATED, "structure": structure,
-            "strict_flags": " ".join(STRICT_FLAGS), "n_observer": a.observer.n_states,
+            "strict_flags": " ".join(STRICT_FLAGS), "n_observer": controller_state_size(a),
             "dt_field": DT.entries()[0].c_name, "n_params": len(entries), "params": params,
             "members": members, "n_ref": len(elements(a.signals, "ref")),
             "ref_names": ", ".join(s.name for s in elements(a.signals, "ref")),
             "split": split, "n_u": len(elements(a.signals, "u")),
+            "law_states": ", ".join(s.name for s in a.law.states) or "none",
             "plant": a.plant.name, "n_plant_states": len(a.plant.states),
             "plant_states": ", ".join(s.name for s in a.plant.states) or "none",
             "n_plant_signals": len(a.plant.signals),

@@ -161,26 +161,42 @@ def _members(a) -> tuple[Member, ...]:
     members = []
     for source in CONTROLLER_RESULTS:
         if source == "law" or source in SPLIT:
-            chosen = a.law.signals if source == "law" else elements(a.signals, source)
+            chosen = law_signals(a) if source == "law" else elements(a.signals, source)
             members += [Member(s.name, (s,), False) for s in chosen]
         elif source != "z_next":  # the observer's state: no signal, no member
             members.append(Member(source, elements(a.signals, source), True))
     return tuple(members)
 
 
+def law_signals(a) -> tuple[Signal, ...]:
+    """The law's recorded signals, its states among them, in CSV column order."""
+    return tuple(s for s in a.signals if s.source == "law")
+
+
+def controller_state_size(a) -> int:
+    """The exported controller's state (wmr_observer.z): the observer's, then the law's."""
+    return a.observer.n_states + len(a.law.states)
+
+
 def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
-    """The exported CasADi functions (names are the C symbols, all prefixed wmr_)."""
+    """The exported CasADi functions (names are the C symbols, all prefixed wmr_). The
+    controller's state z holds the observer's state, then the law's own states (which
+    only wmr_step advances: the observer's update alone leaves them)."""
     prm = a.values(q)
     n_obs = a.observer.n_states
-    t, pose, z, u = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("z", n_obs), ca.SX.sym("u", 2)
+    t, pose, u = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("u", 2)
+    z = ca.SX.sym("z", controller_state_size(a))
+    z_obs, q_law = z[:n_obs], z[n_obs:]
     s = ca.SX.sym("s", len(a.plant.states))
     dt = prm[DT]
-    d_hat = a.observer.estimate(z, pose[0:2], prm, "zoh", dt)
-    c = loop.control(a, t, pose, d_hat, prm)
-    values = {"u": c["u"], "z_next": a.observer.update(z, pose, c["u"], prm, dt), "d_hat": d_hat,
-              "e": c["e"], "ref": c["ref"].vector()}
+    d_hat = a.observer.estimate(z_obs, pose[0:2], prm, "zoh", dt)
+    c = loop.control(a, t, pose, d_hat, prm, q_law if a.law.states else None)
+    q_next = a.law.state_update(c["context"], dt) if a.law.states else ca.SX(0, 1)
+    values = {"u": c["u"], "z_next": ca.vertcat(a.observer.update(z_obs, pose, c["u"], prm, dt),
+                                                q_next),
+              "d_hat": d_hat, "e": c["e"], "ref": c["ref"].vector()}
     names = [n for r in CONTROLLER_RESULTS
-             for n in ([s.name for s in a.law.signals] if r == "law" else [r])]
+             for n in ([s.name for s in law_signals(a)] if r == "law" else [r])]
     results = [c["recorded"][n] if n not in values else values[n] for n in names]
     scale = prm[DISTURBANCE_SCALE] if a.structure.slip else 0.0
     achieved = loop.achieved_at(a, s, u, prm)
@@ -190,11 +206,11 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
         ca.Function("wmr_controller", [t, pose, z, q], dense(results), ["t", "pose", "z", "q"],
                     names),
         ca.Function("wmr_observer_init", [pose, q],
-                    dense([a.observer.initial_state(pose[0:2], prm, "zoh", dt)]), ["pose0", "q"],
-                    ["z0"]),
+                    dense([ca.vertcat(a.observer.initial_state(pose[0:2], prm, "zoh", dt),
+                                      a.law.initial_state(prm))]), ["pose0", "q"], ["z0"]),
         ca.Function("wmr_observer_update", [z, pose, u, q],
-                    dense([a.observer.update(z, pose, u, prm, dt)]), ["z", "pose", "u", "q"],
-                    ["z_next"]),
+                    dense([ca.vertcat(a.observer.update(z_obs, pose, u, prm, dt), q_law)]),
+                    ["z", "pose", "u", "q"], ["z_next"]),
         ca.Function("wmr_reference", [t, q], dense([loop.reference(a.path, t, prm).vector()]),
                     ["t", "q"], ["ref"]),
         ca.Function("wmr_plant_init", [pose, q], dense([a.plant.initial_state(prm)]),
@@ -216,10 +232,6 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
 def export_plan(scenario: Scenario) -> Export:
     """The plan of ``scenario``'s export, made once: see the module docstring."""
     a = scenario.assembly
-    if a.law.states:
-        raise ExportError(f"{scenario.source}: law {a.law.name} has states of its own "
-                          f"({', '.join(s.name for s in a.law.states)}): the exported "
-                          "controller does not hold them yet")
     if a.structure.observer_input == "achieved":
         raise ExportError(f"{scenario.source}: observer.input = \"achieved\": the exported "
                           "wmr_step does not take measured wheel speeds yet; export with "
