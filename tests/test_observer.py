@@ -247,7 +247,8 @@ def test_a_bound_never_reached_changes_no_bit_of_the_run():
     assert np.array_equal(plain.signals, wide.signals)
     tight = wmrgen.simulate(base.with_values({"observer.bounded": True, "observer.d_max": 0.1}))
     assert not np.array_equal(plain.v, tight.v)
-    assert np.array_equal(plain.d_hat_x[:1], tight.d_hat_x[:1])  # the observer's own estimate
+    # the observer's own estimate is not bounded, only what the controller uses of it
+    assert np.max(np.hypot(tight.d_hat_x, tight.d_hat_y)) > 0.1
 
 
 def test_a_compensation_that_can_wind_up_is_warned_about_before_the_run():

@@ -293,3 +293,30 @@ def test_the_robots_own_r_can_differ_from_the_controllers():
     assert off.w[0] == same.w[0]  # the same first command: the controller's model is unchanged
     with pytest.raises(ScenarioError, match=r"plant\.r_offset: makes the robot's own r"):
         PAPER.with_values({"plant.kind": "actuated", "plant.r_offset": -1.5})
+
+
+# -- the numbers docs/PLANTS.md and the bundled scenarios quote -------------------------------
+
+def test_the_first_command_asks_the_wheels_for_what_docs_plants_md_says():
+    """w(0) = 25.8 rad/s at v(0) = 2 m/s asks for -38 and 65 rad/s (docs/PLANTS.md)."""
+    from wmrgen.model.plants import wheel_commands
+    first = wmrgen.simulate(PAPER.with_values({"time.t_end": 0.01}))
+    assert (first.v[0], first.w[0]) == pytest.approx((2.0, 25.8))
+    right, left = np.ravel(ca.evalf(wheel_commands(ca.DM([first.v[0], first.w[0]]), 0.15, 0.6)))
+    assert round(right) == 65 and round(left) == -38
+
+
+def test_the_papers_slip_stays_below_the_bound_of_circle_proposed_bounded():
+    """|d| = sqrt(tanh(v)^2 + 0.04 tanh(w)^2) <= sqrt(1.04) = 1.0198 m/s < d_max = 1.05
+    (equal where tanh rounds to 1 in doubles: 1 ulp of slack)."""
+    from pathlib import Path
+    from wmrgen.model import disturbance
+    u, theta = ca.SX.sym("u", 2), ca.SX.sym("theta")
+    size = ca.Function("size", [theta, u], [ca.norm_2(disturbance(theta, u, 1.0))])
+    rng = np.random.default_rng(5)
+    largest = max(float(size(t, ca.DM(v))) for t, v in zip(rng.uniform(-4, 4, 500),
+                                                          rng.normal(0, 30, (500, 2))))
+    assert largest <= math.sqrt(1.04) * (1 + 1e-15) and math.sqrt(1.04) < 1.02
+    bounded = wmrgen.load_scenario(Path(__file__).resolve().parents[1] / "scenarios"
+                                   / "circle_proposed_bounded.toml")
+    assert bounded["observer.d_max"] == 1.05 > math.sqrt(1.04)

@@ -37,9 +37,9 @@ CONTROLLER_RESULTS = ("u", "z_next", "d_hat", "e", "law", "ref")
 #: (``out.v``, ``out.w``), not one array.
 SPLIT = ("u",)
 #: Sources the example and the closed-loop FMU take from the plant side, with the
-#: C array holding each there (the pose, the slip, the plant's own signals in
-#: ``plant_values``, in the order of ``Export.plant_signals``); time is ``t``.
-PLANT_SIDE = ("t", "pose", "d", "plant")
+#: C array holding each there (the pose, the slip); time is ``t``. The plant's own
+#: signals are read from ``plant_values``, in the order of ``Export.plant_signals``.
+PLANT_SIDE = ("t", "pose", "d")
 
 
 def export_structure(scenario: Scenario) -> Structure:

@@ -207,8 +207,6 @@ def held_plant_step(a: Assembly, pose, s, u, prm: Values, with_mean: bool = Fals
     the second element of ``held``, or RK4 of its integral alongside)."""
     dt = prm[_time.DT]
     held = a.plant.held(s, u, prm, dt)
-    if held is None and s.numel() == 0:  # eq (1) with u itself: the kinematic plant
-        held = (u, s)
     if held is not None:
         mean, s_next = held
         pose_next = rk4(lambda tau, x: pose_rate(a, x, mean, prm), 0, pose, dt)

@@ -85,19 +85,20 @@ class MujocoRun:
         q = self.data.qpos
         heading = yaw(q[3:7])
         self.theta += math.remainder(heading - self.theta, 2 * math.pi)
-        return np.array([q[0] + self.r * math.cos(heading), q[1] + self.r * math.sin(heading),
+        self.heading = (math.cos(heading), math.sin(heading))  # plant_signals reads it
+        return np.array([q[0] + self.r * self.heading[0], q[1] + self.r * self.heading[1],
                          self.theta])
 
     def plant_signals(self, row: np.ndarray) -> None:
         """wheel_speed_R, wheel_speed_L, v_achieved, w_achieved, torque_R, torque_L into
         ``row``: the wheels' hinge speeds, the axle midpoint's forward speed, the world
-        z component of the chassis's angular velocity, the actuators' torques."""
+        z component of the chassis's angular velocity, the actuators' torques; at the
+        heading :meth:`pose` read for this sample."""
         d = self.data
         qw, qx, qy, qz = d.qpos[3:7]
-        heading = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         wx, wy, wz = d.qvel[3:6]  # in the chassis frame: rotate by the third row of R(q)
         row[0], row[1] = d.qvel[self.wheels[0]], d.qvel[self.wheels[1]]
-        row[2] = d.qvel[0] * math.cos(heading) + d.qvel[1] * math.sin(heading)
+        row[2] = d.qvel[0] * self.heading[0] + d.qvel[1] * self.heading[1]
         row[3] = (2.0 * (qx * qz - qw * qy) * wx + 2.0 * (qy * qz + qw * qx) * wy
                   + (1.0 - 2.0 * (qx * qx + qy * qy)) * wz)
         row[4], row[5] = d.actuator_force[self.actuators[0]], d.actuator_force[self.actuators[1]]

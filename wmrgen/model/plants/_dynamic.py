@@ -58,18 +58,18 @@ def normal_force(p: Values):
     return 0.5 * p[MASS] * GRAVITY
 
 
-def wheel_mode_rate(dt, mass, wheel_inertia, friction, slip_speed, servo_gain, rho):
+def wheel_mode_rate(mass, wheel_inertia, friction, slip_speed, servo_gain, rho):
     """(K + rho^2 mu N / v_s) / J [1/s], the wheel's own mode at its stiffest (zero slip)."""
     return (servo_gain + rho ** 2 * friction * 0.5 * mass * GRAVITY / slip_speed) / wheel_inertia
 
 
 def _substep_stable(dt, mass, wheel_inertia, friction, slip_speed, servo_gain, rho):
-    rate = wheel_mode_rate(dt, mass, wheel_inertia, friction, slip_speed, servo_gain, rho)
+    rate = wheel_mode_rate(mass, wheel_inertia, friction, slip_speed, servo_gain, rho)
     return dt / SUBSTEPS * rate <= RK4_LIMIT
 
 
 def _substep_message(dt, mass, wheel_inertia, friction, slip_speed, servo_gain, rho):
-    rate = wheel_mode_rate(dt, mass, wheel_inertia, friction, slip_speed, servo_gain, rho)
+    rate = wheel_mode_rate(mass, wheel_inertia, friction, slip_speed, servo_gain, rho)
     return (f"gives the wheel mode a rate of {rate:.4g} 1/s, too stiff for RK4 substeps of "
             f"time.dt / {SUBSTEPS} = {dt / SUBSTEPS:.4g} s (their product must be <= "
             f"{RK4_LIMIT}); lower time.dt, or raise plant.wheel_inertia or plant.slip_speed")

@@ -10,3 +10,7 @@ class Kinematic(Plant):
 
     name = "kinematic"
     description = "kinematic robot of eq (1)-(4): every command achieved at once"
+
+    def held(self, s, u, p, dt):
+        """Over a held sample it achieves u itself (and has no state)."""
+        return u, s
