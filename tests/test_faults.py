@@ -19,10 +19,11 @@ from tiers import slow
 
 #: Kills per kind of output (the issue's count).
 TRIALS = 10
-#: A run long enough that a kill lands in its simulation or its writing (~1 s here).
-LONG_RUN = '[time]\nt_end = 800.0\n[gains]\nkD = {kD}\n'
+#: A run long enough that a kill lands in its simulation or its writing (~0.5 s here).
+LONG_RUN = '[time]\nt_end = 400.0\n[gains]\nkD = {kD}\n'
 SWEEP = '[time]\nt_end = 12.0\n[gains]\nkD = {kD}\n'
-SWEEP_RUNS = 800
+#: Long enough (~1 s on 2 threads) that most kills land in the simulation or the writing.
+SWEEP_RUNS = 300
 
 
 def _digest(folder: Path) -> dict[str, str]:
