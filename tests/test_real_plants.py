@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import copy
 
+import numpy as np
 import pytest
 
 from wmrgen.paper import _real_plants as report
+from wmrgen.sim import _real_plants as real_plants
 from wmrgen.sim._real_plants import compensation_gain, run_row, study_scenario
 
 
@@ -57,3 +59,41 @@ def test_the_table_has_a_row_per_run_and_says_when_mujoco_is_missing():
     assert sum(line.startswith("| A |") for line in table.splitlines()) == 2
     assert "diverged at 0.07 s (v)" in table and "MuJoCo's rows are missing: needs MuJoCo" in table
     assert report.markdown(None)[2].startswith("Not computed: run `wmrgen real-plants")
+
+
+def _target_study(point_rms: float, variant_status: str) -> dict:
+    """The remedies on the kinematic plant and MuJoCo, with the point law's RMS and one
+    variant's status as given."""
+    rows = []
+    for name in real_plants.REMEDIES:
+        for plant in ("kinematic", "mujoco"):
+            row = _row(real_plants.LAWS[name], plant, "ok", [1.0], [0.0])
+            row.update(scenario=name, peak_wheel_speed=20.0,
+                       rms_pos_err_last10s=point_rms if "point" in name else 0.4)
+            rows.append(row)
+    variants = [{"scenario": name, "variant": v, "status": "ok", "rms_pos_err_last10s": 0.1,
+                 "peak_wheel_speed": 20.0} for name in real_plants.REMEDIES
+                for v in real_plants.VARIANTS]
+    variants[0]["status"] = variant_status
+    return {"rows": rows, "variants": variants, "mujoco_missing": None, "windup_samples": 1}
+
+
+def test_the_targets_are_read_from_the_rows_and_a_miss_says_no():
+    met = real_plants.targets(_target_study(0.01, "ok"))
+    assert met and all(t["met"] for t in met)
+    missed = _target_study(0.2, "not converged")
+    missed["targets"] = real_plants.targets(missed)
+    table = report.targets_markdown(missed)
+    assert "| point law, command shaped: status, RMS | ok, <= 0.05 m | ok, 0.2 m | **no** |" in table
+    assert "stiff grippy servos (kv = 200, mu = 10): not converged" in table
+    assert real_plants.targets({**missed, "mujoco_missing": "needs MuJoCo"}) == []
+
+
+def test_a_variant_runs_the_remedy_on_mujoco_from_the_path():
+    pytest.importorskip("mujoco")
+    row = real_plants.variant_row("circle_point_shaped", "start on the path at rest")
+    assert row["status"] == "ok" and row["wheel_speed_limit"] == 40.0
+    assert row["peak_wheel_speed"] is not None and row["rms_pos_err_last10s"] is not None
+    start = real_plants.on_the_path(study_scenario("circle_point_shaped", "mujoco"))
+    # the circle of centre (15, 15), radius 2 and phase pi/2 starts at (15, 13) heading +x
+    assert start.initial_pose == pytest.approx((15.0, 13.0, 0.0), abs=1e-12)

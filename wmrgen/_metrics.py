@@ -13,7 +13,9 @@ The status of a run (:data:`STATUSES`):
   likewise with |w(0)|, |w_r| and SCALE_FLOOR [rad/s]; the position error
   |p_d - p| above DIVERGENCE_FACTOR times the larger of its initial value and
   SCALE_FLOOR [m]. No law and path of a tracking problem need more: beyond
-  that the run is numerically lost, however finite.
+  that the run is numerically lost, however finite. Where the command is
+  shaped (``command.shaping``), v(0) and w(0) include what the law asked for at
+  t = 0 (:data:`DEMANDED`): a shaped command that ramps up to it is explained.
 - ``not converged``: finite and bounded, but it does not track: the RMS
   position error over the last :data:`FINAL_WINDOW` (the last half of a run
   shorter than twice that, so that a short run is not judged on its
@@ -46,6 +48,8 @@ NOT_CONVERGED_FRACTION = 0.5
 TRACKING_FLOOR = 0.5
 
 STATUSES = ("ok", "not converged", "diverged")
+#: The law's own demand of v and w, recorded where the command is shaped.
+DEMANDED = {"v": "v_demand", "w": "w_demand"}
 
 METRIC_DEFINITIONS = {
     "peak_abs_v": "max |v| over the run [m/s]",
@@ -100,9 +104,13 @@ class Tracker:
         squared = s["e_D"] ** 2 + s["e_L"] ** 2  # the position error, squared
         position = np.sqrt(squared)
         if self._state is None:
+            v_ask, w_ask = (np.abs(s[DEMANDED[n]][0]) if DEMANDED[n] in s else 0.0
+                            for n in ("v", "w"))
             self._state = {"v0": s["v"][0], "w0": s["w"][0], "e0": position[0],
-                           "v_scale": np.maximum(np.abs(s["v"][0]), SCALE_FLOOR),
-                           "w_scale": np.maximum(np.abs(s["w"][0]), SCALE_FLOOR),
+                           "v_scale": np.maximum(np.maximum(np.abs(s["v"][0]), v_ask),
+                                                 SCALE_FLOOR),
+                           "w_scale": np.maximum(np.maximum(np.abs(s["w"][0]), w_ask),
+                                                 SCALE_FLOOR),
                            "peak_v": np.zeros_like(v[0]), "peak_w": np.zeros_like(w[0]),
                            "sum_sq": np.zeros_like(v[0]), "count": 0,
                            "judged_sq": np.zeros_like(v[0]), "judged": 0,

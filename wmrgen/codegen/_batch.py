@@ -142,7 +142,9 @@ def batch_data(structure: Structure) -> dict:
     """What the kernel of ``structure`` is emitted from besides its graphs (JSON; it keys
     the build): the signal names in the step's output order and the divergence rule
     of :mod:`wmrgen._metrics`."""
-    return {"signals": list(structure.assemble().signal_names),
+    names = list(structure.assemble().signal_names)
+    return {"signals": names,
+            "demanded": {n: (d if d in names else n) for n, d in _metrics.DEMANDED.items()},
             "divergence_factor": _metrics.DIVERGENCE_FACTOR,
             "scale_floor": _metrics.SCALE_FLOOR}
 
@@ -170,6 +172,7 @@ def emit_metrics_kernel(initial: ca.Function, derived: ca.Function, core: ca.Fun
         nx=core.size1_in(0), n_p=core.size1_in(2), n_q=max(core.size1_in(3), 1), n_y=ny,
         n_reductions=len(REDUCTIONS), divergence_factor=c_double(data["divergence_factor"]),
         scale_floor=c_double(data["scale_floor"]),
+        v_asked=signals.index(data["demanded"]["v"]), w_asked=signals.index(data["demanded"]["w"]),
         reductions=[{"name": name, "index": i} for i, name in enumerate(REDUCTIONS)],
         reduced=[{"name": name, "index": signals.index(name)} for name in REDUCED_SIGNALS],
         w_initial=max(initial.sz_w(), 1), w_derived=max(derived.sz_w(), 1), w_core=core.sz_w(),

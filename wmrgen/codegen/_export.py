@@ -99,7 +99,7 @@ def context(plan: Export) -> dict:
             "members": members, "n_ref": len(elements(a.signals, "ref")),
             "ref_names": ", ".join(s.name for s in elements(a.signals, "ref")),
             "split": split, "n_u": len(elements(a.signals, "u")),
-            "law_states": ", ".join(s.name for s in a.law.states) or "none",
+            "law_states": ", ".join(s.name for s in a.controller_states) or "none",
             "plant": a.plant.name, "n_plant_states": len(a.plant.states),
             "plant_states": ", ".join(s.name for s in a.plant.states) or "none",
             "n_plant_signals": len(a.plant.signals),

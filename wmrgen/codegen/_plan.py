@@ -174,8 +174,9 @@ def law_signals(a) -> tuple[Signal, ...]:
 
 
 def controller_state_size(a) -> int:
-    """The exported controller's state (wmr_observer.z): the observer's, then the law's."""
-    return a.observer.n_states + len(a.law.states)
+    """The exported controller's state (wmr_observer.z): the observer's, then the
+    controller's own (the law's, then the command shaper's)."""
+    return a.observer.n_states + len(a.controller_states)
 
 
 def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
@@ -190,8 +191,8 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
     s = ca.SX.sym("s", len(a.plant.states))
     dt = prm[DT]
     d_hat = a.observer.estimate(z_obs, pose[0:2], prm, "zoh", dt)
-    c = loop.control(a, t, pose, d_hat, prm, q_law if a.law.states else None)
-    q_next = a.law.state_update(c["context"], dt) if a.law.states else ca.SX(0, 1)
+    c = loop.control(a, t, pose, d_hat, prm, q_law if a.controller_states else None)
+    q_next = loop.controller_state_next(a, c, dt)
     values = {"u": c["u"], "z_next": ca.vertcat(a.observer.update(z_obs, pose, c["u"], prm, dt),
                                                 q_next),
               "d_hat": d_hat, "e": c["e"], "ref": c["ref"].vector()}
@@ -207,7 +208,8 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
                     names),
         ca.Function("wmr_observer_init", [pose, q],
                     dense([ca.vertcat(a.observer.initial_state(pose[0:2], prm, "zoh", dt),
-                                      a.law.initial_state(prm))]), ["pose0", "q"], ["z0"]),
+                                      loop.controller_initial_state(a, prm))]),
+                    ["pose0", "q"], ["z0"]),
         ca.Function("wmr_observer_update", [z, pose, u, q],
                     dense([ca.vertcat(a.observer.update(z_obs, pose, u, prm, dt), q_law)]),
                     ["z", "pose", "u", "q"], ["z_next"]),

@@ -36,25 +36,47 @@ def _scale(a: Assembly, prm: Values):
     return prm[DISTURBANCE_SCALE] if a.structure.slip else 0.0
 
 
-def control(a: Assembly, t, pose, d_hat, prm: Values, law_state=None) -> dict:
-    """Control u = eta (+ mu d_hat, eq 11) and the signals it uses.
+def control(a: Assembly, t, pose, d_hat, prm: Values, state=None) -> dict:
+    """Control u = eta (+ mu d_hat, eq 11), shaped by eq (S1)-(S3) where the structure
+    shapes its command, and the signals it uses.
 
-    Returns a dict with ``u`` (2), ``ref`` (a Reference), ``e`` (3),
-    ``recorded`` (the law's own signals by name, its states among them) and
-    ``context`` (the :class:`LawContext`, for the law's state rate or update).
+    ``state`` holds the controller's own states (:attr:`Assembly.controller_states`:
+    the law's, then the shaper's). Returns a dict with ``u`` (2), ``ref`` (a
+    Reference), ``e`` (3), ``recorded`` (the law's and the shaper's own signals by
+    name, their states among them), ``context`` (the :class:`LawContext`, for the
+    law's state rate or update) and ``shaped`` (the shaper's next state, or empty).
     """
     ref = reference(a.path, t, prm)
     e, cos_e, sin_e = posture_error_along(pose, ref.position, ref.velocity)
     d_hat = a.observer.used(d_hat, prm)
-    state = ca.SX(0, 1) if law_state is None else law_state
+    state = ca.SX(0, 1) if state is None else state
+    n_law = len(a.law.states)
     context = LawContext(t, pose, ref, e, cos_e, sin_e, d_hat, a.structure.compensate, prm,
-                         state=state)
+                         state=state[:n_law])
     u = law_output(a.law, context)
     if a.composite is not None:
         u = u + a.composite.compensation(pose[2], d_hat, prm)
     recorded = dict(context.recorded)
-    recorded.update({s.name: state[i] for i, s in enumerate(a.law.states)})
-    return {"u": u, "ref": ref, "e": e, "recorded": recorded, "context": context}
+    shaped = ca.SX(0, 1)
+    if a.shaper is not None:
+        recorded.update({"v_demand": u[0], "w_demand": u[1]})
+        u, shaped = a.shaper.shape(u, state[n_law:], prm)
+    recorded.update({s.name: state[i] for i, s in enumerate(a.controller_states)})
+    return {"u": u, "ref": ref, "e": e, "recorded": recorded, "context": context,
+            "shaped": shaped}
+
+
+def controller_state_next(a: Assembly, c: dict, dt) -> ca.SX:
+    """The controller's own states after the sample of ``c`` (:func:`control`): the
+    law's update, then the shaper's (the wheel speeds it sent)."""
+    law = a.law.state_update(c["context"], dt) if a.law.states else ca.SX(0, 1)
+    return ca.vertcat(law, c["shaped"])
+
+
+def controller_initial_state(a: Assembly, prm: Values) -> ca.SX:
+    """The controller's own states at t = 0: the law's, then the shaper's."""
+    shaper = a.shaper.initial_state(prm) if a.shaper is not None else ca.SX(0, 1)
+    return ca.vertcat(a.law.initial_state(prm), shaper)
 
 
 def law_output(law, context: LawContext) -> ca.SX:
@@ -87,7 +109,7 @@ def closed_loop_rhs(a: Assembly, t, X, prm: Values):
     """X' of the continuous closed loop: plant eq (1), the plant's states, observer eq (9)."""
     pose, s, z, q, _ = a.split(X)  # no sensor in this mode (Sensor.validate)
     d_hat = a.observer.estimate(z, pose[0:2], prm, "continuous", prm[_time.DT])
-    c = control(a, t, pose, d_hat, prm, q)
+    c = control(a, t, pose, d_hat, prm, q)  # no shaper in this mode (CommandShaper.validate)
     u = c["u"]
     achieved = a.plant.achieved(s, u, prm)
     observed = achieved if a.structure.observer_input == "achieved" else u
@@ -119,8 +141,7 @@ def sample(a: Assembly, k, X, prm: Values) -> dict:
     measured, buffer = a.sensor.read(pose, buffer, k, prm) if a.sensor.active else (pose, buffer)
     d_hat = a.observer.estimate(z, measured[0:2], prm, a.structure.control, prm[_time.DT])
     c = control(a, t, measured, d_hat, prm, q)
-    q_next = (a.law.state_update(c["context"], prm[_time.DT]) if a.law.states
-              else ca.SX(0, 1))
+    q_next = controller_state_next(a, c, prm[_time.DT])
     e = c["e"] if not a.sensor.active else posture_error_along(pose, c["ref"].position,
                                                                c["ref"].velocity)[0]
     achieved = achieved_at(a, s, c["u"], prm)
@@ -327,7 +348,8 @@ def initial_state_function(a: Assembly) -> ca.Function:
     p, prm = a.symbols()
     z0 = a.observer.initial_state(pose[0:2], prm, a.structure.control, prm[_time.DT])
     s0 = a.plant.initial_state(prm)
-    X0 = ca.vertcat(pose, s0, z0, a.law.initial_state(prm), a.sensor.initial_state(pose))
+    X0 = ca.vertcat(pose, s0, z0, controller_initial_state(a, prm),
+                    a.sensor.initial_state(pose))
     return ca.Function("initial_state", [pose, p], [ca.densify(X0)],
                        ["pose0", "p"], ["X0"])
 
@@ -350,16 +372,17 @@ def closed_loop_jacobian_function(a: Assembly) -> ca.Function:
 
 def control_function(a: Assembly) -> ca.Function:
     """``control(t, pose[3], d_hat[2], p) -> (u[2], e[3], ...)``: the law (+ eq 11) and
-    its recorded signals; a law with states takes them too, ``control(t, pose, d_hat,
-    law_state, p)``."""
+    its recorded signals; a controller with states (a law's, the shaper's) takes them
+    too, ``control(t, pose, d_hat, law_state, p)``."""
     t, pose, d_hat = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("d_hat", 2)
-    q = ca.SX.sym("law_state", len(a.law.states))
+    stateful = bool(a.controller_states)
+    q = ca.SX.sym("law_state", len(a.controller_states))
     p, prm = a.symbols()
-    c = control(a, t, pose, d_hat, prm, q if a.law.states else None)
+    c = control(a, t, pose, d_hat, prm, q if stateful else None)
     extra = [s.name for s in a.law.signals]
     outputs = [c["u"], c["e"], *(c["recorded"][n] for n in extra)]
     inputs, names = ([t, pose, d_hat, q, p], ["t", "pose", "d_hat", "law_state", "p"]) \
-        if a.law.states else ([t, pose, d_hat, p], ["t", "pose", "d_hat", "p"])
+        if stateful else ([t, pose, d_hat, p], ["t", "pose", "d_hat", "p"])
     return ca.Function("control", inputs, [ca.densify(x) for x in outputs], names,
                        ["u", "e", *extra])
 

@@ -146,10 +146,11 @@ def _loop_parameters() -> tuple[Parameter, ...]:
     """Keys the loop and its fixed components declare (no plug-in may redeclare them)."""
     from . import _plant, _time
     from ._observer import NDOB
+    from ._shaping import SHAPING, CommandShaper
     from .laws import COMPENSATE
     return (_time.T_END, _time.DT, _time.CONTROL, _plant.R, _plant.INITIAL_POSE,
             _plant.DISTURBANCE_MODEL, _plant.DISTURBANCE_SCALE, COMPENSATE,
-            *Composite.parameters, *NDOB.parameters)
+            *Composite.parameters, *NDOB.parameters, SHAPING, *CommandShaper.parameters)
 
 
 class Registry:

@@ -24,6 +24,7 @@ from .laws import COMPENSATE, Composite
 from ._observer import BOUNDED, INPUT as OBSERVER_INPUT, NDOB
 from ._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, R
 from ._sensor import DELAY, NOISE, SIGNALS as SENSOR_SIGNALS, Sensor
+from ._shaping import SHAPING, CommandShaper
 
 LAW = choice("controller.law", "bflbc", LAWS.names, "the control law eta", "eq (5), (6), point law")
 PATH_KIND = choice("path.kind", "circle", PATHS.names, "shape of the reference path")
@@ -32,7 +33,8 @@ PLANT_KIND = choice("plant.kind", "kinematic", PLANTS.names, "the robot the cont
 #: Structural parameters, each a field of :class:`Structure`.
 STRUCTURAL = {"law": LAW, "compensate": COMPENSATE, "path": PATH_KIND, "control": _time.CONTROL,
               "disturbance": DISTURBANCE_MODEL, "plant": PLANT_KIND, "noise": NOISE,
-              "delay": DELAY, "bounded": BOUNDED, "observer_input": OBSERVER_INPUT}
+              "delay": DELAY, "bounded": BOUNDED, "observer_input": OBSERVER_INPUT,
+              "shaping": SHAPING}
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,7 @@ class Structure:
     delay: int = 0  # samples
     bounded: bool = BOUNDED.default
     observer_input: str = OBSERVER_INPUT.default
+    shaping: bool = SHAPING.default
     #: The path's structural values (waypoints, expressions): ``Path.shape``.
     path_shape: tuple = ()
 
@@ -72,6 +75,7 @@ class Structure:
         sensor = (" noisy" if self.noise else "") + (f" delay {self.delay}" if self.delay else "")
         sensor += " bounded" if self.bounded else ""
         sensor += " achieved-input" if self.observer_input == "achieved" else ""
+        sensor += " shaped" if self.shaping else ""
         return (f"{law} {self.path} {self.control}" + ("" if self.slip else " no-slip") + plant
                 + sensor)
 
@@ -90,7 +94,8 @@ def _assemble(structure: Structure) -> "Assembly":
     path = PATHS.get(structure.path).configured(structure.path_shape)
     return Assembly(structure, law, path, composite, NDOB(structure.bounded),
                     PLANTS.get(structure.plant),
-                    Sensor(structure.noise, structure.delay))
+                    Sensor(structure.noise, structure.delay),
+                    CommandShaper() if structure.shaping else None)
 
 
 def _unique(parameters) -> tuple[Parameter, ...]:
@@ -115,12 +120,13 @@ class Assembly:
     observer: NDOB
     plant: Plant
     sensor: Sensor
+    shaper: CommandShaper | None = None
 
     @property
     def components(self) -> tuple:
         sensor = self.sensor if self.sensor.active else None
         return tuple(c for c in (self.path, self.law, self.composite, self.observer, self.plant,
-                                 sensor) if c)
+                                 sensor, self.shaper) if c)
 
     @cached_property
     def parameters(self) -> tuple[Parameter, ...]:
@@ -144,8 +150,10 @@ class Assembly:
         """Recorded signals in CSV column order: the core ones, the law's after the
         errors, the plant's last."""
         before, after = CORE_SIGNALS
-        own = tuple(Signal(s.name, s.unit, s.meaning, source="law") for s in self.law.states)
-        signals = (*before, *self.law.signals, *own, *after, *self.plant.signals,
+        own = tuple(Signal(s.name, s.unit, s.meaning, source="law")
+                    for s in self.controller_states)
+        shaper = self.shaper.signals if self.shaper else ()
+        signals = (*before, *self.law.signals, *own, *shaper, *after, *self.plant.signals,
                    *(SENSOR_SIGNALS if self.sensor.active else ()))
         names = [s.name for s in signals]
         clash = sorted({n for n in names if names.count(n) > 1})
@@ -162,15 +170,21 @@ class Assembly:
     def n_states(self) -> int:
         """Closed-loop state: pose (x, y, theta), the plant's states, the observer's state,
         the sensor's delayed measurements."""
-        return (3 + len(self.plant.states) + self.observer.n_states + len(self.law.states)
-                + self.sensor.n_states)
+        return (3 + len(self.plant.states) + self.observer.n_states
+                + len(self.controller_states) + self.sensor.n_states)
+
+    @property
+    def controller_states(self) -> tuple:
+        """The controller's own states beside the observer's: the law's, then the command
+        shaper's (:class:`~wmrgen.model._component.State` each)."""
+        return (*self.law.states, *(self.shaper.states if self.shaper else ()))
 
     def split(self, X) -> tuple:
-        """(pose, plant state, observer state, the law's states, delayed measurements) of
-        a closed-loop X."""
+        """(pose, plant state, observer state, the controller's states (the law's, then
+        the shaper's), delayed measurements) of a closed-loop X."""
         n = 3 + len(self.plant.states)
         m = n + self.observer.n_states
-        q = m + len(self.law.states)
+        q = m + len(self.controller_states)
         return X[0:3], X[3:n], X[n:m], X[m:q], X[q:]
 
     def values(self, p) -> Values:

@@ -46,6 +46,35 @@ def table_markdown(study: dict) -> str:
     return "\n".join(lines)
 
 
+def targets_markdown(study: dict) -> str:
+    """The issue's targets on MuJoCo, measured (a miss says no)."""
+    rows = study.get("targets") or []
+    if not rows:
+        return "The targets need MuJoCo's rows" + (f": {study['mujoco_missing']}."
+                                                    if study.get("mujoco_missing") else ".")
+    lines = ["| target (MuJoCo) | required | measured | met |", "|---|---|---|---|"]
+    lines += [f"| {r['target']} | {r['required']} | {r['measured']} | "
+              f"{'yes' if r['met'] else '**no**'} |" for r in rows]
+    return "\n".join(lines)
+
+
+def variants_markdown(study: dict) -> str:
+    """Each remedy on MuJoCo under each variant."""
+    variants = study.get("variants") or []
+    if not variants:
+        return ""
+    names = list(dict.fromkeys(v["variant"] for v in variants))
+    laws = {r["scenario"]: r["law"] for r in study["rows"]}
+    lines = ["| remedy | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for scenario in dict.fromkeys(v["scenario"] for v in variants):
+        cells = {v["variant"]: f"{v['status']}, {_n(v['rms_pos_err_last10s'])} m, "
+                               f"{_n(v['peak_wheel_speed'])} rad/s"
+                 for v in variants if v["scenario"] == scenario}
+        lines.append(f"| {laws.get(scenario, scenario)} | "
+                     + " | ".join(cells.get(n, "") for n in names) + " |")
+    return "\n".join(lines)
+
+
 def findings(study: dict) -> list[str]:
     """Statements derived from the rows (each says what it reads)."""
     rows = study["rows"]
@@ -67,11 +96,12 @@ def findings(study: dict) -> list[str]:
                           "compensation feeds it back)" if max(gains) > 1 else "") + ".")
         else:
             rms = ", ".join(f"{PLANT_TEXT[r['plant']]} {_n(r['rms_pos_err_last10s'])} m"
+                            + ("" if r["status"] == "ok" else f" ({r['status']})")
                             for r in mine)
             gain = max(g for r in mine for g in r["loop_gain"] if g is not None)
             capped = (" (above 1, but the compensation is capped by the bounded estimate)"
                       if gain > 1 and any(r.get("bounded") for r in mine) else "")
-            out.append(f"{law} does not diverge on any plant (status ok; RMS over the last 10 s: {rms}); its "
+            out.append(f"{law} does not diverge on any plant (RMS over the last 10 s: {rms}); its "
                        f"loop gain C (1 - alpha) at the start is {_n(gain)}{capped}.")
     return out
 
@@ -84,7 +114,13 @@ def markdown(study: dict | None) -> list[str]:
             "The three laws from the paper's start as sampled controllers (zoh) on plants that "
             "cannot achieve every command at once (docs/PLANTS.md): computed by `wmrgen "
             "real-plants` (`wmrgen/sim/_real_plants.py`, which defines alpha and the loop gain).",
-            "", table_markdown(study), "", *(f"- {f}" for f in findings(study)), ""]
+            "", table_markdown(study), "", *(f"- {f}" for f in findings(study)), "",
+            "### Targets", "",
+            "The remedies on MuJoCo against the targets (status, RMS position error over the "
+            "last 10 s, peak wheel speed; the variants change one setting of the remedy's "
+            "scenario each):", "", targets_markdown(study), "",
+            "Every remedy under every variant (status, RMS over the last 10 s, peak wheel "
+            "speed):", "", variants_markdown(study), ""]
 
 
 def figure(study: dict | None) -> Figure | None:

@@ -23,14 +23,14 @@ from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, PLANT
 from ..model.laws import Composite
 from ..model._observer import BOUNDED, D_MAX, INPUT as OBSERVER_INPUT, NDOB
 from ..model._plant import DISTURBANCE_MODEL, DISTURBANCE_SCALE, INITIAL_POSE, R
-from ..model import _sensor
+from ..model import _sensor, _shaping
 from ..spec import Parameter, shown, split_element
 from ..errors import InvalidValue, Rejected, ScenarioError
 
 #: Keys of the loop itself, whatever the components.
 CORE = (T_END, DT, CONTROL, R, INITIAL_POSE, DISTURBANCE_MODEL, DISTURBANCE_SCALE, LAW, COMPENSATE,
         PATH_KIND, PLANT_KIND, _sensor.NOISE, _sensor.DELAY, _sensor.SEED, BOUNDED,
-        OBSERVER_INPUT)
+        OBSERVER_INPUT, _shaping.SHAPING)
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 
@@ -48,7 +48,7 @@ def accepted_parameters(path_kind: str) -> dict[str, Parameter]:
     """Every key a scenario with this path kind may hold, by key."""
     table: dict[str, Parameter] = {p.key: p for p in CORE}
     others = [*PATHS.get(path_kind).parameters, *Composite.parameters, *NDOB.parameters,
-              _sensor.SIGMA, _sensor.KEY, _sensor.STREAM, D_MAX]
+              _sensor.SIGMA, _sensor.KEY, _sensor.STREAM, D_MAX, *_shaping.CommandShaper.parameters]
     for component in (*LAWS.all().values(), *PLANTS.all().values()):
         others += component.parameters
     for p in others:

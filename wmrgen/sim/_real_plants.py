@@ -27,6 +27,7 @@ import numpy as np
 
 from .._io import write_json
 from .._locations import bundled_scenarios
+from ..codegen import load_library
 from ..errors import MissingExtra
 from ..scenario import load_scenario
 from ._simulate import simulate
@@ -36,7 +37,24 @@ LAWS = {"circle_proposed": "paper's law (BFLBC + NDOB)", "circle_conventional": 
         "circle_point": "point law + NDOB",
         "circle_proposed_bounded": "paper's law, estimate bounded (d_max = 1.05 m/s)",
         "circle_proposed_anti_windup": "paper's law, encoders + bounded estimate",
-        "circle_point_anti_windup": "point law, encoders + bounded estimate"}
+        "circle_point_anti_windup": "point law, encoders + bounded estimate",
+        "circle_proposed_shaped": "paper's law, command shaped",
+        "circle_point_shaped": "point law, command shaped"}
+#: The remedies the targets judge (on MuJoCo), the variants run for each.
+REMEDIES = ("circle_proposed_anti_windup", "circle_proposed_shaped", "circle_point_anti_windup",
+            "circle_point_shaped")
+#: The variants that must all stay ok with a remedy on: the scenario's values changed.
+VARIANTS = {"stiff grippy servos (kv = 200, mu = 10)": {"plant.servo_gain": 200.0,
+                                                        "plant.friction": 10.0},
+            "start on the path at rest": "on the path",
+            "C = 0.5": {"observer.C": (0.5, 0.5)}, "C = 1.0": {"observer.C": (1.0, 1.0)},
+            "C = 1.3": {"observer.C": (1.3, 1.3)},
+            "L = 3": {"observer.L": 3.0}, "L = 28": {"observer.L": 28.0},
+            "dt = 0.002 s": {"time.dt": 0.002}, "dt = 0.01 s": {"time.dt": 0.01}}
+#: The targets' bounds: the paper's law's remedy on MuJoCo against the same law on the
+#: kinematic plant, and the point law's own RMS.
+RMS_RATIO_MAX = 1.5
+POINT_RMS_MAX = 0.05
 PLANT_KINDS = ("kinematic", "actuated", "dynamic", "mujoco")
 #: Samples at the start over which the windup is measured (0.05 s at dt = 0.01 s).
 WINDUP_SAMPLES = 5
@@ -115,9 +133,36 @@ def _clean(values) -> list:
     return [float(v) if math.isfinite(v) else None for v in values]
 
 
+def on_the_path(scenario):
+    """``scenario`` started at rest on its reference at t = 0 (pose (x_d, y_d, theta_d))."""
+    kinematic = scenario.with_values({"plant.kind": "kinematic"})
+    reference = load_library(kinematic).function("reference")
+    x, y, theta = (float(np.ravel(v)[0]) for v in reference(np.array([0.0]),
+                                                           kinematic.parameter_vector())[:3])
+    return scenario.with_values({"robot.initial_pose": (x, y, theta)})
+
+
+def variant_row(name: str, variant: str) -> dict:
+    """The remedy ``name`` on MuJoCo with ``variant`` (:data:`VARIANTS`): status, RMS, peaks."""
+    scenario = study_scenario(name, "mujoco")
+    change = VARIANTS[variant]
+    scenario = on_the_path(scenario) if change == "on the path" else scenario.with_values(change)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = simulate(scenario, allow_divergence=True)
+    d = result.as_dict()
+    wheels = np.concatenate([d["wheel_speed_R"], d["wheel_speed_L"]])
+    return {"scenario": name, "variant": variant, "status": result.status,
+            "divergence": None if result.divergence is None else result.divergence.text(),
+            "rms_pos_err_last10s": result.metrics["rms_pos_err_last10s"],
+            "peak_wheel_speed": _peak(wheels),
+            "wheel_speed_limit": float(scenario["plant.wheel_speed_max"])}
+
+
 def real_plant_study(progress=None) -> dict:
-    """Every law on every plant (MuJoCo's rows say so when it is not installed)."""
-    rows, missing = [], None
+    """Every law on every plant, and every remedy's variants on MuJoCo (MuJoCo's rows say
+    so when it is not installed)."""
+    rows, variants, missing = [], [], None
     for name in LAWS:
         for plant in PLANT_KINDS:
             if progress:
@@ -126,7 +171,69 @@ def real_plant_study(progress=None) -> dict:
                 rows.append(run_row(name, plant))
             except MissingExtra as exc:
                 missing = str(exc)
-    return {"rows": rows, "mujoco_missing": missing, "windup_samples": WINDUP_SAMPLES}
+    if missing is None:
+        for name in REMEDIES:
+            for variant in VARIANTS:
+                if progress:
+                    progress(name, f"mujoco, {variant}")
+                variants.append(variant_row(name, variant))
+    study = {"rows": rows, "variants": variants, "mujoco_missing": missing,
+             "windup_samples": WINDUP_SAMPLES}
+    study["targets"] = targets(study)
+    return study
+
+
+def _row(study: dict, name: str, plant: str) -> dict | None:
+    return next((r for r in study["rows"] if r["scenario"] == name and r["plant"] == plant), None)
+
+
+def _wheel_limit(name: str) -> float:
+    return float(study_scenario(name, "mujoco")["plant.wheel_speed_max"])
+
+
+def targets(study: dict) -> list[dict]:
+    """The issue's targets on MuJoCo, each measured from the study's rows: target,
+    required, measured, met (None where MuJoCo's rows are missing)."""
+    out = []
+
+    def add(target, required, measured, met):
+        out.append({"target": target, "required": required, "measured": measured,
+                    "met": met})
+
+    if study["mujoco_missing"]:
+        return out
+    paper = _row(study, "circle_proposed_anti_windup", "mujoco")
+    kinematic = _row(study, "circle_proposed_anti_windup", "kinematic")
+    add(f"{LAWS[paper['scenario']]}: status", "ok", paper["status"], paper["status"] == "ok")
+    rms, reference = paper["rms_pos_err_last10s"], kinematic["rms_pos_err_last10s"]
+    ratio = None if rms is None or reference is None else rms / reference
+    add(f"{LAWS[paper['scenario']]}: RMS over the last 10 s",
+        f"<= {RMS_RATIO_MAX:g} x the kinematic plant's ({reference:.3g} m)",
+        "n/a" if ratio is None else f"{rms:.3g} m ({ratio:.2f} x)",
+        ratio is not None and ratio <= RMS_RATIO_MAX)
+    for name in ("circle_point_anti_windup", "circle_point_shaped"):
+        row = _row(study, name, "mujoco")
+        rms = row["rms_pos_err_last10s"]
+        add(f"{LAWS[name]}: status, RMS", f"ok, <= {POINT_RMS_MAX:g} m",
+            f"{row['status']}, " + ("n/a" if rms is None else f"{rms:.3g} m"),
+            row["status"] == "ok" and rms is not None and rms <= POINT_RMS_MAX)
+    for name in REMEDIES:
+        row, limit = _row(study, name, "mujoco"), _wheel_limit(name)
+        peak = row["peak_wheel_speed"]
+        stable = row["divergence"] is None or "MuJoCo" not in row["divergence"]["reason"]
+        add(f"{LAWS[name]}: peak wheel speed, MuJoCo stable",
+            f"<= {limit:g} rad/s (plant.wheel_speed_max), no instability",
+            ("n/a" if peak is None else f"{peak:.3g} rad/s") + ("" if stable else ", unstable"),
+            peak is not None and peak <= limit and stable)
+    for name in REMEDIES:
+        mine = [v for v in study["variants"] if v["scenario"] == name]
+        failed = [v for v in mine if v["status"] != "ok"]
+        add(f"{LAWS[name]}: every variant ok", f"ok in all {len(mine)} variants",
+            "all ok" if not failed else "; ".join(
+                f"{v['variant']}: {v['status']}" + (f" ({v['rms_pos_err_last10s']:.3g} m)"
+                                                     if v["rms_pos_err_last10s"] else "")
+                for v in failed), not failed)
+    return out
 
 
 def write_real_plants(out: Path, progress=None) -> Path:
