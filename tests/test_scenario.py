@@ -254,7 +254,7 @@ def test_shipped_scenarios_are_valid(path):
 #: (TOML snippet, regex of "key: reason" that must follow "<file>: " in the message).
 ERRORS = [
     # unknown keys
-    pytest.param('colour = "red"\n', r"colour: unknown key \(allowed: controller, description",
+    pytest.param('colour = "red"\n', r"colour: unknown key \(allowed: command, controller, description",
                  id="unknown-top-level"),
     # (installed plug-ins may add their gains, laws and kinds to the lists below)
     pytest.param("[gains]\nk4 = 1.0\n", r"gains\.k4: unknown key \(allowed: T, k1, k2, k3, kD, "

@@ -93,6 +93,8 @@ def update_readme(readme: Path, report_json: Path) -> None:
     if report.get("real_plants"):
         text = _between(text, PLANTS_START, PLANTS_END,
                         _real_plants.table_markdown(report["real_plants"]) + "\n\n"
-                        + "\n".join(f"- {f}" for f in _real_plants.findings(report["real_plants"])),
+                        + "\n".join(f"- {f}" for f in _real_plants.findings(report["real_plants"]))
+                        + "\n\nThe targets, on MuJoCo:\n\n"
+                        + _real_plants.targets_markdown(report["real_plants"]),
                         readme)
     atomic_write(readme, text)

@@ -10,6 +10,8 @@ from __future__ import annotations
 from ..model import LAWS, PATHS, PLANTS, STRUCTURAL
 from ..model.laws import Composite
 from ..model._observer import NDOB
+from ..model._sensor import Sensor
+from ..model._shaping import CommandShaper
 from ._scenario import CORE
 
 INTRO = """\
@@ -111,6 +113,13 @@ def scenario_reference(builtin_only: bool = True) -> str:
     lines += _component("`composite`", Composite())
     lines += ["", "## Observer (always runs, reading R7)"]
     lines += _component("`ndob`", NDOB(bounded=True))
+    lines += ["", "## Command shaping (`command.shaping = true`)"]
+    shaper = CommandShaper()
+    states = f"States: {', '.join(f'`{s.name}` [{s.unit}] ({s.meaning})' for s in shaper.states)}."
+    records = f"Records: {', '.join(f'`{s.name}` [{s.unit}] ({s.meaning})' for s in shaper.signals)}."
+    lines += _component("`command`", shaper, ["", states, "", records])
+    lines += ["", "## Sensor (`sensor.noise = true` or `sensor.delay` > 0)"]
+    lines += _component("`sensor`", Sensor(noise=True, delay=1))
     lines += ["", "## Path kinds (`path.kind`)"]
     for name, path in paths.items():
         lines += _component(f"`{name}`", path)
