@@ -144,7 +144,8 @@ def test_scenario_file_loads_runs_and_is_saved(path, out, runs):
     names = scenario.assembly.signal_names
     # the columns are the structure's: only a BFLBC run has the normalised error
     assert ("e_D_norm" in names) == (scenario["controller.law"] == "bflbc")
-    assert len(names) == (19 if scenario["controller.law"] == "bflbc" else 18)
+    shaped = 4 if scenario["command.shaping"] else 0  # its two states and the law's demand
+    assert len(names) == (19 if scenario["controller.law"] == "bflbc" else 18) + shaped
     directory = out / scenario.name
     for name in ("trajectory.csv", "trajectory.npz", "metrics.json"):
         assert (directory / name).stat().st_size > 0

@@ -44,8 +44,10 @@ WHEEL_SPEED_MAX = Parameter("command.wheel_speed_max", 20.0, "rad/s", "the large
 WHEEL_ACCEL_MAX = Parameter("command.wheel_accel_max", 60.0, "rad/s^2", "the largest change of "
                             "a wheel's requested speed per second, eq (S2)",
                             "docs/PLANTS.md (command shaping)", POSITIVE)
-STATES = (State("command_wheel_R", "rad/s", "right wheel speed the shaper last sent, eq (S2)"),
-          State("command_wheel_L", "rad/s", "left wheel speed the shaper last sent, eq (S2)"))
+STATES = (State("command_wheel_R", "rad/s", "the speed the shaper last asked of the right wheel, "
+                "eq (S2)"),
+          State("command_wheel_L", "rad/s", "the speed the shaper last asked of the left wheel, "
+                "eq (S2)"))
 SIGNALS = (Signal("v_demand", "m/s", "forward velocity the law asks for, before shaping",
                   r"$v_d$", "law"),
            Signal("w_demand", "rad/s", "turn rate the law asks for, before shaping",
