@@ -119,3 +119,15 @@ def test_bad_shaping_values_name_their_key(values, key):
     with pytest.raises(ScenarioError, match=f": {key}: ") as caught:
         SHAPED.with_values(values)
     assert "\n" not in str(caught.value)
+
+
+def test_the_closed_loop_fmu_shapes_as_the_simulator(tmp_path):
+    fmpy = pytest.importorskip("fmpy")
+    from wmrgen.codegen._fmu import export_fmu
+    scenario = SHAPED.with_values({"plant.kind": "kinematic"})
+    fmu = export_fmu(scenario, tmp_path / "loop.fmu", closed_loop=True)
+    got = fmpy.simulate_fmu(str(fmu), stop_time=scenario["time.t_end"],
+                            output_interval=scenario.dt)
+    run = wmrgen.simulate(scenario)
+    for name in ("x", "y", "v", "w"):  # the law-states test's bound
+        assert np.max(np.abs(got[name] - getattr(run, name))) <= 1e-12, name
