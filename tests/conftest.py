@@ -1,5 +1,6 @@
 """Shared fixtures: the compiled library of the paper's circle (built once per
-session), the same functions on CasADi's VM, and a seeded RNG."""
+session), the same functions on CasADi's VM, and a seeded RNG; and the order in
+which the test files are handed out."""
 
 from __future__ import annotations
 
@@ -7,6 +8,19 @@ import numpy as np
 import pytest
 
 from wmrgen.codegen import load_library
+
+#: The files that take longest (pytest --durations), longest first. `make test` hands
+#: whole files to its workers in collection order, so these go first: each worker then
+#: ends on short files, and neither waits long on the other's last file.
+LONGEST_FIRST = ("test_faults.py", "test_install.py", "test_cache.py", "test_mujoco.py",
+                 "test_gallery.py", "test_report.py", "test_cli.py", "test_sweep_dask.py",
+                 "test_extension.py", "test_export.py", "test_fmu.py", "test_export_probe.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files of :data:`LONGEST_FIRST` first, the others after them in their order."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 
 
 @pytest.fixture(scope="session")
