@@ -684,3 +684,40 @@ def test_verify_runs_on_every_path_kind(name, tmp_path, capsys):
     assert config["counterexample"]["vdot"] > 0  # r = 1: the paper's claim fails on any path
     lo, hi = config["box"]["v_r"]
     assert lo < hi and lo <= config["counterexample"]["point"]["v_r"] <= hi  # on this path
+
+
+def test_the_bounded_composite_laws_command_bound_holds_over_1000_runs_on_the_box():
+    """The a-priori bound of the paper's law with the bounded estimate (verify's
+    intervals over the box) against the peaks of 1000 runs whose gains, compensation
+    gains and initial poses are drawn inside that box."""
+    import wmrgen
+    from wmrgen._locations import bundled_scenarios
+    from wmrgen.model._observer import D_MAX
+    from wmrgen.verify._input_bound import input_bound
+    from wmrgen.verify._verify import configuration_of, default_box
+    scenario = load_scenario(bundled_scenarios() / "circle_proposed_bounded.toml")
+    config = configuration_of(scenario)
+    assert config.bounded and config.ndob
+    box = default_box(scenario, config)
+    bound = input_bound(config, box)
+    assert bound.proved, bound.steps
+    assert box["d_hat_x"] == (-box[D_MAX.key][1], box[D_MAX.key][1])
+    vary = {key: box[key] for key in ("gains.kD", "gains.kL", "gains.ktheta", "observer.C[0]",
+                                       "observer.C[1]")}
+    # initial errors well inside the box's |e_D|, |e_L| <= 20 m (the path: radius 2 m at (15, 15))
+    vary.update({"robot.initial_pose[0]": (5.0, 25.0), "robot.initial_pose[1]": (5.0, 25.0)})
+    result = wmrgen.sweep(scenario, vary, n=1000, seed=3, threads=2)
+    peaks = np.stack([result.metrics["peak_abs_v"], result.metrics["peak_abs_w"]], axis=1)
+    # a run whose |w| passes 10 x its initial scale is judged diverged and the sweep keeps
+    # no peaks for it: those runs (a few %) are run again whole, one by one
+    flagged = np.flatnonzero(result.metrics["status"] == "diverged")
+    assert len(flagged) <= 50
+    for i in flagged:
+        run = wmrgen.simulate(scenario.with_values(dict(zip(vary, result.values[i]))),
+                              allow_divergence=True)
+        assert np.all(np.isfinite(run.v)) and run.t[-1] == pytest.approx(scenario["time.t_end"])
+        peaks[i] = np.max(np.abs(run.v)), np.max(np.abs(run.w))
+    assert np.all(np.isfinite(peaks))
+    assert np.max(peaks[:, 0]) <= bound.v_max and np.max(peaks[:, 1]) <= bound.w_max
+    print(f"bound |v| <= {bound.v_max:.4g}, |w| <= {bound.w_max:.4g}; the 1000 runs' peaks "
+          f"{np.max(peaks[:, 0]):.4g}, {np.max(peaks[:, 1]):.4g}")

@@ -25,6 +25,7 @@ from ..errors import ArgumentError
 from ..model import LAWS, Candidate, Law, LawContext, Reference, Values
 from ..model._closed_loop import law_output
 from ..model._lyapunov import lyapunov
+from ..model._observer import D_MAX
 from ..model.laws import Composite
 from ..model.laws._bflbc import KL
 from ..model._plant import DISTURBANCE_SCALE, R, disturbance, plant_rhs
@@ -66,15 +67,20 @@ class Configuration:
     ndob: bool = False  # the composite law eq (11): u = eta + mu d_hat
     r: float = 0.0
     disturbance: bool = False  # the slip model eq (2)-(4) on
+    #: the controller uses the estimate projected onto |d| <= observer.d_max
+    #: (docs/PLANTS.md): the box's d_hat is then the estimate the controller uses
+    bounded: bool = False
 
     @property
     def label(self) -> str:
         return (f"{self.law}{'+ndob' if self.ndob else ''} r={self.r:g} "
-                f"{'disturbed' if self.disturbance else 'nominal'}")
+                f"{'disturbed' if self.disturbance else 'nominal'}"
+                + (" bounded" if self.bounded else ""))
 
     def as_dict(self) -> dict:
         return {"law": self.law, "ndob": self.ndob, "r": self.r,
-                "disturbance": "paper" if self.disturbance else "none", "label": self.label}
+                "disturbance": "paper" if self.disturbance else "none",
+                "bounded": self.bounded, "label": self.label}
 
     @property
     def component(self) -> Law:
@@ -102,8 +108,10 @@ class Configuration:
         law that needs r != 0, and those of the candidates checked."""
         extra = self.composite.parameters if self.composite else ()
         offset = (R,) if self.offset_varies else ()
+        bound = (D_MAX,) if self.bounded else ()
         own = (p for c in self.candidates() for p in c.parameters)
-        return tuple(dict.fromkeys((*self.component.parameters, *extra, *offset, *own)))
+        return tuple(dict.fromkeys((*self.component.parameters, *extra, *offset, *bound,
+                                    *own)))
 
     def entries(self) -> tuple[Entry, ...]:
         return tuple(entries_of(self.parameters()))

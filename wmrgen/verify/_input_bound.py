@@ -8,6 +8,13 @@ is the part's norm, then bounds each length over the box by outward-rounded
 intervals. By the triangle inequality |(v, r w)| <= B = sum of the bounds, so
 |v| <= B and |w| <= B / min |r|. For the point law B = max v_r + max kP E +
 max |d_hat|: the normaliser keeps the feedback's length below kP E.
+
+A law that declares no parts is bounded where its controller uses the bounded
+estimate (``observer.bounded``): the estimate it sees lies in the disc
+|d| <= d_max by construction of the projection, so the box's d_hat ranges are
+the square around that disc, and one outward-rounded interval evaluation of
+v and of w over the box bounds them (the parts of the compensation's sum are
+not needed: the intervals take the law and eq (13) together).
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import mpmath
 
+from ..model._observer import D_MAX
 from ..model._plant import R
 from ._algebra import to_interval
 from ._error_dynamics import Configuration, Setting
@@ -62,7 +70,7 @@ def input_bound(config: Configuration, box: dict) -> InputBound | None:
     context = setting.context()
     parts = config.component.velocity_parts(context)
     if parts is None:
-        return None
+        return interval_bound(setting, box) if config.bounded else None
     u = setting.control()
     r = setting.p[R]
     total = sum((vector for _, vector, _ in parts), ca.SX.zeros(2))
@@ -86,4 +94,20 @@ def input_bound(config: Configuration, box: dict) -> InputBound | None:
     w_max = float((mpmath.iv.mpf(bound) / mpmath.iv.mpf(smallest)).b)
     steps.append(f"|v| <= |(v, r w)| <= {v_max:.6g} m/s and |w| <= {v_max:.6g} / {smallest:g} "
                  f"= {w_max:.6g} rad/s (triangle inequality)")
+    return InputBound(True, v_max, w_max, steps)
+
+
+def interval_bound(setting: Setting, box: dict) -> InputBound:
+    """|v|, |w| of the configuration's u bounded by intervals over the box, where the
+    controller's estimate is bounded (the box's d_hat spans the disc |d| <= d_max)."""
+    u = setting.control()
+    d_max = box[D_MAX.key][1]
+    steps = [f"|d_used| <= observer.d_max <= {d_max:g} m/s (the projection, docs/PLANTS.md): "
+             f"d_hat on the box spans [-{d_max:g}, {d_max:g}]^2"]
+    v_max = float(mpmath.iv.mpf(_upper(setting, u[0], box, "v_bound")).b)
+    w_max = float(mpmath.iv.mpf(_upper(setting, u[1], box, "w_bound")).b)
+    if not (mpmath.isfinite(v_max) and mpmath.isfinite(w_max)):
+        return InputBound(False, steps=[*steps, "the intervals of v or w are unbounded"])
+    steps.append(f"|v| <= {v_max:.6g} m/s and |w| <= {w_max:.6g} rad/s: the law and eq (13) "
+                 "by one outward-rounded interval evaluation each over the box")
     return InputBound(True, v_max, w_max, steps)

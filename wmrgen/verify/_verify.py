@@ -20,6 +20,7 @@ from .._arguments import Range
 from ..errors import ArgumentError
 from ..spec import NONZERO as NONZERO_RULE
 from ..model import LAWS
+from ..model._observer import D_MAX
 from ..model._plant import DISTURBANCE_SCALE, R
 from ..scenario import Scenario
 from ..sim._reference_check import check_reference
@@ -30,7 +31,7 @@ from ._error_dynamics import Configuration, Setting, vdot_function
 from ._identity import check_identity
 from ._input_bound import input_bound
 from ._observer_check import ObserverBound
-from ._reachable import Reach, observed_reach
+from ._reachable import D_MAX as SLIP_MAX, Reach, observed_reach
 from ._verdict import NEAR_EQUILIBRIUM, Findings, Verdict, findings_rows, table_row
 from ._zero_dynamics import heading_offset
 
@@ -48,7 +49,8 @@ DEFAULT_RANGES = {
 def configuration_of(scenario: Scenario) -> Configuration:
     s = scenario.structure
     return Configuration(law=s.law, ndob=s.compensate, r=scenario[R],
-                         disturbance=s.slip and scenario[DISTURBANCE_SCALE] != 0)
+                         disturbance=s.slip and scenario[DISTURBANCE_SCALE] != 0,
+                         bounded=s.bounded and s.compensate)
 
 
 def nominal_configuration(law: str) -> Configuration:
@@ -72,6 +74,9 @@ def default_box(scenario: Scenario, config: Configuration) -> dict[str, tuple[fl
         box[entry.name] = (value * (1 - GAIN_SPREAD), value * (1 + GAIN_SPREAD))
         if value < 0:
             box[entry.name] = box[entry.name][::-1]
+    if config.bounded:  # the estimate the controller uses lies in the disc |d| <= d_max
+        d_max = box[D_MAX.key][1]
+        box.update({n: (-d_max, d_max) for n in ("d_hat_x", "d_hat_y")})
     return box
 
 
@@ -220,6 +225,10 @@ def _plans(scenarios: list[Scenario], run) -> list[Plan]:
         reach = Reach(config.disturbance)
         if config.disturbance and run is not None:
             reach = observed_reach(scenario, run(scenario))
+        if config.bounded and not reach.free and reach.disturbed and \
+                box[D_MAX.key][0] < SLIP_MAX * reach.scale:
+            # the projection keeps |d_used - d| <= |d_hat - d| only while |d| <= d_max
+            reach = Reach(True)
         plan = found.get(config)
         if plan is None:
             found[config] = Plan(config, box, reach, [scenario] if own else [])
