@@ -95,6 +95,8 @@ def context(plan: Export) -> dict:
              for s in elements(plan.signals, source)]
     return {"scenario": plan.scenario.name, "generated": GENERATED, "structure": structure,
             "strict_flags": " ".join(STRICT_FLAGS), "n_observer": controller_state_size(a),
+            "n_observer_own": a.observer.n_states,
+            "observer_input": f'"{a.structure.observer_input}"',
             "dt_field": DT.entries()[0].c_name, "n_params": len(entries), "params": params,
             "members": members, "n_ref": len(elements(a.signals, "ref")),
             "ref_names": ", ".join(s.name for s in elements(a.signals, "ref")),
@@ -108,6 +110,17 @@ def context(plan: Export) -> dict:
             "plant_signals_size": max(1, len(a.plant.signals))}
 
 
+def _main_step(a) -> dict:
+    """main.c's call of the controller: wmr_step, or wmr_step_achieved fed the example
+    plant's mean velocity over the last sample (observer.input = "achieved")."""
+    if a.structure.observer_input != "achieved":
+        return {"step_call": "wmr_step(&obs, &p, t, pose, &out)", "step_name": "wmr_step",
+                "encoders": []}
+    return {"step_call": "wmr_step_achieved(&obs, &p, t, pose, k > 0 ? pose_prev : 0, "
+                         "k > 0 ? u_mean : 0, &out)",
+            "step_name": "wmr_step_achieved", "encoders": [{}]}
+
+
 def _files(plan: Export, common: dict) -> dict[str, str]:
     """The text files but the README; ``common`` is the plan's :func:`context`."""
     controller = plan.function("wmr_controller")
@@ -119,6 +132,7 @@ def _files(plan: Export, common: dict) -> dict[str, str]:
                         runners=[_runner(f) for f in plan.functions],
                         n_results=controller.n_out(), results=_results(plan, controller)),
         "main.c": render("main.c.in", **common, n_steps=plan.scenario.n_steps,
+                         **_main_step(plan.assembly),
                          pose0=", ".join(c_double(v) for v in plan.scenario.initial_pose),
                          header=",".join(s.name for s in plan.signals),
                          n_columns=len(plan.signals),

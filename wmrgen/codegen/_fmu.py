@@ -31,6 +31,7 @@ from xml.sax.saxutils import escape
 from ..errors import ExportError
 from ..model import DT, T_END
 from ..model._plant import INITIAL_POSE
+from ..model.plants._wheels import V_ACHIEVED, W_ACHIEVED
 from ..scenario import Scenario
 from ..spec import Signal, elements
 from ._compiler import compile_c, find_compiler
@@ -68,7 +69,17 @@ def value_references(plan: Export) -> dict[str, int]:
     pose (parameters of the closed loop), then the inputs (the controller's pose),
     then the outputs."""
     n, n_pose = len(plan.entries), len(elements(plan.signals, "pose"))
-    return {"vr_pose0": n, "vr_input": n + n_pose, "vr_output": n + 2 * n_pose}
+    return {"vr_pose0": n, "vr_input": n + n_pose,
+            "vr_output": n + 2 * n_pose + len(encoder_inputs(plan))}
+
+
+def encoder_inputs(plan: Export) -> tuple[Signal, ...]:
+    """The inputs after the pose where the observer reads the achieved velocity
+    (observer.input = "achieved"): the mean v, w the wheel encoders measured over the
+    last sample."""
+    if plan.assembly.structure.observer_input != "achieved":
+        return ()
+    return (V_ACHIEVED, W_ACHIEVED)
 
 
 def outputs(plan: Export, closed_loop: bool) -> tuple[Signal, ...]:
@@ -113,6 +124,13 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
          "description": _attribute(f"measured {s.meaning} (read at each sample)"),
          "start": repr(float(scenario.initial_pose[s.index])), "unit_name": s.unit}
         for s in pose]
+    if not closed_loop:
+        inputs += [{"name": _attribute(s.name), "vr": refs["vr_input"] + len(pose) + i,
+                    "unit": _unit(s.unit), "unit_name": s.unit, "start": "0.0",
+                    "description": _attribute(f"mean {s.meaning.split(' (')[0]} over the last "
+                                              "sample, as the wheel encoders measure it (read "
+                                              "at each sample; the observer's input)")}
+                   for i, s in enumerate(encoder_inputs(plan))]
     first = len(parameters) + len(inputs) + 1  # ModelStructure indices are 1-based
     signals = outputs(plan, closed_loop)
     described = [{"name": _attribute(s.name), "vr": refs["vr_output"] + i, "index": first + i,
@@ -135,6 +153,7 @@ def _fmu_c(plan: Export, closed_loop: bool, identifier: str, guid: str) -> str:
     signals = outputs(plan, closed_loop)
     return render("fmu.c.in", **context(plan), **value_references(plan), guid=guid,
                   model_identifier=identifier, closed_loop=int(closed_loop),
+                  achieved=int(bool(encoder_inputs(plan))),
                   n_outputs=len(signals), dt_index=dt_index, step_slack=c_double(STEP_SLACK),
                   outputs=[{"index": i, "expression": plan.c_value(s, "o", "m->pose")}
                            for i, s in enumerate(signals)],

@@ -24,6 +24,7 @@ from ..errors import ExportError
 from ..model import DT, Assembly, Structure
 from ..model import _closed_loop as loop
 from ..model._plant import DISTURBANCE_SCALE, disturbance
+from ..model.plants._wheels import V_ACHIEVED, W_ACHIEVED
 from ..scenario import Scenario
 from ..spec import FINITE, Signal, elements
 
@@ -220,6 +221,9 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
         ca.Function("wmr_plant_step", [pose, s, u, q],
                     dense(loop.held_plant_step(a, pose, s, u, prm)),
                     ["pose", "s", "u", "q"], ["pose_next", "s_next"]),
+        ca.Function("wmr_plant_achieved", [pose, s, u, q],
+                    dense([loop.held_plant_step(a, pose, s, u, prm, with_mean=True)[2]]),
+                    ["pose", "s", "u", "q"], ["u_mean"]),
         ca.Function("wmr_disturbance", [pose, s, u, q],
                     dense([disturbance(pose[2], achieved, scale)]), ["pose", "s", "u", "q"], ["d"]),
         ca.Function("wmr_plant_signals", [pose, s, u, q],
@@ -231,13 +235,20 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
     ]
 
 
+def measures_wheels(plant) -> bool:
+    """The plant records the velocity its wheels achieve (what encoders measure)."""
+    names = {signal.name for signal in plant.signals}
+    return {V_ACHIEVED.name, W_ACHIEVED.name} <= names
+
+
 def export_plan(scenario: Scenario) -> Export:
     """The plan of ``scenario``'s export, made once: see the module docstring."""
     a = scenario.assembly
-    if a.structure.observer_input == "achieved":
-        raise ExportError(f"{scenario.source}: observer.input = \"achieved\": the exported "
-                          "wmr_step does not take measured wheel speeds yet; export with "
-                          "\"commanded\"")
+    if a.structure.observer_input == "achieved" and not measures_wheels(a.plant):
+        raise ExportError(f"{scenario.source}: observer.input: \"achieved\" needs the "
+                          f"velocity the wheels achieved, and plant.kind = "
+                          f"{scenario.structure.plant!r} measures no wheels (the actuated and "
+                          "dynamic plants do); export with \"commanded\"")
     if a.plant.external or a.sensor.active:
         what = (f"plant.kind = {scenario.structure.plant!r}: the plant runs in MuJoCo, not in "
                 "the exported C" if a.plant.external else
