@@ -11,6 +11,7 @@ import wmrgen
 from wmrgen.components import NONNEGATIVE, ConventionalBackstepping, Law, Parameter, State
 from wmrgen.errors import ComponentError
 from wmrgen.model import LAWS
+from wmrgen.model import _closed_loop as loop
 from wmrgen.model._registry import _instance
 
 KI = Parameter("gains.ki", 0.5, "1/s^2", "integral gain on e_D", rule=NONNEGATIVE)
@@ -122,3 +123,32 @@ def test_the_controller_fmu_and_the_closed_loop_fmu_carry_the_law_state(integral
                                output_interval=scenario.dt)
     run = wmrgen.simulate(scenario)
     assert np.max(np.abs(result["integral_e_D"] - run.integral_e_D)) <= 1e-12
+
+
+@pytest.mark.parametrize("name", ["gains.kD", "e_D", "v demand"])
+def test_a_state_named_like_a_key_or_a_signal_is_refused(name):
+    class Clash(IntegralBC):
+        states = (State(name, "m", "clashes"),)
+    with pytest.raises(ComponentError, match=f"state name {name!r} clashes") as caught:
+        _instance(Clash, Law)
+    assert "\n" not in str(caught.value)
+
+
+#: Which graph of the closed loop evaluates each of the law's state methods.
+BUILDS = {"initial_state": ("zoh", loop.initial_state_function),
+          "state_rate": ("continuous", loop.closed_loop_function),
+          "state_update": ("zoh", loop.controller_sample_function)}
+
+
+@pytest.mark.parametrize("method", sorted(BUILDS))
+def test_a_state_method_that_returns_no_value_per_state_is_named(method, monkeypatch):
+    class Broken(IntegralBC):
+        name = f"bc_broken_{method}"  # its own name: assemblies are cached by structure
+    setattr(Broken, method, lambda self, *args: ca.SX.zeros(2))
+    monkeypatch.setitem(LAWS.all(), Broken.name, _instance(Broken, Law))
+    control, build = BUILDS[method]
+    scenario = wmrgen.Scenario(values={"controller.law": Broken.name, "controller.ndob": False,
+                                       "time.control": control})
+    with pytest.raises(ComponentError, match=rf"law {Broken.name}: {method}\(\) must return 1 "
+                                             r"value\(s\), one per state \(integral_e_D\)"):
+        build(scenario.assembly)

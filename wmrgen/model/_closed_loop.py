@@ -66,17 +66,40 @@ def control(a: Assembly, t, pose, d_hat, prm: Values, state=None) -> dict:
             "shaped": shaped}
 
 
+def law_states_value(law, method: str, value) -> ca.SX:
+    """``value``, what the law's ``method`` returned, checked: one value per state."""
+    n = len(law.states)
+    shape = getattr(value, "shape", None)
+    if not isinstance(value, (ca.SX, ca.DM, int, float)) or (shape is not None and
+                                                               shape not in ((n, 1), (1, 1))) \
+            or (shape in (None, (1, 1)) and n != 1):
+        got = shape if shape is not None else type(value).__name__
+        raise ComponentError(f"law {law.name}: {method}() must return {n} value(s), one per "
+                             f"state ({', '.join(s.name for s in law.states)}), got {got}")
+    return ca.SX(value)
+
+
+def law_state_rate(a: Assembly, c: dict) -> ca.SX:
+    """The law's state rate at the evaluation of ``c`` (continuous mode), checked."""
+    if not a.law.states:
+        return ca.SX(0, 1)
+    return law_states_value(a.law, "state_rate", a.law.state_rate(c["context"]))
+
+
 def controller_state_next(a: Assembly, c: dict, dt) -> ca.SX:
     """The controller's own states after the sample of ``c`` (:func:`control`): the
     law's update, then the shaper's (the wheel speeds it sent)."""
-    law = a.law.state_update(c["context"], dt) if a.law.states else ca.SX(0, 1)
+    law = (law_states_value(a.law, "state_update", a.law.state_update(c["context"], dt))
+           if a.law.states else ca.SX(0, 1))
     return ca.vertcat(law, c["shaped"])
 
 
 def controller_initial_state(a: Assembly, prm: Values) -> ca.SX:
     """The controller's own states at t = 0: the law's, then the shaper's."""
     shaper = a.shaper.initial_state(prm) if a.shaper is not None else ca.SX(0, 1)
-    return ca.vertcat(a.law.initial_state(prm), shaper)
+    law = (law_states_value(a.law, "initial_state", a.law.initial_state(prm))
+           if a.law.states else ca.SX(0, 1))
+    return ca.vertcat(law, shaper)
 
 
 def law_output(law, context: LawContext) -> ca.SX:
@@ -113,7 +136,7 @@ def closed_loop_rhs(a: Assembly, t, X, prm: Values):
     u = c["u"]
     achieved = a.plant.achieved(s, u, prm)
     observed = achieved if a.structure.observer_input == "achieved" else u
-    q_rate = a.law.state_rate(c["context"]) if a.law.states else ca.SX(0, 1)
+    q_rate = law_state_rate(a, c)
     return ca.vertcat(pose_rate(a, pose, achieved, prm),
                       a.plant.rate(s, u, prm), a.observer.rate(z, pose, observed, prm), q_rate)
 
