@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import wmrgen
-from wmrgen.components import NONNEGATIVE, ConventionalBackstepping, Law, Parameter, State
+from wmrgen.components import (NONNEGATIVE, Candidate, ConventionalBackstepping, Law, Parameter,
+                               State)
 from wmrgen.errors import ComponentError
 from wmrgen.model import LAWS
 from wmrgen.model import _closed_loop as loop
@@ -83,12 +84,49 @@ def test_the_simd_batch_runs_the_law_state_as_the_scalar_simulator(integral_law,
     assert np.max(np.abs(y[:, :, 0] - scalar.signals)) <= BATCH_ATOL
 
 
-def test_verify_says_it_does_not_check_law_states_yet(integral_law):
+def _augmented(c):
+    """Kanayama's V plus ki q^2 / 2: the integral's energy."""
+    return ConventionalBackstepping.candidates[0].lyapunov(c) + c.p[KI] * c.state[0] ** 2 / 2
+
+
+def _augmented_claim(c):
+    """V' = -k1 e_D^2 - (k3 / k2) v_r sin^2 e_theta: the integral's terms, -ki q e_D from
+    e_D' and +ki q q' from the state, cancel."""
+    return ConventionalBackstepping.candidates[0].claim(c)
+
+
+class CertifiedIntegralBC(IntegralBC):
+    name = "bc_integral_certified"
+    candidates = (Candidate("Kanayama + ki q^2 / 2", _augmented, _augmented_claim),)
+
+
+class WrongClaimIntegralBC(IntegralBC):
+    """The same V, but the state's rate is -e_D: the terms add instead of cancelling."""
+    name = "bc_integral_wrong"
+    candidates = CertifiedIntegralBC.candidates
+
+    def state_rate(self, c):
+        return -c.e[0]
+
+
+@pytest.mark.parametrize("law, identity", [(CertifiedIntegralBC, "proved"),
+                                           (WrongClaimIntegralBC, "remainder")])
+def test_verify_proves_a_candidate_over_the_laws_state(law, identity, monkeypatch):
     from wmrgen.verify import verify
-    rows = [r for r in verify([integral_law], progress=lambda *_: None)
-            if r.config.law == "bc_integral"]
-    assert rows and all(r.certificate == "not checked" and "states of its own" in r.certificate_steps[0]
-                        for r in rows)
+    from wmrgen.verify._verify import LAW_STATE_RANGE
+    monkeypatch.setitem(LAWS.all(), law.name, _instance(law, Law))
+    scenario = wmrgen.Scenario(values={"controller.law": law.name, "controller.ndob": False,
+                                       "disturbance.model": "none", "time.t_end": 10.0})
+    rows = [r for r in verify([scenario], progress=None) if r.config.law == law.name]
+    # the claim is the unicycle's (r = 0, no slip: the theorem's setting), as for eq (5)
+    own = [r for r in rows if r.lyapunov == "Kanayama + ki q^2 / 2" and r.config.r == 0]
+    assert own and all(r.identity == identity for r in own)
+    assert all(r.box["integral_e_D"] == LAW_STATE_RANGE for r in own)
+    if identity == "proved":
+        assert all(r.certificate == "proved" for r in own)
+    else:  # the remainder is the two terms that no longer cancel, -2 ki q e_D
+        assert all("integral_e_D" in r.remainder and r.certificate == "failed" for r in own)
+        assert any(r.counterexample is not None for r in own)
 
 
 def test_a_state_named_like_a_signal_is_refused():

@@ -28,6 +28,9 @@ def _verify(args) -> int:
     verdicts = verify(scenarios, seed=args.seed, box_override=box, run=run)
     observer = "proved" if observer_identity() else "NOT proved"
     print(f"observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: {observer}")
+    print("  (for any input u the observer reads, with d = xi' - g(theta) u: the slip itself "
+          "when it reads the velocity the robot achieved, observer.input = \"achieved\"; "
+          "the slip plus g (u_a - u) when it reads the command of a robot that lags)")
     for row in observer_rows(verdicts):
         print(row)
     path = write_verdicts(verdicts, Path(args.out) / "verify.json")

@@ -125,7 +125,9 @@ class Setting:
             reason = "the composite law needs r != 0 (det g = r, reading R3)"
             raise ArgumentError(f"verify: {reason}", reason)
         self.config = config
-        self.variables = {name: ca.SX.sym(name) for name in VARIABLES}
+        #: the law's own states (an integral, a filter) are variables of V_dot too
+        self.state_names = tuple(s.name for s in config.component.states)
+        self.variables = {name: ca.SX.sym(name) for name in (*VARIABLES, *self.state_names)}
         self.entries = config.entries()
         self.entry_symbols = [ca.SX.sym(e.symbol) for e in self.entries]
         table = {}
@@ -139,7 +141,7 @@ class Setting:
     @property
     def names(self) -> list[str]:
         """Input names of the V-dot functions: the variables, then the entries' keys."""
-        return [*VARIABLES, *(e.name for e in self.entries)]
+        return [*self.variables, *(e.name for e in self.entries)]
 
     @property
     def inputs(self) -> list[ca.SX]:
@@ -167,7 +169,14 @@ class Setting:
         ref = Reference(ca.vertcat(0, 0), velocity, acceleration, v["theta_d"], v["v_r"], v["w_r"])
         d_hat = ca.vertcat(v["d_hat_x"], v["d_hat_y"])
         return LawContext(v["t"], self.pose, ref, self.e, ca.cos(v["e_theta"]),
-                          ca.sin(v["e_theta"]), d_hat, self.config.ndob, self.p)
+                          ca.sin(v["e_theta"]), d_hat, self.config.ndob, self.p,
+                          state=self.state)
+
+    @cached_property
+    def state(self) -> ca.SX:
+        """The law's own states (empty for a law without)."""
+        return ca.vertcat(*(self.variables[n] for n in self.state_names)) \
+            if self.state_names else ca.SX(0, 1)
 
     def control(self) -> ca.SX:
         """u of the configuration at the errors (law, plus eq (13) when the loop adds it)."""
@@ -190,9 +199,15 @@ class Setting:
                           self.config.disturbance, v["v_r"], v["w_r"], v["theta_d"])
 
     def vdot_terms(self, candidate: Candidate) -> ca.SX:
-        """(e_D V_eD e_D', V_eL e_L', V_etheta e_theta') for the candidate's V."""
-        gradient = ca.gradient(candidate.lyapunov(self.context()), self.e)
-        return gradient * self.error_rate()
+        """(V_eD e_D', V_eL e_L', V_etheta e_theta') for the candidate's V, then, for a
+        law with states q of its own, V_q . q' with q' its continuous-mode rate."""
+        context = self.context()
+        value = candidate.lyapunov(context)
+        terms = ca.gradient(value, self.e) * self.error_rate()
+        if not self.state_names:
+            return terms
+        rate = ca.SX(self.config.component.state_rate(context))
+        return ca.vertcat(terms, ca.dot(ca.gradient(value, self.state), rate))
 
     def function(self, name: str, outputs: list, output_names: list[str]) -> ca.Function:
         return ca.Function(name, self.inputs, outputs, self.names, output_names)

@@ -23,7 +23,7 @@ import sympy as sp
 
 from ..spec import NONNEGATIVE, POSITIVE
 from ._algebra import to_sympy
-from ._error_dynamics import VARIABLES, Configuration, Setting, own_candidate
+from ._error_dynamics import Configuration, Setting, own_candidate
 from ._stored import stored
 
 #: Proofs a process keeps (a configuration and candidate each): sympy takes seconds
@@ -47,7 +47,7 @@ def sympy_symbols(setting: Setting) -> list[sp.Symbol]:
     inputs never become one sympy symbol.
     """
     table = []
-    for name in VARIABLES:
+    for name in setting.variables:
         assumptions = {"v_r": {"positive": True}, "t": {"nonnegative": True}}.get(name, {})
         table.append(sp.Symbol(name, real=True, **assumptions))
     symbols = [e.symbol for e in setting.entries]
@@ -55,7 +55,7 @@ def sympy_symbols(setting: Setting) -> list[sp.Symbol]:
         rule = entry.parameter.rule
         assumptions = ({"positive": True} if rule is POSITIVE else
                        {"nonnegative": True} if rule is NONNEGATIVE else {})
-        unique = entry.symbol not in VARIABLES and symbols.count(entry.symbol) == 1
+        unique = entry.symbol not in setting.variables and symbols.count(entry.symbol) == 1
         table.append(sp.Symbol(entry.symbol if unique else entry.c_name, real=True, **assumptions))
     return table
 

@@ -1,7 +1,11 @@
 """The observer's own claims: its error dynamics exactly, its error bound on runs.
 
 d_hat' = L (d - d_hat) is proved on the sympy translation of the generated
-``ndob_rate`` graph (eq (8)-(10), readings R1-R2); then e = d_hat - d obeys
+``ndob_rate`` graph (eq (8)-(10), readings R1-R2) for a symbolic input u and
+d = xi' - g(theta) u: whatever the observer reads, the command (eq (9)) or the
+velocity the robot achieved (``observer.input = "achieved"``, where d is then
+the slip itself, and not the slip plus the command the robot did not
+achieve), the same identity is the proof; then e = d_hat - d obeys
 e' = -L e - d', whose solution is bounded by exp(-L t) |e(0)| + (1 - exp(-L t))
 max |d'| / L, checked on the runs of the continuous loop with slip
 (:class:`ObserverBound`, in verify.json).

@@ -46,6 +46,11 @@ DEFAULT_RANGES = {
 }
 
 
+#: The range of each of a law's own states in the box, in the state's unit: it holds
+#: nothing a law could know in general (an integral grows with time); --box sets it.
+LAW_STATE_RANGE = (-10.0, 10.0)
+
+
 def configuration_of(scenario: Scenario) -> Configuration:
     s = scenario.structure
     return Configuration(law=s.law, ndob=s.compensate, r=scenario[R],
@@ -74,6 +79,8 @@ def default_box(scenario: Scenario, config: Configuration) -> dict[str, tuple[fl
         box[entry.name] = (value * (1 - GAIN_SPREAD), value * (1 + GAIN_SPREAD))
         if value < 0:
             box[entry.name] = box[entry.name][::-1]
+    for state in config.component.states:  # a law's own states: see LAW_STATE_RANGE
+        box[state.name] = LAW_STATE_RANGE
     if config.bounded:  # the estimate the controller uses lies in the disc |d| <= d_max
         d_max = box[D_MAX.key][1]
         box.update({n: (-d_max, d_max) for n in ("d_hat_x", "d_hat_y")})
@@ -173,10 +180,6 @@ def verify_configuration(config: Configuration, box: dict, seed: int = 0, candid
     """One row: ``config`` against ``candidate`` (the law's own first one by default)."""
     check_box(box, config)
     reach = reach or Reach(config.disturbance)
-    if getattr(config.component, "states", ()):
-        return Verdict(config, None, "no candidate", None, "not checked",
-                       ["the law has states of its own: verify does not build its error "
-                        "dynamics over them yet"], box, None, None)
     if candidate is None:
         if not config.component.candidates:
             return Verdict(config, None, "no candidate", None, "not checked",
@@ -303,9 +306,6 @@ def verify(scenarios: list[Scenario], seed: int = 0, box_override=None, progress
         names = set(Setting(plan.config).names)
         plan.box = {**plan.box, **{k: v for k, v in override.items() if k in names}}
         check_box(plan.box, plan.config)
-        if getattr(plan.config.component, "states", ()):  # not built over law states yet
-            verdicts.append(verify_configuration(plan.config, plan.box, seed))
-            continue
         findings = _findings(plan, run)
         candidates = list(plan.config.candidates())
         if not plan.config.component.candidates:
