@@ -870,7 +870,7 @@ ROW_KEYS = {"config", "lyapunov", "identity", "remainder", "certificate", "certi
             "heading_offset", "input_bound", "reachable",
             # new: the observer's error bound on the configuration's runs (issue 19)
             "observer_bound"}
-CONFIG_KEYS = {"law", "ndob", "r", "disturbance", "label"}
+CONFIG_KEYS = {"law", "ndob", "r", "disturbance", "bounded", "label"}
 COUNTEREXAMPLE_KEYS = {"point", "vdot", "vdot_interval", "terms"}
 #: The labels of the configurations the paper's circle scenario makes `wmrgen verify` check.
 NOMINAL_BFLBC, NOMINAL_BC, NOMINAL_POINT, PAPER_CONFIG = (

@@ -411,10 +411,11 @@ def test_cli_verify_prints_the_table_and_writes_json(tmp_path, capsys):
     out = capsys.readouterr().out
     lines = out.splitlines()
     assert lines[0].split()[:4] == ["configuration", "V", "identity", "certificate"]
-    assert lines[-3] == "observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: proved"
+    assert lines[-4] == "observer: d_hat' = L (d - d_hat) on the generated ndob_rate graph: proved"
+    assert lines[-3].startswith("  (for any input u the observer reads")
     assert lines[-2].startswith("observer on a run of circle_proposed:") and " holds " in lines[-2]
     rows = [(line[:26].strip(), line[27:49].strip(), line[50:].split()[:2])
-            for line in lines[1:-3] if not line.startswith(" ")]
+            for line in lines[1:-4] if not line.startswith(" ")]
     remainders = [line for line in lines if line.startswith("    V_dot - closed form = ")]
     assert len(remainders) == 1 and "see verify.json" in remainders[0]  # the composite law's
     # changed on purpose: each law against its own candidate and the paper's eq (14);
