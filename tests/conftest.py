@@ -12,9 +12,11 @@ from wmrgen.codegen import load_library
 #: The files that take longest (pytest --durations), longest first. `make test` hands
 #: whole files to its workers in collection order, so these go first: each worker then
 #: ends on short files, and neither waits long on the other's last file.
-LONGEST_FIRST = ("test_faults.py", "test_install.py", "test_cache.py", "test_mujoco.py",
-                 "test_gallery.py", "test_report.py", "test_cli.py", "test_sweep_dask.py",
-                 "test_extension.py", "test_export.py", "test_fmu.py", "test_export_probe.py")
+LONGEST_FIRST = ("test_faults.py", "test_export.py", "test_cache.py", "test_install.py",
+                 "test_report.py", "test_sweep_dask.py", "test_verify.py", "test_sweep.py",
+                 "test_mujoco.py", "test_plots.py", "test_fmu.py", "test_cli.py",
+                 "test_export_probe.py", "test_closed_loop.py", "test_extension.py",
+                 "test_point_law.py", "test_export_achieved.py", "test_hostile.py")
 
 
 def pytest_collection_modifyitems(config, items):
