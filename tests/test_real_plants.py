@@ -97,3 +97,12 @@ def test_a_variant_runs_the_remedy_on_mujoco_from_the_path():
     start = real_plants.on_the_path(study_scenario("circle_point_shaped", "mujoco"))
     # the circle of centre (15, 15), radius 2 and phase pi/2 starts at (15, 13) heading +x
     assert start.initial_pose == pytest.approx((15.0, 13.0, 0.0), abs=1e-12)
+
+
+def test_the_acceleration_scan_is_a_table_row_per_limit():
+    scan = [{"wheel_accel_max": a, "status": s, "rms_pos_err_last10s": r,
+             "peak_wheel_speed": 20.0} for a, s, r in ((60.0, "not converged", 18.5),
+                                                      (200.0, "ok", 0.418))]
+    table = report.scan_markdown({"accel_scan": scan})
+    assert table.splitlines()[2:] == ["| 60 | not converged | 18.5 | 20 |", "| 200 | ok | 0.418 | 20 |"]
+    assert report.scan_markdown({"accel_scan": []}) == ""

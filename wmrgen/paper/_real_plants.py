@@ -75,6 +75,18 @@ def variants_markdown(study: dict) -> str:
     return "\n".join(lines)
 
 
+def scan_markdown(study: dict) -> str:
+    """The shaper's acceleration limit against the outcome on MuJoCo."""
+    scan = study.get("accel_scan") or []
+    if not scan:
+        return ""
+    lines = ["| command.wheel_accel_max [rad/s^2] | status | RMS last 10 s [m] | "
+             "peak wheel speed [rad/s] |", "|---|---|---|---|"]
+    lines += [f"| {r['wheel_accel_max']:g} | {r['status']} | {_n(r['rms_pos_err_last10s'])} | "
+              f"{_n(r['peak_wheel_speed'])} |" for r in scan]
+    return "\n".join(lines)
+
+
 def findings(study: dict) -> list[str]:
     """Statements derived from the rows (each says what it reads)."""
     rows = study["rows"]
@@ -120,7 +132,10 @@ def markdown(study: dict | None) -> list[str]:
             "last 10 s, peak wheel speed; the variants change one setting of the remedy's "
             "scenario each):", "", targets_markdown(study), "",
             "Every remedy under every variant (status, RMS over the last 10 s, peak wheel "
-            "speed):", "", variants_markdown(study), ""]
+            "speed):", "", variants_markdown(study), "",
+            "The paper's law with all three remedies on MuJoCo, by the shaper's acceleration "
+            "limit (a rate limit adds lag to the loop; `circle_proposed_anti_windup_shaped` "
+            "takes 200 rad/s^2 from this scan):", "", scan_markdown(study), ""]
 
 
 def figure(study: dict | None) -> Figure | None:

@@ -39,10 +39,19 @@ LAWS = {"circle_proposed": "paper's law (BFLBC + NDOB)", "circle_conventional": 
         "circle_proposed_anti_windup": "paper's law, encoders + bounded estimate",
         "circle_point_anti_windup": "point law, encoders + bounded estimate",
         "circle_proposed_shaped": "paper's law, command shaped",
-        "circle_point_shaped": "point law, command shaped"}
+        "circle_point_shaped": "point law, command shaped",
+        "circle_proposed_anti_windup_shaped": "paper's law, encoders + bounded estimate + "
+                                              "command shaped"}
 #: The remedies the targets judge (on MuJoCo), the variants run for each.
-REMEDIES = ("circle_proposed_anti_windup", "circle_proposed_shaped", "circle_point_anti_windup",
+REMEDIES = ("circle_proposed_anti_windup", "circle_proposed_shaped",
+            "circle_proposed_anti_windup_shaped", "circle_point_anti_windup",
             "circle_point_shaped")
+#: The paper's law's remedies the targets hold to the kinematic plant's RMS.
+PAPER_REMEDIES = ("circle_proposed_anti_windup", "circle_proposed_anti_windup_shaped")
+#: The shaper's acceleration limits [rad/s^2] the study scans for SCANNED on MuJoCo (its
+#: scenario takes 200 from this scan: a rate limit adds lag to the loop).
+ACCEL_SCAN = (60.0, 100.0, 200.0, 1000.0)
+SCANNED = "circle_proposed_anti_windup_shaped"
 #: The variants that must all stay ok with a remedy on: the scenario's values changed.
 VARIANTS = {"stiff grippy servos (kv = 200, mu = 10)": {"plant.servo_gain": 200.0,
                                                         "plant.friction": 10.0},
@@ -147,12 +156,24 @@ def variant_row(name: str, variant: str) -> dict:
     scenario = study_scenario(name, "mujoco")
     change = VARIANTS[variant]
     scenario = on_the_path(scenario) if change == "on the path" else scenario.with_values(change)
+    return {"scenario": name, "variant": variant, **_judged(scenario)}
+
+
+def scan_row(accel: float) -> dict:
+    """:data:`SCANNED` on MuJoCo with the shaper's acceleration limit ``accel`` [rad/s^2]."""
+    scenario = study_scenario(SCANNED, "mujoco").with_values(
+        {"command.wheel_accel_max": accel})
+    return {"scenario": SCANNED, "wheel_accel_max": accel, **_judged(scenario)}
+
+
+def _judged(scenario) -> dict:
+    """Status, divergence, RMS and peak wheel speed of one MuJoCo run."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         result = simulate(scenario, allow_divergence=True)
     d = result.as_dict()
     wheels = np.concatenate([d["wheel_speed_R"], d["wheel_speed_L"]])
-    return {"scenario": name, "variant": variant, "status": result.status,
+    return {"status": result.status,
             "divergence": None if result.divergence is None else result.divergence.text(),
             "rms_pos_err_last10s": result.metrics["rms_pos_err_last10s"],
             "peak_wheel_speed": _peak(wheels),
@@ -177,7 +198,13 @@ def real_plant_study(progress=None) -> dict:
                 if progress:
                     progress(name, f"mujoco, {variant}")
                 variants.append(variant_row(name, variant))
-    study = {"rows": rows, "variants": variants, "mujoco_missing": missing,
+    scan = []
+    if missing is None:
+        for accel in ACCEL_SCAN:
+            if progress:
+                progress(SCANNED, f"mujoco, command.wheel_accel_max = {accel:g}")
+            scan.append(scan_row(accel))
+    study = {"rows": rows, "variants": variants, "accel_scan": scan, "mujoco_missing": missing,
              "windup_samples": WINDUP_SAMPLES}
     study["targets"] = targets(study)
     return study
@@ -202,15 +229,15 @@ def targets(study: dict) -> list[dict]:
 
     if study["mujoco_missing"]:
         return out
-    paper = _row(study, "circle_proposed_anti_windup", "mujoco")
-    kinematic = _row(study, "circle_proposed_anti_windup", "kinematic")
-    add(f"{LAWS[paper['scenario']]}: status", "ok", paper["status"], paper["status"] == "ok")
-    rms, reference = paper["rms_pos_err_last10s"], kinematic["rms_pos_err_last10s"]
-    ratio = None if rms is None or reference is None else rms / reference
-    add(f"{LAWS[paper['scenario']]}: RMS over the last 10 s",
-        f"<= {RMS_RATIO_MAX:g} x the kinematic plant's ({reference:.3g} m)",
-        "n/a" if ratio is None else f"{rms:.3g} m ({ratio:.2f} x)",
-        ratio is not None and ratio <= RMS_RATIO_MAX)
+    for name in PAPER_REMEDIES:
+        paper, kinematic = _row(study, name, "mujoco"), _row(study, name, "kinematic")
+        add(f"{LAWS[name]}: status", "ok", paper["status"], paper["status"] == "ok")
+        rms, reference = paper["rms_pos_err_last10s"], kinematic["rms_pos_err_last10s"]
+        ratio = None if rms is None or reference is None else rms / reference
+        add(f"{LAWS[name]}: RMS over the last 10 s",
+            f"<= {RMS_RATIO_MAX:g} x the kinematic plant's ({reference:.3g} m)",
+            "n/a" if ratio is None else f"{rms:.3g} m ({ratio:.2f} x)",
+            ratio is not None and ratio <= RMS_RATIO_MAX)
     for name in ("circle_point_anti_windup", "circle_point_shaped"):
         row = _row(study, name, "mujoco")
         rms = row["rms_pos_err_last10s"]
