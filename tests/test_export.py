@@ -198,7 +198,9 @@ def _example_matches_the_simulator(scenario, folder: Path, n_columns: int) -> No
     assert np.max(np.abs(exported - result.signals)) <= EQUIVALENCE_ATOL
 
 
-@pytest.mark.parametrize("plant, n_columns", [("actuated", 23), ("dynamic", 27)])
+@pytest.mark.parametrize("plant, n_columns", exhaustive({"actuated-23": ("actuated", 23),
+                                                          "dynamic-27": ("dynamic", 27)},
+                                                         fast={"actuated-23"}, unpack=True))
 def test_the_example_runs_the_scenarios_plant_as_the_simulator_does(plant, n_columns, tmp_path):
     """The example plant is the scenario's: its states, limits and recorded signals."""
     scenario = _zoh("circle_bflbc_no_ndob", t_end=SHORT).with_values({"plant.kind": plant})

@@ -15,6 +15,7 @@ from wmrgen._locations import bundled_scenarios
 from wmrgen.codegen._export import export_c
 from wmrgen.errors import ExportError
 from wmrgen.scenario import load_scenario
+from tiers import exhaustive, slow
 
 #: The export's trajectory against the simulator's: the law-states test's bound (the
 #: same graphs, evaluated by the same generated C).
@@ -33,7 +34,7 @@ def _exported(scenario, folder):
     return np.loadtxt(folder / "trajectory.csv", delimiter=",", skiprows=1)
 
 
-@pytest.mark.parametrize("plant", ["actuated", "dynamic"])
+@pytest.mark.parametrize("plant", exhaustive(["actuated", "dynamic"], fast={"actuated"}))
 def test_the_encoder_fed_controller_runs_the_simulators_loop(plant, tmp_path):
     scenario = _scenario(plant)
     exported = _exported(scenario, tmp_path / "c")
@@ -51,6 +52,7 @@ def test_a_plant_without_wheel_measurements_is_refused_by_key(tmp_path):
     assert "\n" not in str(caught.value) and not (tmp_path / "c").exists()
 
 
+@slow  # builds an FMU; the controller FMU's test below runs in every tier
 def test_the_closed_loop_fmu_feeds_its_observer_the_plants_mean(tmp_path):
     fmpy = pytest.importorskip("fmpy")
     from wmrgen.codegen._fmu import export_fmu

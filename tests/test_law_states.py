@@ -14,6 +14,7 @@ from wmrgen.errors import ComponentError
 from wmrgen.model import LAWS
 from wmrgen.model import _closed_loop as loop
 from wmrgen.model._registry import _instance
+from tiers import slow
 
 KI = Parameter("gains.ki", 0.5, "1/s^2", "integral gain on e_D", rule=NONNEGATIVE)
 #: The batch against the scalar simulator: tests/test_batch.py's bound and reason.
@@ -110,7 +111,8 @@ class WrongClaimIntegralBC(IntegralBC):
 
 
 @pytest.mark.parametrize("law, identity", [(CertifiedIntegralBC, "proved"),
-                                           (WrongClaimIntegralBC, "remainder")])
+                                           pytest.param(WrongClaimIntegralBC, "remainder",
+                                                        marks=slow)])
 def test_verify_proves_a_candidate_over_the_laws_state(law, identity, monkeypatch):
     from wmrgen.verify import verify
     from wmrgen.verify._verify import LAW_STATE_RANGE

@@ -16,6 +16,7 @@ from wmrgen.cli import main
 from wmrgen.errors import MissingExtra, ScenarioError
 from wmrgen.model.plants import Mujoco
 from sweep_helpers import sweep_files_everywhere
+from tiers import slow
 from wmrgen.sim._mujoco_model import mjcf
 
 mujoco = pytest.importorskip("mujoco")
@@ -103,6 +104,7 @@ def test_the_same_mujoco_scenario_twice_gives_the_same_bytes(tmp_path):
         assert (tmp_path / "a" / "m" / name).read_bytes() == (tmp_path / "b" / "m" / name).read_bytes()
 
 
+@slow  # draws and animates every figure
 def test_a_mujoco_run_folder_is_plotted_animated_and_compared_like_any_run(tmp_path):
     scenario = tmp_path / "m.toml"
     scenario.write_text('name = "m"\n[time]\ncontrol = "zoh"\nt_end = 4.0\n[controller]\n'
@@ -166,7 +168,7 @@ SWEEP = MUJOCO.with_values({"controller.ndob": False, "time.t_end": 4.0})
 SWEEP_VARY = {"plant.friction": (0.5, 2.0), "robot.initial_pose[0]": (-0.5, 0.5)}
 
 
-@pytest.mark.slow
+@slow
 def test_a_sweep_of_64_mujoco_runs_gives_the_same_files_on_1_and_2_threads_and_on_dask(tmp_path):
     found = sweep_files_everywhere(SWEEP, SWEEP_VARY, 64, 5, tmp_path)
     assert found["1 threads"] == found["2 threads"] == found["dask"]

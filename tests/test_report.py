@@ -35,7 +35,7 @@ from wmrgen.scenario import Scenario, load_scenario
 from wmrgen.sim import (METRIC_DEFINITIONS, RunFolder, compute_metrics, load_run, simulate,
                         write_run)
 from wmrgen.verify import Configuration, own_candidate, verify, write_verdicts
-from tiers import slow
+from tiers import exhaustive, slow
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 SCENARIO_FILES = sorted(SCENARIO_DIR.glob("*.toml"))
@@ -135,7 +135,12 @@ def test_full_length_runs_are_exactly_the_scenarios_the_report_quotes():
     assert quoted & shipped == set(EVIDENCE_RUNS)
 
 
-@pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.stem)
+#: The cases of test_scenario_file_loads_runs_and_is_saved in the fast tier: one per law
+#: and one on a real plant's options (the others repeat the same check).
+SAVED_FAST = {"circle_proposed", "circle_conventional", "circle_point_shaped"}
+
+
+@pytest.mark.parametrize("path", exhaustive({p.stem: p for p in SCENARIO_FILES}, SAVED_FAST))
 def test_scenario_file_loads_runs_and_is_saved(path, out, runs):
     scenario = scenario_of(path)
     assert scenario.name == path.stem

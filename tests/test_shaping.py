@@ -12,6 +12,7 @@ import pytest
 import wmrgen
 from wmrgen._metrics import Tracker
 from wmrgen.errors import ScenarioError
+from tiers import slow
 
 SHAPED = wmrgen.Scenario(values={"controller.law": "point", "time.control": "zoh",
                                  "time.t_end": 5.0, "command.shaping": True,
@@ -121,6 +122,7 @@ def test_bad_shaping_values_name_their_key(values, key):
     assert "\n" not in str(caught.value)
 
 
+@slow  # the exported C's test above checks the same graphs
 def test_the_closed_loop_fmu_shapes_as_the_simulator(tmp_path):
     fmpy = pytest.importorskip("fmpy")
     from wmrgen.codegen._fmu import export_fmu
