@@ -48,13 +48,15 @@ docs: $(STAMP)
 	$(PY) -m wmrgen keys --builtin --write docs/SCENARIOS.md
 
 # Every test, the slow tier included, on every core (what CI runs); each test file
-# runs in one worker, so a module's fixtures (runs, builds, FMUs) are made once.
+# runs in one worker, so a module's fixtures (runs, builds, FMUs) are made once. The
+# files go out longest first (tests/conftest.py), not in xdist's order by test count.
+XDIST := -n logical --dist loadfile --no-loadscope-reorder
 test: codegen
-	$(PY) -m pytest --benchmark-skip -q -n logical --dist loadfile
+	$(PY) -m pytest --benchmark-skip -q $(XDIST)
 
 # The edit loop: every test but the slow tier (`pytest -m slow --co` lists it).
 test-fast: codegen
-	$(PY) -m pytest --benchmark-skip -q -n logical --dist loadfile -m "not slow"
+	$(PY) -m pytest --benchmark-skip -q $(XDIST) -m "not slow"
 
 BENCH_STAMP := $(VENV)/.bench-stamp
 $(BENCH_STAMP): $(STAMP)

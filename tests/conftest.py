@@ -9,9 +9,11 @@ import pytest
 
 from wmrgen.codegen import load_library
 
-#: The files that take longest (pytest --durations), longest first. `make test` hands
-#: whole files to its workers in collection order, so these go first: each worker then
-#: ends on short files, and neither waits long on the other's last file.
+#: The files that take longest (per-file sums of pytest --junitxml times), longest first.
+#: `make test` hands whole files to its workers in collection order (xdist's
+#: --no-loadscope-reorder: by default it orders files by their number of tests, which
+#: put the few long tests of test_faults and test_install last), so these go first:
+#: each worker then ends on short files, and neither waits long on the other's last.
 LONGEST_FIRST = ("test_faults.py", "test_export.py", "test_cache.py", "test_install.py",
                  "test_report.py", "test_sweep_dask.py", "test_verify.py", "test_sweep.py",
                  "test_mujoco.py", "test_plots.py", "test_fmu.py", "test_cli.py",

@@ -203,7 +203,7 @@ def test_an_invalid_parameter_is_refused_logged_and_changes_nothing(fmus, tmp_pa
         with pytest.raises(FMICallException):
             controller.set("gains.kD", bad)
         assert controller.get("gains.kD") == [kD]
-    assert any("gains_kD" in m and "rejected" in m and "nothing changed" in m
+    assert any("gains.kD = -1 rejected" in m and "nothing changed" in m
                for m in controller.log), controller.log
     with pytest.raises(FMICallException):
         controller.set("time.dt", 0.02)  # fixed once the run has started

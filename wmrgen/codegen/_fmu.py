@@ -34,6 +34,7 @@ from ..model._plant import INITIAL_POSE
 from ..model.plants._wheels import V_ACHIEVED, W_ACHIEVED
 from ..scenario import Scenario
 from ..spec import Signal, elements
+from ..spec._units import UnitError, element_unit, exponents
 from ._compiler import compile_c, find_compiler
 from ._export import context, write_export
 from ._plan import GENERATED, Export, export_plan
@@ -44,7 +45,9 @@ SOURCES = ("wmr.c", "wmr.h", f"{GENERATED}.c", f"{GENERATED}.h", f"{GENERATED}_u
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 #: The translation units of the binary (SourceFiles: an importer can rebuild it elsewhere).
 COMPILED = ("fmu.c", "wmr.c", f"{GENERATED}_unit.c")
-FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared")
+#: Hidden visibility, and wmr.h's API kept inside (WMR_API empty): the binary exports the
+#: fmi2* functions only, so two wmrgen FMUs in one process never run each other's code.
+FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-DWMR_API=")
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 #: Units the description leaves out (FMI: no unit is a dimensionless number).
 DIMENSIONLESS = ("", "-")
@@ -93,11 +96,32 @@ def _attribute(text) -> str:
     return escape(str(text), {'"': "&quot;"})
 
 
+def _limits(rule) -> str:
+    """The ``min``/``max`` attributes of a parameter's rule (those it has)."""
+    return "".join(f' {name}="{value!r}"' for name, value in (("min", rule.low),
+                                                               ("max", rule.high))
+                   if value is not None)
+
+
+def base_unit(unit: str) -> str:
+    """The <BaseUnit> element of ``unit``: its SI exponents, factor 1."""
+    try:
+        found = exponents(unit)
+    except UnitError as exc:
+        raise ExportError(f"export-fmu: {exc}") from None
+    return "<BaseUnit" + "".join(f' {base}="{power}"' for base, power in found.items()) + "/>"
+
+
 def _unit(unit: str) -> str:
     """The ``unit`` attribute of a <Real> element, or nothing for a dimensionless
     number (an optional attribute inside a repeated block: the templates have no
     conditionals)."""
     return "" if unit in DIMENSIONLESS else f' unit="{_attribute(unit)}"'
+
+
+def _element_unit(entry) -> str:
+    """The unit of one scalar of the parameter vector (a list's element its own)."""
+    return element_unit(entry.parameter.unit, entry.index)
 
 
 def model_description(plan: Export, closed_loop: bool, identifier: str, guid: str) -> str:
@@ -110,15 +134,15 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
                    "description": _attribute(f"{e.parameter.meaning} [{e.parameter.unit}], "
                                              f"{e.parameter.equation}; must be "
                                              f"{e.parameter.rule.text}"),
-                   "start": repr(value), "unit": _unit(e.parameter.unit),
-                   "unit_name": e.parameter.unit}
+                   "start": repr(value), "unit": _unit(_element_unit(e)),
+                   "unit_name": _element_unit(e), "limits": _limits(e.parameter.rule)}
                   for vr, (e, value) in enumerate(zip(entries, plan.defaults))]
     if closed_loop:
         parameters += [{"name": _attribute(f"{INITIAL_POSE.key}[{s.index}]"),
                         "vr": refs["vr_pose0"] + s.index,
                         "variability": "fixed", "description": _attribute(f"initial {s.meaning}"),
                         "start": repr(float(scenario.initial_pose[s.index])), "unit": _unit(s.unit),
-                        "unit_name": s.unit} for s in pose]
+                        "unit_name": s.unit, "limits": ""} for s in pose]
     inputs = [] if closed_loop else [
         {"name": _attribute(s.name), "vr": refs["vr_input"] + s.index, "unit": _unit(s.unit),
          "description": _attribute(f"measured {s.meaning} (read at each sample)"),
@@ -143,7 +167,7 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
     return render("modelDescription.xml.in", identifier=identifier, guid=guid,
                   description=_attribute(f"{scenario.name}: {what}; {scenario.description}"),
                   sources=[{"name": name} for name in COMPILED],
-                  units=[{"name": _attribute(u)} for u in units],
+                  units=[{"name": _attribute(u), "base": base_unit(u)} for u in units],
                   stop_time=repr(scenario[T_END]), step_size=repr(scenario[DT]),
                   parameters=parameters, inputs=inputs, outputs=described)
 

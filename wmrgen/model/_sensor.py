@@ -27,9 +27,11 @@ from ._component import Component, Values
 from ._squares import counter, key_from_seed, normal
 
 #: A whole number in [0, 2^32): a seed; in [0, 2^27): a stream (the counter's run field).
-SEED_RULE = Rule("whole, 0 to 2^32 - 1", lambda x: (x >= 0) * (x <= 2.0 ** 32 - 1) * (x % 1 == 0))
-STREAM_RULE = Rule("whole, 0 to 2^27 - 1", lambda x: (x >= 0) * (x <= 2.0 ** 27 - 1) * (x % 1 == 0))
-DELAY_RULE = Rule("whole, 0 to 100", lambda x: (x >= 0) * (x <= 100) * (x % 1 == 0))
+SEED_RULE = Rule("whole, 0 to 2^32 - 1", lambda x: (x >= 0) * (x <= 2.0 ** 32 - 1) * (x % 1 == 0),
+                 0.0, 2.0 ** 32 - 1)
+STREAM_RULE = Rule("whole, 0 to 2^27 - 1", lambda x: (x >= 0) * (x <= 2.0 ** 27 - 1) * (x % 1 == 0),
+                   0.0, 2.0 ** 27 - 1)
+DELAY_RULE = Rule("whole, 0 to 100", lambda x: (x >= 0) * (x <= 100) * (x % 1 == 0), 0.0, 100.0)
 
 NOISE = Parameter("sensor.noise", False, "-", "Gaussian noise on the measured pose (sigma in "
                   "sensor.sigma)", "docs/PLANTS.md (sensor)", role="structural")

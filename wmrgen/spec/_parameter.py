@@ -29,6 +29,10 @@ class Rule:
 
     text: str  # as the documentation shows it, e.g. "> 0"
     test: Callable[[Any], Any]  # x -> truth; works on floats, numpy arrays and SX
+    #: The closed bounds of the values the rule allows (None: unbounded on that side):
+    #: an FMU's min and max. "> 0" has low 0 (0 itself is then refused by the test).
+    low: float | None = None
+    high: float | None = None
 
     def holds(self, value) -> bool:
         return bool(self.test(value))
@@ -40,8 +44,8 @@ DBL_MAX = sys.float_info.max
 #: are refused when not finite before any rule runs; the sweep's arrays and the
 #: exported C's check of each field (WMR_ERR_PARAM_NOT_FINITE) apply it as it stands.
 FINITE = Rule("finite", lambda x: abs(x) <= DBL_MAX)
-POSITIVE = Rule("> 0", lambda x: x > 0)
-NONNEGATIVE = Rule(">= 0", lambda x: x >= 0)
+POSITIVE = Rule("> 0", lambda x: x > 0, low=0.0)
+NONNEGATIVE = Rule(">= 0", lambda x: x >= 0, low=0.0)
 NONZERO = Rule("!= 0", lambda x: x != 0)
 
 

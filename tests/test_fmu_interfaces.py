@@ -1,0 +1,148 @@
+"""The FMUs and the exported C where other tools meet them: every unit with its
+BaseUnit, outputs in Initialization Mode, only the FMI functions exported (two
+FMUs in one process), parameter ranges as min/max, messages naming the FMU
+variable."""
+
+from __future__ import annotations
+
+import ctypes
+import re
+import shutil
+import subprocess
+import zipfile
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+import wmrgen
+from wmrgen.codegen._export import export_c
+from wmrgen.codegen._fmu import export_fmu
+from wmrgen.codegen._plan import export_plan
+
+pytest.importorskip("fmpy")
+import fmpy  # noqa: E402
+from test_fmu import _Controller, _zoh  # noqa: E402
+
+#: SI exponents of every unit the built-in specification uses, written out by hand
+#: (N = kg m s^-2; FMI 2.0 counts rad as a base unit): the test's own derivation.
+EXPONENTS = {"m": {"m": 1}, "s": {"s": 1}, "kg": {"kg": 1}, "rad": {"rad": 1},
+             "m/s": {"m": 1, "s": -1}, "rad/s": {"rad": 1, "s": -1},
+             "rad/s^2": {"rad": 1, "s": -2}, "1/s": {"s": -1}, "1/m": {"m": -1},
+             "1/m^2": {"m": -2}, "N m": {"kg": 1, "m": 2, "s": -2},
+             "N m s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+             "kg m^2": {"kg": 1, "m": 2}, "m s": {"m": 1, "s": 1}}
+#: The outputs after fmi2ExitInitializationMode against those read in Initialization
+#: Mode: the same computation on the same state, so equal to the last bit.
+INIT_ATOL = 0.0
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    """Controller and closed-loop FMUs of the paper's circle and of the dynamic plant."""
+    root = tmp_path_factory.mktemp("fmus")
+    cases = {"paper": _zoh("circle_proposed"),
+             "dynamic": _zoh("circle_conventional").with_values({"plant.kind": "dynamic"})}
+    return {(name, kind): export_fmu(s, root / f"{name}-{kind}.fmu", closed_loop=kind == "loop")
+            for name, s in cases.items() for kind in ("controller", "loop")}
+
+
+def _description(fmu) -> ET.Element:
+    with zipfile.ZipFile(fmu) as archive:
+        return ET.fromstring(archive.read("modelDescription.xml"))
+
+
+def test_every_unit_has_the_base_unit_of_its_name(fmus):
+    for fmu in fmus.values():
+        root = _description(fmu)
+        declared = {}
+        for unit in root.iter("Unit"):
+            base = unit.find("BaseUnit")
+            assert base is not None, (fmu.name, unit.get("name"))
+            assert set(base.attrib) <= {"kg", "m", "s", "A", "K", "mol", "cd", "rad"}
+            declared[unit.get("name")] = {k: int(v) for k, v in base.attrib.items()}
+        assert declared == {name: EXPONENTS[name] for name in declared}, fmu.name
+        used = {real.get("unit") for real in root.iter("Real")} - {None}
+        assert used == set(declared), fmu.name
+
+
+@pytest.mark.parametrize("case", ["paper", "dynamic"])
+def test_outputs_read_in_initialization_mode_are_those_after_it(fmus, case, tmp_path):
+    scenario = _zoh("circle_proposed")
+    controller = _Controller(fmus[(case, "controller")], tmp_path)
+    names = [v.name for v in controller.description.modelVariables if v.causality == "output"]
+    controller.fmu.setupExperiment(startTime=0.0)
+    controller.fmu.enterInitializationMode()
+    controller.set_pose(scenario.initial_pose)
+    during = controller.get(*names)
+    controller.fmu.exitInitializationMode()
+    after = controller.get(*names)
+    controller.close()
+    np.testing.assert_allclose(during, after, rtol=0, atol=INIT_ATOL)
+    if case == "paper":  # the paper's first command, the estimate 0 (reading R2)
+        assert after[names.index("w")] == pytest.approx(25.8, abs=0.05)
+        assert after[names.index("d_hat_y")] == 0.0
+
+
+def _exported_symbols(library) -> set[str]:
+    listing = subprocess.run(["nm", "-D", "--defined-only", str(library)], check=True,
+                             capture_output=True, text=True).stdout
+    return {line.split()[-1] for line in listing.splitlines() if line.strip()}
+
+
+@pytest.mark.skipif(shutil.which("nm") is None, reason="nm (binutils) is not on PATH")
+def test_the_fmu_binary_exports_only_the_fmi_functions(fmus, tmp_path):
+    for fmu in fmus.values():
+        unzipped = fmpy.extract(str(fmu), unzipdir=str(tmp_path / fmu.stem))
+        (library,) = (tmp_path / fmu.stem / "binaries").rglob("*.so")
+        exported = _exported_symbols(library)
+        assert exported and all(name.startswith("fmi2") for name in exported), \
+            sorted(n for n in exported if not n.startswith("fmi2"))
+        assert unzipped
+
+
+def test_a_second_fmu_loaded_after_a_global_first_runs_its_own_code(tmp_path):
+    """The first FMU's symbols made global (RTLD_GLOBAL) cannot stand in for the
+    second's: each calls its own wmr_* code."""
+    first, second = _zoh("circle_proposed", 4.0), _zoh("circle_proposed", 4.0).with_values(
+        {"observer.L": 5.0, "gains.kD": 1.5})
+    one = export_fmu(first, tmp_path / "one.fmu", closed_loop=True)
+    two = export_fmu(second, tmp_path / "two.fmu", closed_loop=True)
+    fmpy.extract(str(one), unzipdir=str(tmp_path / "one"))
+    (library,) = (tmp_path / "one" / "binaries").rglob("*.so")
+    ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
+    got = fmpy.simulate_fmu(str(two), stop_time=4.0, output_interval=second.dt)
+    run = wmrgen.simulate(second)
+    assert np.max(np.abs(got["v"] - run.v)) <= 1e-12
+
+
+def _api_names(header: str) -> set[str]:
+    return set(re.findall(r"^WMR_API [^(]*?\b(wmr_\w+)\(", header, flags=re.M))
+
+
+@pytest.mark.skipif(shutil.which("nm") is None, reason="nm (binutils) is not on PATH")
+def test_a_shared_library_of_the_export_exports_only_the_documented_api(tmp_path):
+    export_c(_zoh("circle_proposed"), tmp_path / "c")
+    folder = tmp_path / "c"
+    library = folder / "libwmr.so"
+    subprocess.run(["cc", "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-o",
+                    str(library), str(folder / "wmr.c"), str(folder / "wmr_generated_unit.c"),
+                    "-lm"], check=True, capture_output=True)
+    documented = _api_names((folder / "wmr.h").read_text())
+    assert {"wmr_step", "wmr_step_achieved", "wmr_init", "wmr_params_check"} <= documented
+    assert _exported_symbols(library) == documented
+    cmake = (folder / "CMakeLists.txt").read_text()
+    assert "C_VISIBILITY_PRESET hidden" in cmake
+
+
+def test_parameters_carry_their_ranges_as_min_and_max(fmus):
+    plan = export_plan(_zoh("circle_proposed"))
+    variables = {v.name: v for v in fmpy.read_model_description(
+        str(fmus[("paper", "controller")])).modelVariables}
+    for entry in plan.entries:
+        rule = entry.parameter.rule
+        variable = variables[entry.name]
+        for bound, attribute in ((rule.low, "min"), (rule.high, "max")):
+            got = getattr(variable, attribute)
+            assert (None if got is None else float(got)) == bound, (entry.name, attribute)
+    assert float(variables["gains.kD"].min) == 0.0 and variables["gains.kD"].max is None
