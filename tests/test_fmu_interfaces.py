@@ -146,3 +146,41 @@ def test_parameters_carry_their_ranges_as_min_and_max(fmus):
             got = getattr(variable, attribute)
             assert (None if got is None else float(got)) == bound, (entry.name, attribute)
     assert float(variables["gains.kD"].min) == 0.0 and variables["gains.kD"].max is None
+
+
+def test_fmpy_with_its_defaults_runs_the_closed_loop_in_whole_samples(fmus):
+    """fmpy's default output step is a multiple of dt: each communication step runs
+    that many samples, and the outputs at its points are the simulator's there."""
+    scenario = _zoh("circle_proposed")
+    got = fmpy.simulate_fmu(str(fmus[("paper", "loop")]), stop_time=scenario["time.t_end"])
+    run = wmrgen.simulate(scenario)
+    rows = np.rint(got["time"] / scenario.dt).astype(int)
+    assert len(rows) > 2 and rows[1] > 1  # a coarser step than dt
+    for name in ("x", "y", "v", "w", "d_hat_x"):
+        assert np.max(np.abs(got[name] - getattr(run, name)[rows])) <= 1e-12, name
+
+
+def test_a_step_that_is_not_whole_samples_is_refused_and_changes_nothing(fmus, tmp_path):
+    scenario = _zoh("circle_proposed")
+    controller = _Controller(fmus[("paper", "controller")], tmp_path)
+    controller.start(scenario.initial_pose)
+    before = controller.get("v", "w")
+    with pytest.raises(fmpy.fmi1.FMICallException):
+        controller.fmu.doStep(currentCommunicationPoint=0.0,
+                              communicationStepSize=2.5 * scenario.dt)
+    assert any("not a whole number of samples" in m for m in controller.log), controller.log
+    assert controller.get("v", "w") == before
+    controller.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=3 * scenario.dt)
+    controller.close()
+
+
+def test_the_unit_parser_knows_each_symbol_and_refuses_others():
+    from wmrgen.errors import UnitError
+    from wmrgen.spec._units import element_unit, exponents
+    for name, expected in EXPONENTS.items():
+        assert exponents(name) == expected, name
+    assert exponents("-") == {} and exponents("samples") == {}
+    assert element_unit("m, m, rad", 2) == "rad" and element_unit("1/s", 1) == "1/s"
+    for bad in ("furlong", "m/s/s", "m^x"):
+        with pytest.raises(UnitError, match=bad.replace("^", r"\^")):
+            exponents(bad)

@@ -27,6 +27,10 @@ class ComponentError(WmrgenError, TypeError):
     """A component that does not follow the protocol of ``docs/EXTENDING.md``."""
 
 
+class UnitError(WmrgenError, ValueError):
+    """A unit the specification cannot express in SI exponents (``wmrgen.spec._units``)."""
+
+
 class InvalidValue(WmrgenError, ValueError):
     """A value a component refuses beyond its declaration's rule (``validate``)."""
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import re
 
+from ..errors import UnitError
+
 #: The base units of FMI 2.0's <BaseUnit>, in its attribute order.
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 #: Each symbol the specification uses, as exponents of the base units.
@@ -19,10 +21,6 @@ SYMBOLS = {"kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "rad": {"rad": 1},
 #: Units of numbers without a physical unit.
 DIMENSIONLESS = ("", "-")
 _FACTOR = re.compile(r"^(?P<symbol>[A-Za-z]+|1)(\^(?P<power>-?\d+))?$")
-
-
-class UnitError(ValueError):
-    """A unit the specification cannot express in SI exponents."""
 
 
 def exponents(unit: str) -> dict[str, int]:
