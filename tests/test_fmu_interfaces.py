@@ -6,6 +6,7 @@ variable."""
 from __future__ import annotations
 
 import ctypes
+import math
 import re
 import shutil
 import subprocess
@@ -22,7 +23,8 @@ from wmrgen.codegen._plan import export_plan
 
 pytest.importorskip("fmpy")
 import fmpy  # noqa: E402
-from test_fmu import _Controller, _zoh  # noqa: E402
+import reference_model as rm  # noqa: E402
+from test_fmu import PLANT_ATOL, _Controller, _zoh  # noqa: E402
 
 #: SI exponents of every unit the built-in specification uses, written out by hand
 #: (N = kg m s^-2; FMI 2.0 counts rad as a base unit): the test's own derivation.
@@ -184,3 +186,59 @@ def test_the_unit_parser_knows_each_symbol_and_refuses_others():
     for bad in ("furlong", "m/s/s", "m^x"):
         with pytest.raises(UnitError, match=bad.replace("^", r"\^")):
             exponents(bad)
+
+
+#: The axle export against the simulator: the example (and the FMU) moves point C's
+#: pose to the axle midpoint and the controller moves it back, one rounding of
+#: r cos(theta) and r sin(theta) each way per sample (~1e-15 m at x = 15 m), which the
+#: closed loop carries over 4000 samples: 4e-13 measured on the paper's circle.
+AXLE_ATOL = 1e-11
+
+
+def test_the_axle_pose_export_converts_with_r_and_runs_the_simulators_loop(tmp_path):
+    scenario = _zoh("circle_proposed")
+    export_c(scenario, tmp_path / "c", pose="axle")
+    subprocess.run(["make", "-C", str(tmp_path / "c"), "run"], check=True, capture_output=True)
+    exported = np.loadtxt(tmp_path / "c" / "trajectory.csv", delimiter=",", skiprows=1)
+    run = wmrgen.simulate(scenario)
+    assert np.max(np.abs(exported - run.signals)) <= AXLE_ATOL
+    header = (tmp_path / "c" / "wmr.h").read_text()
+    assert "the pose of the axle midpoint" in header
+    assert "the pose of the axle midpoint" in (tmp_path / "c" / "README.md").read_text()
+
+
+def test_the_axle_pose_fmu_reads_the_axle_midpoint(tmp_path):
+    """The controller FMU in a loop with reference_model's plant (as test_fmu's), fed the
+    axle midpoint robot.r behind point C; and the closed-loop FMU."""
+    scenario = _zoh("circle_proposed", 5.0)
+    fmu = export_fmu(scenario, tmp_path / "axle.fmu", pose="axle")
+    variables = {v.name: v for v in fmpy.read_model_description(str(fmu)).modelVariables}
+    assert "axle midpoint" in variables["x"].description
+    controller = _Controller(fmu, tmp_path)
+    model, r = rm.model_from_scenario(scenario), scenario["robot.r"]
+    axle_of = lambda c: (c[0] - r * math.cos(c[2]), c[1] - r * math.sin(c[2]), c[2])
+    pose = np.array(scenario.initial_pose, dtype=float)
+    controller.start(axle_of(pose))
+    rows = []
+    for k in range(scenario.n_steps + 1):
+        controller.set_pose(axle_of(pose))
+        v, w = controller.get("v", "w")
+        rows.append((v, w))
+        controller.fmu.doStep(currentCommunicationPoint=k * scenario.dt,
+                              communicationStepSize=scenario.dt)
+        u = np.array([v, w])
+        pose = rm.rk4_step(lambda t, s: rm.plant_rate(s, u, model), 0.0, pose, scenario.dt)
+    controller.close()
+    run = wmrgen.simulate(scenario)
+    np.testing.assert_allclose(np.array(rows), np.column_stack([run.v, run.w]), rtol=0,
+                               atol=PLANT_ATOL)
+    loop = export_fmu(scenario, tmp_path / "axle-loop.fmu", closed_loop=True, pose="axle")
+    got = fmpy.simulate_fmu(str(loop), stop_time=5.0, output_interval=scenario.dt)
+    assert np.max(np.abs(got["v"] - run.v)) <= AXLE_ATOL
+
+
+def test_an_unknown_pose_is_refused_by_its_option(tmp_path):
+    from wmrgen.errors import ExportError
+    with pytest.raises(ExportError, match=r"--pose: 'wheel' is not one of c, axle"):
+        export_c(_zoh("circle_proposed"), tmp_path / "c", pose="wheel")
+    assert not (tmp_path / "c").exists()

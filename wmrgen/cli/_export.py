@@ -6,12 +6,19 @@ from pathlib import Path
 
 from ..scenario import load_scenario
 
+def _pose_option(sub) -> None:
+    sub.add_argument("--pose", choices=("c", "axle"), default="c",
+                     help="the point whose pose the controller reads: c, point C (robot.r "
+                          "ahead of the axle midpoint; the default), or axle, the axle "
+                          "midpoint (odometry's pose), which it moves robot.r ahead to C")
+
+
 def _export(args) -> int:
     from ..codegen._export import export_c
     from ..codegen._plan import export_structure
 
     scenario = load_scenario(args.scenario)
-    files = export_c(scenario, Path(args.out), args.compiler, force=args.force)
+    files = export_c(scenario, Path(args.out), args.compiler, force=args.force, pose=args.pose)
     print(f"wrote {len(files)} files to {args.out}/ for {scenario.name} "
           f"({export_structure(scenario).label}); `make -C {args.out} run` builds the example")
     return 0
@@ -24,13 +31,14 @@ def add_export_c(commands) -> None:
     sub.add_argument("--force", action="store_true",
                      help="write into a non-empty folder export-c did not write (files of "
                           "the export's names are replaced, the others kept)")
+    _pose_option(sub)
     sub.set_defaults(run=_export, usage=sub.format_usage)
 
 def _export_fmu(args) -> int:
     from ..codegen._fmu import export_fmu
 
     scenario = load_scenario(args.scenario)
-    path = export_fmu(scenario, Path(args.out), args.closed_loop, args.compiler)
+    path = export_fmu(scenario, Path(args.out), args.closed_loop, args.compiler, pose=args.pose)
     kind = "controller and example plant" if args.closed_loop else "controller"
     print(f"wrote {path} ({path.stat().st_size // 1024} kB): FMI 2.0 co-simulation FMU of the "
           f"{kind} of {scenario.name}, communication step {scenario.dt:g} s")
@@ -44,4 +52,5 @@ def add_export_fmu(commands) -> None:
     sub.add_argument("--closed-loop", action="store_true",
                      help="the controller with the example plant: outputs the signals of sim")
     sub.add_argument("--compiler", default=None, help="C compiler of the binary")
+    _pose_option(sub)
     sub.set_defaults(run=_export_fmu, usage=sub.format_usage)

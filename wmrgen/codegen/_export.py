@@ -28,7 +28,9 @@ from ..spec import SOURCES, elements
 from ._export_folder import claim, mark
 from ._generate import generate_sources
 from ._measure import measure
-from ._plan import (GENERATED, SPLIT, Export, constraint_field, controller_state_size, export_plan,
+from ..model._plant import R
+from ._plan import (GENERATED, POSES, SPLIT, Export, constraint_field, controller_state_size,
+                    export_plan,
                     runtime_constraints)
 from ._templates import c_double, render
 
@@ -96,6 +98,10 @@ def context(plan: Export) -> dict:
     return {"scenario": plan.scenario.name, "generated": GENERATED, "structure": structure,
             "strict_flags": " ".join(STRICT_FLAGS), "n_observer": controller_state_size(a),
             "n_observer_own": a.observer.n_states,
+            "pose_text": POSES[plan.pose], "axle": int(plan.pose == "axle"),
+            "axle_pose": [{}] if plan.pose == "axle" else [],
+            "c_pose": [] if plan.pose == "axle" else [{}],
+            "r_field": R.entries()[0].c_name,
             "observer_input": f'"{a.structure.observer_input}"',
             "dt_field": DT.entries()[0].c_name, "n_params": len(entries), "params": params,
             "members": members, "n_ref": len(elements(a.signals, "ref")),
@@ -114,9 +120,9 @@ def _main_step(a) -> dict:
     """main.c's call of the controller: wmr_step, or wmr_step_achieved fed the example
     plant's mean velocity over the last sample (observer.input = "achieved")."""
     if a.structure.observer_input != "achieved":
-        return {"step_call": "wmr_step(&obs, &p, t, pose, &out)", "step_name": "wmr_step",
+        return {"step_call": "wmr_step(&obs, &p, t, reading, &out)", "step_name": "wmr_step",
                 "encoders": []}
-    return {"step_call": "wmr_step_achieved(&obs, &p, t, pose, k > 0 ? pose_prev : 0, "
+    return {"step_call": "wmr_step_achieved(&obs, &p, t, reading, k > 0 ? pose_prev : 0, "
                          "k > 0 ? u_mean : 0, &out)",
             "step_name": "wmr_step_achieved", "encoders": [{}]}
 
@@ -199,8 +205,10 @@ def _write(plan: Export, directory: Path, previous: list[str], compiler: str | N
 
 
 def export_c(scenario: Scenario, directory: Path, compiler: str | None = None,
-             force: bool = False) -> list[Path]:
+             force: bool = False, pose: str = "c") -> list[Path]:
     """Write the standalone folder for ``scenario`` into ``directory``; return the files.
+    ``pose``: the point whose pose the controller reads, ``"c"`` or ``"axle"``
+    (:data:`~._plan.POSES`).
 
     ``directory`` must be new, empty or written by export-c before (its marker
     ``.wmrgen-export`` lists the files written; only those are replaced or, when
@@ -214,5 +222,6 @@ def export_c(scenario: Scenario, directory: Path, compiler: str | None = None,
     moved in atomically, one after the other, and the marker is rewritten.
     """
     directory = Path(directory)
+    plan = export_plan(scenario, pose)
     previous = claim(directory, force)
-    return _write(export_plan(scenario), directory, previous, compiler, True)
+    return _write(plan, directory, previous, compiler, True)

@@ -119,6 +119,13 @@ def _unit(unit: str) -> str:
     return "" if unit in DIMENSIONLESS else f' unit="{_attribute(unit)}"'
 
 
+def _pose_meaning(plan: Export, signal: Signal) -> str:
+    """What the controller's pose input ``signal`` (x, y or theta) is, by plan.pose."""
+    if plan.pose == "axle" and signal.index in (0, 1):
+        return f"position of the axle midpoint, {signal.name}"
+    return signal.meaning
+
+
 def _element_unit(entry) -> str:
     """The unit of one scalar of the parameter vector (a list's element its own)."""
     return element_unit(entry.parameter.unit, entry.index)
@@ -145,7 +152,8 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
                         "unit_name": s.unit, "limits": ""} for s in pose]
     inputs = [] if closed_loop else [
         {"name": _attribute(s.name), "vr": refs["vr_input"] + s.index, "unit": _unit(s.unit),
-         "description": _attribute(f"measured {s.meaning} (read at each sample)"),
+         "description": _attribute(f"measured {_pose_meaning(plan, s)} (read at each "
+                                   "sample)"),
          "start": repr(float(scenario.initial_pose[s.index])), "unit_name": s.unit}
         for s in pose]
     if not closed_loop:
@@ -189,12 +197,13 @@ def _fmu_c(plan: Export, closed_loop: bool, identifier: str, guid: str) -> str:
 
 
 def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
-               compiler: str | None = None) -> Path:
-    """Write the FMU of ``scenario`` to ``path`` (a ``.fmu`` file, replaced whole)."""
+               compiler: str | None = None, pose: str = "c") -> Path:
+    """Write the FMU of ``scenario`` to ``path`` (a ``.fmu`` file, replaced whole); the
+    controller reads the pose of ``pose``, ``"c"`` or ``"axle"`` (:data:`~._plan.POSES`)."""
     path = Path(path)
     if path.suffix != ".fmu":
         raise ExportError(f"{path}: the file must end in .fmu")
-    plan = export_plan(scenario)
+    plan = export_plan(scenario, pose)
     identifier = "wmr_closed_loop" if closed_loop else "wmr_controller"
     with tempfile.TemporaryDirectory(prefix="wmrgen-fmu-") as staging:
         staging = Path(staging)

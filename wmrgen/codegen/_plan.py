@@ -23,7 +23,7 @@ import casadi as ca
 from ..errors import ExportError
 from ..model import DT, Assembly, Structure
 from ..model import _closed_loop as loop
-from ..model._plant import DISTURBANCE_SCALE, disturbance
+from ..model._plant import DISTURBANCE_SCALE, R, disturbance
 from ..model.plants._wheels import V_ACHIEVED, W_ACHIEVED
 from ..scenario import Scenario
 from ..spec import FINITE, Signal, elements
@@ -41,6 +41,20 @@ SPLIT = ("u",)
 #: C array holding each there (the pose, the slip); time is ``t``. The plant's own
 #: signals are read from ``plant_values``, in the order of ``Export.plant_signals``.
 PLANT_SIDE = ("t", "pose", "d")
+
+
+#: The points whose pose an exported controller can read: point C itself (the paper's
+#: pose, ``robot.r`` ahead of the axle midpoint), or the axle midpoint, which the
+#: controller converts to point C with robot.r (what odometry gives). Values: the
+#: text that headers, READMEs and the FMU's descriptions say of the pose.
+POSES = {"c": "the pose of point C (robot.r ahead of the axle midpoint, on the heading)",
+         "axle": "the pose of the axle midpoint (the midpoint between the wheels, what "
+                 "odometry gives); the controller moves it robot.r ahead to point C"}
+
+
+def point_c(pose, r):
+    """Point C's pose from the axle midpoint's: robot.r ahead on the heading."""
+    return ca.vertcat(pose[0] + r * ca.cos(pose[2]), pose[1] + r * ca.sin(pose[2]), pose[2])
 
 
 def export_structure(scenario: Scenario) -> Structure:
@@ -86,6 +100,8 @@ class Export:
     checks: tuple[Check, ...]
     functions: tuple[ca.Function, ...]
     members: tuple[Member, ...]
+    #: the point whose pose the controller reads: :data:`POSES`
+    pose: str = "c"
 
     @property
     def entries(self):
@@ -180,13 +196,15 @@ def controller_state_size(a) -> int:
     return a.observer.n_states + len(a.controller_states)
 
 
-def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
+def _functions(a, q: ca.SX, checks: list[Check], pose_kind: str = "c") -> list[ca.Function]:
     """The exported CasADi functions (names are the C symbols, all prefixed wmr_). The
     controller's state z holds the observer's state, then the law's own states (which
-    only wmr_step advances: the observer's update alone leaves them)."""
+    only wmr_step advances: the observer's update alone leaves them). The controller's
+    functions read ``pose_kind``'s pose (:data:`POSES`); the example plant's, point C's."""
     prm = a.values(q)
     n_obs = a.observer.n_states
-    t, pose, u = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("u", 2)
+    t, measured, u = ca.SX.sym("t"), ca.SX.sym("pose", 3), ca.SX.sym("u", 2)
+    pose = point_c(measured, prm[R]) if pose_kind == "axle" else measured
     z = ca.SX.sym("z", controller_state_size(a))
     z_obs, q_law = z[:n_obs], z[n_obs:]
     s = ca.SX.sym("s", len(a.plant.states))
@@ -203,30 +221,31 @@ def _functions(a, q: ca.SX, checks: list[Check]) -> list[ca.Function]:
     scale = prm[DISTURBANCE_SCALE] if a.structure.slip else 0.0
     achieved = loop.achieved_at(a, s, u, prm)
     plant_values = a.plant.recorded(s, u, achieved, prm)
+    plant_pose = ca.SX.sym("pose", 3)  # the example plant's: point C's, whatever pose_kind
     dense = lambda xs: [ca.densify(x) for x in xs]
     return [
-        ca.Function("wmr_controller", [t, pose, z, q], dense(results), ["t", "pose", "z", "q"],
-                    names),
-        ca.Function("wmr_observer_init", [pose, q],
+        ca.Function("wmr_controller", [t, measured, z, q], dense(results),
+                    ["t", "pose", "z", "q"], names),
+        ca.Function("wmr_observer_init", [measured, q],
                     dense([ca.vertcat(a.observer.initial_state(pose[0:2], prm, "zoh", dt),
                                       loop.controller_initial_state(a, prm))]),
                     ["pose0", "q"], ["z0"]),
-        ca.Function("wmr_observer_update", [z, pose, u, q],
+        ca.Function("wmr_observer_update", [z, measured, u, q],
                     dense([ca.vertcat(a.observer.update(z_obs, pose, u, prm, dt), q_law)]),
                     ["z", "pose", "u", "q"], ["z_next"]),
         ca.Function("wmr_reference", [t, q], dense([loop.reference(a.path, t, prm).vector()]),
                     ["t", "q"], ["ref"]),
-        ca.Function("wmr_plant_init", [pose, q], dense([a.plant.initial_state(prm)]),
+        ca.Function("wmr_plant_init", [plant_pose, q], dense([a.plant.initial_state(prm)]),
                     ["pose0", "q"], ["s0"]),
-        ca.Function("wmr_plant_step", [pose, s, u, q],
-                    dense(loop.held_plant_step(a, pose, s, u, prm)),
+        ca.Function("wmr_plant_step", [plant_pose, s, u, q],
+                    dense(loop.held_plant_step(a, plant_pose, s, u, prm)),
                     ["pose", "s", "u", "q"], ["pose_next", "s_next"]),
-        ca.Function("wmr_plant_achieved", [pose, s, u, q],
-                    dense([loop.held_plant_step(a, pose, s, u, prm, with_mean=True)[2]]),
+        ca.Function("wmr_plant_achieved", [plant_pose, s, u, q],
+                    dense([loop.held_plant_step(a, plant_pose, s, u, prm, with_mean=True)[2]]),
                     ["pose", "s", "u", "q"], ["u_mean"]),
-        ca.Function("wmr_disturbance", [pose, s, u, q],
-                    dense([disturbance(pose[2], achieved, scale)]), ["pose", "s", "u", "q"], ["d"]),
-        ca.Function("wmr_plant_signals", [pose, s, u, q],
+        ca.Function("wmr_disturbance", [plant_pose, s, u, q],
+                    dense([disturbance(plant_pose[2], achieved, scale)]), ["pose", "s", "u", "q"], ["d"]),
+        ca.Function("wmr_plant_signals", [plant_pose, s, u, q],
                     dense([ca.vertcat(*(plant_values[sig.name] for sig in a.plant.signals))
                            if a.plant.signals else ca.SX(0, 1)]),
                     ["pose", "s", "u", "q"], ["values"]),
@@ -241,8 +260,11 @@ def measures_wheels(plant) -> bool:
     return {V_ACHIEVED.name, W_ACHIEVED.name} <= names
 
 
-def export_plan(scenario: Scenario) -> Export:
-    """The plan of ``scenario``'s export, made once: see the module docstring."""
+def export_plan(scenario: Scenario, pose: str = "c") -> Export:
+    """The plan of ``scenario``'s export, made once: see the module docstring. ``pose``:
+    the point whose pose the controller reads (:data:`POSES`)."""
+    if pose not in POSES:
+        raise ExportError(f"--pose: {pose!r} is not one of {', '.join(POSES)}")
     a = scenario.assembly
     if a.structure.observer_input == "achieved" and not measures_wheels(a.plant):
         raise ExportError(f"{scenario.source}: observer.input: \"achieved\" needs the "
@@ -260,4 +282,4 @@ def export_plan(scenario: Scenario) -> Export:
     q = ca.SX.sym("q", len(a.entries))
     checks = param_checks(a, q)
     return Export(scenario, a, tuple(float(v) for v in a.vector(scenario.__getitem__)),
-                  tuple(checks), tuple(_functions(a, q, checks)), _members(a))
+                  tuple(checks), tuple(_functions(a, q, checks, pose)), _members(a), pose)
