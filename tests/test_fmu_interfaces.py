@@ -242,3 +242,49 @@ def test_an_unknown_pose_is_refused_by_its_option(tmp_path):
     with pytest.raises(ExportError, match=r"--pose: 'wheel' is not one of c, axle"):
         export_c(_zoh("circle_proposed"), tmp_path / "c", pose="wheel")
     assert not (tmp_path / "c").exists()
+
+
+@pytest.fixture(scope="module")
+def description_text(fmus):
+    with zipfile.ZipFile(fmus[("paper", "controller")]) as archive:
+        return archive.read("modelDescription.xml").decode()
+
+
+#: One change to the paper's controller description per rule of the checker, and the
+#: problem the checker must name for it.
+BROKEN = {
+    "duplicate value reference": (r'(name="gains.kL" valueReference=")\d+', r"\g<1>0",
+                                  "value reference 0 of Real is taken"),
+    "input with initial": (r'(name="x" valueReference="\d+" causality="input")',
+                           r'\g<1> initial="exact"', "initial 'exact' is not allowed"),
+    "parameter variability": (r'(name="gains.kD" valueReference="\d+" causality="parameter" '
+                              r'variability=")tunable', r"\g<1>continuous",
+                              "is not a combination of FMI 2.0"),
+    "start below min": (r'(name="gains.kD".*?\n\s*<Real start=")[^"]*', r"\g<1>-1.0",
+                        "start -1.0 is below min 0.0"),
+    "output missing from the structure": (r'\s*<Unknown index="\d+"/>\n(\s*</Outputs>)',
+                                          r"\n\g<1>", "ModelStructure/Outputs:"),
+    "unit without BaseUnit": (r'(<Unit name="m/s">)<BaseUnit[^>]*/>', r"\g<1>",
+                              "unit 'm/s': no BaseUnit"),
+    "wrong BaseUnit": (r'(<Unit name="m/s"><BaseUnit m="1") s="-1"', r"\g<1>",
+                       "unit 'm/s': BaseUnit {'m': 1}"),
+    "undeclared unit": (r'(<Unit name="rad">)<BaseUnit rad="1"/></Unit>', "",
+                        "unit 'rad' is used but not declared"),
+}
+
+
+def test_every_fmu_this_suite_makes_passes_the_checker(fmus):
+    from wmrgen.codegen._fmi_check import check_model_description
+    for fmu in fmus.values():
+        with zipfile.ZipFile(fmu) as archive:
+            assert check_model_description(archive.read("modelDescription.xml").decode()) == []
+
+
+@pytest.mark.parametrize("case", sorted(BROKEN))
+def test_the_checker_names_each_broken_rule(description_text, case):
+    from wmrgen.codegen._fmi_check import check_model_description
+    pattern, replacement, problem = BROKEN[case]
+    broken, count = re.subn(pattern, replacement, description_text, count=1, flags=re.S)
+    assert count == 1, case
+    problems = check_model_description(broken)
+    assert any(problem in p for p in problems), problems

@@ -36,6 +36,7 @@ from ..scenario import Scenario
 from ..spec import Signal, elements
 from ..spec._units import UnitError, element_unit, exponents
 from ._compiler import compile_c, find_compiler
+from ._fmi_check import check_model_description
 from ._export import context, write_export
 from ._plan import GENERATED, Export, export_plan
 from ._templates import c_double, render
@@ -220,8 +221,12 @@ def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
             digest.update((sources / name).read_bytes())
         guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
         (sources / "fmu.c").write_text(_fmu_c(plan, closed_loop, identifier, guid))
-        (staging / "fmu" / "modelDescription.xml").write_text(
-            model_description(plan, closed_loop, identifier, guid))
+        description = model_description(plan, closed_loop, identifier, guid)
+        problems = check_model_description(description)
+        if problems:  # a fault of this exporter, never of the scenario
+            raise ExportError(f"export-fmu: modelDescription.xml breaks FMI 2.0: {problems[0]}"
+                              + (f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""))
+        (staging / "fmu" / "modelDescription.xml").write_text(description)
         binaries = staging / "fmu" / "binaries" / platform_folder()
         binaries.mkdir(parents=True)
         library = binaries / (identifier + (".dll" if platform.system() == "Windows" else
