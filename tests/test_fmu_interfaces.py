@@ -288,3 +288,75 @@ def test_the_checker_names_each_broken_rule(description_text, case):
     assert count == 1, case
     problems = check_model_description(broken)
     assert any(problem in p for p in problems), problems
+
+
+#: The external reference against the compiled path: the same graph of p_d, p_d' and
+#: p_d'' evaluated outside and passed in, so equal to the last bit (0.0 measured); the
+#: issue's bound.
+EXTERNAL_ATOL = 1e-12
+
+
+@pytest.mark.parametrize("name", ["circle_proposed", "lemniscate_conventional"])
+def test_the_external_reference_fed_from_outside_equals_the_compiled_path(name, tmp_path):
+    scenario = _zoh(name)
+    export_c(scenario, tmp_path / "c", reference="external")
+    subprocess.run(["make", "-C", str(tmp_path / "c"), "run"], check=True, capture_output=True)
+    exported = np.loadtxt(tmp_path / "c" / "trajectory.csv", delimiter=",", skiprows=1)
+    run = wmrgen.simulate(scenario)
+    assert np.max(np.abs(exported - run.signals)) <= EXTERNAL_ATOL
+    header = (tmp_path / "c" / "wmr.h").read_text()
+    assert "const double ref[6]" in header and "the planner's position" in header
+    assert "wmr_path_example(&p, t, ref);" in (tmp_path / "c" / "main.c").read_text()
+
+
+def _path_samples(scenario):
+    """(x_d, y_d, x_d', y_d', x_d'', y_d'') of the scenario's path at every sample, by the
+    path's own graph (the planner of the test)."""
+    import casadi as ca
+    from wmrgen.model._reference import path_derivatives
+    a = scenario.assembly
+    p, prm = a.symbols()
+    t = ca.SX.sym("t")
+    f = ca.Function("path", [t, p], [ca.vertcat(*path_derivatives(a.path, t, prm))])
+    q = scenario.parameter_vector()
+    return [np.ravel(f(k * scenario.dt, q)) for k in range(scenario.n_steps + 1)]
+
+
+def test_the_controller_fmu_follows_a_planner_given_as_inputs(tmp_path):
+    scenario = _zoh("circle_proposed", 5.0)
+    fmu = export_fmu(scenario, tmp_path / "planner.fmu", reference="external")
+    controller = _Controller(fmu, tmp_path)
+    names = ("planner.x", "planner.y", "planner.vx", "planner.vy", "planner.ax", "planner.ay")
+    assert set(names) <= set(controller.vr)
+    planned = _path_samples(scenario)
+    model = rm.model_from_scenario(scenario)
+    pose = np.array(scenario.initial_pose, dtype=float)
+    controller.start(pose)
+    rows = []
+    for k in range(scenario.n_steps + 1):
+        controller.set_pose(pose)
+        controller.fmu.setReal([controller.vr[n] for n in names], list(planned[k]))
+        v, w = controller.get("v", "w")
+        rows.append((v, w))
+        controller.fmu.doStep(currentCommunicationPoint=k * scenario.dt,
+                              communicationStepSize=scenario.dt)
+        u = np.array([v, w])
+        pose = rm.rk4_step(lambda t, s: rm.plant_rate(s, u, model), 0.0, pose, scenario.dt)
+    controller.close()
+    run = wmrgen.simulate(scenario)
+    np.testing.assert_allclose(np.array(rows), np.column_stack([run.v, run.w]), rtol=0,
+                               atol=PLANT_ATOL)
+    loop = export_fmu(scenario, tmp_path / "planner-loop.fmu", closed_loop=True,
+                      reference="external")
+    got = fmpy.simulate_fmu(str(loop), stop_time=5.0, output_interval=scenario.dt)
+    assert np.max(np.abs(got["v"] - run.v)) <= EXTERNAL_ATOL
+
+
+def test_the_cli_exports_with_the_pose_and_reference_options(tmp_path):
+    from wmrgen.cli import main
+    scenario = tmp_path / "s.toml"
+    scenario.write_text('name = "s"\n[time]\nt_end = 2.0\ncontrol = "zoh"\n')
+    assert main(["export-c", str(scenario), "--out", str(tmp_path / "c"), "--pose", "axle",
+                 "--reference", "external"]) == 0
+    header = (tmp_path / "c" / "wmr.h").read_text()
+    assert "the pose of the axle midpoint" in header and "const double ref[6]" in header

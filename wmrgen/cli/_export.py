@@ -11,6 +11,11 @@ def _pose_option(sub) -> None:
                      help="the point whose pose the controller reads: c, point C (robot.r "
                           "ahead of the axle midpoint; the default), or axle, the axle "
                           "midpoint (odometry's pose), which it moves robot.r ahead to C")
+    sub.add_argument("--reference", choices=("path", "external"), default="path",
+                     help="path: the scenario's path compiled in (the default); external: "
+                          "the reference is an input of every sample, the planner's position "
+                          "and its first two time derivatives (x_d, y_d, x_d', y_d', x_d'', "
+                          "y_d'')")
 
 
 def _export(args) -> int:
@@ -18,7 +23,8 @@ def _export(args) -> int:
     from ..codegen._plan import export_structure
 
     scenario = load_scenario(args.scenario)
-    files = export_c(scenario, Path(args.out), args.compiler, force=args.force, pose=args.pose)
+    files = export_c(scenario, Path(args.out), args.compiler, force=args.force, pose=args.pose,
+                     reference=args.reference)
     print(f"wrote {len(files)} files to {args.out}/ for {scenario.name} "
           f"({export_structure(scenario).label}); `make -C {args.out} run` builds the example")
     return 0
@@ -38,7 +44,8 @@ def _export_fmu(args) -> int:
     from ..codegen._fmu import export_fmu
 
     scenario = load_scenario(args.scenario)
-    path = export_fmu(scenario, Path(args.out), args.closed_loop, args.compiler, pose=args.pose)
+    path = export_fmu(scenario, Path(args.out), args.closed_loop, args.compiler, pose=args.pose,
+                      reference=args.reference)
     kind = "controller and example plant" if args.closed_loop else "controller"
     print(f"wrote {path} ({path.stat().st_size // 1024} kB): FMI 2.0 co-simulation FMU of the "
           f"{kind} of {scenario.name}, communication step {scenario.dt:g} s")

@@ -29,7 +29,7 @@ from ._export_folder import claim, mark
 from ._generate import generate_sources
 from ._measure import measure
 from ..model._plant import R
-from ._plan import (GENERATED, POSES, SPLIT, Export, constraint_field, controller_state_size,
+from ._plan import (GENERATED, POSES, REFERENCES, SPLIT, Export, constraint_field, controller_state_size,
                     export_plan,
                     runtime_constraints)
 from ._templates import c_double, render
@@ -99,6 +99,12 @@ def context(plan: Export) -> dict:
             "strict_flags": " ".join(STRICT_FLAGS), "n_observer": controller_state_size(a),
             "n_observer_own": a.observer.n_states,
             "pose_text": POSES[plan.pose], "axle": int(plan.pose == "axle"),
+            "reference_text": REFERENCES[plan.reference],
+            "external": [{}] if plan.reference == "external" else [],
+            "ref_param": "const double ref[6], " if plan.reference == "external" else "",
+            "ref_arg": "ref, " if plan.reference == "external" else "",
+            "ref_check": (" || ref == 0 || !all_finite(ref, 6)" if plan.reference == "external"
+                          else ""),
             "axle_pose": [{}] if plan.pose == "axle" else [],
             "c_pose": [] if plan.pose == "axle" else [{}],
             "r_field": R.entries()[0].c_name,
@@ -116,14 +122,16 @@ def context(plan: Export) -> dict:
             "plant_signals_size": max(1, len(a.plant.signals))}
 
 
-def _main_step(a) -> dict:
+def _main_step(plan: Export) -> dict:
     """main.c's call of the controller: wmr_step, or wmr_step_achieved fed the example
-    plant's mean velocity over the last sample (observer.input = "achieved")."""
-    if a.structure.observer_input != "achieved":
-        return {"step_call": "wmr_step(&obs, &p, t, reading, &out)", "step_name": "wmr_step",
-                "encoders": []}
+    plant's mean velocity over the last sample (observer.input = "achieved"); with an
+    external reference, the scenario's path sampled from outside as ``ref``."""
+    ref = "ref, " if plan.reference == "external" else ""
+    if plan.assembly.structure.observer_input != "achieved":
+        return {"step_call": f"wmr_step(&obs, &p, t, reading, {ref}&out)",
+                "step_name": "wmr_step", "encoders": []}
     return {"step_call": "wmr_step_achieved(&obs, &p, t, reading, k > 0 ? pose_prev : 0, "
-                         "k > 0 ? u_mean : 0, &out)",
+                         f"k > 0 ? u_mean : 0, {ref}&out)",
             "step_name": "wmr_step_achieved", "encoders": [{}]}
 
 
@@ -138,7 +146,7 @@ def _files(plan: Export, common: dict) -> dict[str, str]:
                         runners=[_runner(f) for f in plan.functions],
                         n_results=controller.n_out(), results=_results(plan, controller)),
         "main.c": render("main.c.in", **common, n_steps=plan.scenario.n_steps,
-                         **_main_step(plan.assembly),
+                         **_main_step(plan),
                          pose0=", ".join(c_double(v) for v in plan.scenario.initial_pose),
                          header=",".join(s.name for s in plan.signals),
                          n_columns=len(plan.signals),
@@ -205,7 +213,7 @@ def _write(plan: Export, directory: Path, previous: list[str], compiler: str | N
 
 
 def export_c(scenario: Scenario, directory: Path, compiler: str | None = None,
-             force: bool = False, pose: str = "c") -> list[Path]:
+             force: bool = False, pose: str = "c", reference: str = "path") -> list[Path]:
     """Write the standalone folder for ``scenario`` into ``directory``; return the files.
     ``pose``: the point whose pose the controller reads, ``"c"`` or ``"axle"``
     (:data:`~._plan.POSES`).
@@ -222,6 +230,6 @@ def export_c(scenario: Scenario, directory: Path, compiler: str | None = None,
     moved in atomically, one after the other, and the marker is rewritten.
     """
     directory = Path(directory)
-    plan = export_plan(scenario, pose)
+    plan = export_plan(scenario, pose, reference)
     previous = claim(directory, force)
     return _write(plan, directory, previous, compiler, True)

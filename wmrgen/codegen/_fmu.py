@@ -28,6 +28,8 @@ from importlib.resources import files
 from pathlib import Path
 from xml.sax.saxutils import escape
 
+import numpy as np
+
 from ..errors import ExportError
 from ..model import DT, T_END
 from ..model._plant import INITIAL_POSE
@@ -38,7 +40,7 @@ from ..spec._units import UnitError, element_unit, exponents
 from ._compiler import compile_c, find_compiler
 from ._fmi_check import check_model_description
 from ._export import context, write_export
-from ._plan import GENERATED, Export, export_plan
+from ._plan import GENERATED, REFERENCE_INPUTS, Export, export_plan
 from ._templates import c_double, render
 
 #: The C files of export-c that the binary is compiled from.
@@ -74,7 +76,19 @@ def value_references(plan: Export) -> dict[str, int]:
     then the outputs."""
     n, n_pose = len(plan.entries), len(elements(plan.signals, "pose"))
     return {"vr_pose0": n, "vr_input": n + n_pose,
-            "vr_output": n + 2 * n_pose + len(encoder_inputs(plan))}
+            "vr_output": n + 2 * n_pose + len(encoder_inputs(plan)) + len(planner_inputs(plan))}
+
+
+def planner_start(plan: Export) -> list[float]:
+    """The planner inputs' start values: the scenario's path at t = 0."""
+    sample = plan.function("wmr_path_sample")
+    return [float(v) for v in np.ravel(sample(0.0, np.array(plan.defaults)))]
+
+
+def planner_inputs(plan: Export) -> tuple:
+    """The inputs after the pose and the encoders where the reference is external:
+    (name, unit, what) per element of ``ref``."""
+    return REFERENCE_INPUTS if plan.reference == "external" else ()
 
 
 def encoder_inputs(plan: Export) -> tuple[Signal, ...]:
@@ -164,6 +178,13 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
                                               "sample, as the wheel encoders measure it (read "
                                               "at each sample; the observer's input)")}
                    for i, s in enumerate(encoder_inputs(plan))]
+        first_planner = refs["vr_input"] + len(pose) + len(encoder_inputs(plan))
+        starts = planner_start(plan)
+        inputs += [{"name": _attribute(name), "vr": first_planner + i, "unit": _unit(unit),
+                    "unit_name": unit, "start": repr(starts[i]),
+                    "description": _attribute(f"the planner's reference: {what} (read at each "
+                                              "sample)")}
+                   for i, (name, unit, what) in enumerate(planner_inputs(plan))]
     first = len(parameters) + len(inputs) + 1  # ModelStructure indices are 1-based
     signals = outputs(plan, closed_loop)
     described = [{"name": _attribute(s.name), "vr": refs["vr_output"] + i, "index": first + i,
@@ -187,6 +208,10 @@ def _fmu_c(plan: Export, closed_loop: bool, identifier: str, guid: str) -> str:
     return render("fmu.c.in", **context(plan), **value_references(plan), guid=guid,
                   model_identifier=identifier, closed_loop=int(closed_loop),
                   achieved=int(bool(encoder_inputs(plan))),
+                  external_flag=int(plan.reference == "external"),
+                  planner0=[{"index": i, "value": c_double(v)} for i, v in
+                            enumerate(planner_start(plan))] if plan.reference == "external"
+                  else [],
                   n_outputs=len(signals), dt_index=dt_index, step_slack=c_double(STEP_SLACK),
                   outputs=[{"index": i, "expression": plan.c_value(s, "o", "m->pose")}
                            for i, s in enumerate(signals)],
@@ -198,13 +223,13 @@ def _fmu_c(plan: Export, closed_loop: bool, identifier: str, guid: str) -> str:
 
 
 def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
-               compiler: str | None = None, pose: str = "c") -> Path:
+               compiler: str | None = None, pose: str = "c", reference: str = "path") -> Path:
     """Write the FMU of ``scenario`` to ``path`` (a ``.fmu`` file, replaced whole); the
     controller reads the pose of ``pose``, ``"c"`` or ``"axle"`` (:data:`~._plan.POSES`)."""
     path = Path(path)
     if path.suffix != ".fmu":
         raise ExportError(f"{path}: the file must end in .fmu")
-    plan = export_plan(scenario, pose)
+    plan = export_plan(scenario, pose, reference)
     identifier = "wmr_closed_loop" if closed_loop else "wmr_controller"
     with tempfile.TemporaryDirectory(prefix="wmrgen-fmu-") as staging:
         staging = Path(staging)

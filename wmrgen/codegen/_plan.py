@@ -23,6 +23,7 @@ import casadi as ca
 from ..errors import ExportError
 from ..model import DT, Assembly, Structure
 from ..model import _closed_loop as loop
+from ..model._reference import path_derivatives, reference_from
 from ..model._plant import DISTURBANCE_SCALE, R, disturbance
 from ..model.plants._wheels import V_ACHIEVED, W_ACHIEVED
 from ..scenario import Scenario
@@ -50,6 +51,21 @@ PLANT_SIDE = ("t", "pose", "d")
 POSES = {"c": "the pose of point C (robot.r ahead of the axle midpoint, on the heading)",
          "axle": "the pose of the axle midpoint (the midpoint between the wheels, what "
                  "odometry gives); the controller moves it robot.r ahead to point C"}
+
+
+#: Where an exported controller's reference comes from: the scenario's path, compiled
+#: in, or an input of every sample (a planner's): the position p_d [m] with its first
+#: two time derivatives [m/s, m/s^2], (x_d, y_d, x_d', y_d', x_d'', y_d''), from which
+#: the controller derives theta_d, v_r and w_r exactly as from a compiled path (R4;
+#: a planner gives these, not headings and curvatures). Values: what the docs say.
+REFERENCES = {"path": "the scenario's path, compiled in",
+              "external": "an input of every sample: ref = (x_d, y_d [m], x_d', y_d' [m/s], "
+                          "x_d'', y_d'' [m/s^2]), the planner's position and its first two "
+                          "time derivatives (the speed |p_d'| must not vanish)"}
+#: The external reference's values, in ``ref`` order (the FMU's input names).
+REFERENCE_INPUTS = (("planner.x", "m", "x_d"), ("planner.y", "m", "y_d"),
+                    ("planner.vx", "m/s", "x_d'"), ("planner.vy", "m/s", "y_d'"),
+                    ("planner.ax", "m/s^2", "x_d''"), ("planner.ay", "m/s^2", "y_d''"))
 
 
 def point_c(pose, r):
@@ -102,6 +118,8 @@ class Export:
     members: tuple[Member, ...]
     #: the point whose pose the controller reads: :data:`POSES`
     pose: str = "c"
+    #: where the reference comes from: :data:`REFERENCES`
+    reference: str = "path"
 
     @property
     def entries(self):
@@ -196,7 +214,8 @@ def controller_state_size(a) -> int:
     return a.observer.n_states + len(a.controller_states)
 
 
-def _functions(a, q: ca.SX, checks: list[Check], pose_kind: str = "c") -> list[ca.Function]:
+def _functions(a, q: ca.SX, checks: list[Check], pose_kind: str = "c",
+               reference_kind: str = "path") -> list[ca.Function]:
     """The exported CasADi functions (names are the C symbols, all prefixed wmr_). The
     controller's state z holds the observer's state, then the law's own states (which
     only wmr_step advances: the observer's update alone leaves them). The controller's
@@ -210,7 +229,10 @@ def _functions(a, q: ca.SX, checks: list[Check], pose_kind: str = "c") -> list[c
     s = ca.SX.sym("s", len(a.plant.states))
     dt = prm[DT]
     d_hat = a.observer.estimate(z_obs, pose[0:2], prm, "zoh", dt)
-    c = loop.control(a, t, pose, d_hat, prm, q_law if a.controller_states else None)
+    ref_in = ca.SX.sym("ref", len(REFERENCE_INPUTS))
+    given = (reference_from(ref_in[0:2], ref_in[2:4], ref_in[4:6])
+             if reference_kind == "external" else None)
+    c = loop.control(a, t, pose, d_hat, prm, q_law if a.controller_states else None, given)
     q_next = loop.controller_state_next(a, c, dt)
     values = {"u": c["u"], "z_next": ca.vertcat(a.observer.update(z_obs, pose, c["u"], prm, dt),
                                                 q_next),
@@ -224,8 +246,13 @@ def _functions(a, q: ca.SX, checks: list[Check], pose_kind: str = "c") -> list[c
     plant_pose = ca.SX.sym("pose", 3)  # the example plant's: point C's, whatever pose_kind
     dense = lambda xs: [ca.densify(x) for x in xs]
     return [
-        ca.Function("wmr_controller", [t, measured, z, q], dense(results),
-                    ["t", "pose", "z", "q"], names),
+        (ca.Function("wmr_controller", [t, measured, z, ref_in, q], dense(results),
+                     ["t", "pose", "z", "planner", "q"], names) if reference_kind == "external" else
+         ca.Function("wmr_controller", [t, measured, z, q], dense(results),
+                     ["t", "pose", "z", "q"], names)),
+        ca.Function("wmr_path_sample", [t, q],
+                    dense([ca.vertcat(*path_derivatives(a.path, t, prm))]), ["t", "q"],
+                    ["ref"]),
         ca.Function("wmr_observer_init", [measured, q],
                     dense([ca.vertcat(a.observer.initial_state(pose[0:2], prm, "zoh", dt),
                                       loop.controller_initial_state(a, prm))]),
@@ -260,11 +287,14 @@ def measures_wheels(plant) -> bool:
     return {V_ACHIEVED.name, W_ACHIEVED.name} <= names
 
 
-def export_plan(scenario: Scenario, pose: str = "c") -> Export:
+def export_plan(scenario: Scenario, pose: str = "c", reference: str = "path") -> Export:
     """The plan of ``scenario``'s export, made once: see the module docstring. ``pose``:
-    the point whose pose the controller reads (:data:`POSES`)."""
+    the point whose pose the controller reads (:data:`POSES`); ``reference``: where
+    its reference comes from (:data:`REFERENCES`)."""
     if pose not in POSES:
         raise ExportError(f"--pose: {pose!r} is not one of {', '.join(POSES)}")
+    if reference not in REFERENCES:
+        raise ExportError(f"--reference: {reference!r} is not one of {', '.join(REFERENCES)}")
     a = scenario.assembly
     if a.structure.observer_input == "achieved" and not measures_wheels(a.plant):
         raise ExportError(f"{scenario.source}: observer.input: \"achieved\" needs the "
@@ -282,4 +312,5 @@ def export_plan(scenario: Scenario, pose: str = "c") -> Export:
     q = ca.SX.sym("q", len(a.entries))
     checks = param_checks(a, q)
     return Export(scenario, a, tuple(float(v) for v in a.vector(scenario.__getitem__)),
-                  tuple(checks), tuple(_functions(a, q, checks, pose)), _members(a), pose)
+                  tuple(checks), tuple(_functions(a, q, checks, pose, reference)), _members(a),
+                  pose, reference)

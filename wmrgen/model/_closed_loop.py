@@ -36,7 +36,7 @@ def _scale(a: Assembly, prm: Values):
     return prm[DISTURBANCE_SCALE] if a.structure.slip else 0.0
 
 
-def control(a: Assembly, t, pose, d_hat, prm: Values, state=None) -> dict:
+def control(a: Assembly, t, pose, d_hat, prm: Values, state=None, ref=None) -> dict:
     """Control u = eta (+ mu d_hat, eq 11), shaped by eq (S1)-(S3) where the structure
     shapes its command, and the signals it uses.
 
@@ -45,8 +45,9 @@ def control(a: Assembly, t, pose, d_hat, prm: Values, state=None) -> dict:
     Reference), ``e`` (3), ``recorded`` (the law's and the shaper's own signals by
     name, their states among them), ``context`` (the :class:`LawContext`, for the
     law's state rate or update) and ``shaped`` (the shaper's next state, or empty).
+    ``ref``: a :class:`Reference` given from outside (a planner's) instead of the path's.
     """
-    ref = reference(a.path, t, prm)
+    ref = reference(a.path, t, prm) if ref is None else ref
     e, cos_e, sin_e = posture_error_along(pose, ref.position, ref.velocity)
     d_hat = a.observer.used(d_hat, prm)
     state = ca.SX(0, 1) if state is None else state
