@@ -57,3 +57,20 @@ def sweep_files_everywhere(scenario, vary: dict, n: int, seed: int, out) -> dict
         found["dask"] = files(wmrgen.sweep(scenario, vary, n, seed=seed, client=client,
                                            out=out / "dask"))
     return found
+
+
+def batch_and_scalar(scenario, root):
+    """The signals of ``scenario`` run as one lane of the SIMD batch simulator (built under
+    ``root``) and by the scalar simulator: (batch (n_points, n_signals), scalar)."""
+    import numpy as np
+
+    import wmrgen
+    from wmrgen.codegen import load_library
+    from wmrgen.testing import load_signal_batch
+    scalar = wmrgen.simulate(scenario)
+    p = scenario.parameter_vector()
+    X0 = np.ravel(load_library(scenario).function("initial_state")(
+        np.array(scenario.initial_pose), p)[0])
+    y = load_signal_batch(scenario.structure, root=root).run(X0[None, :], p[None, :],
+                                                             scenario.n_steps + 1)
+    return y[:, :, 0], scalar.signals

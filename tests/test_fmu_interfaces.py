@@ -195,16 +195,42 @@ def test_the_unit_parser_knows_each_symbol_and_refuses_others():
 AXLE_ATOL = 1e-11
 
 
+def _example_difference(scenario, folder, **options) -> float:
+    """Largest |example's trajectory.csv - wmrgen sim| of ``scenario`` exported to
+    ``folder`` with ``options`` (export_c's pose and reference)."""
+    export_c(scenario, folder, **options)
+    subprocess.run(["make", "-C", str(folder), "run"], check=True, capture_output=True)
+    exported = np.loadtxt(folder / "trajectory.csv", delimiter=",", skiprows=1)
+    return float(np.max(np.abs(exported - wmrgen.simulate(scenario).signals)))
+
+
 def test_the_axle_pose_export_converts_with_r_and_runs_the_simulators_loop(tmp_path):
-    scenario = _zoh("circle_proposed")
-    export_c(scenario, tmp_path / "c", pose="axle")
-    subprocess.run(["make", "-C", str(tmp_path / "c"), "run"], check=True, capture_output=True)
-    exported = np.loadtxt(tmp_path / "c" / "trajectory.csv", delimiter=",", skiprows=1)
-    run = wmrgen.simulate(scenario)
-    assert np.max(np.abs(exported - run.signals)) <= AXLE_ATOL
+    assert _example_difference(_zoh("circle_proposed"), tmp_path / "c", pose="axle") <= AXLE_ATOL
     header = (tmp_path / "c" / "wmr.h").read_text()
     assert "the pose of the axle midpoint" in header
     assert "the pose of the axle midpoint" in (tmp_path / "c" / "README.md").read_text()
+
+
+def _loop_with_the_numpy_plant(controller, scenario, reading=lambda pose: pose, before=None):
+    """The controller FMU in a loop with reference_model's plant (point C's pose, read by
+    the controller as ``reading(pose)``; ``before(k)`` sets more inputs at sample k):
+    (v, w) per sample."""
+    model = rm.model_from_scenario(scenario)
+    pose = np.array(scenario.initial_pose, dtype=float)
+    controller.start(reading(pose))
+    rows = []
+    for k in range(scenario.n_steps + 1):
+        controller.set_pose(reading(pose))
+        if before is not None:
+            before(k)
+        v, w = controller.get("v", "w")
+        rows.append((v, w))
+        controller.fmu.doStep(currentCommunicationPoint=k * scenario.dt,
+                              communicationStepSize=scenario.dt)
+        u = np.array([v, w])
+        pose = rm.rk4_step(lambda t, s: rm.plant_rate(s, u, model), 0.0, pose, scenario.dt)
+    controller.close()
+    return np.array(rows)
 
 
 def test_the_axle_pose_fmu_reads_the_axle_midpoint(tmp_path):
@@ -214,24 +240,11 @@ def test_the_axle_pose_fmu_reads_the_axle_midpoint(tmp_path):
     fmu = export_fmu(scenario, tmp_path / "axle.fmu", pose="axle")
     variables = {v.name: v for v in fmpy.read_model_description(str(fmu)).modelVariables}
     assert "axle midpoint" in variables["x"].description
-    controller = _Controller(fmu, tmp_path)
-    model, r = rm.model_from_scenario(scenario), scenario["robot.r"]
+    r = scenario["robot.r"]
     axle_of = lambda c: (c[0] - r * math.cos(c[2]), c[1] - r * math.sin(c[2]), c[2])
-    pose = np.array(scenario.initial_pose, dtype=float)
-    controller.start(axle_of(pose))
-    rows = []
-    for k in range(scenario.n_steps + 1):
-        controller.set_pose(axle_of(pose))
-        v, w = controller.get("v", "w")
-        rows.append((v, w))
-        controller.fmu.doStep(currentCommunicationPoint=k * scenario.dt,
-                              communicationStepSize=scenario.dt)
-        u = np.array([v, w])
-        pose = rm.rk4_step(lambda t, s: rm.plant_rate(s, u, model), 0.0, pose, scenario.dt)
-    controller.close()
+    rows = _loop_with_the_numpy_plant(_Controller(fmu, tmp_path), scenario, axle_of)
     run = wmrgen.simulate(scenario)
-    np.testing.assert_allclose(np.array(rows), np.column_stack([run.v, run.w]), rtol=0,
-                               atol=PLANT_ATOL)
+    np.testing.assert_allclose(rows, np.column_stack([run.v, run.w]), rtol=0, atol=PLANT_ATOL)
     loop = export_fmu(scenario, tmp_path / "axle-loop.fmu", closed_loop=True, pose="axle")
     got = fmpy.simulate_fmu(str(loop), stop_time=5.0, output_interval=scenario.dt)
     assert np.max(np.abs(got["v"] - run.v)) <= AXLE_ATOL
@@ -298,12 +311,8 @@ EXTERNAL_ATOL = 1e-12
 
 @pytest.mark.parametrize("name", ["circle_proposed", "lemniscate_conventional"])
 def test_the_external_reference_fed_from_outside_equals_the_compiled_path(name, tmp_path):
-    scenario = _zoh(name)
-    export_c(scenario, tmp_path / "c", reference="external")
-    subprocess.run(["make", "-C", str(tmp_path / "c"), "run"], check=True, capture_output=True)
-    exported = np.loadtxt(tmp_path / "c" / "trajectory.csv", delimiter=",", skiprows=1)
-    run = wmrgen.simulate(scenario)
-    assert np.max(np.abs(exported - run.signals)) <= EXTERNAL_ATOL
+    assert _example_difference(_zoh(name), tmp_path / "c", reference="external") \
+        <= EXTERNAL_ATOL
     header = (tmp_path / "c" / "wmr.h").read_text()
     assert "const double ref[6]" in header and "the planner's position" in header
     assert "wmr_path_example(&p, t, ref);" in (tmp_path / "c" / "main.c").read_text()
@@ -329,23 +338,10 @@ def test_the_controller_fmu_follows_a_planner_given_as_inputs(tmp_path):
     names = ("planner.x", "planner.y", "planner.vx", "planner.vy", "planner.ax", "planner.ay")
     assert set(names) <= set(controller.vr)
     planned = _path_samples(scenario)
-    model = rm.model_from_scenario(scenario)
-    pose = np.array(scenario.initial_pose, dtype=float)
-    controller.start(pose)
-    rows = []
-    for k in range(scenario.n_steps + 1):
-        controller.set_pose(pose)
-        controller.fmu.setReal([controller.vr[n] for n in names], list(planned[k]))
-        v, w = controller.get("v", "w")
-        rows.append((v, w))
-        controller.fmu.doStep(currentCommunicationPoint=k * scenario.dt,
-                              communicationStepSize=scenario.dt)
-        u = np.array([v, w])
-        pose = rm.rk4_step(lambda t, s: rm.plant_rate(s, u, model), 0.0, pose, scenario.dt)
-    controller.close()
+    rows = _loop_with_the_numpy_plant(controller, scenario, before=lambda k: controller.fmu.setReal(
+        [controller.vr[n] for n in names], list(planned[k])))
     run = wmrgen.simulate(scenario)
-    np.testing.assert_allclose(np.array(rows), np.column_stack([run.v, run.w]), rtol=0,
-                               atol=PLANT_ATOL)
+    np.testing.assert_allclose(rows, np.column_stack([run.v, run.w]), rtol=0, atol=PLANT_ATOL)
     loop = export_fmu(scenario, tmp_path / "planner-loop.fmu", closed_loop=True,
                       reference="external")
     got = fmpy.simulate_fmu(str(loop), stop_time=5.0, output_interval=scenario.dt)

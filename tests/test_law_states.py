@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import wmrgen
+from sweep_helpers import batch_and_scalar
 from wmrgen.components import (NONNEGATIVE, Candidate, ConventionalBackstepping, Law, Parameter,
                                State)
 from wmrgen.errors import ComponentError
@@ -73,16 +74,8 @@ def test_with_no_integral_gain_the_law_is_eq_5(integral_law):
 
 
 def test_the_simd_batch_runs_the_law_state_as_the_scalar_simulator(integral_law, tmp_path):
-    from wmrgen.codegen import load_library
-    from wmrgen.testing import load_signal_batch
-    scenario = integral_law.with_values({"time.control": "zoh"})
-    scalar = wmrgen.simulate(scenario)
-    p = scenario.parameter_vector()
-    X0 = np.ravel(load_library(scenario).function("initial_state")(
-        np.array(scenario.initial_pose), p)[0])
-    y = load_signal_batch(scenario.structure, root=tmp_path).run(X0[None, :], p[None, :],
-                                                                 scenario.n_steps + 1)
-    assert np.max(np.abs(y[:, :, 0] - scalar.signals)) <= BATCH_ATOL
+    batch, scalar = batch_and_scalar(integral_law.with_values({"time.control": "zoh"}), tmp_path)
+    assert np.max(np.abs(batch - scalar)) <= BATCH_ATOL
 
 
 def _augmented(c):

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import wmrgen
+from sweep_helpers import batch_and_scalar
 from wmrgen._metrics import Tracker
 from wmrgen.errors import ScenarioError
 from tiers import slow
@@ -81,16 +82,8 @@ def test_the_divergence_rule_reads_the_laws_demand():
 
 
 def test_the_simd_batch_shapes_as_the_scalar_simulator(tmp_path):
-    from wmrgen.codegen import load_library
-    from wmrgen.testing import load_signal_batch
-    scenario = SHAPED.with_values({"plant.kind": "kinematic"})
-    scalar = wmrgen.simulate(scenario)
-    p = scenario.parameter_vector()
-    X0 = np.ravel(load_library(scenario).function("initial_state")(
-        np.array(scenario.initial_pose), p)[0])
-    y = load_signal_batch(scenario.structure, root=tmp_path).run(X0[None, :], p[None, :],
-                                                                 scenario.n_steps + 1)
-    assert np.max(np.abs(y[:, :, 0] - scalar.signals)) <= BATCH_ATOL
+    batch, scalar = batch_and_scalar(SHAPED.with_values({"plant.kind": "kinematic"}), tmp_path)
+    assert np.max(np.abs(batch - scalar)) <= BATCH_ATOL
 
 
 def test_the_exported_controller_shapes_as_the_simulator(tmp_path):
