@@ -356,3 +356,66 @@ def test_the_cli_exports_with_the_pose_and_reference_options(tmp_path):
                  "--reference", "external"]) == 0
     header = (tmp_path / "c" / "wmr.h").read_text()
     assert "the pose of the axle midpoint" in header and "const double ref[6]" in header
+
+
+#: A program that runs two source FMUs compiled into it with the prefixes A_ and B_:
+#: each closed loop to its stop time, printing each one's last v.
+TWO_FMUS = r"""
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include "fmi2FunctionTypes.h"
+#define DECLARE(P) \
+    fmi2InstantiateTYPE P##fmi2Instantiate; fmi2SetupExperimentTYPE P##fmi2SetupExperiment; \
+    fmi2EnterInitializationModeTYPE P##fmi2EnterInitializationMode; \
+    fmi2ExitInitializationModeTYPE P##fmi2ExitInitializationMode; \
+    fmi2DoStepTYPE P##fmi2DoStep; fmi2GetRealTYPE P##fmi2GetReal; \
+    fmi2FreeInstanceTYPE P##fmi2FreeInstance;
+DECLARE(A_)
+DECLARE(B_)
+static void logger(fmi2ComponentEnvironment e, fmi2String n, fmi2Status s, fmi2String c,
+                   fmi2String m, ...) { (void)e; (void)s; (void)c; fprintf(stderr, "%s: %s\n", n, m); }
+#define RUN(P, GUID, VR_V) do { \
+    fmi2CallbackFunctions cb = {logger, calloc, free, 0, 0}; \
+    fmi2Component c = P##fmi2Instantiate(#P, fmi2CoSimulation, GUID, "", &cb, 0, 0); \
+    fmi2ValueReference vr = VR_V; fmi2Real v = 0; long k; \
+    if (!c || P##fmi2SetupExperiment(c, 0, 0, 0.0, 0, 0) || \
+        P##fmi2EnterInitializationMode(c) || P##fmi2ExitInitializationMode(c)) return 1; \
+    for (k = 0; k < STEPS; ++k) if (P##fmi2DoStep(c, k * DT, DT, 1)) return 2; \
+    if (P##fmi2GetReal(c, &vr, 1, &v)) return 3; \
+    printf("%.17g\n", v); P##fmi2FreeInstance(c); } while (0)
+int main(void) {
+    RUN(A_, GUID_A, VR_A);
+    RUN(B_, GUID_B, VR_B);
+    return 0;
+}
+"""
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_two_source_fmus_with_prefixes_link_into_one_program(tmp_path):
+    scenarios = {"A_": _zoh("circle_proposed", 2.0),
+                 "B_": _zoh("circle_proposed", 2.0).with_values({"gains.kD": 1.5})}
+    objects, defines = [], []
+    for prefix, scenario in scenarios.items():
+        fmu = export_fmu(scenario, tmp_path / f"{prefix}.fmu", closed_loop=True)
+        fmpy.extract(str(fmu), unzipdir=str(tmp_path / prefix))
+        description = fmpy.read_model_description(str(fmu))
+        vr = next(v.valueReference for v in description.modelVariables if v.name == "v")
+        defines += [f'-DGUID_{prefix[0]}="{description.guid}"', f"-DVR_{prefix[0]}={vr}"]
+        sources = tmp_path / prefix / "sources"
+        objects.append(tmp_path / f"{prefix}.o")
+        subprocess.run(["cc", "-std=c99", "-O2", "-c", f"-DFMI2_FUNCTION_PREFIX={prefix}",
+                        "-I", str(sources), str(sources / "fmu.c"), "-o", str(objects[-1])],
+                       check=True, capture_output=True)
+    (tmp_path / "two.c").write_text(TWO_FMUS)
+    dt = scenarios["A_"].dt
+    program = tmp_path / "two"
+    subprocess.run(["cc", "-std=c99", "-O2", *defines, f"-DDT={dt!r}",
+                    f"-DSTEPS={scenarios['A_'].n_steps}L", "-I", str(tmp_path / "A_" / "sources"),
+                    str(tmp_path / "two.c"), *map(str, objects), "-lm", "-o", str(program)],
+                   check=True, capture_output=True)
+    printed = subprocess.run([str(program)], check=True, capture_output=True, text=True)
+    got = [float(line) for line in printed.stdout.split()]
+    expected = [float(wmrgen.simulate(s).v[-1]) for s in scenarios.values()]
+    assert got == pytest.approx(expected, abs=1e-12) and got[0] != got[1]

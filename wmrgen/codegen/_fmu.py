@@ -46,11 +46,13 @@ from ._templates import c_double, render
 #: The C files of export-c that the binary is compiled from.
 SOURCES = ("wmr.c", "wmr.h", f"{GENERATED}.c", f"{GENERATED}.h", f"{GENERATED}_unit.c")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-#: The translation units of the binary (SourceFiles: an importer can rebuild it elsewhere).
-COMPILED = ("fmu.c", "wmr.c", f"{GENERATED}_unit.c")
-#: Hidden visibility, and wmr.h's API kept inside (WMR_API empty): the binary exports the
-#: fmi2* functions only, so two wmrgen FMUs in one process never run each other's code.
-FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-DWMR_API=")
+#: The translation unit of the binary (SourceFiles: an importer can rebuild it elsewhere);
+#: fmu.c includes wmr.c and the generated C, whose functions it makes static.
+COMPILED = ("fmu.c",)
+#: Hidden visibility, and everything but the fmi2* functions static (fmu.c is one unit):
+#: the binary exports the fmi2* functions only, so two wmrgen FMUs in one process never
+#: run each other's code.
+FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden")
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 #: Units the description leaves out (FMI: no unit is a dimensionless number).
 DIMENSIONLESS = ("", "-")

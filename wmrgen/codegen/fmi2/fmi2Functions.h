@@ -144,26 +144,34 @@ extern "C" {
 
 
 /*
-Export FMI2 API functions on Windows and under GCC. 
-This definition has been changed to always export the symbols.
+Export FMI2 API functions on Windows and under GCC (an FMU as a shared library).
+With FMI2_FUNCTION_PREFIX defined (an FMU compiled from source or into a static
+library with others, FMI 2.0 section 2.1.1) nothing is exported and every function
+name carries the prefix. (wmrgen: restored to the standard's behaviour in this
+copy, whose earlier revision always exported and never prefixed.)
 */
-#if defined _WIN32 || defined __CYGWIN__
-    /* Note: both gcc & MSVC on Windows support this syntax. */
-    #define FMI2_Export __declspec(dllexport)
-#else
-    #if __GNUC__ >= 4
-    #define FMI2_Export __attribute__ ((visibility ("default")))
+#if !defined(FMI2_Export)
+    #if defined(FMI2_FUNCTION_PREFIX)
+        #define FMI2_Export
+    #elif defined _WIN32 || defined __CYGWIN__
+        /* Note: both gcc & MSVC on Windows support this syntax. */
+        #define FMI2_Export __declspec(dllexport)
+    #elif __GNUC__ >= 4
+        #define FMI2_Export __attribute__ ((visibility ("default")))
     #else
-    #define FMI2_Export
+        #define FMI2_Export
     #endif
 #endif
 
 
-/* 
-Macro to construct the real function name.
-This definition has been changed to add no prefix.
-*/
-#define fmi2FullName(name) name
+/* The real function name: FMI2_FUNCTION_PREFIX prepended where it is defined. */
+#if defined(FMI2_FUNCTION_PREFIX)
+    #define fmi2Paste(a, b) a ## b
+    #define fmi2PasteB(a, b) fmi2Paste(a, b)
+    #define fmi2FullName(name) fmi2PasteB(FMI2_FUNCTION_PREFIX, name)
+#else
+    #define fmi2FullName(name) name
+#endif
 
 
 /***************************************************
