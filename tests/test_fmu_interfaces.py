@@ -419,3 +419,60 @@ def test_two_source_fmus_with_prefixes_link_into_one_program(tmp_path):
     got = [float(line) for line in printed.stdout.split()]
     expected = [float(wmrgen.simulate(s).v[-1]) for s in scenarios.values()]
     assert got == pytest.approx(expected, abs=1e-12) and got[0] != got[1]
+
+
+def _units_of(fmu) -> dict[str, tuple]:
+    """Each variable's (unit, BaseUnit exponents) by name."""
+    root = _description(fmu)
+    bases = {u.get("name"): tuple(sorted(u.find("BaseUnit").attrib.items()))
+             for u in root.iter("Unit")}
+    return {v.get("name"): (v[0].get("unit"), bases.get(v[0].get("unit")))
+            for v in root.iter("ScalarVariable")}
+
+
+@pytest.mark.parametrize("plant", ["kinematic", "dynamic"])
+def test_the_controller_and_plant_fmus_connected_run_the_simulators_loop(plant, tmp_path):
+    """A co-simulation master on fmpy: at each step the plant's pose goes to the
+    controller, the controller's (v, w) to the plant; both step by dt."""
+    from fmpy.fmi2 import FMU2Slave
+    scenario = _zoh("circle_conventional", 5.0).with_values({"plant.kind": plant})
+    files = {kind: export_fmu(scenario, tmp_path / f"{kind}.fmu", plant=kind == "plant")
+             for kind in ("controller", "plant")}
+    units = {kind: _units_of(f) for kind, f in files.items()}
+    wires = [("plant", n, "controller", n) for n in ("x", "y", "theta")] + \
+            [("controller", n, "plant", n) for n in ("v", "w")]
+    for source, out, target, inp in wires:  # each connection: the same unit and BaseUnit
+        assert units[source][out] == units[target][inp], (out, units[source][out])
+    slaves, refs = {}, {}
+    for kind, fmu in files.items():
+        description = fmpy.read_model_description(str(fmu))
+        refs[kind] = {v.name: v.valueReference for v in description.modelVariables}
+        slave = FMU2Slave(guid=description.guid, modelIdentifier=description.coSimulation
+                          .modelIdentifier, instanceName=kind,
+                          unzipDirectory=fmpy.extract(str(fmu), unzipdir=str(tmp_path / kind)))
+        slave.instantiate()
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slaves[kind] = slave
+    get = lambda kind, names: slaves[kind].getReal([refs[kind][n] for n in names])
+    put = lambda kind, names, values: slaves[kind].setReal([refs[kind][n] for n in names],
+                                                           list(values))
+    slaves["plant"].exitInitializationMode()
+    put("controller", ("x", "y", "theta"), get("plant", ("x", "y", "theta")))
+    slaves["controller"].exitInitializationMode()
+    rows = []
+    for k in range(scenario.n_steps + 1):
+        pose = get("plant", ("x", "y", "theta"))
+        put("controller", ("x", "y", "theta"), pose)
+        u = get("controller", ("v", "w"))
+        put("plant", ("v", "w"), u)
+        rows.append([*pose, *u])
+        for slave in slaves.values():
+            slave.doStep(currentCommunicationPoint=k * scenario.dt,
+                         communicationStepSize=scenario.dt)
+    for slave in slaves.values():
+        slave.terminate()
+        slave.freeInstance()
+    run = wmrgen.simulate(scenario)
+    expected = np.column_stack([run.x, run.y, run.theta, run.v, run.w])
+    assert np.max(np.abs(np.array(rows) - expected)) <= EXTERNAL_ATOL

@@ -45,8 +45,9 @@ def _export_fmu(args) -> int:
 
     scenario = load_scenario(args.scenario)
     path = export_fmu(scenario, Path(args.out), args.closed_loop, args.compiler, pose=args.pose,
-                      reference=args.reference)
-    kind = "controller and example plant" if args.closed_loop else "controller"
+                      reference=args.reference, plant=args.plant)
+    kind = ("controller and example plant" if args.closed_loop else
+            f"plant ({scenario.structure.plant})" if args.plant else "controller")
     print(f"wrote {path} ({path.stat().st_size // 1024} kB): FMI 2.0 co-simulation FMU of the "
           f"{kind} of {scenario.name}, communication step {scenario.dt:g} s")
     return 0
@@ -58,6 +59,9 @@ def add_export_fmu(commands) -> None:
     sub.add_argument("--out", required=True, help="the .fmu file to write")
     sub.add_argument("--closed-loop", action="store_true",
                      help="the controller with the example plant: outputs the signals of sim")
+    sub.add_argument("--plant", action="store_true",
+                     help="the scenario's plant alone (v, w in; its pose and signals out), to "
+                          "connect to the controller FMU in any FMI tool")
     sub.add_argument("--compiler", default=None, help="C compiler of the binary")
     _pose_option(sub)
     sub.set_defaults(run=_export_fmu, usage=sub.format_usage)

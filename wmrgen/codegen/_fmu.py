@@ -71,14 +71,23 @@ def platform_folder() -> str:
     return system + bits
 
 
-def value_references(plan: Export) -> dict[str, int]:
+#: What an FMU holds: the controller, the controller with the example plant, or the
+#: example plant alone; the model identifier of each.
+KINDS = {"controller": "wmr_controller", "loop": "wmr_closed_loop", "plant": "wmr_plant"}
+
+
+def value_references(plan: Export, kind: str = "controller") -> dict[str, int]:
     """The first value reference of each kind of variable (fmu.c's VR_* and the
     description's valueReference): the fields of wmr_params from 0, then the initial
-    pose (parameters of the closed loop), then the inputs (the controller's pose),
-    then the outputs."""
+    pose (parameters of the closed loop and the plant), then the inputs (the
+    controller's pose, encoders and planner; the plant's command), then the outputs."""
     n, n_pose = len(plan.entries), len(elements(plan.signals, "pose"))
-    return {"vr_pose0": n, "vr_input": n + n_pose,
-            "vr_output": n + 2 * n_pose + len(encoder_inputs(plan)) + len(planner_inputs(plan))}
+    first = n + n_pose
+    if kind == "plant":
+        return {"vr_pose0": n, "vr_input": first,
+                "vr_output": first + len(elements(plan.signals, "u"))}
+    return {"vr_pose0": n, "vr_input": first,
+            "vr_output": first + n_pose + len(encoder_inputs(plan)) + len(planner_inputs(plan))}
 
 
 def planner_start(plan: Export) -> list[float]:
@@ -102,10 +111,29 @@ def encoder_inputs(plan: Export) -> tuple[Signal, ...]:
     return (V_ACHIEVED, W_ACHIEVED)
 
 
-def outputs(plan: Export, closed_loop: bool) -> tuple[Signal, ...]:
-    """The output signals: the members of wmr_output (controller), or the signals of
-    ``wmrgen sim`` but time (closed loop)."""
-    return tuple(s for s in plan.signals if s.source != "t") if closed_loop else plan.outputs
+def outputs(plan: Export, kind: str) -> tuple[Signal, ...]:
+    """The output signals: the members of wmr_output (controller), the signals of
+    ``wmrgen sim`` but time (closed loop), or the plant's: point C's pose, the slip and
+    its own signals (plant)."""
+    if kind == "plant":
+        return tuple(s for s in plan.signals if s.source in ("pose", "d", "plant"))
+    return tuple(s for s in plan.signals if s.source != "t") if kind == "loop" else plan.outputs
+
+
+def plant_parameters(plan: Export) -> set[int]:
+    """The fields of wmr_params the plant's functions read (and time.dt): the plant
+    FMU's parameters."""
+    import casadi as ca
+    used = {[e.name for e in plan.entries].index(DT.key)}
+    q = ca.SX.sym("q", len(plan.entries))
+    for name in ("wmr_plant_init", "wmr_plant_step", "wmr_disturbance", "wmr_plant_signals"):
+        f = plan.function(name)
+        arguments = [ca.SX.sym(f"a{i}", f.size_in(i)) for i in range(f.n_in() - 1)]
+        values = f(*arguments, q)
+        values = values if isinstance(values, (list, tuple)) else [values]
+        for out in values:
+            used |= {i for i in range(len(plan.entries)) if ca.depends_on(out, q[i])}
+    return used
 
 
 def _attribute(text) -> str:
@@ -148,11 +176,13 @@ def _element_unit(entry) -> str:
     return element_unit(entry.parameter.unit, entry.index)
 
 
-def model_description(plan: Export, closed_loop: bool, identifier: str, guid: str) -> str:
-    """modelDescription.xml, from the parameter and signal declarations of the plan."""
+def model_description(plan: Export, kind: str, identifier: str, guid: str) -> str:
+    """modelDescription.xml of an FMU of ``kind`` (:data:`KINDS`), from the parameter
+    and signal declarations of the plan."""
     scenario, entries = plan.scenario, plan.entries
     pose = elements(plan.signals, "pose")
-    refs = value_references(plan)
+    refs = value_references(plan, kind)
+    shown = plant_parameters(plan) if kind == "plant" else set(range(len(entries)))
     parameters = [{"name": _attribute(e.name), "vr": vr,
                    "variability": "fixed" if e.parameter is DT else "tunable",
                    "description": _attribute(f"{e.parameter.meaning} [{e.parameter.unit}], "
@@ -160,20 +190,25 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
                                              f"{e.parameter.rule.text}"),
                    "start": repr(value), "unit": _unit(_element_unit(e)),
                    "unit_name": _element_unit(e), "limits": _limits(e.parameter.rule)}
-                  for vr, (e, value) in enumerate(zip(entries, plan.defaults))]
-    if closed_loop:
+                  for vr, (e, value) in enumerate(zip(entries, plan.defaults)) if vr in shown]
+    if kind in ("loop", "plant"):
         parameters += [{"name": _attribute(f"{INITIAL_POSE.key}[{s.index}]"),
                         "vr": refs["vr_pose0"] + s.index,
                         "variability": "fixed", "description": _attribute(f"initial {s.meaning}"),
                         "start": repr(float(scenario.initial_pose[s.index])), "unit": _unit(s.unit),
                         "unit_name": s.unit, "limits": ""} for s in pose]
-    inputs = [] if closed_loop else [
+    inputs = [] if kind != "controller" else [
         {"name": _attribute(s.name), "vr": refs["vr_input"] + s.index, "unit": _unit(s.unit),
          "description": _attribute(f"measured {_pose_meaning(plan, s)} (read at each "
                                    "sample)"),
          "start": repr(float(scenario.initial_pose[s.index])), "unit_name": s.unit}
         for s in pose]
-    if not closed_loop:
+    if kind == "plant":
+        inputs = [{"name": _attribute(s.name), "vr": refs["vr_input"] + s.index,
+                   "unit": _unit(s.unit), "unit_name": s.unit, "start": "0.0",
+                   "description": _attribute(f"commanded {s.meaning} (held over each step)")}
+                  for s in elements(plan.signals, "u")]
+    if kind == "controller":
         inputs += [{"name": _attribute(s.name), "vr": refs["vr_input"] + len(pose) + i,
                     "unit": _unit(s.unit), "unit_name": s.unit, "start": "0.0",
                     "description": _attribute(f"mean {s.meaning.split(' (')[0]} over the last "
@@ -188,14 +223,15 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
                                               "sample)")}
                    for i, (name, unit, what) in enumerate(planner_inputs(plan))]
     first = len(parameters) + len(inputs) + 1  # ModelStructure indices are 1-based
-    signals = outputs(plan, closed_loop)
+    signals = outputs(plan, kind)
     described = [{"name": _attribute(s.name), "vr": refs["vr_output"] + i, "index": first + i,
                   "description": _attribute(f"{s.meaning} (at the current sample)"),
                   "unit": _unit(s.unit), "unit_name": s.unit} for i, s in enumerate(signals)]
     units = sorted({v["unit_name"] for v in (*parameters, *inputs, *described)}
                    - set(DIMENSIONLESS))
-    what = ("controller and example plant, closed loop" if closed_loop
-            else "sampled controller and observer")
+    what = {"loop": "controller and example plant, closed loop",
+            "plant": f"the example plant ({plan.assembly.plant.name}) alone",
+            "controller": "sampled controller and observer"}[kind]
     return render("modelDescription.xml.in", identifier=identifier, guid=guid,
                   description=_attribute(f"{scenario.name}: {what}; {scenario.description}"),
                   sources=[{"name": name} for name in COMPILED],
@@ -204,11 +240,12 @@ def model_description(plan: Export, closed_loop: bool, identifier: str, guid: st
                   parameters=parameters, inputs=inputs, outputs=described)
 
 
-def _fmu_c(plan: Export, closed_loop: bool, identifier: str, guid: str) -> str:
+def _fmu_c(plan: Export, kind: str, identifier: str, guid: str) -> str:
     dt_index = [e.name for e in plan.entries].index(DT.key)
-    signals = outputs(plan, closed_loop)
-    return render("fmu.c.in", **context(plan), **value_references(plan), guid=guid,
-                  model_identifier=identifier, closed_loop=int(closed_loop),
+    signals = outputs(plan, kind)
+    return render("fmu.c.in", **context(plan), **value_references(plan, kind), guid=guid,
+                  model_identifier=identifier, closed_loop=int(kind == "loop"),
+                  plant_only=int(kind == "plant"),
                   achieved=int(bool(encoder_inputs(plan))),
                   external_flag=int(plan.reference == "external"),
                   planner0=[{"index": i, "value": c_double(v)} for i, v in
@@ -219,20 +256,31 @@ def _fmu_c(plan: Export, closed_loop: bool, identifier: str, guid: str) -> str:
                            for i, s in enumerate(signals)],
                   pose0=[{"index": i, "value": repr(float(v))}
                          for i, v in enumerate(plan.scenario.initial_pose)],
-                  what=("The controller with the example plant: no inputs, the signals of "
-                        "`wmrgen sim` out." if closed_loop else
-                        "The sampled controller: the pose in, the members of wmr_output out."))
+                  what={"loop": "The controller with the example plant: no inputs, the signals "
+                                "of `wmrgen sim` out.",
+                        "plant": "The example plant alone: the command (v, w) in, its pose, "
+                                 "slip and signals out.",
+                        "controller": "The sampled controller: the pose in, the members of "
+                                      "wmr_output out."}[kind])
 
 
 def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
-               compiler: str | None = None, pose: str = "c", reference: str = "path") -> Path:
-    """Write the FMU of ``scenario`` to ``path`` (a ``.fmu`` file, replaced whole); the
-    controller reads the pose of ``pose``, ``"c"`` or ``"axle"`` (:data:`~._plan.POSES`)."""
+               compiler: str | None = None, pose: str = "c", reference: str = "path",
+               plant: bool = False) -> Path:
+    """Write the FMU of ``scenario`` to ``path`` (a ``.fmu`` file, replaced whole): the
+    controller, with ``closed_loop`` the controller and the example plant, with
+    ``plant`` the example plant alone (to connect to the controller FMU in any tool).
+    The controller reads the pose of ``pose``, ``"c"`` or ``"axle"``
+    (:data:`~._plan.POSES`), and its reference from ``reference``."""
     path = Path(path)
     if path.suffix != ".fmu":
         raise ExportError(f"{path}: the file must end in .fmu")
+    if closed_loop and plant:
+        raise ExportError("export-fmu: --closed-loop and --plant are two different FMUs; "
+                          "choose one")
     plan = export_plan(scenario, pose, reference)
-    identifier = "wmr_closed_loop" if closed_loop else "wmr_controller"
+    kind = "plant" if plant else "loop" if closed_loop else "controller"
+    identifier = KINDS[kind]
     with tempfile.TemporaryDirectory(prefix="wmrgen-fmu-") as staging:
         staging = Path(staging)
         write_export(plan, staging / "c", compiler, measured=False)
@@ -242,13 +290,13 @@ def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
             shutil.copy(staging / "c" / name, sources / name)
         for name in FMI_HEADERS:
             (sources / name).write_bytes((files(__package__) / "fmi2" / name).read_bytes())
-        digest = hashlib.sha256(_fmu_c(plan, closed_loop, identifier, "{}").encode()
-                                + model_description(plan, closed_loop, identifier, "").encode())
+        digest = hashlib.sha256(_fmu_c(plan, kind, identifier, "{}").encode()
+                                + model_description(plan, kind, identifier, "").encode())
         for name in SOURCES:
             digest.update((sources / name).read_bytes())
         guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
-        (sources / "fmu.c").write_text(_fmu_c(plan, closed_loop, identifier, guid))
-        description = model_description(plan, closed_loop, identifier, guid)
+        (sources / "fmu.c").write_text(_fmu_c(plan, kind, identifier, guid))
+        description = model_description(plan, kind, identifier, guid)
         problems = check_model_description(description)
         if problems:  # a fault of this exporter, never of the scenario
             raise ExportError(f"export-fmu: modelDescription.xml breaks FMI 2.0: {problems[0]}"
