@@ -476,3 +476,11 @@ def test_the_controller_and_plant_fmus_connected_run_the_simulators_loop(plant, 
     run = wmrgen.simulate(scenario)
     expected = np.column_stack([run.x, run.y, run.theta, run.v, run.w])
     assert np.max(np.abs(np.array(rows) - expected)) <= EXTERNAL_ATOL
+
+
+def test_the_shipped_schema_validates_and_catches_what_it_should(description_text):
+    pytest.importorskip("lxml")
+    from wmrgen.codegen._fmi_check import schema_problems
+    assert schema_problems(description_text) == []
+    broken = description_text.replace('causality="input"', 'causality="sideways"', 1)
+    assert any("causality" in p for p in schema_problems(broken))

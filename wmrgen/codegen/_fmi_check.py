@@ -1,8 +1,10 @@
-"""Rules of FMI 2.0 that a modelDescription.xml must keep beyond its schema.
+"""Rules of FMI 2.0 that a modelDescription.xml must keep: its schema and beyond.
 
-fmpy's validation checks the XSD and a few rules; these are the semantic rules
-of the standard (FMI 2.0.3, section 2.2) that an importer relies on, checked
-on every FMU ``export-fmu`` writes before it is packed:
+The schema is the standard's XSD, shipped in ``fmi2/schema/`` with its licence
+(validated with lxml where it is installed: fmpy, the tests' FMI tool, brings
+it). Beyond it, the semantic rules of the standard (FMI 2.0.3, section 2.2)
+that an importer relies on, checked on every FMU ``export-fmu`` writes before
+it is packed:
 
 - value references unique per type, names unique;
 - a legal combination of causality, variability and initial (section 2.2.7,
@@ -21,6 +23,7 @@ on every FMU ``export-fmu`` writes before it is packed:
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from importlib.resources import files
 
 from ..errors import UnitError
 from ..spec._units import BASE_UNITS, exponents
@@ -37,10 +40,23 @@ ALLOWED_INITIAL = {
 }
 
 
+def schema_problems(text: str) -> list[str] | None:
+    """What the FMI 2.0 XSD finds wrong in ``text`` (empty: none); None without lxml."""
+    try:
+        from lxml import etree
+    except ImportError:
+        return None
+    folder = files(__package__) / "fmi2" / "schema"
+    schema = etree.XMLSchema(etree.parse(str(folder / "fmi2ModelDescription.xsd")))
+    if schema.validate(etree.fromstring(text.encode())):
+        return []
+    return [f"schema: line {e.line}: {e.message}" for e in schema.error_log]
+
+
 def check_model_description(text: str) -> list[str]:
     """Every rule of the module docstring that ``text`` breaks (empty: none)."""
     root = ET.fromstring(text)
-    problems = []
+    problems = list(schema_problems(text) or [])
     variables = list(root.iter("ScalarVariable"))
     seen_names, seen_refs = set(), set()
     for variable in variables:
