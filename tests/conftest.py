@@ -16,7 +16,8 @@ from wmrgen.codegen import load_library
 #: each worker then ends on short files, and neither waits long on the other's last.
 LONGEST_FIRST = ("test_faults.py", "test_export.py", "test_cache.py", "test_install.py",
                  "test_report.py", "test_sweep_dask.py", "test_verify.py", "test_sweep.py",
-                 "test_mujoco.py", "test_plots.py", "test_fmu.py", "test_cli.py",
+                 "test_fmu_interfaces.py", "test_mujoco.py", "test_plots.py", "test_fmu.py",
+                 "test_cli.py",
                  "test_export_probe.py", "test_closed_loop.py", "test_extension.py",
                  "test_point_law.py", "test_export_achieved.py", "test_hostile.py")
 

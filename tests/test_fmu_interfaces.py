@@ -25,6 +25,7 @@ pytest.importorskip("fmpy")
 import fmpy  # noqa: E402
 import reference_model as rm  # noqa: E402
 from test_fmu import PLANT_ATOL, _Controller, _zoh  # noqa: E402
+from tiers import exhaustive, slow  # noqa: E402
 
 #: SI exponents of every unit the built-in specification uses, written out by hand
 #: (N = kg m s^-2; FMI 2.0 counts rad as a base unit): the test's own derivation.
@@ -103,6 +104,7 @@ def test_the_fmu_binary_exports_only_the_fmi_functions(fmus, tmp_path):
         assert unzipped
 
 
+@slow  # builds and runs two FMUs; the export symbols' test above runs in every tier
 def test_a_second_fmu_loaded_after_a_global_first_runs_its_own_code(tmp_path):
     """The first FMU's symbols made global (RTLD_GLOBAL) cannot stand in for the
     second's: each calls its own wmr_* code."""
@@ -122,6 +124,7 @@ def _api_names(header: str) -> set[str]:
     return set(re.findall(r"^WMR_API [^(]*?\b(wmr_\w+)\(", header, flags=re.M))
 
 
+@slow  # builds a shared library of the export
 @pytest.mark.skipif(shutil.which("nm") is None, reason="nm (binutils) is not on PATH")
 def test_a_shared_library_of_the_export_exports_only_the_documented_api(tmp_path):
     export_c(_zoh("circle_proposed"), tmp_path / "c")
@@ -233,6 +236,7 @@ def _loop_with_the_numpy_plant(controller, scenario, reading=lambda pose: pose, 
     return np.array(rows)
 
 
+@slow  # the axle export's C test runs in every tier
 def test_the_axle_pose_fmu_reads_the_axle_midpoint(tmp_path):
     """The controller FMU in a loop with reference_model's plant (as test_fmu's), fed the
     axle midpoint robot.r behind point C; and the closed-loop FMU."""
@@ -309,7 +313,8 @@ def test_the_checker_names_each_broken_rule(description_text, case):
 EXTERNAL_ATOL = 1e-12
 
 
-@pytest.mark.parametrize("name", ["circle_proposed", "lemniscate_conventional"])
+@pytest.mark.parametrize("name", exhaustive(["circle_proposed", "lemniscate_conventional"],
+                                            fast={"circle_proposed"}))
 def test_the_external_reference_fed_from_outside_equals_the_compiled_path(name, tmp_path):
     assert _example_difference(_zoh(name), tmp_path / "c", reference="external") \
         <= EXTERNAL_ATOL
@@ -348,6 +353,7 @@ def test_the_controller_fmu_follows_a_planner_given_as_inputs(tmp_path):
     assert np.max(np.abs(got["v"] - run.v)) <= EXTERNAL_ATOL
 
 
+@slow  # a whole export through the command line
 def test_the_cli_exports_with_the_pose_and_reference_options(tmp_path):
     from wmrgen.cli import main
     scenario = tmp_path / "s.toml"
@@ -430,7 +436,7 @@ def _units_of(fmu) -> dict[str, tuple]:
             for v in root.iter("ScalarVariable")}
 
 
-@pytest.mark.parametrize("plant", ["kinematic", "dynamic"])
+@pytest.mark.parametrize("plant", exhaustive(["kinematic", "dynamic"], fast={"kinematic"}))
 def test_the_controller_and_plant_fmus_connected_run_the_simulators_loop(plant, tmp_path):
     """A co-simulation master on fmpy: at each step the plant's pose goes to the
     controller, the controller's (v, w) to the plant; both step by dt."""
