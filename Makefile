@@ -50,7 +50,10 @@ docs: $(STAMP)
 # Every test, the slow tier included, on every core (what CI runs); each test file
 # runs in one worker, so a module's fixtures (runs, builds, FMUs) are made once. The
 # files go out longest first (tests/conftest.py), not in xdist's order by test count.
-XDIST := -n logical --dist loadfile --no-loadscope-reorder
+# One worker more than cores: the kill, install and cluster tests wait on processes
+# and would leave a core idle (measured: the suite and the fast tier about 20 % faster).
+WORKERS := $(shell $(PYTHON) -c "import os; print((os.cpu_count() or 1) + 1)")
+XDIST := -n $(WORKERS) --dist loadfile --no-loadscope-reorder
 test: codegen
 	$(PY) -m pytest --benchmark-skip -q $(XDIST)
 
