@@ -25,10 +25,6 @@ from wmrgen.model.plants import R_OFFSET
 from wmrgen.sim._mujoco_model import WHEELS, mjcf
 
 
-class Observer(ctypes.Structure):
-    _fields_ = [("z", ctypes.c_double * 2)]
-
-
 def _struct(header: str, name: str) -> type:
     """A ctypes Structure of the exported ``name`` (every member a double or an array)."""
     body = re.search(r"typedef struct \{([^{}]*)\} " + name + ";", header).group(1)
@@ -52,7 +48,7 @@ def build(scenario, directory: Path):
 
 def physics_only(scenario):
     """A callable that steps the same model for the whole run with no controller at all
-    (the wheels held at the first command): the floor under any loop around MuJoCo."""
+    (the wheel servos held at 20 and 10 rad/s): the floor under any loop around MuJoCo."""
     import mujoco
 
     keys = {e.name: float(v) for e, v in zip(scenario.assembly.entries,
@@ -71,7 +67,8 @@ def physics_only(scenario):
 class PythonLoop:
     def __init__(self, scenario, lib, header: str):
         self.scenario = scenario
-        Params, Output = _struct(header, "wmr_params"), _struct(header, "wmr_output")
+        Params, Output, Observer = (_struct(header, name)
+                                    for name in ("wmr_params", "wmr_output", "wmr_observer"))
         self.p, self.out, self.obs = Params(), Output(), Observer()
         lib.wmr_params_default(ctypes.byref(self.p))
         self.lib = lib

@@ -45,8 +45,6 @@ ADAPTIVE_ATOL = 1e-6
 LSODA_ATOL = 2e-6
 #: The batch workload: varied initial poses, as a robustness study would.
 BATCH_RUNS = 2000
-#: The simulated length of the MuJoCo benchmark's run [s] (the scenario's t_end).
-MUJOCO_T_END = 40.0
 BATCH_SEED = 2026
 POSE_RANGES = {"robot.initial_pose[0]": (-2.0, 2.0), "robot.initial_pose[1]": (-1.0, 2.0),
                "robot.initial_pose[2]": (-0.5, 0.5)}
@@ -414,6 +412,7 @@ def test_mujoco_generated(benchmark, results, mujoco_scenario):
                                 warmup_rounds=1)
     assert result.status == "ok"
     results["plants"]["mujoco_generated_s"] = benchmark.stats.stats.min
+    results["plants"]["mujoco_simulated_s"] = mujoco_scenario["time.t_end"]
     results["plants"]["mujoco_trajectory"] = result.signals[:, 1:4]
 
 
@@ -454,7 +453,7 @@ def targets(report: dict) -> list[dict]:
     mujoco_s = plants.get("mujoco_generated_s")
     measured = {
         "mujoco_loop": ratio(plants.get("mujoco_python_loop_s"), mujoco_s),
-        "mujoco_realtime": ratio(MUJOCO_T_END, mujoco_s),
+        "mujoco_realtime": ratio(plants.get("mujoco_simulated_s"), mujoco_s),
         "actuated": ratio(plants.get("actuated_s"), plants.get("kinematic_s")),
         "careful_c": ratio(per_sim.get("generated"), per_sim.get("careful_c")),
         "careful_batch": ratio(sweep_1t, batch.get("careful_batch_per_sim_s")),

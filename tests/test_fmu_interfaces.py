@@ -96,12 +96,11 @@ def _exported_symbols(library) -> set[str]:
 @pytest.mark.skipif(shutil.which("nm") is None, reason="nm (binutils) is not on PATH")
 def test_the_fmu_binary_exports_only_the_fmi_functions(fmus, tmp_path):
     for fmu in fmus.values():
-        unzipped = fmpy.extract(str(fmu), unzipdir=str(tmp_path / fmu.stem))
+        fmpy.extract(str(fmu), unzipdir=str(tmp_path / fmu.stem))
         (library,) = (tmp_path / fmu.stem / "binaries").rglob("*.so")
         exported = _exported_symbols(library)
-        assert exported and all(name.startswith("fmi2") for name in exported), \
+        assert "fmi2DoStep" in exported and all(name.startswith("fmi2") for name in exported), \
             sorted(n for n in exported if not n.startswith("fmi2"))
-        assert unzipped
 
 
 @slow  # builds and runs two FMUs; the export symbols' test above runs in every tier

@@ -270,6 +270,9 @@ def test_a_compensation_that_can_wind_up_is_warned_about_before_the_run():
 #: on the actuated plant eq (1) is driven by exactly the mean it reads (rounding only);
 #: on the dynamic plant w varies within a sample while G_k holds it (measured 7e-4 m/s).
 NO_SLIP_ESTIMATE = {"actuated": 1e-6, "dynamic": 2e-3}
+#: What docs/PLANTS.md says the commanded input books there ("up to 20 m/s"), and how
+#: near the largest |d_hat| of each plant must be to it (measured 20.4 and 19.7 m/s).
+COMMANDED_ESTIMATE, COMMANDED_ESTIMATE_ATOL = 20.0, 1.0
 
 
 @pytest.mark.parametrize("control", ["zoh", "continuous"])
@@ -292,6 +295,7 @@ def test_the_achieved_input_books_no_unachieved_command_as_slip(plant):
         largest[source] = float(np.max(np.hypot(run.d_hat_x, run.d_hat_y)))
     print(f"{plant}, no slip: max |d_hat| {largest}")
     assert largest["achieved"] <= NO_SLIP_ESTIMATE[plant] < 1.0 < largest["commanded"]
+    assert abs(largest["commanded"] - COMMANDED_ESTIMATE) <= COMMANDED_ESTIMATE_ATOL
 
 
 @pytest.mark.parametrize("plant", ["actuated", "dynamic"])

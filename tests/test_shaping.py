@@ -126,3 +126,11 @@ def test_the_closed_loop_fmu_shapes_as_the_simulator(tmp_path):
     run = wmrgen.simulate(scenario)
     for name in ("x", "y", "v", "w"):  # the law-states test's bound
         assert np.max(np.abs(got[name] - getattr(run, name))) <= 1e-12, name
+
+
+def test_the_defaults_are_the_ones_docs_plants_md_explains():
+    """Half the servo's speed limit, and the actuated plant's acceleration limit."""
+    from wmrgen.model._shaping import WHEEL_ACCEL_MAX, WHEEL_SPEED_MAX
+    from wmrgen.model.plants._actuated import ACCEL_MAX, SPEED_MAX
+    assert (WHEEL_SPEED_MAX.default, SPEED_MAX.default) == (20.0, 40.0)
+    assert WHEEL_ACCEL_MAX.default == ACCEL_MAX.default == 60.0

@@ -70,14 +70,11 @@ def control(a: Assembly, t, pose, d_hat, prm: Values, state=None, ref=None) -> d
 def law_states_value(law, method: str, value) -> ca.SX:
     """``value``, what the law's ``method`` returned, checked: one value per state."""
     n = len(law.states)
-    shape = getattr(value, "shape", None)
-    if not isinstance(value, (ca.SX, ca.DM, int, float)) or (shape is not None and
-                                                               shape not in ((n, 1), (1, 1))) \
-            or (shape in (None, (1, 1)) and n != 1):
-        got = shape if shape is not None else type(value).__name__
-        raise ComponentError(f"law {law.name}: {method}() must return {n} value(s), one per "
-                             f"state ({', '.join(s.name for s in law.states)}), got {got}")
-    return ca.SX(value)
+    if isinstance(value, (ca.SX, ca.DM, int, float)) and ca.SX(value).shape == (n, 1):
+        return ca.SX(value)
+    got = getattr(value, "shape", type(value).__name__)
+    raise ComponentError(f"law {law.name}: {method}() must return {n} value(s), one per "
+                         f"state ({', '.join(s.name for s in law.states)}), got {got}")
 
 
 def law_state_rate(a: Assembly, c: dict) -> ca.SX:

@@ -23,7 +23,7 @@ import casadi as ca
 
 from ..errors import ArgumentError
 from ..model import LAWS, Candidate, Law, LawContext, Reference, Values
-from ..model._closed_loop import law_output
+from ..model._closed_loop import law_output, law_states_value
 from ..model._lyapunov import lyapunov
 from ..model._observer import D_MAX
 from ..model.laws import Composite
@@ -206,7 +206,8 @@ class Setting:
         terms = ca.gradient(value, self.e) * self.error_rate()
         if not self.state_names:
             return terms
-        rate = ca.SX(self.config.component.state_rate(context))
+        rate = law_states_value(self.config.component, "state_rate",
+                                self.config.component.state_rate(context))
         return ca.vertcat(terms, ca.dot(ca.gradient(value, self.state), rate))
 
     def function(self, name: str, outputs: list, output_names: list[str]) -> ca.Function:
