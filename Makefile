@@ -4,6 +4,10 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out
+# Python's byte-code cache on: with PYTHONDONTWRITEBYTECODE set, every test worker and
+# every `python -m wmrgen` a test starts compiles wmrgen and re-rewrites the tests'
+# asserts from source (measured: collection 4.8 s against 2.8 s per worker).
+unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: all setup codegen sim verify report gallery docs test test-fast bench sample-times clean
 

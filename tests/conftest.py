@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tiers import SLOW_FIXTURES, slow
 from wmrgen.codegen import load_library
 
 #: The files that take longest (per-file sums of pytest --junitxml times), longest first.
@@ -22,8 +23,13 @@ LONGEST_FIRST = ("test_faults.py", "test_export.py", "test_cache.py", "test_inst
                  "test_point_law.py", "test_export_achieved.py", "test_hostile.py")
 
 
+@pytest.hookimpl(tryfirst=True)  # before ``-m`` deselects by the marks added here
 def pytest_collection_modifyitems(config, items):
-    """The files of :data:`LONGEST_FIRST` first, the others after them in their order."""
+    """The tests that need a fixture of :data:`tiers.SLOW_FIXTURES` in the slow tier; the
+    files of :data:`LONGEST_FIRST` first, the others after them in their order."""
+    for item in items:
+        if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(slow)
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 

@@ -30,7 +30,7 @@ from wmrgen.codegen import _build
 from wmrgen.codegen._build import cache_key
 from wmrgen.model import CONTROL_MODES, Structure
 from wmrgen.testing import emit_simulator, load_signal_batch
-from tiers import exhaustive
+from tiers import exhaustive, slow
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 #: Batch vs scalar over a whole 40 s (4000-step) run: -ffast-math may reassociate
@@ -310,6 +310,7 @@ def test_the_kernel_reads_each_signal_where_the_data_places_it():
     assert key(swapped) != key(data)
 
 
+@slow  # a batch build of its own; the key test above runs fast
 def test_a_changed_divergence_rule_builds_a_new_kernel_that_carries_it(fresh_batch, batch_root,
                                                                        tmp_path, monkeypatch):
     """The kernel judges runs by wmrgen._metrics' rule: a changed constant is a new key,

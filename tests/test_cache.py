@@ -89,9 +89,17 @@ DAMAGES = {"truncated": _truncate, "garbage": _garbage, "no-library": _delete_li
 
 @pytest.fixture(scope="module")
 def small_builds(tmp_path_factory) -> dict:
-    """One intact library and batch library of SMALL, built once for the module."""
+    """An intact library and batch library of SMALL, each built once for the module
+    when a test first asks for it (the fast tier asks for the library only)."""
     root = tmp_path_factory.mktemp("small-builds")
-    return {"library": ensure_build(SMALL, root), "batch": _batch.build_batch(SMALL, root)}
+    builders = {"library": ensure_build, "batch": _batch.build_batch}
+
+    class Builds(dict):
+        def __missing__(self, kind):
+            self[kind] = builders[kind](SMALL, root)
+            return self[kind]
+
+    return Builds()
 
 
 def _seeded(build, root: Path):
@@ -127,6 +135,7 @@ def test_damaged_library_is_rebuilt_before_it_is_loaded(tmp_path, rng, damage, s
                                rtol=1e-12)
 
 
+@slow  # the library's damage test above makes the same check in the fast tier
 @pytest.mark.parametrize("damage", [_truncate, _garbage], ids=["truncated", "garbage"])
 def test_damaged_batch_library_is_rebuilt(tmp_path, rng, damage, small_builds):
     # built, not loaded: this process must never map the file it then damages
@@ -140,6 +149,7 @@ def test_damaged_batch_library_is_rebuilt(tmp_path, rng, damage, small_builds):
     _assert_one_good_folder(tmp_path, again.build)
 
 
+@slow  # a second rebuild of the library
 def test_damage_between_the_build_check_and_the_load_is_caught(tmp_path, rng, small_builds):
     """The load checks the file again, right before ctypes maps it."""
     _seeded(small_builds["library"], tmp_path)
@@ -158,8 +168,8 @@ def test_damage_between_the_build_check_and_the_load_is_caught(tmp_path, rng, sm
     _assert_one_good_folder(tmp_path, library.build)
 
 
-def test_the_manifest_records_the_librarys_digest_and_size(tmp_path):
-    build = ensure_build(SMALL, tmp_path)
+def test_the_manifest_records_the_librarys_digest_and_size(tmp_path, small_builds):
+    build = _seeded(small_builds["library"], tmp_path)
     record = json.loads((build.directory / MANIFEST_NAME).read_text())["library"]
     assert record == {"file": LIBRARY_NAME, "sha256": build.sha256,
                       "bytes": build.library.stat().st_size}
@@ -316,6 +326,7 @@ def _dead_pid() -> int:
     return child.pid
 
 
+@slow  # a build of its own, after the leftovers are laid out
 def test_staging_folders_of_killed_builds_are_removed_by_the_next_build(tmp_path):
     host = _cache._HOST
     old = time.time() - STAGING_MAX_AGE - 60

@@ -411,11 +411,15 @@ def test_keys_prints_the_scenario_reference(capsys):
 
 # -- plot -------------------------------------------------------------------------
 
-def test_plot_draws_any_run_and_names_a_missing_one(tmp_path, capsys):
+@slow  # five figures drawn; the missing run's error below runs in the fast tier
+def test_plot_draws_any_run(tmp_path):
     scenario = load_scenario(SCENARIOS / "circle_bflbc_r0.toml").with_values({"time.t_end": 2.0})
     from wmrgen.sim import simulate, write_run
     write_run(simulate(scenario), tmp_path / "mine")
     assert main(["plot", str(tmp_path / "mine"), "--out", str(tmp_path / "figs")]) == 0
     assert len(list((tmp_path / "figs" / "mine").glob("*.svg"))) == 5
+
+
+def test_plot_names_a_missing_run(tmp_path, capsys):
     assert main(["plot", str(tmp_path / "nothing")]) == 1
     assert f"{tmp_path / 'nothing' / 'trajectory.npz'}: cannot read a run" in capsys.readouterr().err

@@ -14,6 +14,7 @@ from wmrgen.codegen._build import cache_key
 from wmrgen.codegen._compiled import CompiledFunction, load_compiled
 from wmrgen.model import Structure, library_functions
 from wmrgen.scenario import Scenario
+from tiers import slow
 
 #: Compiled C against CasADi's own evaluation of the same graph: both run the
 #: same operations in double precision; only libm and operation order differ.
@@ -134,6 +135,7 @@ def test_a_law_that_is_not_chosen_is_not_in_the_graph(libraries):
 
 # --- the cache ----------------------------------------------------------------------
 
+@slow  # a build of its own; test_cache checks reuse on a copied build
 def test_second_build_reuses_the_first(tmp_path):
     functions = library_functions(Structure())
     first = build_library(functions, root=tmp_path)

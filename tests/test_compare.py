@@ -21,6 +21,7 @@ from wmrgen.cli import main
 from wmrgen.plots import OKABE_ITO, compare_figures, legends, metrics_rows
 from wmrgen.scenario import load_scenario
 from wmrgen.sim import METRIC_DEFINITIONS, read_run, simulate, write_run
+from tiers import slow
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 #: A few hundred grid points, shorter than the 10 s after which the observer error is
@@ -139,6 +140,7 @@ def test_markdown_table_has_a_row_per_run(compared):
     assert "![trajectories](trajectories.png)" in text
 
 
+@slow  # a comparison of its own; the fixture's is checked in the fast tier
 def test_a_run_without_scenario_json_is_named_by_its_folder(runs, tmp_path, capsys):
     old = tmp_path / "an_old_run"
     shutil.copytree(runs[1], old)
@@ -156,6 +158,7 @@ def test_two_runs_of_one_scenario_get_distinct_legends(runs, tmp_path):
     assert first != second and str(twin) in second
 
 
+@slow  # a comparison of its own
 def test_default_out_is_out_compare(runs, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["compare", *map(str, runs)]) == 0

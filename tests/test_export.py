@@ -131,7 +131,7 @@ def test_valgrind_reports_no_errors_and_no_leaks(circle_export, tmp_path):
             or "in use at exit: 0 bytes" in completed.stderr)
 
 
-@pytest.mark.parametrize("position", [[], ["-fPIC"]],
+@pytest.mark.parametrize("position", [[], pytest.param(["-fPIC"], marks=slow)],
                          ids=["default", "pic"])  # PIC puts relocated tables in .data.rel.ro
 def test_no_allocation_and_no_mutable_global_state(circle_export, tmp_path, position):
     sources = [p for p in circle_export.iterdir() if p.suffix in (".c", ".h") and p.name != "main.c"]
@@ -181,7 +181,7 @@ OTHER_EXPORTS = [
 
 @pytest.mark.parametrize("name, n_columns", exhaustive(
     {f"{name}-{n}": (name, n) for name, n in OTHER_EXPORTS},
-    fast={"circle_conventional-18", "waypoints_loop-19"}, unpack=True))
+    fast={"circle_conventional-18"}, unpack=True))
 def test_other_laws_paths_and_slip_models_match_the_simulator(name, n_columns, tmp_path):
     _example_matches_the_simulator(_zoh(name, t_end=SHORT), tmp_path / name, n_columns)
 
@@ -382,8 +382,9 @@ def test_failed_measurement_is_an_error_and_leaves_the_folder_alone(tmp_path, ca
 @pytest.mark.parametrize("edit, message, rows", [
     ("wmr_params_default(&p);\n", "wmr_init failed at t = 0: WMR_ERR_PARAM_RANGE (2), "
      "parameter gains_T", None),
-    ("const double t = (double)k * p.time_dt;\n", "wmr_step failed at t = 0.03: "
-     "WMR_ERR_PARAM_CONSTRAINT (3), parameter normaliser_slope", 3),
+    pytest.param("const double t = (double)k * p.time_dt;\n", "wmr_step failed at t = 0.03: "
+                 "WMR_ERR_PARAM_CONSTRAINT (3), parameter normaliser_slope", 3,
+                 marks=slow),  # the same stop, from wmr_step
 ])
 def test_the_example_stops_naming_the_code_and_the_field(circle_export, tmp_path, edit, message,
                                                          rows):
@@ -672,6 +673,7 @@ def test_a_template_block_is_repeated_per_item_and_blocks_do_not_nest():
         fill("@each a@\n@each b@\n@end@\n@end@\n", {"a": [{}], "b": []})
 
 
+@slow  # three measurements of their own
 def test_the_same_c_is_measured_once_and_changed_c_again(tmp_path, monkeypatch):
     from wmrgen.codegen import _measure
 

@@ -34,7 +34,8 @@ def _exported(scenario, folder):
     return np.loadtxt(folder / "trajectory.csv", delimiter=",", skiprows=1)
 
 
-@pytest.mark.parametrize("plant", exhaustive(["actuated", "dynamic"], fast={"actuated"}))
+@pytest.mark.parametrize("plant", exhaustive(["actuated", "dynamic"], fast=set()))  # builds;
+# the encoder-fed controller FMU below runs in the fast tier
 def test_the_encoder_fed_controller_runs_the_simulators_loop(plant, tmp_path):
     scenario = _scenario(plant)
     exported = _exported(scenario, tmp_path / "c")

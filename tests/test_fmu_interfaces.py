@@ -206,6 +206,7 @@ def _example_difference(scenario, folder, **options) -> float:
     return float(np.max(np.abs(exported - wmrgen.simulate(scenario).signals)))
 
 
+@slow  # an export and its build of its own
 def test_the_axle_pose_export_converts_with_r_and_runs_the_simulators_loop(tmp_path):
     assert _example_difference(_zoh("circle_proposed"), tmp_path / "c", pose="axle") <= AXLE_ATOL
     header = (tmp_path / "c" / "wmr.h").read_text()
@@ -313,7 +314,7 @@ EXTERNAL_ATOL = 1e-12
 
 
 @pytest.mark.parametrize("name", exhaustive(["circle_proposed", "lemniscate_conventional"],
-                                            fast={"circle_proposed"}))
+                                            fast=set()))  # the planner test runs in the fast tier
 def test_the_external_reference_fed_from_outside_equals_the_compiled_path(name, tmp_path):
     assert _example_difference(_zoh(name), tmp_path / "c", reference="external") \
         <= EXTERNAL_ATOL
@@ -397,6 +398,7 @@ int main(void) {
 """
 
 
+@slow  # two FMUs' sources compiled into one program
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 def test_two_source_fmus_with_prefixes_link_into_one_program(tmp_path):
     scenarios = {"A_": _zoh("circle_proposed", 2.0),

@@ -18,7 +18,7 @@ from wmrgen.paper._beyond import table_markdown
 from wmrgen.paper._gallery import (ANIMATION, PLANTS_END, PLANTS_START, REAL_PLANTS, BEYOND, BEYOND_END, BEYOND_FIGURES, BEYOND_START,
                                    COMPARISON, END, GALLERY_DPI, START)
 from wmrgen.scenario import Scenario
-from tiers import exhaustive
+from tiers import exhaustive, slow
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The columns each paper run writes: the BFLBC runs have e_D_norm, the BC run has not.
@@ -51,6 +51,7 @@ def png_size(data: bytes) -> tuple[int, int]:
     return struct.unpack(">II", data[16:24])
 
 
+@slow  # every README figure rendered
 def test_gallery_renders_the_chosen_figures(tmp_path, rng):
     runs = {name: _save_run(tmp_path / "out", name, rng)
             for name in (STRAIGHT, CIRCLE, CONVENTIONAL, BEYOND, "circle_point")}

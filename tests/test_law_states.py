@@ -131,6 +131,7 @@ def test_a_state_named_like_a_signal_is_refused():
         _instance(Clash, Law)
 
 
+@slow  # an export build; the FMUs' law state runs in the fast tier
 def test_the_exported_controller_holds_the_law_state_and_matches_the_simulator(integral_law,
                                                                                tmp_path):
     import subprocess

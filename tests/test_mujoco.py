@@ -190,6 +190,7 @@ def test_the_encoders_feed_the_observer_and_not_the_control_when_the_compensatio
     assert not np.array_equal(commanded.d_hat_x, achieved.d_hat_x)
 
 
+@slow  # a long MuJoCo run; the bounded estimate's runs in the fast tier
 def test_the_papers_law_with_the_achieved_input_and_the_bound_tracks_on_mujoco():
     """Both remedies of the control-that-survives issue from the paper's start: the
     observer reads the encoders, the compensation is bounded; RMS against 1.5 x the

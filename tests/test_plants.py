@@ -20,6 +20,7 @@ from wmrgen.model import PLANTS, Structure
 from wmrgen.model.plants import Actuated, Dynamic
 from wmrgen.model.plants._actuated import held_response
 from wmrgen.model.plants._dynamic import GRAVITY
+from tiers import exhaustive
 
 PAPER = wmrgen.Scenario(values={"time.control": "zoh"})
 #: The issue's bound for tau -> 0 without limits against the kinematic plant. The
@@ -95,7 +96,8 @@ HELD_CASES = [  # (omega0, c, tau, a_max, dt): what each exercises
 ]
 
 
-@pytest.mark.parametrize("case", HELD_CASES)
+@pytest.mark.parametrize("case", exhaustive({f"case{i}": c for i, c in enumerate(HELD_CASES)},
+                                              fast={"case0", "case3"}))
 def test_the_held_response_is_the_exact_solution_of_the_servo(case):
     omega0, c, tau, accel, dt = case
     end, mean = (float(ca.evalf(x)) for x in held_response(ca.DM(omega0), c, tau, accel, dt))

@@ -431,7 +431,8 @@ def test_paper_figures_makes_exactly_the_paper_stems():
     assert set(paper_figures(paper_runs())) == ALL_STEMS == set(PAPER_FIGURE_SOURCES)
 
 
-@pytest.mark.parametrize("stem", sorted(PAPER_FIGURE_SOURCES))
+@pytest.mark.parametrize("stem", exhaustive(sorted(PAPER_FIGURE_SOURCES),
+                                            fast={"fig03_straight_errors", "comparison_circle"}))
 def test_paper_figure_draws_the_right_run(stem):
     runs = paper_runs()
     source, (axis, line), key, words = PAPER_FIGURE_SOURCES[stem]
@@ -545,7 +546,7 @@ def test_save_figures_writes_non_empty_png_and_svg(tmp_path):
     assert set((tmp_path / "figures").iterdir()) == expected  # nothing else, no staging files
 
 
-@pytest.mark.parametrize("dpi", [40, 110])
+@pytest.mark.parametrize("dpi", [40, pytest.param(110, marks=slow)])
 def test_save_figures_renders_at_the_given_resolution(tmp_path, dpi):
     fig = control_figure(synthetic_run(), TITLE)
     save_figures({"a": fig}, tmp_path, dpi=dpi)
@@ -748,7 +749,7 @@ BACKEND_PROBE = ("import matplotlib; before = matplotlib.get_backend().lower(); 
 
 
 @pytest.mark.parametrize("module", exhaustive(["wmrgen.plots", "wmrgen.paper"],
-                                               fast={"wmrgen.paper"}))
+                                               fast=set()))  # a process each; see above
 def test_importing_plots_and_paper_keeps_matplotlibs_backend(module):
     done = run_python(BACKEND_PROBE.format(statement=f"import {module}"), MPLBACKEND="svg")
     assert done.returncode == 0, done.stderr
@@ -761,6 +762,7 @@ RESULT_PLOT = ("import sys, wmrgen; s = wmrgen.load_scenario('scenarios/straight
                "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot was imported'")
 
 
+@slow  # a Python process of its own; the import checks run in the fast tier
 def test_simulation_result_plot_keeps_the_backend_and_pyplot_untouched():
     done = run_python(BACKEND_PROBE.format(statement=RESULT_PLOT), MPLBACKEND="svg")
     assert done.returncode == 0, done.stderr

@@ -21,7 +21,7 @@ from wmrgen.sim import RunFolder
 from wmrgen.verify import (Configuration, Reach, Setting, default_box, equilibrium,
                            heading_offset, input_bound, observed_reach, verify_configuration)
 from wmrgen.verify._zero_dynamics import HEADING_TOL
-from tiers import exhaustive
+from tiers import exhaustive, slow
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 POINT = Configuration(law="point", r=1.0)
@@ -92,8 +92,9 @@ def _box(config: Configuration, scenario: str = "circle_point") -> dict:
     return Reach(config.disturbance).narrowed(box)
 
 
-@pytest.mark.parametrize("config, condition", [(POINT, ""), (POINT_NDOB, ""),
-                                               (POINT_DISTURBED, "where d_hat = d")])
+@pytest.mark.parametrize("config, condition", [
+    (POINT, ""), pytest.param(POINT_NDOB, "", marks=slow),
+    pytest.param(POINT_DISTURBED, "where d_hat = d", marks=slow)])  # the observer's twins
 def test_the_point_law_is_proved_for_r_on_a_box_excluding_zero(config, condition):
     box = default_box(_scenario("circle_point"), config)
     assert box["robot.r"] == pytest.approx((0.8, 1.2))

@@ -86,6 +86,7 @@ def test_the_simd_batch_shapes_as_the_scalar_simulator(tmp_path):
     assert np.max(np.abs(batch - scalar)) <= BATCH_ATOL
 
 
+@slow  # an export build; the batch's shaping runs in the fast tier
 def test_the_exported_controller_shapes_as_the_simulator(tmp_path):
     from wmrgen.codegen._export import export_c
     scenario = SHAPED.with_values({"plant.kind": "kinematic"})

@@ -144,6 +144,7 @@ def test_a_drawn_time_step_must_divide_the_run(tmp_path):
     assert not (tmp_path / f"{SHORT.name}-sweep").exists()
 
 
+@slow  # a sweep of its own on a second grid
 def test_a_varied_time_step_runs_on_its_own_grid(tmp_path, library):
     result = _sweep(tmp_path, n=3, varied=["time.dt=0.02:0.02"])
     expected = wmrgen.simulate(SHORT.with_values({"time.dt": 0.02}))
@@ -238,12 +239,14 @@ def test_figure_is_written(sweep):
     assert (directory / "sweep.png").stat().st_size > 10_000
 
 
+@slow  # two more sweeps; the fixture's sweep is checked row by row
 def test_same_seed_same_csv_whatever_the_threads(sweep, tmp_path):
     two = _sweep(tmp_path / "two", threads=2)
     one = (sweep[0].directory / "runs.csv").read_bytes()
     assert (two.directory / "runs.csv").read_bytes() == one
 
 
+@slow  # another sweep
 def test_other_seed_other_csv(sweep, tmp_path):
     other = _sweep(tmp_path / "other", seed=SEED + 1, n=10)
     first = (sweep[0].directory / "runs.csv").read_text().splitlines()
@@ -251,6 +254,7 @@ def test_other_seed_other_csv(sweep, tmp_path):
     assert (other.directory / "runs.csv").read_text().splitlines()[0] == first[0]
 
 
+@slow  # the proposed law's rows are checked in the fast tier
 def test_a_sweep_of_the_conventional_law_matches_the_scalar_simulator(tmp_path):
     # 18 signals (no e_D_norm): the metrics read the columns by the structure's names
     scenario = Scenario(name="short_bc", values={"time.t_end": 12.0, "controller.law": "bc",
@@ -314,6 +318,7 @@ def test_bad_counts(tmp_path, n, threads, message):
 CONSTANT_TO_ROUNDING = 1e-12
 
 
+@slow  # a sweep and a figure of its own
 def test_metric_equal_in_every_run_up_to_rounding_does_not_break_the_figure(tmp_path):
     # Varying C[1] alone leaves peak |w| = 25.8 (the initial turn) in every run, up to
     # one ulp: a histogram of it must not fail once runs.csv is already written.
@@ -397,6 +402,7 @@ def test_cli_sweep_prints_the_percentile_table(scenario_file, tmp_path, capsys):
     assert header[1:3] == ["gains.kD", "robot.initial_pose[1]"] and len(rows) == 24
 
 
+@slow  # the CLI sweep's table is checked in the fast tier
 def test_cli_sweep_shows_a_progress_bar(scenario_file, tmp_path, capsys):
     assert main(["sweep", str(scenario_file), "--n", "8", "--vary", "gains.kD=2:4",
                  "--threads", "1", "--out", str(tmp_path / "out")]) == 0

@@ -16,6 +16,7 @@ from wmrgen.errors import ArgumentError
 from wmrgen.scenario import Scenario, ScenarioError
 from wmrgen.sim import METRIC_DEFINITIONS
 from wmrgen.sim._sweep_files import read_column
+from tiers import slow
 
 #: As in test_sweep: the batch kernel against the scalar simulator, 100x the ~1e-12 seen.
 METRIC_ATOL = 1e-10
@@ -70,6 +71,7 @@ def test_runs_parquet_holds_what_runs_csv_holds(tmp_path):
             np.testing.assert_array_equal(column, [float(row[j]) for row in rows], err_msg=name)
 
 
+@slow  # two sweeps of their own
 def test_keep_false_holds_no_runs_and_writes_the_same_files(tmp_path):
     vary, grid = {"gains.kL": (0.5, 1.5)}, {"gains.kD": [2.0, 3.0]}
     kept = wmrgen.sweep(ZOH, vary, 20, seed=2, grid=grid, out=tmp_path / "a")

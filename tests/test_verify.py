@@ -406,6 +406,7 @@ def test_box_override_from_text_and_from_python_is_the_same():
         verify([], box_override={"e_D": 5.0}, progress=None)
 
 
+@slow  # verify of every configuration; the verdicts run in the fast tier
 def test_cli_verify_prints_the_table_and_writes_json(tmp_path, capsys):
     assert main(["verify", "--out", str(tmp_path), str(SCENARIOS / "circle_proposed.toml")]) == 0
     out = capsys.readouterr().out

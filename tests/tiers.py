@@ -2,13 +2,19 @@
 ``make test-fast``, the edit loop. A test is slow when it starts processes it
 then kills or races (kills, concurrent builds), installs a wheel, starts a Dask
 cluster, builds under sanitizers or valgrind, or repeats a cross-check that one
-representative case already makes in the fast tier (:func:`exhaustive`)."""
+representative case already makes in the fast tier (:func:`exhaustive`), or needs
+a fixture of :data:`SLOW_FIXTURES` (tests/conftest.py marks those)."""
 
 from __future__ import annotations
 
 import pytest
 
 slow = pytest.mark.slow
+
+#: Fixtures that run every bundled scenario whole (the report's reproduction, the CLI's
+#: ``sim`` of the paper): a test that needs one is in the slow tier; the fast tier
+#: checks the same code on made-up or short runs.
+SLOW_FIXTURES = frozenset({"reproduction", "paper_run"})
 
 
 def exhaustive(cases, fast, unpack: bool = False) -> list:
