@@ -11,6 +11,7 @@ Exit status: 0 on success, 1 when a scenario, a build or a run fails (one line
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import warnings
 
@@ -37,12 +38,30 @@ def _one_line_warning(message, category, filename, lineno, line=None) -> str:
     return f"wmrgen: warning: {message}\n"
 
 
+class _BuildMessages(logging.Handler):
+    """The build's start and end lines (``wmrgen.build``) on stderr, looked up when
+    written: a caller (or a test) may have redirected it."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        print(f"wmrgen: {record.getMessage()}", file=sys.stderr, flush=True)
+
+
+def _build_messages_on() -> tuple[logging.Handler, int]:
+    """The handler added and the level the build log had before."""
+    handler, build_log = _BuildMessages(logging.INFO), logging.getLogger("wmrgen.build")
+    level = build_log.level
+    build_log.addHandler(handler)
+    build_log.setLevel(logging.INFO)
+    return handler, level
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.command in ("codegen", "verify") and args.scenarios:
         args.paper = False  # named scenarios replace the default set
     previous = warnings.formatwarning
     warnings.formatwarning = _one_line_warning  # the command speaks in one-line messages
+    handler, level = _build_messages_on()
     try:
         return args.run(args)
     except UsageError as exc:
@@ -55,5 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         where = f" {exc.filename}" if exc.filename else ""
         print(f"wmrgen: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
         return 1
-    finally:  # a caller of main in its own process keeps its own warning format
+    finally:  # a caller of main in its own process keeps its own warning format and log
         warnings.formatwarning = previous
+        logging.getLogger("wmrgen.build").removeHandler(handler)
+        logging.getLogger("wmrgen.build").setLevel(level)

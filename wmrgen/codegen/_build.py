@@ -20,6 +20,7 @@ import errno
 import hashlib
 import inspect
 import json
+import logging
 import os
 import re
 import shutil
@@ -41,6 +42,10 @@ from ._cache import (MANIFEST_NAME, remove_leftovers, set_aside, sha256_of, stag
 from ._compiler import compile_c, compiler_identity, environment_flags, find_compiler
 from ._generate import CODEGEN_OPTIONS, generate_sources, with_fast_tanh
 from ._templates import text_of
+
+#: One line when a compile starts and one when it ends (INFO): the command line prints
+#: them (a first build of a structure takes seconds); the Python API logs them.
+log = logging.getLogger("wmrgen.build")
 
 SOURCE_NAME = "wmrgen_generated"
 #: Optimisation flags; -O3 without -ffast-math keeps results bit-comparable
@@ -169,6 +174,8 @@ def build_library(functions, root: Path, compiler: str | None = None,
     if damage:
         set_aside(directory, generator.library_name, damage)
     staging = Path(tempfile.mkdtemp(prefix=staging_prefix(), dir=root))
+    what = _what(about)
+    log.info("building %s …", what)
     try:
         library = _compile(functions, data, staging, compiler, flags, generator)
         check_loads(library)
@@ -182,10 +189,17 @@ def build_library(functions, root: Path, compiler: str | None = None,
         staging.chmod(0o755)
         build = done(_install(staging, directory, generator.library_name, sha), False)
         _remember(known, key)
+        log.info("built %s in %.1f s", what, build.seconds)
         return build
     finally:
         if staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
+
+
+def _what(about: dict | None) -> str:
+    """``library bflbc+ndob circle continuous``: what a build is for, in its messages."""
+    about = about or {}
+    return " ".join(str(about[k]) for k in ("kind", "label") if k in about) or "library"
 
 
 #: Folder of the remembered keys in a build root (see build_library's ``source``).

@@ -25,7 +25,7 @@ import numpy as np
 from .._arguments import whole_number
 from .._io import replace_directory, staging_directory, write_json
 from .._metrics import METRIC_DEFINITIONS
-from ..codegen._batch import LANES
+from ..codegen._batch import LANES, load_batch
 from ..errors import ArgumentError
 from ..model import DT, T_END
 from ..scenario import Scenario
@@ -149,7 +149,10 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
     if client is not None:
         from ._sweep_dask import dask_ordered
         results = dask_ordered(client, run_chunk, tasks())
-    else:
+    else:  # each structure's build before the runs, so that the estimate is of runs
+        for structure in dict.fromkeys(cell.scenario.structure for cell in cells):
+            if not structure.assemble().plant.external:
+                load_batch(structure, root, compiler)
         results = ordered(run_chunk, tasks(), threads)
     values = np.empty((total, len(keys)), dtype=float if all(numeric) else object) if keep \
         else None
