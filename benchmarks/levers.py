@@ -3,9 +3,11 @@
 Each variant is built into a temporary folder from the same graphs of the
 benchmark's structure, with one lever switched at a time:
 
-* scalar simulator: CasADi's C as it comes (``-O3``), then the build flags
-  (``-fno-math-errno``, hidden visibility), then the hoisting of parameter-only
-  subexpressions, then ``wmrgen_tanh`` -- the last is what ``wmrgen codegen`` builds;
+* scalar simulator: CasADi's C as it comes (``-O3``, nested horizon simulators of the
+  step), then the build flags (``-fno-math-errno``, hidden visibility), then the
+  hoisting of parameter-only subexpressions, then ``wmrgen_tanh``, then the reference
+  carried between steps (once per distinct time), then one C loop over the step in
+  place of the nested horizons -- the last is what ``wmrgen codegen`` builds;
 * batch: the signals kernel judged by the Tracker in numpy (what a sweep did
   before), the metrics kernel with libmvec's tanh and 256-bit vectors, then with
   ``wmrgen_tanh``, then with 512-bit vectors -- the last is what sweeps use.
@@ -19,16 +21,18 @@ import subprocess
 import time
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 from wmrgen.codegen._batch import (BATCH_FLAGS, METRICS_SYMBOL, REDUCTIONS, batch_data,
                                    batch_functions, batch_source)
-from wmrgen.codegen._build import DEFAULT_FLAGS
+from wmrgen.codegen._build import DEFAULT_FLAGS, _library_source
+from wmrgen.codegen._simulate_loop import SIMULATE_SYMBOL
 from wmrgen.codegen._compiler import find_compiler
 from wmrgen.codegen._compiled import CompiledFunction
 from wmrgen.codegen._generate import generate_sources
 from wmrgen.model import CHUNK_LENGTHS, library_functions, simulator_name
-from wmrgen.model._closed_loop import hoisted, simulator_functions
+from wmrgen.model._closed_loop import hoisted, simulation_functions, simulator_functions
 
 #: The flags of CasADi's C as a user would compile it first.
 PLAIN_FLAGS = ("-O3", "-fPIC", "-shared")
@@ -37,53 +41,102 @@ BATCH_256 = tuple(f for f in BATCH_FLAGS if not f.startswith("-mprefer-vector-wi
 CALLS = ("sin", "cos", "tanh", "wmrgen_tanh", "exp", "atan2", "atanh", "sqrt")
 
 
-def _step(structure):
-    return next(f for f in library_functions(structure) if f.name() == "step")
+def _plain_functions(structure, hoist: bool) -> tuple:
+    """(timed_at, derived, step_core) of the plain step, which evaluates the reference
+    at all three RK4 stage times (nothing carried): the lever before
+    :func:`~wmrgen.model._closed_loop.carried_step_functions`."""
+    step = next(f for f in library_functions(structure) if f.name() == "step")
+    X, k, p = step.sx_in()
+    R = ca.SX.sym("R", 0)
+    X_next, y = step.call([X, k, p])
+    carried = ca.Function("carried_step", [X, R, k, p], [X_next, ca.SX(0, 1), y],
+                          ["X", "R", "k", "p"], ["X_next", "R_next", "y"])
+    at_grid = ca.Function("timed_at", [k, p], [ca.SX(0, 1)], ["k", "p"], ["R"])
+    if hoist:
+        derived, core = hoisted(carried)
+    else:
+        derived = ca.Function("derived", [p], [ca.SX(0, 1)], ["p"], ["q"])
+        core = ca.Function("step_core", [X, R, k, p, ca.SX.sym("q", 0)], carried.call([X, R, k, p]),
+                           ["X", "R", "k", "p", "q"], ["X_next", "R_next", "y"])
+    return at_grid, derived, core
 
 
-def scalar_library(structure, directory: Path, hoist: bool, fast_tanh: bool, flags) -> dict:
-    """The horizon simulators of ``structure`` built with one set of levers."""
-    directory.mkdir(parents=True, exist_ok=True)
-    source, _ = generate_sources(simulator_functions(_step(structure), hoist), directory,
-                                 "variant", fast_tanh=fast_tanh)
-    library = directory / "libvariant.so"
-    subprocess.run([find_compiler(), *flags, "-o", str(library), str(source), "-lm"], check=True)
-    loaded = ctypes.CDLL(str(library))
-    return {n: CompiledFunction(loaded, simulator_name(n)) for n in CHUNK_LENGTHS}
+class Horizons:
+    """A variant built as the horizon simulators (simulate_1000 ... simulate_1, nested
+    CasADi functions) of ``functions``, run chunk by chunk from Python."""
+
+    def __init__(self, functions, directory: Path, fast_tanh: bool, flags):
+        directory.mkdir(parents=True, exist_ok=True)
+        source, _ = generate_sources(simulator_functions(functions), directory, "variant",
+                                     fast_tanh=fast_tanh)
+        library = directory / "libvariant.so"
+        subprocess.run([find_compiler(), *flags, "-o", str(library), str(source), "-lm"],
+                       check=True)
+        loaded = ctypes.CDLL(str(library))
+        self.simulators = {n: CompiledFunction(loaded, simulator_name(n)) for n in CHUNK_LENGTHS}
+
+    def __call__(self, X0: np.ndarray, p: np.ndarray, n_points: int) -> np.ndarray:
+        """Signals (n_points, n_signals) of one run."""
+        n_signals = self.simulators[1].shapes_out[1][0]
+        y = np.empty((n_points, n_signals))
+        X, offset = X0, 0
+        for length in CHUNK_LENGTHS:
+            while n_points - offset >= length:
+                states = np.empty((length, len(X0)))
+                self.simulators[length].call_checked([X, np.array([float(offset)]), p],
+                                                     [states, y[offset:offset + length]])
+                X, offset = states[-1].copy(), offset + length
+        return y
 
 
-def run_scalar(simulators: dict, X0: np.ndarray, p: np.ndarray, n_points: int) -> np.ndarray:
-    """Signals (n_points, n_signals) of one run through the chunk simulators."""
-    n_signals = simulators[1].shapes_out[1][0]
-    y = np.empty((n_points, n_signals))
-    X, offset = X0, 0
-    for length in CHUNK_LENGTHS:
-        while n_points - offset >= length:
-            states = np.empty((length, len(X0)))
-            simulators[length].call_checked([X, np.array([float(offset)]), p],
-                                            [states, y[offset:offset + length]])
-            X, offset = states[-1].copy(), offset + length
-    return y
+class Loop:
+    """A variant built as codegen builds it: the C loop over step_core (wmrgen_simulate)."""
+
+    def __init__(self, structure, directory: Path):
+        directory.mkdir(parents=True, exist_ok=True)
+        functions = simulation_functions(structure.assemble())
+        library = directory / "libloop.so"
+        source = _library_source(functions, directory, None)
+        subprocess.run([find_compiler(), *DEFAULT_FLAGS, "-o", str(library), str(source), "-lm"],
+                       check=True)
+        self._run = getattr(ctypes.CDLL(str(library)), SIMULATE_SYMBOL)
+        self._run.restype = ctypes.c_int
+        self._run.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_longlong,
+                              ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        self._n_signals = functions[2].size1_out(2)
+
+    def __call__(self, X0: np.ndarray, p: np.ndarray, n_points: int) -> np.ndarray:
+        X0, p = np.ascontiguousarray(X0, dtype=float).ravel(), np.ascontiguousarray(p, dtype=float)
+        y, X_end = np.empty((n_points, self._n_signals)), np.empty_like(X0)
+        if self._run(X0.ctypes.data, 0.0, n_points, p.ctypes.data, X_end.ctypes.data,
+                     y.ctypes.data):
+            raise RuntimeError("wmrgen_simulate failed")
+        return y
 
 
 def scalar_variants(structure, root: Path) -> dict:
-    """name -> simulators, each adding one lever to the one before."""
+    """name -> a run of one scenario, each variant adding one lever to the one before."""
+    carried = simulation_functions(structure.assemble())
     return {
-        "CasADi C, -O3": scalar_library(structure, root / "a", False, False, PLAIN_FLAGS),
-        "+ -fno-math-errno, hidden visibility": scalar_library(structure, root / "b", False,
-                                                               False, DEFAULT_FLAGS),
-        "+ parameter-only subexpressions hoisted": scalar_library(structure, root / "c", True,
-                                                                  False, DEFAULT_FLAGS),
-        "+ wmrgen_tanh (what codegen builds)": scalar_library(structure, root / "d", True, True,
-                                                              DEFAULT_FLAGS),
+        "CasADi C, -O3, nested horizon simulators": Horizons(
+            _plain_functions(structure, False), root / "a", False, PLAIN_FLAGS),
+        "+ -fno-math-errno, hidden visibility": Horizons(
+            _plain_functions(structure, False), root / "b", False, DEFAULT_FLAGS),
+        "+ parameter-only subexpressions hoisted": Horizons(
+            _plain_functions(structure, True), root / "c", False, DEFAULT_FLAGS),
+        "+ wmrgen_tanh": Horizons(_plain_functions(structure, True), root / "d", True,
+                                  DEFAULT_FLAGS),
+        "+ the reference once per distinct time (carried)": Horizons(carried, root / "e", True,
+                                                                     DEFAULT_FLAGS),
+        "+ one C loop over the step (what codegen builds)": Loop(structure, root / "f"),
     }
 
 
 def calls_per_step(structure, directory: Path, fast_tanh: bool) -> dict[str, int]:
-    """libm calls in the generated C of the simulators' step (the step with its
-    parameter-only parts hoisted out; wmrgen_tanh's own exp apart)."""
+    """libm calls in the generated C of the simulators' step (step_core: the parameter-
+    only parts hoisted, the reference carried; wmrgen_tanh's own exp apart)."""
     directory.mkdir(parents=True, exist_ok=True)
-    _, core = hoisted(_step(structure))
+    core = simulation_functions(structure.assemble())[2]
     source, _ = generate_sources([core], directory, "step", fast_tanh=fast_tanh)
     text = source.read_text()
     if fast_tanh:  # the template's own exp is one per wmrgen_tanh call

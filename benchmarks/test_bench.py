@@ -217,10 +217,10 @@ def test_scalar_levers(results, scenario, generated, tmp_path):
     (X0,) = wmrgen.load_library(scenario).function("initial_state")(
         np.array(scenario.initial_pose), p)
     rows = {}
-    for name, simulators in levers.scalar_variants(scenario.structure, tmp_path).items():
-        y = levers.run_scalar(simulators, X0, p, len(generated))
+    for name, run in levers.scalar_variants(scenario.structure, tmp_path).items():
+        y = run(X0, p, len(generated))
         np.testing.assert_allclose(y, generated, rtol=0, atol=FIXED_STEP_ATOL, err_msg=name)
-        rows[name] = levers.best_of(lambda: levers.run_scalar(simulators, X0, p, len(y)), 60)
+        rows[name] = levers.best_of(lambda: run(X0, p, len(y)), 60)
     results["levers"]["scalar_s"] = rows
     results["levers"]["calls_per_step"] = {
         "glibc tanh": levers.calls_per_step(scenario.structure, tmp_path / "s1", False),

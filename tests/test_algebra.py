@@ -16,6 +16,8 @@ from wmrgen.codegen import OP_NAMES, Instruction, evaluate, instructions
 from wmrgen.model import Structure, library_functions
 from wmrgen.scenario import Scenario
 from wmrgen.verify import Configuration, exact_constant, to_interval, to_sympy, vdot_function
+from wmrgen.codegen._simulate_loop import LOOP_FUNCTIONS
+from wmrgen.model._closed_loop import simulator_functions
 
 #: sympy (evaluated at 30 digits) vs CasADi in double: a few dozen to a few
 #: hundred rounded operations per output, the control graph (reference by AD,
@@ -209,8 +211,9 @@ def test_mx_function_is_refused():
 
 
 def test_generated_mx_simulator_is_refused():
-    # the simulators are named by chunk length now (simulate_1, not simulate_continuous_1)
-    function = FUNCTIONS["simulate_1"]
+    # the VM's horizon simulators, named by chunk length (simulate_1), are MX functions
+    function = simulator_functions(tuple(FUNCTIONS[n] for n in LOOP_FUNCTIONS))[-1]
+    assert function.name() == "simulate_1"
     with pytest.raises(TypeError, match="simulate_1 is not an SX function"):
         to_interval(function, [[mpmath.iv.mpf(0)] * function.nnz_in(i) for i in range(function.n_in())])
 

@@ -36,8 +36,8 @@ POSITIVE_INPUTS = {"r", "scale", "L", "dt", "E", "weight"}
 #: What the default structure's library holds, in order (blocks, then the loop).
 DEFAULT_NAMES = ["plant", "disturbance", "plant_jacobian", "posture_error", "normaliser",
                  "compensation", "ndob_rate", "ndob_discrete", "lyapunov", "reference", "control",
-                 "closed_loop", "closed_loop_jacobian", "step", "initial_state", "simulate_1000",
-                 "simulate_100", "simulate_10", "simulate_1"]
+                 "closed_loop", "closed_loop_jacobian", "step", "initial_state", "timed_at",
+                 "derived", "step_core"]
 
 
 def _default_scenario(structure: Structure) -> Scenario:
@@ -104,14 +104,14 @@ def test_compiled_matches_symbolic(libraries, rng, structure, name):
         for i, (c, s) in enumerate(zip(got, expected)):
             s = np.array(s)
             assert np.all(np.isfinite(s)), f"{name} output {i} not finite at {inputs}"
-            scale = max(1.0, float(np.max(np.abs(s))))
+            scale = max(1.0, float(np.max(np.abs(s), initial=0.0)))  # zoh's R is empty
             np.testing.assert_allclose(c, s, rtol=CODEGEN_RTOL, atol=CODEGEN_RTOL * scale,
                                        err_msg=f"{structure.label} {name} output "
                                                f"{symbolic.name_out(i)}")
 
 
 @pytest.mark.parametrize("structure", STRUCTURES[:3], ids=lambda s: s.label)
-@pytest.mark.parametrize("name", ["plant", "control", "step", "simulate_10"])
+@pytest.mark.parametrize("name", ["plant", "control", "step", "step_core"])
 def test_casadi_external_loads_the_library(libraries, rng, structure, name):
     """The library is also a valid CasADi external: the names we generate are its symbols."""
     library = libraries[structure]

@@ -310,7 +310,7 @@ RENDERED_TO = {"wmr.h.in": "wmr.h", "wmr.c.in": "wmr.c", "main.c.in": "main.c",
 #: Templates of other renderings: the code generator's own, for every build
 #: (test_fast_tanh); export-fmu's (test_fmu); the batch kernels' (test_batch).
 ELSEWHERE = ("tanh.c.in", "fmu.c.in", "modelDescription.xml.in", "batch_metrics.c.in",
-             "batch_simulator.c.in")
+             "batch_simulator.c.in", "simulate.c.in")  # the last: the library's run loop
 
 
 def _template_pattern(name: str) -> re.Pattern:

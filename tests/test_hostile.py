@@ -144,9 +144,16 @@ def _case(case: str, generated_dir: Path, tmp_path: Path) -> SimpleNamespace:
     return _sim(path, tmp_path / case.removesuffix(".toml"))
 
 
+#: The two lines of a build (wmrgen.codegen's log on the command line).
+BUILD_LINE = re.compile(r"wmrgen: (building (library|batch) .+ …|built (library|batch) .+ in "
+                        r"[0-9.]+ s)")
+
+
 def _check_clean(run) -> list[str]:
     """What holds whatever the outcome; returns the stderr lines."""
-    lines = run.stderr.splitlines()
+    # a structure's first build says when it starts and ends (a cold cache), nothing else
+    lines = [line for line in run.stderr.splitlines()
+             if not BUILD_LINE.fullmatch(line)]
     assert "Traceback" not in run.stderr, run.stderr[-2000:]
     assert len(lines) <= MAX_STDERR_LINES, run.stderr
     for line in lines:

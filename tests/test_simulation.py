@@ -14,7 +14,8 @@ import pytest
 import wmrgen
 from wmrgen.codegen import ensure_build, load_library
 from wmrgen.errors import RunError
-from wmrgen.sim import (METRIC_DEFINITIONS, chunk_plan, compute_metrics, read_run, run_to_folder,
+from wmrgen.model._closed_loop import chunk_plan
+from wmrgen.sim import (METRIC_DEFINITIONS, compute_metrics, read_run, run_to_folder,
                         write_run)
 from wmrgen.sim._run_folder import FILES
 

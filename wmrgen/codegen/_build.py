@@ -40,6 +40,7 @@ from .._io import atomic_write, json_text
 from ._cache import (MANIFEST_NAME, remove_leftovers, set_aside, sha256_of, staging_prefix,
                      verify_build)
 from ._compiler import compile_c, compiler_identity, environment_flags, find_compiler
+from . import _simulate_loop
 from ._generate import CODEGEN_OPTIONS, generate_sources, with_fast_tanh
 from ._templates import text_of
 
@@ -80,13 +81,24 @@ class Generator:
 
 
 def _rewrite_digest() -> str:
-    """Hash of what wmrgen does to CasADi's C after it is written (the tanh)."""
-    text = inspect.getsource(with_fast_tanh) + text_of("tanh.c.in")
+    """Hash of what wmrgen does to CasADi's C after it is written (the tanh) and adds to
+    it (the run's loop)."""
+    text = (inspect.getsource(with_fast_tanh) + text_of("tanh.c.in")
+            + inspect.getsource(_simulate_loop) + _simulate_loop.template_text())
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-CASADI_GENERATOR = Generator(f"casadi-codegen tanh={_rewrite_digest()}",
-                             lambda fs, d, data: generate_sources(fs, d, SOURCE_NAME)[0],
+def _library_source(functions, directory: Path, data) -> Path:
+    """CasADi's C of ``functions`` with the run's loop appended (:mod:`._simulate_loop`)."""
+    source = generate_sources(functions, directory, SOURCE_NAME)[0]
+    loop = _simulate_loop.simulation_loop(functions)
+    if loop:
+        with source.open("a") as handle:
+            handle.write(loop)
+    return source
+
+
+CASADI_GENERATOR = Generator(f"casadi-codegen tanh+loop={_rewrite_digest()}", _library_source,
                              LIBRARY_NAME)
 
 

@@ -10,6 +10,7 @@ loaded, and rebuilt.
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import inspect
 import keyword
@@ -18,12 +19,16 @@ import warnings
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
+
 from .._locations import default_build_root
-from ..model import Structure, library_functions
+from ..model import Structure, library_functions, simulator_name
+from ..model._closed_loop import chunk_plan, simulator_functions
 from ..errors import ArgumentError, ArgumentTypeError, CompilerNotFound, UnknownFunction
 from ._build import Build, build_library
 from ._cache import built_and_loaded
 from ._compiled import CompiledFunction, VirtualFunction, load_compiled
+from ._simulate_loop import LOOP_FUNCTIONS, SIMULATE_SYMBOL
 
 BACKENDS = ("compiled", "casadi-vm")
 
@@ -65,6 +70,32 @@ class Library:
         """The CasADi Function the C of ``name`` was generated from."""
         return self._symbolic[name]
 
+    def run_block(self, X0: np.ndarray, k0: int, n: int, p: np.ndarray,
+                  y: np.ndarray) -> np.ndarray:
+        """Simulate n steps from state X0 at grid point k0 with parameters p, the signals
+        at grid points k0 ... k0 + n - 1 into ``y`` ((n, n_signals), float64, C order);
+        the state at k0 + n. Compiled: one call of the C loop over step_core
+        (wmrgen_simulate); VM: the horizon simulators of the same functions."""
+        X0, p = np.ascontiguousarray(X0, dtype=np.float64), np.ascontiguousarray(p, dtype=np.float64)
+        if y.shape != (n, len(self.structure.assemble().signals)) or not y.flags.c_contiguous \
+                or y.dtype != np.float64:
+            raise ArgumentError(f"run_block: y must be a C-ordered float64 array of shape "
+                                f"({n}, n_signals), got {y.dtype} {y.shape}", "y")
+        if self._cdll is None:
+            return _vm_block(self, X0, k0, n, p, y)
+        run = self.__dict__.get("_loop")
+        if run is None:
+            run = getattr(self._cdll, SIMULATE_SYMBOL)
+            run.restype = ctypes.c_int
+            run.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_longlong, ctypes.c_void_p,
+                            ctypes.c_void_p, ctypes.c_void_p]
+            self.__dict__["_loop"] = run
+        X_end = np.empty_like(X0)
+        if run(X0.ctypes.data, float(k0), int(n), p.ctypes.data, X_end.ctypes.data,
+               y.ctypes.data) != 0:
+            raise RuntimeError(f"{SIMULATE_SYMBOL} of {self.structure.label} reported an error")
+        return X_end
+
     def __getattr__(self, name: str):
         if name.startswith("_"):
             raise AttributeError(name)
@@ -75,6 +106,21 @@ class Library:
         caller = _caller(self, name, function.names_in, function.names_out)
         self.__dict__[name] = caller  # found directly from now on; it serves every thread
         return caller
+
+
+def _vm_block(library: Library, X, k0: int, n: int, p, y) -> np.ndarray:
+    """:meth:`Library.run_block` on CasADi's VM: the horizon simulators, longest first."""
+    cache = library._local.__dict__.setdefault("horizons", {})
+    if not cache:
+        functions = tuple(library.symbolic(name) for name in LOOP_FUNCTIONS)
+        cache.update({f.name(): VirtualFunction(f) for f in simulator_functions(functions)})
+    offset = 0
+    for length in chunk_plan(n):
+        states = np.empty((length, len(X)))
+        cache[simulator_name(length)].call_checked(
+            [X, np.array([float(k0 + offset)]), p], [states, y[offset:offset + length]])
+        X, offset = states[-1].copy(), offset + length
+    return X
 
 
 def _caller(library: Library, name: str, names_in: list[str], names_out: list[str]):

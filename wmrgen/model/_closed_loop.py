@@ -139,25 +139,27 @@ def closed_loop_rhs(a: Assembly, t, X, prm: Values):
                       a.plant.rate(s, u, prm), a.observer.rate(z, pose, observed, prm), q_rate)
 
 
-def rk4(f, t, x, dt):
-    """One classical RK4 step of x' = f(t, x)."""
+def rk4(f, t, x, dt, t_next=None):
+    """One classical RK4 step of x' = f(t, x); ``t_next`` is the time of the last stage
+    (default t + dt: the closed loop's grid gives (k + 1) dt, the next step's t)."""
     k1 = f(t, x)
     k2 = f(t + dt / 2, x + dt / 2 * k1)
     k3 = f(t + dt / 2, x + dt / 2 * k2)
-    k4 = f(t + dt, x + dt * k3)
+    k4 = f(t + dt if t_next is None else t_next, x + dt * k3)
     return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def sample(a: Assembly, k, X, prm: Values) -> dict:
+def sample(a: Assembly, k, X, prm: Values, t=None) -> dict:
     """The loop at grid point k (t = k dt): ``y``, the signals in :func:`graph_signals`
     order (each read from its declared source, :func:`read`); ``u``, the control;
     ``measured``, the pose the controller read; ``buffer``, the sensor's delayed
     measurements after this sample.
 
     The controller (law, compensation, observer) sees the measured pose; the
-    recorded pose and posture errors are the true ones.
+    recorded pose and posture errors are the true ones. ``t`` given (continuous mode,
+    no sensor) replaces k dt.
     """
-    t = k * prm[_time.DT]
+    t = k * prm[_time.DT] if t is None else t
     pose, s, z, q, buffer = a.split(X)
     measured, buffer = a.sensor.read(pose, buffer, k, prm) if a.sensor.active else (pose, buffer)
     d_hat = a.observer.estimate(z, measured[0:2], prm, a.structure.control, prm[_time.DT])
@@ -273,8 +275,8 @@ def step(a: Assembly, X, k, prm: Values):
     t = k * dt
     at = sample(a, k, X, prm)
     u_k = at["u"]
-    if a.structure.control == "continuous":
-        X_next = rk4(lambda tau, x: closed_loop_rhs(a, tau, x, prm), t, X, dt)
+    if a.structure.control == "continuous":  # the last stage at the next grid time
+        X_next = rk4(lambda tau, x: closed_loop_rhs(a, tau, x, prm), t, X, dt, (k + 1) * dt)
     else:
         pose, s, z, _, _ = a.split(X)
         if a.structure.observer_input == "achieved":
@@ -295,68 +297,160 @@ def step_function(a: Assembly) -> ca.Function:
     return ca.Function("step", [X, k, p], outputs, ["X", "k", "p"], ["X_next", "y"])
 
 
+def timed_parts(a: Assembly) -> tuple[ca.Function, ca.Function]:
+    """``(timed(t, p) -> R, untimed(X, R, p) -> (X_dot, y))``: the continuous loop's rate
+    and its signals at time t, split where they depend on t and p alone. ``R`` holds
+    those parts (the reference and what the law derives from it: v_r, w_r, the heading
+    of the path, the gain's ramp), found in the graph by CasADi's extract_parametric;
+    ``untimed`` is the rest. In zoh mode R is empty (the reference is read once per
+    sample anyway) and ``untimed`` is not used."""
+    tau, X = ca.SX.sym("t"), ca.SX.sym("X", a.n_states)
+    p, prm = a.symbols()
+    empty = ca.SX(0, 1)
+    if a.structure.control != "continuous":
+        return (ca.Function("timed", [tau, p], [empty], ["t", "p"], ["R"]),
+                ca.Function("untimed", [X, empty, p], [ca.SX(0, 1), ca.SX(0, 1)],
+                            ["X", "R", "p"], ["X_dot", "y"]))
+    rate, y = closed_loop_rhs(a, tau, X, prm), sample(a, None, X, prm, t=tau)["y"]
+    joint = ca.cse(ca.vertcat(rate, y))  # one node per value, so each part is found once
+    (rest,), symbols, parts = ca.extract_parametric([joint], ca.vertcat(tau, p))
+    timed = [ca.depends_on(part, tau) for part in parts]
+    # the parts of p alone go back in place: the horizon hoists them once (see hoisted)
+    rest = ca.substitute([rest], [s for s, t in zip(symbols, timed) if not t],
+                         [e for e, t in zip(parts, timed) if not t])[0]
+    if ca.depends_on(rest, tau):  # t itself (a signal), which is no operation to extract
+        symbols, parts, timed = [*symbols, ca.SX.sym("t_")], [*parts, tau], [*timed, True]
+        rest = ca.substitute(rest, tau, symbols[-1])
+    R = ca.vertcat(*(s for s, t in zip(symbols, timed) if t)) if any(timed) else empty
+    values = ca.vertcat(*(e for e, t in zip(parts, timed) if t)) if any(timed) else empty
+    n = rate.numel()
+    return (ca.Function("timed", [tau, p], [ca.densify(values)], ["t", "p"], ["R"]),
+            ca.Function("untimed", [X, R, p], [ca.densify(rest[:n]), ca.densify(rest[n:])],
+                        ["X", "R", "p"], ["X_dot", "y"]))
+
+
+def carried_step_functions(a: Assembly) -> tuple[ca.Function, ca.Function]:
+    """``(timed_at(k, p) -> R, carried_step(X, R, k, p) -> (X_next, R_next, y))``: the
+    step of :func:`step_function` with the parts of the loop that depend on time alone
+    (:func:`timed_parts`) evaluated once per distinct time: R at t = k dt comes in,
+    R at t + dt/2 serves stages 2 and 3, and R at (k + 1) dt serves stage 4 and goes
+    out for the next step's stage 1 and signals. Two evaluations per step where the
+    plain step makes three; the same operations on the same values otherwise, so
+    the simulators stay bit-identical to ``step``. In zoh mode R is empty."""
+    timed, untimed = timed_parts(a)
+    X, k = ca.SX.sym("X", a.n_states), ca.SX.sym("k")
+    R = ca.SX.sym("R", timed.size1_out(0))
+    p, prm = a.symbols()
+    dt = prm[_time.DT]
+    at_grid = ca.Function("timed_at", [k, p], [timed(k * dt, p)], ["k", "p"], ["R"])
+    if a.structure.control != "continuous":
+        X_next, y = step(a, X, k, prm)
+        R_next = ca.SX(0, 1)
+    else:
+        t = k * dt
+        R_half, R_next = timed(t + dt / 2, p), timed((k + 1) * dt, p)
+        f = lambda x, r: untimed(x, r, p)[0]
+        k1, y = untimed(X, R, p)
+        k2 = f(X + dt / 2 * k1, R_half)
+        k3 = f(X + dt / 2 * k2, R_half)
+        k4 = f(X + dt * k3, R_next)
+        X_next = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    outputs = ca.cse([ca.densify(X_next), ca.densify(R_next), ca.densify(y)])
+    return at_grid, ca.Function("carried_step", [X, R, k, p], outputs, ["X", "R", "k", "p"],
+                                ["X_next", "R_next", "y"])
+
+
 def hoisted(step_fn: ca.Function) -> tuple[ca.Function, ca.Function]:
-    """``(derived(p) -> q, step_core(X, k, p, q) -> (X_next, y))``: ``step_fn`` with
-    its parameter-only subexpressions (the normaliser centre's atanh, dt / 6, ...)
-    moved into ``derived``, evaluated once per horizon instead of once per step.
+    """``(derived(p) -> q, step_core(..., p, q) -> outputs)``: ``step_fn`` (its last input
+    is p) with its parameter-only subexpressions (the normaliser centre's atanh,
+    dt / 6, ...) moved into ``derived``, evaluated once per horizon instead of once
+    per step.
 
     The same operations on the same values: the simulators stay bit-identical.
     """
-    X, k, p = step_fn.sx_in()
-    outputs, symbols, parametric = ca.extract_parametric(step_fn.call([X, k, p]), p)
+    inputs = step_fn.sx_in()
+    p = inputs[-1]
+    outputs, symbols, parametric = ca.extract_parametric(step_fn.call(inputs), p)
     q = ca.vertcat(*symbols) if symbols else ca.SX(0, 1)
     derived = ca.Function("derived", [p], [ca.densify(ca.vertcat(*parametric))
                                            if parametric else ca.SX(0, 1)], ["p"], ["q"])
-    core = ca.Function("step_core", [X, k, p, q], outputs, ["X", "k", "p", "q"],
-                       ["X_next", "y"])
+    core = ca.Function("step_core", [*inputs, q], outputs, [*step_fn.name_in(), "q"],
+                       step_fn.name_out())
     return derived, core
 
 
+def simulation_functions(a: Assembly, hoist: bool = True) -> tuple[ca.Function, ...]:
+    """``(timed_at(k, p) -> R, derived(p) -> q, step_core(X, R, k, p, q) -> (X_next, R_next,
+    y))``: what a run is simulated from. :func:`carried_step_functions`' step with its
+    parameter-only parts moved into ``derived`` (:func:`hoisted`), evaluated once per
+    run. The compiled library loops over ``step_core`` in C (codegen's simulate
+    template); CasADi's VM runs :func:`simulator_functions` of the same three.
+    (``hoist=False`` keeps every parameter-only subexpression in the step: the
+    benchmark's lever.)"""
+    at_grid, step_fn = carried_step_functions(a)
+    if hoist:
+        derived, core = hoisted(step_fn)
+    else:
+        X, R, k, p = step_fn.sx_in()
+        derived = ca.Function("derived", [p], [ca.SX(0, 1)], ["p"], ["q"])
+        core = ca.Function("step_core", [X, R, k, p, ca.SX.sym("q", 0)],
+                           step_fn.call([X, R, k, p]), [*step_fn.name_in(), "q"],
+                           step_fn.name_out())
+    return at_grid, derived, core
+
+
 def simulator_function(inner: ca.Function, n: int, m: int, name: str) -> ca.Function:
-    """``name(X0, k0, p, q) -> (X[n_states x n], y[n_signals x n])`` from ``inner``,
+    """``name(X0, R0, k0, p, q) -> (X[n_states x n], R, y[n_signals x n])`` from ``inner``,
     the m-step simulator (or the step core, m = 1), called n / m times.
 
     Column j of y holds the signals at grid point k0 + j; column j of X the
-    state at grid point k0 + j + 1. Every call reads the one parameter vector
-    p and its derived values q: no per-step copy or broadcast of them.
+    state at grid point k0 + j + 1; R goes in at k0 and comes out at k0 + n (the
+    parts of the loop that depend on time alone, :func:`carried_step_functions`).
+    Every call reads the one parameter vector p and its derived values q: no
+    per-step copy or broadcast of them.
     """
     X0 = ca.MX.sym("X0", inner.size1_in(0))
-    k0, p, q = ca.MX.sym("k0"), ca.MX.sym("p", inner.size1_in(2)), ca.MX.sym("q", inner.size1_in(3))
-    X, states, outputs = X0, [], []
+    R = ca.MX.sym("R0", inner.size1_in(1))
+    k0, p, q = ca.MX.sym("k0"), ca.MX.sym("p", inner.size1_in(3)), ca.MX.sym("q", inner.size1_in(4))
+    X, R0, states, outputs = X0, R, [], []
     for j in range(n // m):
-        chunk_states, chunk_signals = inner(X, k0 + j * m, p, q)
+        chunk_states, R, chunk_signals = inner(X, R, k0 + j * m, p, q)
         X = chunk_states[:, -1]
         states.append(chunk_states)
         outputs.append(chunk_signals)
-    return ca.Function(name, [X0, k0, p, q], [ca.horzcat(*states), ca.horzcat(*outputs)],
-                       ["X0", "k0", "p", "q"], ["X", "y"])
+    return ca.Function(name, [X0, R0, k0, p, q], [ca.horzcat(*states), R, ca.horzcat(*outputs)],
+                       ["X0", "R0", "k0", "p", "q"], ["X", "R", "y"])
+
+
+def chunk_plan(n_points: int) -> list[int]:
+    """Chunk lengths, longest first, that add up to ``n_points``."""
+    plan = []
+    for length in CHUNK_LENGTHS:
+        count, n_points = divmod(n_points, length)
+        plan += [length] * count
+    return plan
 
 
 def simulator_name(n: int) -> str:
-    """Name (C symbol) of the ``n``-step horizon simulator."""
+    """Name of the ``n``-step horizon simulator."""
     return f"simulate_{n}"
 
 
-def simulator_functions(step_fn: ca.Function, hoist: bool = True) -> list[ca.Function]:
-    """The horizon simulators ``simulate_n(X0, k0, p) -> (X, y)`` of
-    :data:`CHUNK_LENGTHS`, longest first. Each evaluates the derived parameters
-    once and runs a core that nests the next shorter one (1, 10, 100, 1000
-    steps), so the generated code holds each level once. (``hoist=False`` keeps
-    every parameter-only subexpression in the step: the benchmark's lever.)"""
-    if hoist:
-        derived, inner = hoisted(step_fn)
-    else:
-        X, k, p = step_fn.sx_in()
-        derived = ca.Function("derived", [p], [ca.SX(0, 1)])
-        inner = ca.Function("step_core", [X, k, p, ca.SX.sym("q", 0)], step_fn.call([X, k, p]))
+def simulator_functions(functions: tuple[ca.Function, ...]) -> list[ca.Function]:
+    """The horizon simulators ``simulate_n(X0, k0, p) -> (X, y)`` of :data:`CHUNK_LENGTHS`,
+    longest first, from :func:`simulation_functions`' ``(timed_at, derived, step_core)``:
+    CasADi functions that nest the next shorter one (1, 10, 100, 1000 steps), for the
+    VM, which would spend a Python call per step on ``step_core`` alone."""
+    at_grid, derived, inner = functions
     cores, m = {}, 1
     for n in sorted(CHUNK_LENGTHS):
         inner = cores[n] = simulator_function(inner, n, m, f"{simulator_name(n)}_core")
         m = n
-    X0, k0, p = ca.MX.sym("X0", step_fn.size1_in(0)), ca.MX.sym("k0"), ca.MX.sym("p", step_fn.size1_in(2))
+    X0, k0 = ca.MX.sym("X0", inner.size1_in(0)), ca.MX.sym("k0")
+    p = ca.MX.sym("p", inner.size1_in(3))
     public = []
     for n in CHUNK_LENGTHS:
-        X, y = cores[n](X0, k0, p, derived(p))
+        X, _, y = cores[n](X0, at_grid(k0, p), k0, p, derived(p))
         public.append(ca.Function(simulator_name(n), [X0, k0, p], [X, y], ["X0", "k0", "p"],
                                   ["X", "y"]))
     return public

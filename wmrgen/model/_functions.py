@@ -1,5 +1,5 @@
-"""The named functions of one structure's library: the closed loop and its
-simulators, plus the model's building blocks. One list, used by code
+"""The named functions of one structure's library: the closed loop and what its
+runs are simulated from, plus the model's building blocks. One list, used by code
 generation, the Python API and the tests alike."""
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def library_functions(structure: Structure) -> tuple[ca.Function, ...]:
     step = loop.step_function(a)
     functions += [loop.reference_function(a), loop.control_function(a),
                   loop.closed_loop_function(a), loop.closed_loop_jacobian_function(a),
-                  step, loop.initial_state_function(a), *loop.simulator_functions(step)]
+                  step, loop.initial_state_function(a), *loop.simulation_functions(a)]
     names = [f.name() for f in functions]
     assert len(set(names)) == len(names), f"generated function names must be unique: {names}"
     return tuple(functions)

@@ -26,19 +26,21 @@ def posture_error_along(state, position_d, heading):
     """(e, cos e_theta, sin e_theta), theta_d being the direction of ``heading``.
 
     The same errors as :func:`posture_error` when ``heading`` is any non-zero
-    vector along the reference (its velocity): with (h_D, h_L) that vector in
-    the robot frame, wrap(theta_d - theta) = atan2(h_L, h_D), and cos, sin of
-    e_theta are h_D / |h|, h_L / |h|. This spends one atan2 and no sin or cos
-    on what posture_error and the laws would spend five calls on.
+    vector along the reference (its velocity): with u = heading / |heading| (a
+    function of time alone, which the simulators evaluate once per distinct time)
+    turned into the robot frame, cos e_theta = c u_x + s u_y, sin e_theta =
+    -s u_x + c u_y and wrap(theta_d - theta) = atan2(sin e_theta, cos e_theta).
+    This spends one atan2 and no sin or cos on what posture_error and the laws
+    would spend five calls on.
     """
     theta = state[2]
     c, s = ca.cos(theta), ca.sin(theta)
     dx, dy = position_d[0] - state[0], position_d[1] - state[1]
-    h_D = c * heading[0] + s * heading[1]
-    h_L = -s * heading[0] + c * heading[1]
-    length = ca.sqrt(h_D**2 + h_L**2)
-    e = ca.vertcat(c * dx + s * dy, -s * dx + c * dy, ca.atan2(h_L, h_D))
-    return e, h_D / length, h_L / length
+    length = ca.sqrt(heading[0] ** 2 + heading[1] ** 2)
+    u_x, u_y = heading[0] / length, heading[1] / length
+    cos_e, sin_e = c * u_x + s * u_y, -s * u_x + c * u_y
+    e = ca.vertcat(c * dx + s * dy, -s * dx + c * dy, ca.atan2(sin_e, cos_e))
+    return e, cos_e, sin_e
 
 
 def posture_error_function() -> ca.Function:

@@ -13,7 +13,7 @@ _EXPORTS = {
     "SimulationDiverged": "..errors",
     "RunFolder": "._run_folder", "read_run": "._run_folder",
     "load_run": "._results", "run_to_folder": "._results", "write_run": "._results",
-    "SimulationResult": "._simulate", "chunk_plan": "._simulate", "simulate": "._simulate",
+    "SimulationResult": "._simulate", "simulate": "._simulate",
     "SweepResult": "._sweep", "sweep": "._sweep",
     "GridAxis": "._sweep_spec", "SweepSpec": "._sweep_spec", "Variation": "._sweep_spec",
 }

@@ -1,9 +1,9 @@
 """Run a scenario through the generated horizon simulators of its structure.
 
-The horizon of n_steps + 1 grid points is covered by calls of the generated
-chunk simulators (lengths :data:`~wmrgen.model.CHUNK_LENGTHS`), block by block
-(:data:`BLOCK_POINTS` points at most), each call writing its signals straight
-into the block. Parameters are passed once per call, never per step. The
+The horizon of n_steps + 1 grid points is covered block by block
+(:data:`BLOCK_POINTS` points at most), one call of the library's C loop per
+block (:meth:`~wmrgen.codegen.Library.run_block`) writing its signals straight
+into it. Parameters are passed once per call, never per step. The
 metrics and the status of the run are kept as the blocks go by
 (:class:`~wmrgen._metrics.Tracker`), so a streamed run of any length is
 judged like a short one.
@@ -20,7 +20,7 @@ from .._arguments import whole_number
 from .._metrics import Divergence, Tracker, as_figures
 from ..errors import ArgumentError, ArgumentTypeError, SimulationDiverged
 from ..codegen import Library, load_library
-from ..model import CHUNK_LENGTHS, DT, GAIN, T_END, simulator_name
+from ..model import DT, GAIN, T_END
 from ..scenario import Scenario
 from ._reference_check import check_reference
 
@@ -78,15 +78,6 @@ class SimulationResult:
         s = self.scenario
         return run_figures(self.as_dict(), run_title(s.name, s.description, with_name),
                            signals=s.assembly.signals)
-
-
-def chunk_plan(n_points: int) -> list[int]:
-    """Chunk lengths, longest first, that add up to ``n_points``."""
-    plan = []
-    for length in CHUNK_LENGTHS:
-        count, n_points = divmod(n_points, length)
-        plan += [length] * count
-    return plan
 
 
 def foreseen_instabilities(scenario: Scenario) -> list[str]:
@@ -147,20 +138,12 @@ def signal_blocks(scenario: Scenario, library: Library, block: int = BLOCK_POINT
     p = np.ascontiguousarray(scenario.parameter_vector(), dtype=np.float64)
     n_points = scenario.n_steps + 1
     (X,) = library.function("initial_state")(np.array(scenario.initial_pose), p)
-    n_signals, n_states = len(scenario.assembly.signals), scenario.assembly.n_states
-    states = {n: np.empty((n, n_states)) for n in CHUNK_LENGTHS}  # column-major n_states x n
+    X = X.ravel()
+    n_signals = len(scenario.assembly.signals)
     for start in range(0, n_points, block):
         length = min(block, n_points - start)
         signals = np.empty((length, n_signals))
-        offset = 0
-        for chunk in chunk_plan(length):
-            # every buffer is made here, float64 and contiguous: the checks of
-            # call_into would only repeat what this loop guarantees
-            library.function(simulator_name(chunk)).call_checked(
-                [X, np.array([float(start + offset)]), p],
-                [states[chunk], signals[offset:offset + chunk]])
-            X = states[chunk][-1].copy()
-            offset += chunk
+        X = library.run_block(X, start, length, p, signals)
         yield start, signals
 
 
