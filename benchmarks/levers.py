@@ -7,7 +7,8 @@ benchmark's structure, with one lever switched at a time:
   step), then the build flags (``-fno-math-errno``, hidden visibility), then the
   hoisting of parameter-only subexpressions, then ``wmrgen_tanh``, then the reference
   carried between steps (once per distinct time), then one C loop over the step in
-  place of the nested horizons -- the last is what ``wmrgen codegen`` builds;
+  place of the nested horizons, then the normaliser from one exp -- the last is what
+  ``wmrgen codegen`` builds;
 * batch: the signals kernel judged by the Tracker in numpy (what a sweep did
   before), the metrics kernel with libmvec's tanh and 256-bit vectors, then with
   ``wmrgen_tanh``, then with 512-bit vectors -- the last is what sweeps use.
@@ -15,6 +16,7 @@ benchmark's structure, with one lever switched at a time:
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import re
 import subprocess
@@ -31,8 +33,10 @@ from wmrgen.codegen._simulate_loop import SIMULATE_SYMBOL
 from wmrgen.codegen._compiler import find_compiler
 from wmrgen.codegen._compiled import CompiledFunction
 from wmrgen.codegen._generate import generate_sources
-from wmrgen.model import CHUNK_LENGTHS, library_functions, simulator_name
-from wmrgen.model._closed_loop import hoisted, simulation_functions, simulator_functions
+from wmrgen.model import CHUNK_LENGTHS, simulator_name
+from wmrgen.model._closed_loop import (hoisted, simulation_functions, simulator_functions,
+                                      step_function)
+from wmrgen.model._normaliser import codegen_forms
 
 #: The flags of CasADi's C as a user would compile it first.
 PLAIN_FLAGS = ("-O3", "-fPIC", "-shared")
@@ -45,7 +49,7 @@ def _plain_functions(structure, hoist: bool) -> tuple:
     """(timed_at, derived, step_core) of the plain step, which evaluates the reference
     at all three RK4 stage times (nothing carried): the lever before
     :func:`~wmrgen.model._closed_loop.carried_step_functions`."""
-    step = next(f for f in library_functions(structure) if f.name() == "step")
+    step = step_function(structure.assemble())  # the model's forms (no codegen rewrite)
     X, k, p = step.sx_in()
     R = ca.SX.sym("R", 0)
     X_next, y = step.call([X, k, p])
@@ -92,9 +96,10 @@ class Horizons:
 class Loop:
     """A variant built as codegen builds it: the C loop over step_core (wmrgen_simulate)."""
 
-    def __init__(self, structure, directory: Path):
+    def __init__(self, structure, directory: Path, rewrites: bool):
         directory.mkdir(parents=True, exist_ok=True)
-        functions = simulation_functions(structure.assemble())
+        with codegen_forms() if rewrites else contextlib.nullcontext():
+            functions = simulation_functions(structure.assemble())
         library = directory / "libloop.so"
         source = _library_source(functions, directory, None)
         subprocess.run([find_compiler(), *DEFAULT_FLAGS, "-o", str(library), str(source), "-lm"],
@@ -128,7 +133,8 @@ def scalar_variants(structure, root: Path) -> dict:
                                   DEFAULT_FLAGS),
         "+ the reference once per distinct time (carried)": Horizons(carried, root / "e", True,
                                                                      DEFAULT_FLAGS),
-        "+ one C loop over the step (what codegen builds)": Loop(structure, root / "f"),
+        "+ one C loop over the step": Loop(structure, root / "f", False),
+        "+ the normaliser from one exp (what codegen builds)": Loop(structure, root / "g", True),
     }
 
 
@@ -136,7 +142,8 @@ def calls_per_step(structure, directory: Path, fast_tanh: bool) -> dict[str, int
     """libm calls in the generated C of the simulators' step (step_core: the parameter-
     only parts hoisted, the reference carried; wmrgen_tanh's own exp apart)."""
     directory.mkdir(parents=True, exist_ok=True)
-    core = simulation_functions(structure.assemble())[2]
+    with codegen_forms():
+        core = simulation_functions(structure.assemble())[2]
     source, _ = generate_sources([core], directory, "step", fast_tanh=fast_tanh)
     text = source.read_text()
     if fast_tanh:  # the template's own exp is one per wmrgen_tanh call

@@ -244,7 +244,7 @@ FLOAT_OPS = {
     ca.OP_SQRT: math.sqrt, ca.OP_EXP: math.exp, ca.OP_LOG: math.log,
     ca.OP_SIN: math.sin, ca.OP_COS: math.cos, ca.OP_TAN: math.tan,
     ca.OP_ATAN: math.atan, ca.OP_ATAN2: math.atan2, ca.OP_TANH: math.tanh,
-    ca.OP_ATANH: math.atanh, ca.OP_FABS: abs,
+    ca.OP_ATANH: math.atanh, ca.OP_FABS: abs, ca.OP_COPYSIGN: math.copysign,
     ca.OP_EQ: lambda a, b: float(a == b), ca.OP_NE: lambda a, b: float(a != b),
     ca.OP_LT: lambda a, b: float(a < b), ca.OP_LE: lambda a, b: float(a <= b),
     ca.OP_IF_ELSE_ZERO: lambda c, x: x if c else 0.0,

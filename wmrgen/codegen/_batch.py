@@ -64,7 +64,7 @@ C_OPS = {
     ca.OP_NOT: "(double)(!{0})", ca.OP_AND: "(double)({0} && {1})",
     ca.OP_OR: "(double)({0} || {1})", ca.OP_IF_ELSE_ZERO: "({0} ? {1} : 0.0)",
     ca.OP_FLOOR: "floor({0})", ca.OP_CEIL: "ceil({0})", ca.OP_FMOD: "fmod({0}, {1})",
-    ca.OP_SIGN: "(double)(({0} > 0) - ({0} < 0))",
+    ca.OP_SIGN: "(double)(({0} > 0) - ({0} < 0))", ca.OP_COPYSIGN: "copysign({0}, {1})",
 }
 
 

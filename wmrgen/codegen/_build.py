@@ -41,6 +41,7 @@ from ._cache import (MANIFEST_NAME, remove_leftovers, set_aside, sha256_of, stag
                      verify_build)
 from ._compiler import compile_c, compiler_identity, environment_flags, find_compiler
 from . import _simulate_loop
+from ..model._normaliser import normalise_one_exp
 from ._generate import CODEGEN_OPTIONS, generate_sources, with_fast_tanh
 from ._templates import text_of
 
@@ -81,10 +82,11 @@ class Generator:
 
 
 def _rewrite_digest() -> str:
-    """Hash of what wmrgen does to CasADi's C after it is written (the tanh) and adds to
-    it (the run's loop)."""
+    """Hash of what wmrgen does to CasADi's C after it is written (the tanh), adds to it
+    (the run's loop) and rewrites in the graphs it generates (the normaliser's one exp)."""
     text = (inspect.getsource(with_fast_tanh) + text_of("tanh.c.in")
-            + inspect.getsource(_simulate_loop) + _simulate_loop.template_text())
+            + inspect.getsource(_simulate_loop) + _simulate_loop.template_text()
+            + inspect.getsource(normalise_one_exp))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

@@ -23,6 +23,7 @@ import casadi as ca
 from ..errors import ExportError
 from ..model import DT, Assembly, Structure
 from ..model import _closed_loop as loop
+from ..model._normaliser import codegen_forms
 from ..model._reference import path_derivatives, reference_from
 from ..model._plant import DISTURBANCE_SCALE, R, disturbance
 from ..model.plants._wheels import V_ACHIEVED, W_ACHIEVED
@@ -311,6 +312,7 @@ def export_plan(scenario: Scenario, pose: str = "c", reference: str = "path") ->
     a = export_structure(scenario).assemble()
     q = ca.SX.sym("q", len(a.entries))
     checks = param_checks(a, q)
+    with codegen_forms():  # the forms the simulator's C computes, so the two agree
+        functions = tuple(_functions(a, q, checks, pose, reference))
     return Export(scenario, a, tuple(float(v) for v in a.vector(scenario.__getitem__)),
-                  tuple(checks), tuple(_functions(a, q, checks, pose, reference)), _members(a),
-                  pose, reference)
+                  tuple(checks), functions, _members(a), pose, reference)

@@ -11,7 +11,7 @@ import casadi as ca
 from . import _closed_loop as loop
 from .laws import compensation_function
 from ._lyapunov import lyapunov_function
-from ._normaliser import normaliser_function
+from ._normaliser import codegen_forms, normaliser_function
 from ._observer import ndob_discrete_function, ndob_rate_function
 from ._plant import disturbance_function, plant_function, plant_jacobian_function
 from ._tracking import posture_error_function
@@ -25,7 +25,13 @@ BLOCKS = (plant_function, disturbance_function, plant_jacobian_function, posture
 
 @lru_cache(maxsize=None)
 def library_functions(structure: Structure) -> tuple[ca.Function, ...]:
-    """Every function of ``structure``'s library, each with a stable name (its C symbol)."""
+    """Every function of ``structure``'s library, each with a stable name (its C symbol),
+    in the forms code generation computes (:func:`~._normaliser.codegen_forms`)."""
+    with codegen_forms():
+        return _library_functions(structure)
+
+
+def _library_functions(structure: Structure) -> tuple[ca.Function, ...]:
     a = structure.assemble()
     functions = [block() for block in BLOCKS]
     if a.plant.external:  # the plant is simulated outside: the sampled controller only

@@ -19,6 +19,9 @@ with tanh in place of exp it has no overflow for any e.
 
 from __future__ import annotations
 
+import contextvars
+from contextlib import contextmanager
+
 import casadi as ca
 
 from ..spec import POSITIVE, Constraint, Parameter
@@ -71,9 +74,44 @@ def normalise(e, E, slope):
     return E * (positive - negative)
 
 
+def normalise_one_exp(e, E, slope):
+    """n(e) [m] from one exp, eq (N1) (docs/ARCHITECTURE.md): with q = exp(-a |e|) in
+    (0, 1] and K = exp(a c) (a parameter only, hoisted),
+
+        n(e) = sign(e) E K (1 - q^2) / ((1 + K q)(q + K)),
+
+    which is E (P - N) written with P = q' / (q' + K), N = 1 / (1 + K q'), q' = exp(a e),
+    and q' replaced by 1/q for e > 0 (n is odd). q <= 1, so nothing overflows for any
+    e; NaN stays NaN; e = +-inf gives +-E. The form codegen builds (one exp in place of
+    two tanh); tests/test_normaliser_rewrite.py proves it equal to :func:`normalise`
+    (sympy) and measures the two against each other and an exact n in ulp."""
+    c = membership_centre(E, slope)
+    K = ca.exp(slope * c)
+    q = ca.exp(-slope * ca.fabs(e))
+    return ca.copysign(E * K * (1 - q * q) / ((1 + K * q) * (q + K)), e)
+
+
+#: Which form :func:`normalised` builds: the model's (eq 6 as written, what verify reads)
+#: or, inside :func:`codegen_forms`, the one-exp rewrite that the generated C computes.
+_FORM = contextvars.ContextVar("wmrgen_normaliser_form", default="model")
+
+
+@contextmanager
+def codegen_forms():
+    """Graphs built inside use the rewrites proved equal to the model for code
+    generation (:func:`normalise_one_exp`); verify builds its own outside."""
+    token = _FORM.set("one_exp")
+    try:
+        yield
+    finally:
+        _FORM.reset(token)
+
+
 def normalised(e, p):
-    """n(e) [m] with E and slope read from the graph's parameter values ``p``."""
-    return normalise(e, p[BOUND], p[SLOPE])
+    """n(e) [m] with E and slope read from the graph's parameter values ``p``: the model's
+    form, or inside :func:`codegen_forms` the one-exp rewrite."""
+    form = normalise_one_exp if _FORM.get() == "one_exp" else normalise
+    return form(e, p[BOUND], p[SLOPE])
 
 
 def normaliser_function() -> ca.Function:

@@ -68,6 +68,7 @@ SYMPY_OPS = {
     ca.OP_SINH: sp.sinh, ca.OP_COSH: sp.cosh, ca.OP_TANH: sp.tanh,
     ca.OP_ASINH: sp.asinh, ca.OP_ACOSH: sp.acosh, ca.OP_ATANH: sp.atanh,
     ca.OP_FABS: sp.Abs, ca.OP_SIGN: sp.sign,
+    ca.OP_COPYSIGN: lambda a, b: sp.Piecewise((sp.Abs(a), b >= 0), (-sp.Abs(a), True)),
     ca.OP_FMIN: sp.Min, ca.OP_FMAX: sp.Max,
     ca.OP_LT: lambda a, b: _indicator(sp.Lt(a, b)), ca.OP_LE: lambda a, b: _indicator(sp.Le(a, b)),
     ca.OP_EQ: lambda a, b: _indicator(sp.Eq(a, b)), ca.OP_NE: lambda a, b: _indicator(sp.Ne(a, b)),
