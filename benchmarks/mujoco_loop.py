@@ -11,7 +11,6 @@ keeps (t, pose, command, the wheels' speeds) in a preallocated array.
 from __future__ import annotations
 
 import ctypes
-import dataclasses
 import math
 import re
 import subprocess

@@ -153,7 +153,7 @@ def test_a_robot_that_tips_over_is_diverged_with_its_tilt():
 def test_the_plant_records_what_mujoco_measures():
     result = wmrgen.simulate(MUJOCO.with_values({"controller.ndob": False, "time.t_end": 10.0}))
     d = result.as_dict()
-    rho, track = Mujoco.parameters[0].default, Mujoco.parameters[1].default
+    rho = Mujoco.parameters[0].default  # the wheel radius
     # rolling without slip once moving: the wheels' speeds give the chassis's velocity
     late = slice(500, None)
     v_wheels = rho * (d["wheel_speed_R"][late] + d["wheel_speed_L"][late]) / 2

@@ -252,8 +252,6 @@ def test_a_bound_never_reached_changes_no_bit_of_the_run():
 
 
 def test_a_compensation_that_can_wind_up_is_warned_about_before_the_run():
-    import warnings
-
     import wmrgen
     from wmrgen.sim._simulate import foreseen_instabilities
     lagging = wmrgen.Scenario(values={"time.control": "zoh", "plant.kind": "actuated"})

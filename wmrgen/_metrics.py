@@ -64,6 +64,16 @@ METRIC_DEFINITIONS = {
 }
 
 
+#: Why a run diverged, in the order the checks are made at a grid point (the C
+#: reducer of one run reports the index): a signal not finite, then |v|, |w| and the
+#: position error beyond their bounds.
+DIVERGENCE_REASONS = (
+    "not finite",
+    f"|v| beyond {DIVERGENCE_FACTOR:g}x max(|v(0)|, v_r, {SCALE_FLOOR:g} m/s)",
+    f"|w| beyond {DIVERGENCE_FACTOR:g}x max(|w(0)|, |w_r|, {SCALE_FLOOR:g} rad/s)",
+    f"position error beyond {DIVERGENCE_FACTOR:g}x max(its initial value, {SCALE_FLOOR:g} m)")
+
+
 @dataclass(frozen=True)
 class Divergence:
     """Where a run first diverged: grid time [s], signal, its value, and why."""
@@ -153,15 +163,11 @@ class Tracker:
             finite = np.isfinite(block).all(axis=1)
         else:
             finite = np.logical_and.reduce([np.isfinite(value) for value in s.values()])
-        factor, floor = f"{DIVERGENCE_FACTOR:g}x", f"{SCALE_FLOOR:g}"
-        checks = [(~finite, "not finite", None),
-                  (v > DIVERGENCE_FACTOR * v_scale,
-                   f"|v| beyond {factor} max(|v(0)|, v_r, {floor} m/s)", "v"),
-                  (w > DIVERGENCE_FACTOR * w_scale,
-                   f"|w| beyond {factor} max(|w(0)|, |w_r|, {floor} rad/s)", "w"),
-                  (position > DIVERGENCE_FACTOR * e_scale,
-                   f"position error beyond {factor} max(its initial value, {floor} m)",
-                   "position error")]
+        reasons = DIVERGENCE_REASONS
+        checks = [(~finite, reasons[0], None),
+                  (v > DIVERGENCE_FACTOR * v_scale, reasons[1], "v"),
+                  (w > DIVERGENCE_FACTOR * w_scale, reasons[2], "w"),
+                  (position > DIVERGENCE_FACTOR * e_scale, reasons[3], "position error")]
         events = np.zeros(v.shape, dtype=bool)
         for bad, _, _ in checks:
             events |= bad

@@ -26,7 +26,6 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .. import _metrics
 from .._locations import default_build_root
 from ..model import Structure, library_functions
 from ..model._closed_loop import hoisted
@@ -37,6 +36,7 @@ from ._compiled import load_compiled
 from ._generate import with_fast_tanh
 from ._templates import c_double, render, text_of
 from ._library import about, source_digest
+from ._simulate_loop import rule_data
 
 #: Runs per SIMD block: 8 doubles fill an AVX-512 register (two AVX2 ones).
 LANES = 8
@@ -142,11 +142,7 @@ def batch_data(structure: Structure) -> dict:
     """What the kernel of ``structure`` is emitted from besides its graphs (JSON; it keys
     the build): the signal names in the step's output order and the divergence rule
     of :mod:`wmrgen._metrics`."""
-    names = list(structure.assemble().signal_names)
-    return {"signals": names,
-            "demanded": {n: (d if d in names else n) for n, d in _metrics.DEMANDED.items()},
-            "divergence_factor": _metrics.DIVERGENCE_FACTOR,
-            "scale_floor": _metrics.SCALE_FLOOR}
+    return rule_data(structure.assemble().signal_names)
 
 
 def emit_metrics_kernel(initial: ca.Function, derived: ca.Function, core: ca.Function,

@@ -93,7 +93,7 @@ def _rewrite_digest() -> str:
 def _library_source(functions, directory: Path, data) -> Path:
     """CasADi's C of ``functions`` with the run's loop appended (:mod:`._simulate_loop`)."""
     source = generate_sources(functions, directory, SOURCE_NAME)[0]
-    loop = _simulate_loop.simulation_loop(functions)
+    loop = _simulate_loop.simulation_loop(functions, data)
     if loop:
         with source.open("a") as handle:
             handle.write(loop)

@@ -28,7 +28,7 @@ from ..errors import ArgumentError, ArgumentTypeError, CompilerNotFound, Unknown
 from ._build import Build, build_library
 from ._cache import built_and_loaded
 from ._compiled import CompiledFunction, VirtualFunction, load_compiled
-from ._simulate_loop import LOOP_FUNCTIONS, SIMULATE_SYMBOL
+from ._simulate_loop import LOOP_FUNCTIONS, REDUCE_SYMBOL, RUN_STATE, SIMULATE_SYMBOL, rule_data
 
 BACKENDS = ("compiled", "casadi-vm")
 
@@ -108,6 +108,24 @@ class Library:
         return caller
 
 
+def reduce_block(library: Library, y: np.ndarray, k0: int, windows: tuple[int, int, int],
+                 state: np.ndarray) -> None:
+    """Fold the signals ``y`` (rows k0 ... of a run, as :meth:`Library.run_block` wrote
+    them) into ``state`` (:data:`RUN_STATE`, float64) in the compiled reducer
+    (wmrgen_reduce): the Tracker's rule in C. ``windows``: the first grid points of
+    the final, judged and settled windows."""
+    reduce = library.__dict__.get("_reduce")
+    if reduce is None:
+        reduce = getattr(library._cdll, REDUCE_SYMBOL)
+        reduce.restype = None
+        reduce.argtypes = [ctypes.c_void_p, *[ctypes.c_longlong] * 5, ctypes.c_void_p]
+        library.__dict__["_reduce"] = reduce
+    if state.shape != (len(RUN_STATE),) or state.dtype != np.float64 or not y.flags.c_contiguous:
+        raise ArgumentError("reduce_block: y must be C-ordered and state a float64 "
+                            f"vector of {len(RUN_STATE)}", "state")
+    reduce(y.ctypes.data, len(y), int(k0), *(int(k) for k in windows), state.ctypes.data)
+
+
 def _vm_block(library: Library, X, k0: int, n: int, p, y) -> np.ndarray:
     """:meth:`Library.run_block` on CasADi's VM: the horizon simulators, longest first."""
     cache = library._local.__dict__.setdefault("horizons", {})
@@ -181,9 +199,11 @@ def about(structure: Structure, kind: str = "library") -> dict:
 def ensure_build(structure: Structure, root: Path | None = None,
                  compiler: str | None = None) -> Build:
     """Generate and compile ``structure``'s library unless an identical build exists."""
+    data = None if structure.assemble().plant.external else rule_data(
+        structure.assemble().signal_names)  # the run's reducer is emitted with the rule
     return build_library(lambda: library_functions(structure),
                          root=Path(root or default_build_root()), compiler=compiler,
-                         about=about(structure), source=source_digest(structure))
+                         about=about(structure), source=source_digest(structure), data=data)
 
 
 def source_digest(structure: Structure) -> str | None:

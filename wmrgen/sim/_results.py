@@ -16,15 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from .._arguments import whole_number
-from .._metrics import METRIC_DEFINITIONS, STATUSES, Tracker
+from .._metrics import METRIC_DEFINITIONS, STATUSES
 from ..codegen import Library, load_library
 from ..errors import RunError, SimulationDiverged
-from ..model import T_END
 from ..scenario import Scenario
 from ._reference_check import check_reference
 from ._run_folder import (RunFolder, RunWriter, check_disk, metrics_document, read_run,
                           scenario_document)
-from ._simulate import (RunBlocks, SimulationResult, divergence_message, finish,
+from ._simulate import (RunBlocks, SimulationResult, divergence_message, finish, judge_for,
                         foreseen_instabilities, require_extras)
 
 
@@ -57,13 +56,13 @@ def run_to_folder(scenario: Scenario, directory: Path, library: Library | None =
     check_reference(scenario)
     for message in foreseen_instabilities(scenario):
         warnings.warn(message, RuntimeWarning, stacklevel=2)
-    tracker = Tracker(scenario[T_END])
+    judge = judge_for(scenario, library)
     with RunWriter(directory, names, n_kept) as writer:
         blocks = RunBlocks(scenario, library)
         for start, signals in blocks:
-            tracker.update({name: signals[:, i] for i, name in enumerate(names)}, signals)
+            judge.update(start, signals)
             writer.append(signals[(-start) % every::every])
-        result = finish(scenario, np.empty((0, len(names))), library.backend, tracker, every,
+        result = finish(scenario, np.empty((0, len(names))), library.backend, judge, every,
                         blocks.reported)
         if result.status == "diverged":
             raise SimulationDiverged(divergence_message(result), result)

@@ -17,9 +17,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._arguments import whole_number
-from .._metrics import Divergence, Tracker, as_figures
+from .._metrics import DIVERGENCE_REASONS, Divergence, Tracker, as_figures, figures, statuses
 from ..errors import ArgumentError, ArgumentTypeError, SimulationDiverged
 from ..codegen import Library, load_library
+from ..codegen._library import reduce_block
+from ..codegen._simulate_loop import RUN_STATE
 from ..model import DT, GAIN, T_END
 from ..scenario import Scenario
 from ._reference_check import check_reference
@@ -187,34 +189,93 @@ def simulate(scenario: Scenario, library: Library | None = None, every: int = 1,
     check_reference(scenario)
     for message in foreseen_instabilities(scenario):
         warnings.warn(message, RuntimeWarning, stacklevel=2)
-    tracker = Tracker(scenario[T_END])
+    judge = judge_for(scenario, library)
     kept = []
-    names = scenario.assembly.signal_names
     blocks = RunBlocks(scenario, library)
     for start, signals in blocks:
-        tracker.update({name: signals[:, i] for i, name in enumerate(names)}, signals)
+        judge.update(start, signals)
         kept.append(signals[(-start) % every::every])
     signals = kept[0] if len(kept) == 1 else np.concatenate(kept)
-    result = finish(scenario, signals, library.backend, tracker, every, blocks.reported)
+    result = finish(scenario, signals, library.backend, judge, every, blocks.reported)
     if result.status == "diverged" and not allow_divergence:
         raise SimulationDiverged(divergence_message(result), result)
     return result
 
 
-def finish(scenario, signals, backend, tracker: Tracker, every: int,
+class CompiledJudge:
+    """The Tracker's rule over one run in the library's C (wmrgen_reduce), block by block
+    as the run is simulated; its :meth:`judged` is the Tracker's figures, status and
+    divergence (tests/test_run_judge.py holds the two to the same results)."""
+
+    def __init__(self, scenario: Scenario, library: Library):
+        self.library, self.names = library, scenario.assembly.signal_names
+        self.n_points = scenario.n_steps + 1
+        self.tracker = Tracker(scenario[T_END])
+        self.windows = self.tracker.windows(scenario[DT], self.n_points)
+        self.state = np.zeros(len(RUN_STATE))
+
+    def update(self, start: int, signals: np.ndarray) -> None:
+        reduce_block(self.library, signals, start, self.windows, self.state)
+
+    def judged(self):
+        """(metric arrays, status, divergence or None)."""
+        a = dict(zip(RUN_STATE, self.state))
+        lost = np.array(a["diverged"] > 0)
+        state = self.tracker.state_from({k: np.array(v) for k, v in a.items()}, self.n_points,
+                                        self.windows)
+        divergence = None
+        if a["diverged_at"] >= 0:
+            signal = int(a["signal"])
+            divergence = Divergence(float(a["t"]), self.names[signal] if signal >= 0
+                                    else "position error", float(a["value"]),
+                                    DIVERGENCE_REASONS[int(a["reason"])])
+        return figures(state, lost), str(statuses(state, lost)[()]), divergence
+
+
+class NumpyJudge:
+    """The Tracker over one run's blocks, as :class:`CompiledJudge` takes them: for the
+    VM's runs and a plant simulated outside the graphs."""
+
+    def __init__(self, scenario: Scenario):
+        self.tracker, self.names = Tracker(scenario[T_END]), scenario.assembly.signal_names
+
+    def update(self, start: int, signals: np.ndarray) -> None:
+        self.tracker.update({name: signals[:, i] for i, name in enumerate(self.names)},
+                            signals)
+
+    def judged(self):
+        """(metric arrays, status, divergence or None)."""
+        return _tracker_judged(self.tracker)
+
+
+def _tracker_judged(tracker: Tracker):
+    return tracker.metric_arrays(), str(tracker.statuses()[()]), tracker.divergences()
+
+
+def judge_for(scenario: Scenario, library: Library):
+    """The judge of one run of ``scenario`` on ``library``: in its C where it is compiled
+    with its graphs, the Tracker in numpy otherwise."""
+    if library.backend == "compiled" and not scenario.assembly.plant.external:
+        return CompiledJudge(scenario, library)
+    return NumpyJudge(scenario)
+
+
+def finish(scenario, signals, backend, judge, every: int,
            reported: Divergence | None = None) -> SimulationResult:
-    """The result of a tracked run; ``reported`` is where the plant itself found the
-    run unstable (MuJoCo), unless the signals left their bounds first."""
-    metrics, status, divergence = judged(tracker, reported)
+    """The result of a judged run (a Tracker, or a judge of :func:`judge_for`); ``reported`` is
+    where the plant itself found the run unstable (MuJoCo), unless the signals left
+    their bounds first."""
+    metrics, status, divergence = judged(judge, reported)
     return SimulationResult(scenario, signals, backend, metrics, status, divergence, every)
 
 
-def judged(tracker: Tracker, reported: Divergence | None = None):
-    """(metrics, status, divergence) of one tracked run; ``reported`` is where the plant
-    itself found the run unstable (MuJoCo), unless the signals left their bounds first."""
-    metrics = as_figures(tracker.metric_arrays())
-    status = str(tracker.statuses()[()])
-    divergence = tracker.divergences()
+def judged(judge, reported: Divergence | None = None):
+    """(metrics, status, divergence) of one judged run (a Tracker, or a judge of
+    :func:`judge_for`); ``reported`` is where the plant itself found the run
+    unstable (MuJoCo), unless the signals left their bounds first."""
+    arrays, status, divergence = (_tracker_judged(judge) if isinstance(judge, Tracker)
+                                  else judge.judged())
+    metrics = as_figures(arrays)
     if reported is not None and (divergence is None or reported.t <= divergence.t):
         status, divergence = "diverged", reported
         metrics = {k: None for k in metrics}
