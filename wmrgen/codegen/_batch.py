@@ -28,6 +28,7 @@ import numpy as np
 
 from .._locations import default_build_root
 from ..model import Structure, library_functions
+from ..model._functions import table_functions
 from ..model._closed_loop import hoisted
 from . import _walk
 from ._build import Build, Generator, build_library
@@ -146,7 +147,7 @@ def batch_data(structure: Structure) -> dict:
 
 
 def emit_metrics_kernel(initial: ca.Function, derived: ca.Function, core: ca.Function,
-                        data: dict, symbol: str = METRICS_SYMBOL) -> str:
+                        data: dict, symbol: str = METRICS_SYMBOL, tables=None) -> str:
     """C of ``symbol(poses, p, n_points, k_final, k_judged, k_settled, n_runs, out)``:
     whole runs from their initial poses, reduced to :data:`REDUCTIONS` inside the
     loop (out: n_runs x len(REDUCTIONS), run-major), so no signal reaches memory.
@@ -158,6 +159,12 @@ def emit_metrics_kernel(initial: ca.Function, derived: ca.Function, core: ca.Fun
     first point where a signal is not finite (tested on the bits: -ffast-math
     assumes finite values) or |v|, |w| or the position error leave
     DIVERGENCE_FACTOR x their scales.
+
+    The reference is tabulated once per call where every run shares the parameters
+    it reads: ``tables`` = ``(tables(k, p) -> (R_grid, R_half), derived_given(p) -> q,
+    given_core(X, R_t, R_h, R_n, k, p, q) -> (X_next, y))``
+    (:func:`~wmrgen.model._closed_loop.table_step_functions`, hoisted), or None
+    (zoh: the reference is read once per sample anyway).
     """
     signals = data["signals"]
     ny = core.size1_out(1)
@@ -175,16 +182,37 @@ def emit_metrics_kernel(initial: ca.Function, derived: ca.Function, core: ca.Fun
         signals=[{"name": name, "index": j} for j, name in enumerate(signals)],
         initial=lane_loops(initial, ("POSE", "P"), ("X",), "wi", 4),
         derived=lane_loops(derived, ("P",), ("Q",), "wd", 4),
-        step=lane_loops(core, ("X", "K", "P", "Q"), ("Xn", "Y")))
+        step=lane_loops(core, ("X", "K", "P", "Q"), ("Xn", "Y"), indent=8),
+        **_table_context(tables))
+
+
+def _table_context(tables) -> dict:
+    """The kernel's placeholders of the tabulated reference (``tables`` or None)."""
+    if tables is None:
+        return {"has_tables": 0, "shared_columns": [], "n_tables": 1, "w_tables": 1,
+                "tables": "", "n_qg": 1, "w_given": 1, "derived_given": "", "step_given": ""}
+    table, derived, given = tables
+    k, p = table.sx_in()
+    grid, half = table.call([k, p])
+    columns = [i for i in range(p.numel()) if ca.depends_on(ca.vertcat(grid, half), p[i])]
+    row = ("TG[k * NT + {}]", "TH[k * NT + {}]", "TG[(k + 1) * NT + {}]")
+    return {"has_tables": 1, "shared_columns": [{"column": c} for c in columns],
+            "n_tables": max(table.size1_out(0), 1), "w_tables": max(table.sz_w(), 1),
+            "tables": lane_loops(table, ("KT", "p[{}]"),
+                                 ("TG[(kb + i) * NT + {}]", "TH[(kb + i) * NT + {}]"), "wt", 6),
+            "n_qg": max(given.size1_in(6), 1), "w_given": max(given.sz_w(), 1),
+            "derived_given": lane_loops(derived, ("P",), ("QG",), "wd", 4),
+            "step_given": lane_loops(given, ("X", *row, "K", "P", "QG"), ("Xn", "Y"), "wg", 8)}
 
 
 def batch_source(functions, data: dict, fast_tanh: bool = True) -> str:
     """The C of the metrics kernel for :func:`batch_functions`' ``functions`` and
     :func:`batch_data`'s ``data``, its tanh calls going to wmrgen_tanh (see
     :func:`~._generate.with_fast_tanh`) unless ``fast_tanh`` is False."""
-    step, initial = functions
+    step, initial, *given = functions
     derived, core = hoisted(step)
-    text = emit_metrics_kernel(initial, derived, core, data)
+    tables = (given[0], *hoisted(given[1])) if given else None
+    text = emit_metrics_kernel(initial, derived, core, data, tables=tables)
     return with_fast_tanh(text) if fast_tanh else text
 
 
@@ -213,8 +241,12 @@ def _named(structure: Structure, name: str) -> ca.Function:
 
 
 def batch_functions(structure: Structure) -> list[ca.Function]:
-    """What the batch kernel is emitted from: the step and the initial state."""
-    return [_named(structure, "step"), _named(structure, "initial_state")]
+    """What the batch kernel is emitted from: the step and the initial state, and in
+    continuous mode the tables of the reference and the step that reads them."""
+    functions = [_named(structure, "step"), _named(structure, "initial_state")]
+    if structure.control == "continuous" and not structure.assemble().plant.external:
+        functions += table_functions(structure)
+    return functions
 
 
 def build_batch(structure: Structure, root: Path | None = None,

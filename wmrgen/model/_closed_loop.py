@@ -297,13 +297,15 @@ def step_function(a: Assembly) -> ca.Function:
     return ca.Function("step", [X, k, p], outputs, ["X", "k", "p"], ["X_next", "y"])
 
 
-def timed_parts(a: Assembly) -> tuple[ca.Function, ca.Function]:
+def timed_parts(a: Assembly, path_only: bool = False) -> tuple[ca.Function, ca.Function]:
     """``(timed(t, p) -> R, untimed(X, R, p) -> (X_dot, y))``: the continuous loop's rate
     and its signals at time t, split where they depend on t and p alone. ``R`` holds
     those parts (the reference and what the law derives from it: v_r, w_r, the heading
     of the path, the gain's ramp), found in the graph by CasADi's extract_parametric;
     ``untimed`` is the rest. In zoh mode R is empty (the reference is read once per
-    sample anyway) and ``untimed`` is not used."""
+    sample anyway) and ``untimed`` is not used. ``path_only``: R holds only what
+    depends on t and the path's parameters (the reference itself), so that runs that
+    differ in any other key share it (the batch's tables)."""
     tau, X = ca.SX.sym("t"), ca.SX.sym("X", a.n_states)
     p, prm = a.symbols()
     empty = ca.SX(0, 1)
@@ -313,7 +315,9 @@ def timed_parts(a: Assembly) -> tuple[ca.Function, ca.Function]:
                             ["X", "R", "p"], ["X_dot", "y"]))
     rate, y = closed_loop_rhs(a, tau, X, prm), sample(a, None, X, prm, t=tau)["y"]
     joint = ca.cse(ca.vertcat(rate, y))  # one node per value, so each part is found once
-    (rest,), symbols, parts = ca.extract_parametric([joint], ca.vertcat(tau, p))
+    keys = {q.key for q in a.path.parameters}
+    par = [p[i] for i, e in enumerate(a.entries) if e.parameter.key in keys] if path_only else [p]
+    (rest,), symbols, parts = ca.extract_parametric([joint], ca.vertcat(tau, *par))
     timed = [ca.depends_on(part, tau) for part in parts]
     # the parts of p alone go back in place: the horizon hoists them once (see hoisted)
     rest = ca.substitute([rest], [s for s, t in zip(symbols, timed) if not t],
@@ -358,6 +362,32 @@ def carried_step_functions(a: Assembly) -> tuple[ca.Function, ca.Function]:
     outputs = ca.cse([ca.densify(X_next), ca.densify(R_next), ca.densify(y)])
     return at_grid, ca.Function("carried_step", [X, R, k, p], outputs, ["X", "R", "k", "p"],
                                 ["X_next", "R_next", "y"])
+
+
+def table_step_functions(a: Assembly) -> tuple[ca.Function, ca.Function]:
+    """``(tables(k, p) -> (R_grid, R_half), given_step(X, R_t, R_h, R_n, k, p) -> (X_next,
+    y))``: the continuous step with the reference (:func:`timed_parts`, path only) read
+    from tables of the grid times k dt and the half steps k dt + dt/2, for a batch
+    whose runs share the path: the kernel tabulates it once per call for all runs.
+    The same operations on the same values as :func:`step_function`'s step, so a
+    batch is bit-identical whether it reads the tables or not. Continuous mode only."""
+    timed, untimed = timed_parts(a, path_only=True)
+    X, k = ca.SX.sym("X", a.n_states), ca.SX.sym("k")
+    n = timed.size1_out(0)
+    R_t, R_h, R_n = (ca.SX.sym(name, n) for name in ("R_t", "R_h", "R_n"))
+    p, prm = a.symbols()
+    dt = prm[_time.DT]
+    tables = ca.Function("tables", [k, p], [timed(k * dt, p), timed(k * dt + dt / 2, p)],
+                         ["k", "p"], ["R_grid", "R_half"])
+    f = lambda x, r: untimed(x, r, p)[0]
+    k1, y = untimed(X, R_t, p)
+    k2 = f(X + dt / 2 * k1, R_h)
+    k3 = f(X + dt / 2 * k2, R_h)
+    k4 = f(X + dt * k3, R_n)
+    X_next = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    outputs = ca.cse([ca.densify(X_next), ca.densify(y)])
+    return tables, ca.Function("given_step", [X, R_t, R_h, R_n, k, p], outputs,
+                               ["X", "R_t", "R_h", "R_n", "k", "p"], ["X_next", "y"])
 
 
 def hoisted(step_fn: ca.Function) -> tuple[ca.Function, ca.Function]:

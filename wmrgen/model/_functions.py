@@ -31,6 +31,14 @@ def library_functions(structure: Structure) -> tuple[ca.Function, ...]:
         return _library_functions(structure)
 
 
+@lru_cache(maxsize=None)
+def table_functions(structure: Structure) -> tuple[ca.Function, ca.Function]:
+    """The batch's tables of the reference and the step that reads them
+    (:func:`~._closed_loop.table_step_functions`), in codegen's forms."""
+    with codegen_forms():
+        return loop.table_step_functions(structure.assemble())
+
+
 def _library_functions(structure: Structure) -> tuple[ca.Function, ...]:
     a = structure.assemble()
     functions = [block() for block in BLOCKS]
