@@ -11,7 +11,8 @@ benchmark's structure, with one lever switched at a time:
   ``wmrgen codegen`` builds;
 * batch: the signals kernel judged by the Tracker in numpy (what a sweep did
   before), the metrics kernel with libmvec's tanh and 256-bit vectors, then with
-  ``wmrgen_tanh``, then with 512-bit vectors -- the last is what sweeps use.
+  ``wmrgen_tanh``, then with 512-bit vectors, then with the reference tabulated
+  once per call for runs that share the path -- the last is what sweeps use.
 """
 
 from __future__ import annotations
@@ -156,11 +157,12 @@ def calls_per_step(structure, directory: Path, fast_tanh: bool) -> dict[str, int
 class MetricsKernel:
     """One compiled variant of the batch metrics kernel."""
 
-    def __init__(self, structure, directory: Path, fast_tanh: bool, flags):
+    def __init__(self, structure, directory: Path, fast_tanh: bool, flags, tables: bool = True):
         directory.mkdir(parents=True, exist_ok=True)
         source = directory / "kernel.c"
-        source.write_text(batch_source(batch_functions(structure), batch_data(structure),
-                                       fast_tanh))
+        functions = batch_functions(structure)  # step, initial state, then the tables'
+        source.write_text(batch_source(functions if tables else functions[:2],
+                                       batch_data(structure), fast_tanh))
         compiler = find_compiler()
         subprocess.run([compiler, *flags, "-c", "-o", str(directory / "kernel.o"), str(source)],
                        check=True)
@@ -181,11 +183,13 @@ class MetricsKernel:
 
 def batch_variants(structure, root: Path) -> dict:
     return {
-        "metrics in the kernel, libmvec tanh, 256-bit": MetricsKernel(structure, root / "k1",
-                                                                      False, BATCH_256),
-        "+ wmrgen_tanh": MetricsKernel(structure, root / "k2", True, BATCH_256),
-        "+ 512-bit vectors (what sweeps use)": MetricsKernel(structure, root / "k3", True,
-                                                             BATCH_FLAGS),
+        "metrics in the kernel, libmvec tanh, 256-bit": MetricsKernel(
+            structure, root / "k1", False, BATCH_256, tables=False),
+        "+ wmrgen_tanh": MetricsKernel(structure, root / "k2", True, BATCH_256, tables=False),
+        "+ 512-bit vectors": MetricsKernel(structure, root / "k3", True, BATCH_FLAGS,
+                                           tables=False),
+        "+ the reference tabulated once per call (what sweeps use)": MetricsKernel(
+            structure, root / "k4", True, BATCH_FLAGS),
     }
 
 

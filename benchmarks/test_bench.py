@@ -15,6 +15,7 @@ import datetime
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 import time
@@ -57,21 +58,38 @@ SCALING_RUNS = (8, 64, 512, 4096)
 CHUNK_SIZES = (8, 64, 512)
 #: The sweep run on a LocalCluster of 2 worker processes and on 2 threads.
 DASK_RUNS = 200_000
-TARGETS = {"careful_c": ("generated / careful_c", 1.2, "<="),
-           "careful_batch": ("sweep per run, 1 thread / careful batch", 1.5, "<="),
-           "jax_vmap": ("JAX vmap per run / sweep per run, 1 thread", 5.0, ">="),
-           "numba_batch": ("numba batch per run, 1 thread / sweep per run, 1 thread", 5.0, ">="),
+TARGETS = {"careful_c": ("`wmrgen.simulate` / careful C", 1.2, "<="),
+           "numba_single": ("numba RK4 / `wmrgen.simulate`", 1.3, ">="),
+           "single_peers": ("fastest single-run peer (numba, JAX, diffrax, LSODA, the VM, "
+                            "Python) / `wmrgen.simulate`", 1.0, ">="),
+           "careful_batch": ("sweep per run, 1 thread, no path key varied / careful batch",
+                             1.3, "<="),
+           "careful_batch_path": ("sweep per run, 1 thread, a path key varied / careful batch",
+                                  1.8, "<="),
+           "batch_peers": ("fastest batch peer per run (numba, JAX vmap, diffrax vmap, numpy) "
+                           "/ sweep per run, 1 thread", 5.0, ">="),
            "efficiency": ("2-thread parallel efficiency of the sweep", 0.9, ">="),
            "memory": (f"peak RSS of a {MEMORY_RUNS}-run sweep [MB]", 500.0, "<="),
            "dask_throughput": (f"Dask LocalCluster(2) throughput / 2 threads ({DASK_RUNS} runs)",
                                0.9, ">="),
            "dask_memory": ("peak RSS of the Dask sweep's client [MB]", 500.0, "<="),
-           "cold": ("cold `wmrgen codegen` [s]", 20.0, "<="),
+           "first_build": ("first build of one new structure (waypoints_loop, empty build root, "
+                           "graphs and compile included) [s]", 3.0, "<="),
+           "cold": ("cold `wmrgen codegen` of every bundled structure [s]", 20.0, "<="),
+           "warm": ("warm `wmrgen codegen` [s]", 0.5, "<="),
            "mujoco_loop": ("plain Python loop with the exported C / wmrgen's MuJoCo run", 2.0,
                            ">="),
            "mujoco_realtime": ("simulated / wall time of wmrgen's MuJoCo run", 50.0, ">="),
-           "actuated": ("actuated plant / kinematic plant, one run", 1.3, "<="),
-           "warm": ("warm `wmrgen codegen` [s]", 0.5, "<=")}
+           "actuated": ("actuated plant / kinematic plant, one run", 1.3, "<=")}
+#: The single-run and batch peers of the "fastest peer" targets (keys of the report).
+SINGLE_PEERS = ("numba_rk4", "jax_rk4", "diffrax_single", "scipy_lsoda", "casadi_vm",
+                "python_rk4")
+BATCH_PEERS = ("numba_batch_per_sim_s_1t", "jax_vmap_per_sim_s", "diffrax_vmap_per_sim_s",
+               "numpy_batch_per_sim_s")
+#: The path key the second sweep varies (with the initial poses): each run its own circle.
+PATH_RANGE = {"path.radius": (0.8, 1.2)}
+#: The new structure whose first build is timed: a path no bundled paper run uses.
+NEW_STRUCTURE = ROOT / "scenarios" / "waypoints_loop.toml"
 
 
 @pytest.fixture(scope="module")
@@ -168,6 +186,19 @@ def test_sweep(benchmark, results, scenario, batch_reference, threads):
         {"robot.initial_pose": tuple(result.values[0])})).metrics
     assert result.metrics["peak_abs_w"][0] == pytest.approx(scalar["peak_abs_w"], rel=BATCH_RTOL)
     results["batch"][f"per_sim_s_{threads}t"] = benchmark.stats.stats.min / BATCH_RUNS
+
+
+def test_sweep_with_a_path_key_varied(benchmark, results, scenario):
+    """The sweep of the batch's poses with the circle's radius drawn too: no two runs
+    share the reference, so the kernel computes it in every lane."""
+    ranges = {**POSE_RANGES, **PATH_RANGE}
+    run = lambda: wmrgen.sweep(scenario, ranges, BATCH_RUNS, seed=BATCH_SEED, threads=1)
+    result = benchmark.pedantic(run, rounds=5, warmup_rounds=1)
+    radius = dict(zip(result.keys, result.values[0]))["path.radius"]
+    scalar = wmrgen.simulate(scenario.with_values({
+        "robot.initial_pose": tuple(result.values[0][:3]), "path.radius": radius})).metrics
+    assert result.metrics["peak_abs_w"][0] == pytest.approx(scalar["peak_abs_w"], rel=BATCH_RTOL)
+    results["batch"]["per_sim_s_1t_path"] = benchmark.stats.stats.min / BATCH_RUNS
 
 
 def test_careful_batch(benchmark, results, scenario, careful_c, batch_reference):
@@ -286,9 +317,16 @@ def _peak_rss_mb(command) -> float:
 
 
 def test_codegen_cost(results, tmp_path):
-    command = [sys.executable, "-m", "wmrgen", "codegen", "--build-root", str(tmp_path)]
+    """Cold and warm `wmrgen codegen` of every bundled structure, and the first build of
+    one new structure as `wmrgen codegen` reports it (graphs, C, compile, load check)."""
+    command = [sys.executable, "-m", "wmrgen", "codegen", "--build-root", str(tmp_path / "all")]
     results["codegen_s"]["cold"] = _timed(command)
     results["codegen_s"]["warm"] = min(_timed(command) for _ in range(3))
+    new = [sys.executable, "-m", "wmrgen", "codegen", str(NEW_STRUCTURE), "--build-root",
+           str(tmp_path / "new")]
+    out = subprocess.run(new, check=True, capture_output=True, text=True, cwd=ROOT).stdout
+    (seconds,) = re.findall(r"built .* in ([0-9.]+) s", out)
+    results["codegen_s"]["first_build"] = float(seconds)
 
 
 def test_sweep_memory(results, tmp_path):
@@ -444,6 +482,25 @@ def test_plant_cost(benchmark, results, scenario, plant):
     results["plants"][f"{plant}_s"] = benchmark.stats.stats.min
 
 
+def _fastest(times: dict, names) -> float | None:
+    """The least time of ``names`` in ``times``; None unless every one was measured (a
+    peer that did not run would make the target look met)."""
+    values = [times.get(name) for name in names]
+    return None if any(v is None for v in values) else min(values)
+
+
+@pytest.mark.parametrize("noise", [False, True], ids=["quiet", "noisy"])
+def test_noisy_sweep(benchmark, results, noise):
+    """The batch's poses on the sampled circle (zoh), with and without the sensor's noise:
+    the noise's cost per run is stated beside the quiet sweep's."""
+    zoh = wmrgen.load_scenario(ROOT / "scenarios" / "circle_proposed_zoh.toml").with_values(
+        {"sensor.noise": noise})
+    run = lambda: wmrgen.sweep(zoh, POSE_RANGES, BATCH_RUNS, seed=BATCH_SEED, threads=1)
+    benchmark.pedantic(run, rounds=3, warmup_rounds=1)
+    results["plants"][f"sweep_zoh_{'noisy' if noise else 'quiet'}_per_sim_s"] = (
+        benchmark.stats.stats.min / BATCH_RUNS)
+
+
 def targets(report: dict) -> list[dict]:
     """Each target of the benchmark with its measured value and whether it is met."""
     per_sim, batch, codegen = report["per_sim_s"], report["batch"], report["codegen_s"]
@@ -456,9 +513,13 @@ def targets(report: dict) -> list[dict]:
         "mujoco_realtime": ratio(plants.get("mujoco_simulated_s"), mujoco_s),
         "actuated": ratio(plants.get("actuated_s"), plants.get("kinematic_s")),
         "careful_c": ratio(per_sim.get("generated"), per_sim.get("careful_c")),
+        "numba_single": ratio(per_sim.get("numba_rk4"), per_sim.get("generated")),
+        "single_peers": ratio(_fastest(per_sim, SINGLE_PEERS), per_sim.get("generated")),
         "careful_batch": ratio(sweep_1t, batch.get("careful_batch_per_sim_s")),
-        "jax_vmap": ratio(batch.get("jax_vmap_per_sim_s"), sweep_1t),
-        "numba_batch": ratio(batch.get("numba_batch_per_sim_s_1t"), sweep_1t),
+        "careful_batch_path": ratio(batch.get("per_sim_s_1t_path"),
+                                    batch.get("careful_batch_per_sim_s")),
+        "batch_peers": ratio(_fastest(batch, BATCH_PEERS), sweep_1t),
+        "first_build": codegen.get("first_build"),
         "efficiency": batch.get("parallel_efficiency_2t"),
         "memory": report.get("sweep_peak_rss_mb"),
         "dask_throughput": ratio(report["dask"].get("threads", {}).get("seconds"),
@@ -579,12 +640,17 @@ def markdown(report: dict) -> str:
                       ("MuJoCo alone: 4000 x mj_step(nstep = 10), no controller",
                        "mujoco_physics_only_s"),
                       ("`wmrgen.simulate`, plant.kind = kinematic", "kinematic_s"),
-                      ("`wmrgen.simulate`, plant.kind = actuated", "actuated_s")]
+                      ("`wmrgen.simulate`, plant.kind = actuated", "actuated_s"),
+                      (f"`wmrgen.sweep` per run ({BATCH_RUNS} poses, zoh, 1 thread), no "
+                       "sensor noise", "sweep_zoh_quiet_per_sim_s"),
+                      ("the same sweep with sensor.noise = true", "sweep_zoh_noisy_per_sim_s")]
         lines += [f"| {what} | {_ms(plants.get(key))} |" for what, key in plant_rows
                   if key in plants]
     lines += ["", f"## Many simulations ({batch.get('n')} initial poses)", "",
               "| implementation | time per run [ms] |", "|---|---|"]
     batch_rows = [("`wmrgen.sweep`, 1 thread", "per_sim_s_1t"),
+                  ("`wmrgen.sweep`, 1 thread, the circle's radius drawn too (a path key)",
+                   "per_sim_s_1t_path"),
                   ("`wmrgen.sweep`, 2 threads", "per_sim_s_2t"),
                   ("careful hand C batch, 8 lanes, 512-bit libmvec, reference tabulated, 1 thread",
                    "careful_batch_per_sim_s"),
@@ -600,7 +666,7 @@ def markdown(report: dict) -> str:
               f"{_fmt(report.get('sweep_memory_s'))} s. Peak RSS of a 1e7-step `wmrgen sim` "
               f"(files: every {LONG_EVERY}th point): {_fmt(report['long_run'].get('peak_rss_mb'))} MB.",
               "", "## Levers, one at a time", "",
-              "One simulation (the generated chunk simulators alone, no Python around them):", "",
+              "One simulation (the simulator alone: no metrics, no Python around it):", "",
               "| variant | time [ms] |", "|---|---|"]
     lines += [f"| {name} | {_ms(s)} |" for name, s in lev.get("scalar_s", {}).items()]
     calls = lev.get("calls_per_step", {})
@@ -629,6 +695,8 @@ def markdown(report: dict) -> str:
                 lines.append(f"| {what} | {_fmt(row['seconds'])} | "
                              f"{_fmt(row['runs'] / row['seconds'])} | "
                              f"{_fmt(row['client_peak_rss_mb'])} |")
-    lines += ["", f"Cold `wmrgen codegen`: {_fmt(report['codegen_s'].get('cold'))} s; warm: "
-              f"{_fmt(report['codegen_s'].get('warm'))} s."]
+    lines += ["", f"Cold `wmrgen codegen` of every bundled structure: "
+              f"{_fmt(report['codegen_s'].get('cold'))} s; warm: "
+              f"{_fmt(report['codegen_s'].get('warm'))} s; the first build of one new structure "
+              f"({NEW_STRUCTURE.stem}): {_fmt(report['codegen_s'].get('first_build'))} s."]
     return "\n".join(lines) + "\n"

@@ -14,6 +14,7 @@ from wmrgen.codegen._build import cache_key
 from wmrgen.codegen._compiled import CompiledFunction, load_compiled
 from wmrgen.model import Structure, library_functions
 from wmrgen.scenario import Scenario
+from wmrgen.codegen._simulate_loop import rule_data
 from tiers import slow
 
 #: Compiled C against CasADi's own evaluation of the same graph: both run the
@@ -138,9 +139,10 @@ def test_a_law_that_is_not_chosen_is_not_in_the_graph(libraries):
 @slow  # a build of its own; test_cache checks reuse on a copied build
 def test_second_build_reuses_the_first(tmp_path):
     functions = library_functions(Structure())
-    first = build_library(functions, root=tmp_path)
+    data = rule_data(Structure().assemble().signal_names)  # what the run's reducer reads
+    first = build_library(functions, root=tmp_path, data=data)
     stamp = first.library.stat().st_mtime_ns
-    second = build_library(functions, root=tmp_path)
+    second = build_library(functions, root=tmp_path, data=data)
     assert not first.reused and second.reused
     assert second.library == first.library and second.library.stat().st_mtime_ns == stamp
     assert sorted(p.name for p in tmp_path.iterdir()) == [first.key]  # no staging left

@@ -46,6 +46,9 @@ def simulation_loop(functions, data: dict | None) -> str:
         return ""
     used = tuple(named[name] for name in LOOP_FUNCTIONS)
     core = used[2]
+    if data is None:
+        raise ValueError("the run's loop judges the run: build the library with "
+                         "data=rule_data(signal names)")
     names = data["signals"]
     if len(names) != core.size1_out(2):
         raise ValueError(f"step_core records {core.size1_out(2)} signals, the data names "
