@@ -30,7 +30,7 @@ import numpy as np
 from wmrgen.codegen._batch import (BATCH_FLAGS, METRICS_SYMBOL, REDUCTIONS, batch_data,
                                    batch_functions, batch_source)
 from wmrgen.codegen._build import DEFAULT_FLAGS, _library_source
-from wmrgen.codegen._simulate_loop import SIMULATE_SYMBOL
+from wmrgen.codegen._simulate_loop import SIMULATE_SYMBOL, rule_data
 from wmrgen.codegen._compiler import find_compiler
 from wmrgen.codegen._compiled import CompiledFunction
 from wmrgen.codegen._generate import generate_sources
@@ -102,7 +102,8 @@ class Loop:
         with codegen_forms() if rewrites else contextlib.nullcontext():
             functions = simulation_functions(structure.assemble())
         library = directory / "libloop.so"
-        source = _library_source(functions, directory, None)
+        source = _library_source(functions, directory,
+                                 rule_data(structure.assemble().signal_names))
         subprocess.run([find_compiler(), *DEFAULT_FLAGS, "-o", str(library), str(source), "-lm"],
                        check=True)
         self._run = getattr(ctypes.CDLL(str(library)), SIMULATE_SYMBOL)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Callable, Iterator
 
 import casadi as ca
+import numpy as np
 
 #: Opcode -> its name in CasADi (``OP_SIN`` ...), for messages.
 OP_NAMES = {getattr(ca, n): n for n in dir(ca) if n.startswith("OP_")}
@@ -68,3 +69,40 @@ def evaluate(function: ca.Function, inputs, ops: dict[int, Callable], constant: 
                                           "translation") from None
             work[ins.res[0]] = f(*(work[a] for a in ins.args))
     return outputs
+
+
+def _if_else_zero(condition, value):
+    return np.where(condition != 0, value, 0.0)
+
+
+#: Opcodes as numpy ufuncs: a graph evaluated on arrays, every point at once.
+NUMPY_OPS = {
+    ca.OP_ADD: np.add, ca.OP_SUB: np.subtract, ca.OP_MUL: np.multiply, ca.OP_DIV: np.divide,
+    ca.OP_NEG: np.negative, ca.OP_SQ: np.square, ca.OP_TWICE: lambda a: 2.0 * a,
+    ca.OP_INV: lambda a: 1.0 / a, ca.OP_ASSIGN: lambda a: a,
+    ca.OP_SIN: np.sin, ca.OP_COS: np.cos, ca.OP_TAN: np.tan, ca.OP_ASIN: np.arcsin,
+    ca.OP_ACOS: np.arccos, ca.OP_ATAN: np.arctan, ca.OP_ATAN2: np.arctan2,
+    ca.OP_SINH: np.sinh, ca.OP_COSH: np.cosh, ca.OP_TANH: np.tanh, ca.OP_ASINH: np.arcsinh,
+    ca.OP_ACOSH: np.arccosh, ca.OP_ATANH: np.arctanh, ca.OP_EXP: np.exp, ca.OP_LOG: np.log,
+    ca.OP_SQRT: np.sqrt, ca.OP_POW: np.power, ca.OP_CONSTPOW: np.power, ca.OP_FABS: np.abs,
+    ca.OP_FMIN: np.fmin, ca.OP_FMAX: np.fmax, ca.OP_SIGN: np.sign,
+    ca.OP_COPYSIGN: np.copysign, ca.OP_FLOOR: np.floor, ca.OP_CEIL: np.ceil,
+    ca.OP_FMOD: np.fmod,
+    ca.OP_LT: lambda a, b: np.less(a, b) * 1.0, ca.OP_LE: lambda a, b: np.less_equal(a, b) * 1.0,
+    ca.OP_EQ: lambda a, b: np.equal(a, b) * 1.0, ca.OP_NE: lambda a, b: np.not_equal(a, b) * 1.0,
+    ca.OP_NOT: lambda a: np.equal(a, 0) * 1.0,
+    ca.OP_AND: lambda a, b: np.logical_and(a != 0, b != 0) * 1.0,
+    ca.OP_OR: lambda a, b: np.logical_or(a != 0, b != 0) * 1.0,
+    ca.OP_IF_ELSE_ZERO: _if_else_zero,
+}
+
+
+def evaluate_arrays(function: ca.Function, inputs, n: int) -> list[np.ndarray]:
+    """Outputs of SX ``function`` at n points at once: ``inputs`` holds one array per input,
+    shaped (nonzeros, n) (or (nonzeros,) for one value shared by all points); each output
+    comes back (nonzeros, n). The same instructions as the C, in numpy's float64."""
+    columns = [list(np.asarray(x, dtype=float)) for x in inputs]  # rows, or shared values
+    with np.errstate(all="ignore"):  # a bad point gives NaN or inf, which the caller reads
+        outputs = evaluate(function, columns, NUMPY_OPS, float)
+    return [np.array([np.broadcast_to(v, (n,)) for v in out]).reshape(len(out), n)
+            for out in outputs]

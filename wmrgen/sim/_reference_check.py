@@ -3,7 +3,7 @@
 A path gives the heading theta_d = atan2(y_d', x_d'), undefined where the
 reference stands still; so before a run the reference speed v_r is evaluated
 over the horizon (on the grid, or on :data:`PROFILE_POINTS` points of it for a
-longer run) and must stay above :data:`STANDSTILL` of its largest value, and
+longer run; the graph evaluated on numpy arrays) and must stay above :data:`STANDSTILL` of its largest value, and
 every reference signal must be finite. The same profile gives the ranges of
 v_r and w_r that the verification box takes.
 """
@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..codegen._walk import evaluate_arrays
 from ..errors import ScenarioError
 from ..model import T_END
 from ..model._closed_loop import reference_function
@@ -28,13 +29,14 @@ STANDSTILL = 1e-9
 
 
 def reference_profile(scenario: Scenario, p: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """The reference (t, x_d, y_d, theta_d, v_r, w_r) over the horizon, by CasADi's VM."""
+    """The reference (t, x_d, y_d, theta_d, v_r, w_r) over the horizon: its graph
+    evaluated on numpy arrays, every point at once."""
     n = min(scenario.n_steps + 1, PROFILE_POINTS)
     t = np.linspace(0.0, scenario[T_END], n)
-    function = reference_function(scenario.assembly).map(n)
-    values = function(t[None, :], scenario.parameter_vector() if p is None else p)
+    values = evaluate_arrays(reference_function(scenario.assembly),
+                             [t[None, :], scenario.parameter_vector() if p is None else p], n)
     profile = {"t": t}
-    profile.update({name: np.asarray(v).ravel() for name, v in
+    profile.update({name: v.ravel() for name, v in
                     zip(("x_d", "y_d", "theta_d", "v_r", "w_r"), values)})
     return profile
 
@@ -116,9 +118,9 @@ def first_bad_reference(scenario: Scenario, P: np.ndarray) -> tuple[int, str] | 
     is not finite or stands still on :data:`SWEEP_PROFILE_POINTS` points of the horizon."""
     n_runs, n = len(P), min(scenario.n_steps + 1, SWEEP_PROFILE_POINTS)
     t = np.linspace(0.0, scenario[T_END], n)
-    function = reference_function(scenario.assembly).map(n * n_runs)
-    values = [np.asarray(v).reshape(n_runs, n) for v in
-              function(np.tile(t, n_runs)[None, :], np.repeat(P, n, axis=0).T)]
+    values = [v.reshape(n_runs, n) for v in evaluate_arrays(
+        reference_function(scenario.assembly), [np.tile(t, n_runs)[None, :],
+                                                np.repeat(P, n, axis=0).T], n * n_runs)]
     finite = np.all([np.isfinite(v) for v in values], axis=0)
     v_r = values[3]
     still = v_r <= STANDSTILL * np.maximum(np.nanmax(np.where(finite, v_r, -np.inf), axis=1,

@@ -140,7 +140,7 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
     keys, numeric = spec.keys, spec.numeric
 
     def tasks():
-        for chunk in chunks(cells, spec, size):
+        for chunk in chunks(cells, spec, size, check_paths=False):  # checked above
             cell = chunk.cell.scenario
             column = [e.name for e in cell.assembly.entries].index(DT.key)
             yield ((chunk.first, chunk.cell, chunk.values),

@@ -53,11 +53,12 @@ def varied_columns(scenario: Scenario, variations: Sequence[Variation]) -> list[
 
 
 def sweep_inputs(scenario: Scenario, variations: Sequence[Variation], values: np.ndarray,
-                 first: int = 0):
+                 first: int = 0, check_paths: bool = True):
     """(poses (n, 3), P (n, n_p)) of every run, each drawn value checked by its
     declaration's rule and the structure's constraints (all runs at once). With a
     noisy sensor, run ``first + i`` draws the noise stream ``first + i`` (unless the
-    sweep varies ``sensor.stream`` itself)."""
+    sweep varies ``sensor.stream`` itself). ``check_paths=False`` skips the check of
+    each varied path's reference (the costliest), for values checked before."""
     places = varied_columns(scenario, variations)
     n = len(values)
     P = np.tile(scenario.parameter_vector(), (n, 1))
@@ -77,8 +78,8 @@ def sweep_inputs(scenario: Scenario, variations: Sequence[Variation], values: np
             _first_failure(variations, values, ~np.asarray(rule.test(P[:, index]), dtype=bool),
                            v.key, f"must be {rule.text}", first)
     path_keys = {q.key for q in scenario.assembly.path.parameters}
-    if any(entries[index].parameter.key in path_keys
-           for (target, index) in places if target == "p"):
+    if check_paths and any(entries[index].parameter.key in path_keys
+                           for (target, index) in places if target == "p"):
         bad = first_bad_reference(scenario, P)
         if bad is not None:
             _first_failure(variations, values, np.arange(n) == bad[0], "path", bad[1], first)
@@ -163,9 +164,9 @@ class Chunk:
     P: np.ndarray       # (m, n_p)
 
 
-def chunks(cells: list[Cell], spec: SweepSpec, size: int):
+def chunks(cells: list[Cell], spec: SweepSpec, size: int, check_paths: bool = True):
     """The checked chunks of every cell in run order, drawn from one seeded generator
-    (the same values whatever ``size``)."""
+    (the same values whatever ``size``); ``check_paths``: see :func:`sweep_inputs`."""
     variations = spec.variations
     rng = np.random.default_rng(spec.seed)
     lows = np.array([v.low for v in variations])
@@ -175,7 +176,8 @@ def chunks(cells: list[Cell], spec: SweepSpec, size: int):
             m = min(size, cell.n - a)
             values = rng.uniform(lows, highs, size=(m, len(variations)))
             try:
-                poses, P = sweep_inputs(cell.scenario, variations, values, first=cell.first + a)
+                poses, P = sweep_inputs(cell.scenario, variations, values, cell.first + a,
+                                        check_paths)
             except ScenarioError as exc:
                 if not cell.point:
                     raise
