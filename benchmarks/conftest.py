@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))  # the independent numpy model lives with the tests
 
 RESULTS: dict = {"per_sim_s": {}, "batch": {}, "codegen_s": {}, "levers": {}, "dask": {},
-                 "plants": {}}
+                 "plants": {}, "side_by_side": {}}
 
 
 @pytest.fixture(scope="session")

@@ -86,6 +86,8 @@ SINGLE_PEERS = ("numba_rk4", "jax_rk4", "diffrax_single", "scipy_lsoda", "casadi
                 "python_rk4")
 BATCH_PEERS = ("numba_batch_per_sim_s_1t", "jax_vmap_per_sim_s", "diffrax_vmap_per_sim_s",
                "numpy_batch_per_sim_s")
+#: Rounds of the single runs called side by side for the ratio targets.
+SIDE_BY_SIDE_ROUNDS = 100
 #: The path key the second sweep varies (with the initial poses): each run its own circle.
 PATH_RANGE = {"path.radius": (0.8, 1.2)}
 #: The new structure whose first build is timed: a path no bundled paper run uses.
@@ -161,6 +163,35 @@ def test_peer(benchmark, results, scenario, generated, name, atol, rounds, packa
     _record(results, name, benchmark)
 
 
+def interleaved_minima(functions: dict, rounds: int) -> dict[str, float]:
+    """Least wall time [s] of each function over ``rounds`` rounds that call them in turn:
+    the machine is shared and its speed drifts over minutes, so the ratios of the
+    targets come from calls made side by side, never from tests run minutes apart."""
+    best = dict.fromkeys(functions, float("inf"))
+    for _ in range(rounds):
+        for name, function in functions.items():
+            start = time.perf_counter()
+            function()
+            best[name] = min(best[name], time.perf_counter() - start)
+    return best
+
+
+def test_single_run_side_by_side(results, scenario, careful_c, generated):
+    """`wmrgen.simulate`, the careful C and numba's RK4 (when installed) in turn, each
+    checked first: the ratios of the single-run targets."""
+    library = wmrgen.load_library(scenario)
+    p, X0 = hand_vector(scenario), peers.initial_state(scenario)
+    np.testing.assert_allclose(careful_c.simulate(X0, p, len(generated)), generated, rtol=0,
+                               atol=FIXED_STEP_ATOL)
+    functions = {"generated": lambda: wmrgen.simulate(scenario, library),
+                 "careful_c": lambda: careful_c.simulate(X0, p, len(generated))}
+    if peers.available("numba"):
+        np.testing.assert_allclose(peers.numba_rk4(scenario)[:3], generated[-1, 1:4], rtol=0,
+                                   atol=FIXED_STEP_ATOL)
+        functions["numba_rk4"] = lambda: peers.numba_rk4(scenario)
+    results["side_by_side"].update(interleaved_minima(functions, SIDE_BY_SIDE_ROUNDS))
+
+
 # --- many simulations ------------------------------------------------------------------
 
 def _sweep(scenario, n=BATCH_RUNS, threads=1, **options):
@@ -199,6 +230,23 @@ def test_sweep_with_a_path_key_varied(benchmark, results, scenario):
         "robot.initial_pose": tuple(result.values[0][:3]), "path.radius": radius})).metrics
     assert result.metrics["peak_abs_w"][0] == pytest.approx(scalar["peak_abs_w"], rel=BATCH_RTOL)
     results["batch"]["per_sim_s_1t_path"] = benchmark.stats.stats.min / BATCH_RUNS
+
+
+def test_batch_side_by_side(results, scenario, careful_c, batch_reference):
+    """The sweep (1 thread; the poses only, then the radius drawn too) and the careful
+    batch in turn: the ratios of the batch targets."""
+    poses = batch_reference.values
+    X0s, p = peers.initial_states(scenario, poses), hand_vector(scenario)
+    n_points = scenario.n_steps + 1
+    k_first = Tracker(scenario["time.t_end"]).windows(scenario.dt, n_points)[0]
+    np.testing.assert_allclose(careful_c.batch(X0s, p, n_points, k_first)[:, 0],
+                               batch_reference.metrics["peak_abs_v"], rtol=BATCH_RTOL)
+    ranges = {**POSE_RANGES, **PATH_RANGE}
+    best = interleaved_minima({
+        "sweep_1t": lambda: _sweep(scenario),
+        "sweep_1t_path": lambda: wmrgen.sweep(scenario, ranges, BATCH_RUNS, seed=BATCH_SEED),
+        "careful_batch": lambda: careful_c.batch(X0s, p, n_points, k_first)}, 5)
+    results["side_by_side"].update({f"{k}_per_sim_s": v / BATCH_RUNS for k, v in best.items()})
 
 
 def test_careful_batch(benchmark, results, scenario, careful_c, batch_reference):
@@ -504,6 +552,7 @@ def test_noisy_sweep(benchmark, results, noise):
 def targets(report: dict) -> list[dict]:
     """Each target of the benchmark with its measured value and whether it is met."""
     per_sim, batch, codegen = report["per_sim_s"], report["batch"], report["codegen_s"]
+    side = report.get("side_by_side", {})
     sweep_1t = batch.get("per_sim_s_1t")
     ratio = lambda a, b: a / b if a is not None and b else None
     plants = report.get("plants", {})
@@ -512,12 +561,13 @@ def targets(report: dict) -> list[dict]:
         "mujoco_loop": ratio(plants.get("mujoco_python_loop_s"), mujoco_s),
         "mujoco_realtime": ratio(plants.get("mujoco_simulated_s"), mujoco_s),
         "actuated": ratio(plants.get("actuated_s"), plants.get("kinematic_s")),
-        "careful_c": ratio(per_sim.get("generated"), per_sim.get("careful_c")),
-        "numba_single": ratio(per_sim.get("numba_rk4"), per_sim.get("generated")),
+        "careful_c": ratio(side.get("generated"), side.get("careful_c")),
+        "numba_single": ratio(side.get("numba_rk4"), side.get("generated")),
         "single_peers": ratio(_fastest(per_sim, SINGLE_PEERS), per_sim.get("generated")),
-        "careful_batch": ratio(sweep_1t, batch.get("careful_batch_per_sim_s")),
-        "careful_batch_path": ratio(batch.get("per_sim_s_1t_path"),
-                                    batch.get("careful_batch_per_sim_s")),
+        "careful_batch": ratio(side.get("sweep_1t_per_sim_s"),
+                               side.get("careful_batch_per_sim_s")),
+        "careful_batch_path": ratio(side.get("sweep_1t_path_per_sim_s"),
+                                    side.get("careful_batch_per_sim_s")),
         "batch_peers": ratio(_fastest(batch, BATCH_PEERS), sweep_1t),
         "first_build": codegen.get("first_build"),
         "efficiency": batch.get("parallel_efficiency_2t"),
@@ -554,7 +604,7 @@ def test_write_report(results):
                            "peak_rss_mb": results.get("long_run_peak_rss_mb"),
                            "seconds": results.get("long_run_s")},
               "levers": results["levers"], "scaling": results.get("scaling", {}),
-              "dask": results["dask"],
+              "dask": results["dask"], "side_by_side": results["side_by_side"],
               "plants": {k: v for k, v in results["plants"].items() if k != "mujoco_trajectory"}}
     report["targets"] = targets(report)
     out = ROOT / "out" / "bench.json"
@@ -623,6 +673,13 @@ def markdown(report: dict) -> str:
     for row in report["targets"]:
         met = {True: "yes", False: "**no**", None: "not measured"}[row["met"]]
         lines.append(f"| {row['target']} | {row['bound']} | {_fmt(row['measured'])} | {met} |")
+    side = report.get("side_by_side", {})
+    if side:
+        lines += ["", "The ratios of the single runs and of the sweeps to the careful C and numba "
+                  "come from calls made in turn (the least of "
+                  f"{SIDE_BY_SIDE_ROUNDS} rounds, and of 5 for the sweeps): "
+                  + ", ".join(f"{k} {_ms(v)} ms" for k, v in side.items())
+                  + ". The tables below time each implementation in a test of its own."]
     lines += ["", "## One simulation", "",
               "| implementation | time [ms] | ratio to generated |", "|---|---|---|"]
     for name, seconds in sorted(per_sim.items(), key=lambda item: item[1]):
