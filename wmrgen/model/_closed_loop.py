@@ -333,6 +333,18 @@ def timed_parts(a: Assembly, path_only: bool = False) -> tuple[ca.Function, ca.F
                         ["X", "R", "p"], ["X_dot", "y"]))
 
 
+def rk4_given(untimed: ca.Function, X, R, p, dt):
+    """(X_next, y): one RK4 step of :func:`rk4` with the time-only parts R = (R at t, at
+    t + dt/2, at (k + 1) dt) given (:func:`timed_parts`), the signals from stage 1."""
+    R_t, R_h, R_n = R
+    f = lambda x, r: untimed(x, r, p)[0]
+    k1, y = untimed(X, R_t, p)
+    k2 = f(X + dt / 2 * k1, R_h)
+    k3 = f(X + dt / 2 * k2, R_h)
+    k4 = f(X + dt * k3, R_n)
+    return X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4), y
+
+
 def carried_step_functions(a: Assembly) -> tuple[ca.Function, ca.Function]:
     """``(timed_at(k, p) -> R, carried_step(X, R, k, p) -> (X_next, R_next, y))``: the
     step of :func:`step_function` with the parts of the loop that depend on time alone
@@ -351,14 +363,8 @@ def carried_step_functions(a: Assembly) -> tuple[ca.Function, ca.Function]:
         X_next, y = step(a, X, k, prm)
         R_next = ca.SX(0, 1)
     else:
-        t = k * dt
-        R_half, R_next = timed(t + dt / 2, p), timed((k + 1) * dt, p)
-        f = lambda x, r: untimed(x, r, p)[0]
-        k1, y = untimed(X, R, p)
-        k2 = f(X + dt / 2 * k1, R_half)
-        k3 = f(X + dt / 2 * k2, R_half)
-        k4 = f(X + dt * k3, R_next)
-        X_next = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        R_half, R_next = timed(k * dt + dt / 2, p), timed((k + 1) * dt, p)
+        X_next, y = rk4_given(untimed, X, (R, R_half, R_next), p, dt)
     outputs = ca.cse([ca.densify(X_next), ca.densify(R_next), ca.densify(y)])
     return at_grid, ca.Function("carried_step", [X, R, k, p], outputs, ["X", "R", "k", "p"],
                                 ["X_next", "R_next", "y"])
@@ -379,12 +385,7 @@ def table_step_functions(a: Assembly) -> tuple[ca.Function, ca.Function]:
     dt = prm[_time.DT]
     tables = ca.Function("tables", [k, p], [timed(k * dt, p), timed(k * dt + dt / 2, p)],
                          ["k", "p"], ["R_grid", "R_half"])
-    f = lambda x, r: untimed(x, r, p)[0]
-    k1, y = untimed(X, R_t, p)
-    k2 = f(X + dt / 2 * k1, R_h)
-    k3 = f(X + dt / 2 * k2, R_h)
-    k4 = f(X + dt * k3, R_n)
-    X_next = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    X_next, y = rk4_given(untimed, X, (R_t, R_h, R_n), p, dt)
     outputs = ca.cse([ca.densify(X_next), ca.densify(y)])
     return tables, ca.Function("given_step", [X, R_t, R_h, R_n, k, p], outputs,
                                ["X", "R_t", "R_h", "R_n", "k", "p"], ["X_next", "y"])
