@@ -1,12 +1,13 @@
-"""Run a scenario through the generated horizon simulators of its structure.
+"""Run a scenario through the generated C of its structure: the run's loop and its judge.
 
 The horizon of n_steps + 1 grid points is covered block by block
 (:data:`BLOCK_POINTS` points at most), one call of the library's C loop per
 block (:meth:`~wmrgen.codegen.Library.run_block`) writing its signals straight
 into it. Parameters are passed once per call, never per step. The
-metrics and the status of the run are kept as the blocks go by
-(:class:`~wmrgen._metrics.Tracker`), so a streamed run of any length is
-judged like a short one.
+metrics and the status of the run are kept as the blocks go by (in the
+library's C, :class:`CompiledJudge`; on the VM the
+:class:`~wmrgen._metrics.Tracker`), so a streamed run of any length is judged
+like a short one.
 """
 
 from __future__ import annotations
