@@ -49,7 +49,7 @@ RUN_FILES = {"trajectory.csv", "trajectory.npz", "metrics.json", "scenario.json"
 #: Wall-clock limit of one `python -m wmrgen sim` call [s]; a case takes about 2 s.
 CALL_TIMEOUT = 120
 DIVERGED = re.compile(r"^wmrgen: error: scenario '(?P<name>[^']+)': the run diverged at "
-                      r"t = (?P<t>\S+) s (?P<signal>.+?) is (?P<value>\S+) \(")
+                      r"t = (?P<t>\S+) s, where (?P<signal>.+?) = (?P<value>\S+) \(")
 
 # Cases too big to keep in the repository: written by the test, same expectation keys.
 MB = 1_000_000

@@ -84,7 +84,7 @@ class Divergence:
     reason: str
 
     def text(self) -> str:
-        return f"at t = {self.t:.4g} s {self.signal} is {self.value:.4g} ({self.reason})"
+        return f"at t = {self.t:.4g} s, where {self.signal} = {self.value:.4g} ({self.reason})"
 
 
 class Tracker:

@@ -28,6 +28,7 @@ COMMANDS = (_build.add_codegen, _runs.add_sim, _figures.add_report, _runs.add_sw
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="wmrgen", description=__doc__,
                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    top.add_argument("--version", action="version", version=f"wmrgen {_version()}")
     commands = top.add_subparsers(dest="command", required=True)
     for add in COMMANDS:
         add(commands)
@@ -55,8 +56,20 @@ def _build_messages_on() -> tuple[logging.Handler, int]:
     return handler, level
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("wmrgen")
+    except PackageNotFoundError:  # run from a checkout that was never installed
+        return "(not installed)"
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    args, unknown = parser().parse_known_args(argv)
+    if unknown:  # the subcommand's usage, not the top level's, names what it takes
+        print(f"{args.usage()}wmrgen {args.command}: error: unrecognized arguments: "
+              f"{' '.join(unknown)}", file=sys.stderr)
+        return 2
     if args.command in ("codegen", "verify") and args.scenarios:
         args.paper = False  # named scenarios replace the default set
     previous = warnings.formatwarning

@@ -198,6 +198,9 @@ def _signals(path: Path) -> dict[str, np.ndarray]:
     try:
         with np.load(path) as data:
             signals = {name: np.asarray(data[name], dtype=float) for name in data.files}
+    except NotADirectoryError:
+        raise RunError(f"{path.parent}: cannot read a run: a file, not a run folder (give a "
+                       "folder written by `wmrgen sim`, such as out/<scenario name>)") from None
     except FileNotFoundError:
         folder = "no such folder" if not path.parent.is_dir() else "no such file"
         raise RunError(f"{path}: cannot read a run: {folder} (give a folder written by "
