@@ -31,6 +31,66 @@ def scenario_arguments(sub, default_paper: bool) -> None:
                          help="also the paper's scenarios that ship with wmrgen")
 
 
+def set_options(sub) -> None:
+    """``--set KEY=VALUE`` (repeatable) and ``--name``: a variant of the scenario without a
+    file of its own."""
+    sub.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="change one scenario key (repeatable), validated like the file's; "
+                          "VALUE is read as TOML (4.0, true, [1, 2], \"zoh\"), else as text")
+    sub.add_argument("--name", default=None,
+                     help="the run's name (default with --set: the scenario's name followed by "
+                          "what was set, e.g. circle_proposed_gains.kD-4)")
+
+
+def parse_sets(texts: list[str]) -> dict:
+    """``KEY=VALUE`` texts as {key: value}; VALUE read as a TOML value, else as text."""
+    import tomllib
+
+    updates = {}
+    for text in texts:
+        key, sep, raw = text.partition("=")
+        key, raw = key.strip(), raw.strip()
+        if not sep or not key or not raw:
+            raise UsageError(f"--set {text!r}: expected KEY=VALUE, e.g. --set gains.kD=4")
+        try:
+            updates[key] = tomllib.loads(f"value = {raw}")["value"]
+        except tomllib.TOMLDecodeError:
+            updates[key] = raw  # a bare word: controller.law=bc
+    return updates
+
+
+def with_sets(scenario, args):
+    """``scenario`` with the command line's ``--set`` values and ``--name`` applied: a
+    validated copy whose errors name the option, named after what was set."""
+    updates = parse_sets(getattr(args, "set", None) or [])
+    name = getattr(args, "name", None)
+    if not updates:
+        return scenario if name is None else scenario.with_values({}, name=name)
+    given = " ".join(f"{k}={_short(v)}" for k, v in updates.items())
+    try:
+        return scenario.with_values(updates, name=name or set_name(scenario.name, updates))
+    except ScenarioError as exc:
+        raise ScenarioError(f"--set {given}: {exc}") from None
+
+
+def set_name(name: str, updates: dict) -> str:
+    """The name of a variant: ``circle_proposed_gains.kD-4`` (characters a name cannot hold
+    become ``_``: ``robot.initial_pose[1]`` -> ``robot.initial_pose_1_``)."""
+    import re
+
+    parts = [f"{key}-{_short(value)}" for key, value in updates.items()]
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", "_".join([name, *parts]))
+
+
+def _short(value) -> str:
+    """A set value as the run's name shows it: 4.0 -> 4, [1, 2] -> 1,2, text as it is."""
+    if isinstance(value, (list, tuple)):
+        return ",".join(_short(v) for v in value)
+    if isinstance(value, float) and value.is_integer():
+        return str(int(value))
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
 def out_option(sub, what: str = "output directory", default: Path = DEFAULT_OUT) -> None:
     """``--out``: the folder the command writes into, ``what`` it holds, its default."""
     sub.add_argument("--out", default=str(default), help=f"{what} (default: {default})")
@@ -58,7 +118,7 @@ def scenarios_of(args) -> list:
         paths.append(str(bundled_scenarios()))
     if not paths:
         raise UsageError("give scenario files or directories, or --paper for the paper's")
-    scenarios = [load_scenario(path) for path in expand(paths)]
+    scenarios = [with_sets(load_scenario(path), args) for path in expand(paths)]
     names = [s.name for s in scenarios]
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..scenario import load_scenario
+from ._common import set_options, with_sets
 
 def _pose_option(sub) -> None:
     sub.add_argument("--pose", choices=("c", "axle"), default="c",
@@ -22,7 +23,7 @@ def _export(args) -> int:
     from ..codegen._export import export_c
     from ..codegen._plan import export_structure
 
-    scenario = load_scenario(args.scenario)
+    scenario = with_sets(load_scenario(args.scenario), args)
     files = export_c(scenario, Path(args.out), args.compiler, force=args.force, pose=args.pose,
                      reference=args.reference)
     print(f"wrote {len(files)} files to {args.out}/ for {scenario.name} "
@@ -32,6 +33,7 @@ def _export(args) -> int:
 def add_export_c(commands) -> None:
     sub = commands.add_parser("export-c", help="standalone C99 controller + observer folder")
     sub.add_argument("scenario", help="scenario .toml file")
+    set_options(sub)
     sub.add_argument("--out", required=True, help="folder to write")
     sub.add_argument("--compiler", default=None, help="C compiler for the size measurement")
     sub.add_argument("--force", action="store_true",
@@ -43,7 +45,7 @@ def add_export_c(commands) -> None:
 def _export_fmu(args) -> int:
     from ..codegen._fmu import export_fmu
 
-    scenario = load_scenario(args.scenario)
+    scenario = with_sets(load_scenario(args.scenario), args)
     path = export_fmu(scenario, Path(args.out), args.closed_loop, args.compiler, pose=args.pose,
                       reference=args.reference, plant=args.plant)
     kind = ("controller and example plant" if args.closed_loop else
@@ -56,6 +58,7 @@ def add_export_fmu(commands) -> None:
     sub = commands.add_parser("export-fmu", help="FMI 2.0 co-simulation FMU of the sampled "
                                                  "controller (or, --closed-loop, with the plant)")
     sub.add_argument("scenario", help="scenario .toml file")
+    set_options(sub)
     sub.add_argument("--out", required=True, help="the .fmu file to write")
     sub.add_argument("--closed-loop", action="store_true",
                      help="the controller with the example plant: outputs the signals of sim")

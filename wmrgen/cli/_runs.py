@@ -10,6 +10,7 @@ from .._locations import bundled_scenarios
 from ..codegen import BACKENDS, load_library
 from ..scenario import load_scenario
 from ._common import (build_options, out_option, relative, scenario_arguments, scenarios_of,
+                      set_options, with_sets,
                       usage_errors)
 
 def _sim(args) -> int:
@@ -35,6 +36,7 @@ def _sim(args) -> int:
 def add_sim(commands) -> None:
     sub = commands.add_parser("sim", help="simulate scenario files and write out/<name>/")
     scenario_arguments(sub, default_paper=False)
+    set_options(sub)
     out_option(sub)
     sub.add_argument("--backend", choices=BACKENDS, default="compiled",
                      help="compiled C (default) or CasADi's virtual machine")
@@ -75,7 +77,7 @@ def _sweep(args) -> int:
     with usage_errors():  # sweep's own check of its arguments, before anything is said
         n = args.n if args.n is not None or not variations else DEFAULT_DRAWS
         spec = sweep_arguments(variations, grid, n, args.seed, args.threads)
-    scenario = load_scenario(args.scenario)
+    scenario = with_sets(load_scenario(args.scenario), args)
     where = "on " + (f"the Dask scheduler {args.dask}" if args.dask not in (None, "local")
                      else f"a local Dask cluster of {args.threads} workers" if args.dask
                      else f"{args.threads} thread(s)")
@@ -109,6 +111,7 @@ def _sweep(args) -> int:
 def add_sweep(commands) -> None:
     sub = commands.add_parser("sweep", help="many runs: seeded random draws, a grid, or both")
     sub.add_argument("scenario", help="scenario .toml file")
+    set_options(sub)
     sub.add_argument("--n", type=int, default=None,
                      help=f"random draws (per grid cell; default: {DEFAULT_DRAWS} with --vary)")
     sub.add_argument("--vary", action="append", default=[], metavar="KEY=LO:HI",

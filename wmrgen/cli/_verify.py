@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..codegen import load_library
-from ._common import build_options, out_option, scenario_arguments, scenarios_of, usage_errors
+from ._common import (build_options, out_option, scenario_arguments, scenarios_of, set_options,
+                      usage_errors)
 
 def _verify(args) -> int:
     from ..sim import simulate
@@ -40,6 +41,7 @@ def _verify(args) -> int:
 def add_verify(commands) -> None:
     sub = commands.add_parser("verify", help="check each law's Lyapunov claim per configuration")
     scenario_arguments(sub, default_paper=True)
+    set_options(sub)
     out_option(sub, "where verify.json goes")
     sub.add_argument("--seed", type=int, default=0, help="seed of the counterexample search")
     sub.add_argument("--box", action="append", default=[], metavar="NAME=LO:HI",
