@@ -83,11 +83,12 @@ def _reject_constant(token: str):
     raise ValueError(f"metrics.json holds the non-JSON token {token}")
 
 
-def _subprocess_sim(path: Path, cwd: Path) -> SimpleNamespace:
-    """``python -m wmrgen sim PATH --out cwd/out`` with cwd as the working directory."""
+def _subprocess_sim(path: Path, cwd: Path, *options: str) -> SimpleNamespace:
+    """``python -m wmrgen sim PATH --out cwd/out [options]`` with cwd as the working
+    directory."""
     cwd.mkdir(parents=True, exist_ok=True)
     out = cwd / "out"
-    command = [sys.executable, "-m", "wmrgen", "sim", str(path), "--out", str(out)]
+    command = [sys.executable, "-m", "wmrgen", "sim", str(path), "--out", str(out), *options]
     completed = subprocess.run(command, cwd=cwd, capture_output=True, text=True, errors="replace",
                                timeout=CALL_TIMEOUT, check=False)
     return SimpleNamespace(path=path, cwd=cwd, out=out, code=completed.returncode,
@@ -308,7 +309,8 @@ def test_a_diverged_run_leaves_the_earlier_result_of_its_name(build, tmp_path):
     assert first.code == 0, first.stderr
     before = {p.name: p.read_bytes() for p in (first.out / "X").iterdir()}
     assert set(before) == RUN_FILES
-    second = _subprocess_sim(bad, tmp_path / "work")
+    # --force: another file of the same name may replace the run, but a diverged run never
+    second = _subprocess_sim(bad, tmp_path / "work", "--force")
     lines = _check_clean(second)
     assert second.code == 1 and DIVERGED.match(lines[-1]) and "'X'" in lines[-1], second.stderr
     assert [p.name for p in second.out.iterdir()] == ["X"]

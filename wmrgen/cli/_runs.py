@@ -17,8 +17,13 @@ def _sim(args) -> int:
     from ..sim import run_to_folder
     from ..sim._simulate import require_extras
 
+    from ..sim._run_folder import check_replaces
+
     scenarios = scenarios_of(args)
     width = max(len(s.name) for s in scenarios)
+    if not args.force:  # before any run: a different experiment is never replaced silently
+        for scenario in scenarios:
+            check_replaces(Path(args.out) / scenario.name, scenario)
     for scenario in scenarios:
         require_extras(scenario)  # before a build: one line naming a missing extra
         library = load_library(scenario, args.backend, Path(args.build_root), args.compiler)
@@ -37,6 +42,8 @@ def add_sim(commands) -> None:
     sub = commands.add_parser("sim", help="simulate scenario files and write out/<name>/")
     scenario_arguments(sub, default_paper=False)
     set_options(sub)
+    sub.add_argument("--force", action="store_true",
+                     help="replace a run of the same name whose scenario values differ")
     out_option(sub)
     sub.add_argument("--backend", choices=BACKENDS, default="compiled",
                      help="compiled C (default) or CasADi's virtual machine")

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import json
 import shutil
 import zipfile
 from dataclasses import dataclass
@@ -76,11 +77,43 @@ def scenario_document(scenario, every: int = 1, backend: str = "compiled") -> di
     """What scenario.json holds of a :class:`~wmrgen.Scenario` run keeping every
     ``every``-th grid point on ``backend``."""
     return {"name": scenario.name, "description": scenario.description,
+            "source": str(scenario.source),
             "structure": scenario.structure.as_dict(), "label": scenario.structure.label,
             "given": {k: _plain(v) for k, v in scenario.values.items()},
             "values": {k: _plain(v) for k, v in scenario.effective_values().items()},
             "signals": [dataclasses.asdict(s) for s in scenario.assembly.signals],
             "every": every, "backend": backend}
+
+
+def check_replaces(directory: Path, scenario) -> None:
+    """Refuse (OutputError) to replace the run in ``directory`` by a run of ``scenario``
+    from another file with other values: a copied scenario file keeps its ``name``, and
+    its run would silently take the place of the original's. The same file run again
+    (edited or not) replaces its own run; a folder without a readable scenario.json
+    that names its file is not a run this rule can tell apart."""
+    path = Path(directory) / "scenario.json"
+    try:
+        document = json.loads(path.read_text())
+        given, source = document["given"], document["source"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return
+    if _same_file(source, str(scenario.source)):
+        return
+    new = json.loads(json.dumps({k: _plain(v) for k, v in scenario.values.items()}))
+    if given == new:
+        return
+    changed = sorted(k for k in set(given) | set(new) if given.get(k) != new.get(k))
+    raise OutputError(f"{directory}: holds a run of {source} with other values "
+                      f"({', '.join(changed[:3])}{', ...' if len(changed) > 3 else ''}) than "
+                      f"{scenario.source}; give the run another name (--name, or a name = in "
+                      "the file) or another --out, or --force to replace it")
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return a == b or Path(a).resolve() == Path(b).resolve()
+    except OSError:
+        return False
 
 
 def csv_text(signals: np.ndarray) -> str:
