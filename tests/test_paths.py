@@ -220,3 +220,17 @@ def test_a_sweep_checks_for_a_reversal_between_its_samples():
     P = np.tile(scenario.parameter_vector(), (3, 1))
     run, reason = first_bad_reference(scenario, P)
     assert run == 0 and reason.startswith("the reference stands still (v_r = 0) at t = 1.5")
+
+
+def test_a_bad_run_after_the_first_block_of_checks_is_named_by_its_own_index():
+    """The sweep's reference check runs CHECK_RUNS runs at a time (its memory): a
+    standing path in a later block is still found, and named by its index in the sweep."""
+    from wmrgen.sim._reference_check import CHECK_RUNS, first_bad_reference
+
+    scenario = Scenario(values={"time.t_end": 5.0})
+    P = np.tile(scenario.parameter_vector(), (2 * CHECK_RUNS, 1))
+    omega = [e.name for e in scenario.assembly.entries].index("path.omega")
+    radius = [e.name for e in scenario.assembly.entries].index("path.radius")
+    P[CHECK_RUNS + 3, [omega, radius]] = 0.0  # a circle of radius 0: it never moves
+    run, reason = first_bad_reference(scenario, P)
+    assert run == CHECK_RUNS + 3 and reason.startswith("the reference")

@@ -24,6 +24,8 @@ def test_values_are_read_as_toml_else_as_text():
         "controller.law": "bc", "time.control": "zoh"}
     assert set_name("circle", {"gains.kD": 4.0, "robot.initial_pose[1]": -1.5}) == \
         "circle_gains.kD-4_robot.initial_pose_1_--1.5"
+    # the README's and --name's help's example
+    assert set_name("circle_proposed", parse_sets(["gains.kD=4"])) == "circle_proposed_gains.kD-4"
 
 
 def test_sim_runs_the_variant_under_its_own_name(tmp_path, capsys):

@@ -50,6 +50,8 @@ class Library:
         self._symbolic = {f.name(): f for f in library_functions(structure)}
         self._cdll = load_compiled(build.library) if backend == "compiled" else None
         self._local = threading.local()
+        has_loop = self._cdll is not None and all(n in self._symbolic for n in LOOP_FUNCTIONS)
+        self._loop, self._reduce = _run_symbols(self._cdll) if has_loop else (None, None)
 
     @property
     def names(self) -> list[str]:
@@ -81,20 +83,26 @@ class Library:
                 or y.dtype != np.float64:
             raise ArgumentError(f"run_block: y must be a C-ordered float64 array of shape "
                                 f"({n}, n_signals), got {y.dtype} {y.shape}", "y")
-        if self._cdll is None:
+        if self._loop is None:
             return _vm_block(self, X0, k0, n, p, y)
-        run = self.__dict__.get("_loop")
-        if run is None:
-            run = getattr(self._cdll, SIMULATE_SYMBOL)
-            run.restype = ctypes.c_int
-            run.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_longlong, ctypes.c_void_p,
-                            ctypes.c_void_p, ctypes.c_void_p]
-            self.__dict__["_loop"] = run
         X_end = np.empty_like(X0)
-        if run(X0.ctypes.data, float(k0), int(n), p.ctypes.data, X_end.ctypes.data,
-               y.ctypes.data) != 0:
+        if self._loop(X0.ctypes.data, float(k0), int(n), p.ctypes.data, X_end.ctypes.data,
+                      y.ctypes.data) != 0:
             raise RuntimeError(f"{SIMULATE_SYMBOL} of {self.structure.label} reported an error")
         return X_end
+
+    def reduce_block(self, y: np.ndarray, k0: int, windows: tuple[int, int, int],
+                     state: np.ndarray) -> None:
+        """Fold the signals ``y`` (rows k0 ... of a run, as :meth:`run_block` wrote them)
+        into ``state`` (:data:`RUN_STATE`, float64) in the compiled reducer
+        (wmrgen_reduce): the Tracker's rule in C. ``windows``: the first grid points of
+        the final, judged and settled windows."""
+        if state.shape != (len(RUN_STATE),) or state.dtype != np.float64 \
+                or not y.flags.c_contiguous:
+            raise ArgumentError("reduce_block: y must be C-ordered and state a float64 "
+                                f"vector of {len(RUN_STATE)}", "state")
+        self._reduce(y.ctypes.data, len(y), int(k0), *(int(k) for k in windows),
+                     state.ctypes.data)
 
     def __getattr__(self, name: str):
         if name.startswith("_"):
@@ -108,22 +116,14 @@ class Library:
         return caller
 
 
-def reduce_block(library: Library, y: np.ndarray, k0: int, windows: tuple[int, int, int],
-                 state: np.ndarray) -> None:
-    """Fold the signals ``y`` (rows k0 ... of a run, as :meth:`Library.run_block` wrote
-    them) into ``state`` (:data:`RUN_STATE`, float64) in the compiled reducer
-    (wmrgen_reduce): the Tracker's rule in C. ``windows``: the first grid points of
-    the final, judged and settled windows."""
-    reduce = library.__dict__.get("_reduce")
-    if reduce is None:
-        reduce = getattr(library._cdll, REDUCE_SYMBOL)
-        reduce.restype = None
-        reduce.argtypes = [ctypes.c_void_p, *[ctypes.c_longlong] * 5, ctypes.c_void_p]
-        library.__dict__["_reduce"] = reduce
-    if state.shape != (len(RUN_STATE),) or state.dtype != np.float64 or not y.flags.c_contiguous:
-        raise ArgumentError("reduce_block: y must be C-ordered and state a float64 "
-                            f"vector of {len(RUN_STATE)}", "state")
-    reduce(y.ctypes.data, len(y), int(k0), *(int(k) for k in windows), state.ctypes.data)
+def _run_symbols(cdll: ctypes.CDLL):
+    """The library's run loop (wmrgen_simulate) and reducer (wmrgen_reduce), typed."""
+    loop, reduce = getattr(cdll, SIMULATE_SYMBOL), getattr(cdll, REDUCE_SYMBOL)
+    loop.restype, reduce.restype = ctypes.c_int, None
+    loop.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_longlong, ctypes.c_void_p,
+                     ctypes.c_void_p, ctypes.c_void_p]
+    reduce.argtypes = [ctypes.c_void_p, *[ctypes.c_longlong] * 5, ctypes.c_void_p]
+    return loop, reduce
 
 
 def _vm_block(library: Library, X, k0: int, n: int, p, y) -> np.ndarray:

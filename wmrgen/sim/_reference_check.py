@@ -113,9 +113,22 @@ def turns_back(theta_d: np.ndarray, w_r: np.ndarray, dt: float) -> int | None:
 SWEEP_PROFILE_POINTS = 201
 
 
+#: Runs whose references are evaluated together (201 points x ~20 parameters x this many
+#: doubles: 8 MB), so that a check of 65 536 runs does not hold gigabytes at once.
+CHECK_RUNS = 256
+
+
 def first_bad_reference(scenario: Scenario, P: np.ndarray) -> tuple[int, str] | None:
     """(run, reason) of the first of the runs with parameter rows ``P`` whose reference
     is not finite or stands still on :data:`SWEEP_PROFILE_POINTS` points of the horizon."""
+    for first in range(0, len(P), CHECK_RUNS):
+        bad = _first_bad_of(scenario, P[first:first + CHECK_RUNS])
+        if bad is not None:
+            return first + bad[0], bad[1]
+    return None
+
+
+def _first_bad_of(scenario: Scenario, P: np.ndarray) -> tuple[int, str] | None:
     n_runs, n = len(P), min(scenario.n_steps + 1, SWEEP_PROFILE_POINTS)
     t = np.linspace(0.0, scenario[T_END], n)
     values = [v.reshape(n_runs, n) for v in evaluate_arrays(

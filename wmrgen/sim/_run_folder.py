@@ -99,7 +99,7 @@ def check_replaces(directory: Path, scenario) -> None:
         return
     if _same_file(source, str(scenario.source)):
         return
-    new = json.loads(json.dumps({k: _plain(v) for k, v in scenario.values.items()}))
+    new = {k: _plain(v) for k, v in scenario.values.items()}  # JSON's view: lists, numbers
     if given == new:
         return
     changed = sorted(k for k in set(given) | set(new) if given.get(k) != new.get(k))

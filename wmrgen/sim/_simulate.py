@@ -21,7 +21,6 @@ from .._arguments import whole_number
 from .._metrics import DIVERGENCE_REASONS, Divergence, Tracker, as_figures, figures, statuses
 from ..errors import ArgumentError, ArgumentTypeError, SimulationDiverged
 from ..codegen import Library, load_library
-from ..codegen._library import reduce_block
 from ..codegen._simulate_loop import RUN_STATE
 from ..model import DT, GAIN, T_END
 from ..scenario import Scenario
@@ -216,7 +215,7 @@ class CompiledJudge:
         self.state = np.zeros(len(RUN_STATE))
 
     def update(self, start: int, signals: np.ndarray) -> None:
-        reduce_block(self.library, signals, start, self.windows, self.state)
+        self.library.reduce_block(signals, start, self.windows, self.state)
 
     def judged(self):
         """(metric arrays, status, divergence or None)."""
