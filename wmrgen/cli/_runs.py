@@ -104,16 +104,46 @@ def _sweep(args) -> int:
             client.close()
         if cluster is not None:
             cluster.close()
-    table = result.summary["percentiles"]
-    print(f"{'metric':<22}" + "".join(f"{'p' + str(q):>12}" for q in PERCENTILES))
-    for name in SUMMARY_METRICS:
-        row = table[name] or {}
-        print(f"{name:<22}" + "".join(f"{row.get('p' + str(q), float('nan')):>12.4g}"
-                                      for q in PERCENTILES))
+    cells = result.summary.get("cells")
+    if cells and len(cells) <= SHOWN_CELLS:
+        _print_cells(cells, spec)
+    else:
+        table = result.summary["percentiles"]
+        print(f"{'metric':<22}" + "".join(f"{'p' + str(q):>12}" for q in PERCENTILES)
+              + ("   (all cells pooled; cells.md has each)" if cells else ""))
+        for name in SUMMARY_METRICS:
+            row = table[name] or {}
+            print(f"{name:<22}" + "".join(f"{row.get('p' + str(q), float('nan')):>12.4g}"
+                                          for q in PERCENTILES))
     counts = ", ".join(f"{count} {status}" for status, count in result.summary["statuses"].items())
-    print(f"{counts}; {result.seconds:.2f} s; wrote {result.directory}/runs.csv, runs.parquet, "
-          "summary.json, sweep.png")
+    files = "runs.csv, runs.parquet, summary.json, " + ("cells.csv, cells.md, " if cells else "")
+    print(f"{counts}; {result.seconds:.2f} s; wrote {result.directory}/{files}sweep.png")
     return 0
+
+
+#: Grid cells printed one per line after a sweep (a larger grid: the pooled percentiles).
+SHOWN_CELLS = 24
+#: The cell figures printed (median over the cell's runs).
+CELL_COLUMNS = (("rms_pos_err_last10s", "rms err [m]"), ("peak_abs_v", "peak |v|"),
+                ("peak_abs_w", "peak |w|"))
+
+
+def _print_cells(cells: list[dict], spec) -> None:
+    """One line per grid cell: its values, diverged runs, and medians."""
+    keys = [a.key for a in spec.axes]
+    width = {k: max(len(k), *(len(_text(c["point"][k])) for c in cells)) for k in keys}
+    print("  ".join(f"{k:<{width[k]}}" for k in keys) + f"  {'diverged':>8}"
+          + "".join(f"{label:>13}" for _, label in CELL_COLUMNS)
+          + ("   (medians over each cell's runs)" if spec.runs_per_cell > 1 else ""))
+    for cell in cells:
+        figures = [(cell["percentiles"][name] or {}).get("p50", float("nan"))
+                   for name, _ in CELL_COLUMNS]
+        print("  ".join(f"{_text(cell['point'][k]):<{width[k]}}" for k in keys)
+              + f"  {cell['statuses']['diverged']:>8}" + "".join(f"{x:>13.4g}" for x in figures))
+
+
+def _text(value) -> str:
+    return value if isinstance(value, str) else f"{value:g}"
 
 def add_sweep(commands) -> None:
     sub = commands.add_parser("sweep", help="many runs: seeded random draws, a grid, or both")

@@ -1,4 +1,4 @@
-"""Figures of one run: inputs, errors, trajectory, observer; and sweeps.
+"""Figures of one run: inputs, errors, trajectory, observer; and the sample-time study.
 
 Plotting only: every function takes a run as a dict of named signal arrays (as
 written to ``trajectory.npz``) and returns a matplotlib Figure whose plotted
@@ -189,47 +189,6 @@ def save_figures(figures: dict[str, Figure], directory: Path, dpi: int = 110) ->
         for suffix in (".png", ".svg"):
             written.append(save_figure(fig, directory / (stem + suffix), dpi=dpi))
     return written
-
-
-def _histogram_bins(data: np.ndarray, bins: int = 30) -> dict:
-    """Histogram arguments that also work when every run has the same value (to
-    rounding): numpy cannot split a range narrower than the values' spacing."""
-    if data.size == 0:
-        return {"bins": 1, "range": (0.0, 1.0)}
-    lo, hi = float(np.min(data)), float(np.max(data))
-    scale = max(abs(lo), abs(hi), 1e-300)
-    if hi - lo <= 1e-9 * scale:
-        half = 1e-6 * scale
-        return {"bins": 1, "range": (lo - half, hi + half)}
-    return {"bins": bins, "range": (lo, hi)}
-
-
-def sweep_figure(values: np.ndarray, keys: list[str], metrics: dict[str, np.ndarray],
-                 title: str) -> Figure:
-    """Histograms of final errors and peak velocities, and final position error
-    against each varied key (one scatter per key)."""
-    label = lambda text, name: with_unit(text.format(CORE[name].label), CORE[name].unit)
-    hist_keys = (("final_abs_e_D", label("$|${}$(t_{{end}})|$", "e_D")),
-                 ("final_abs_e_L", label("$|${}$(t_{{end}})|$", "e_L")),
-                 ("final_abs_e_theta", label("$|${}$(t_{{end}})|$", "e_theta")),
-                 ("peak_abs_v", label("peak $|${}$|$", "v")),
-                 ("peak_abs_w", label("peak $|${}$|$", "w")))
-    columns = max(len(hist_keys), len(keys))
-    fig, axes = new_figure((3.0 * columns, 6.0), 2, columns)
-    for ax, (key, text) in zip(axes[0], hist_keys):
-        data = metrics[key][np.isfinite(metrics[key])]
-        ax.hist(data, **_histogram_bins(data), color=color(0))
-        ax.set_xlabel(text)
-        ax.set_ylabel("runs")
-    position = np.hypot(metrics["final_abs_e_D"], metrics["final_abs_e_L"])
-    for ax, (index, key) in zip(axes[1], enumerate(keys)):
-        ax.plot(values[:, index], position, ".", markersize=3, color=color(1))
-        ax.set_xlabel(key)
-        ax.set_ylabel("final position error [m]")
-    for ax in list(axes[0][len(hist_keys):]) + list(axes[1][len(keys):]):
-        ax.set_visible(False)
-    fig.suptitle(title)
-    return fig
 
 
 def sample_time_figure(study: dict, tracking_growth: float) -> Figure:

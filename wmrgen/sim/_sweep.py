@@ -29,6 +29,7 @@ from ..codegen._batch import LANES, load_batch
 from ..errors import ArgumentError
 from ..model import DT, T_END
 from ..scenario import Scenario
+from ._sweep_cells import key_units, write_cell_table
 from ._sweep_files import RunsWriter, summary_document, write_figure
 from ._sweep_plan import CHECK_CHUNK, chunks, plan
 from ._sweep_run import ordered, run_chunk
@@ -185,7 +186,10 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
         result.summary = summary_document(result, staging, spec, scenario.name)
         if staging:
             write_json(staging / "summary.json", result.summary)
-            write_figure(result, staging, scenario.name, total, spec.seed)
+            units = key_units(scenario, keys)
+            if spec.axes:
+                write_cell_table(result.summary["cells"], spec, staging, units)
+            write_figure(result, staging, scenario.name, total, spec, units)
             replace_directory(staging, directory)
     finally:
         if writer:

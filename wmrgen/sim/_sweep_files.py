@@ -14,6 +14,7 @@ import numpy as np
 
 from .._io import save_figure
 from .._metrics import METRIC_DEFINITIONS, STATUSES
+from ._sweep_cells import cells_of
 
 #: Rows per parquet row group (64k rows of ~14 columns: a few MB buffered).
 ROW_GROUP = 1 << 16
@@ -104,9 +105,11 @@ def read_column(path: Path, name: str) -> np.ndarray:
 
 def summary_of(metric_column, statuses) -> dict:
     """Counts per status, and percentiles of the figures over the runs that did not
-    diverge; ``metric_column(name)`` gives one metric's values over the runs, and
-    ``statuses`` is an array of them or the status column of runs.parquet."""
-    kept, counts = _status_counts(statuses)
+    diverge (all runs pooled); ``metric_column(name)`` gives one metric's values over
+    the runs, and ``statuses`` is an array of them or the status column of runs.parquet."""
+    masks = status_masks(statuses)
+    kept = ~masks["diverged"]
+    counts = {s: int(np.sum(masks[s])) for s in STATUSES}
     table = {}
     for name in SUMMARY_METRICS:
         values = np.asarray(metric_column(name))[kept]
@@ -117,15 +120,14 @@ def summary_of(metric_column, statuses) -> dict:
             "percentiles": table}
 
 
-def _status_counts(statuses) -> tuple[np.ndarray, dict[str, int]]:
-    """(runs that did not diverge, count per status), from an array of statuses or a
-    pyarrow column (compared there: a million statuses never become Python strings)."""
+def status_masks(statuses) -> dict[str, np.ndarray]:
+    """A boolean array per status, from an array of statuses or a pyarrow column
+    (compared there: a million statuses never become Python strings)."""
     if isinstance(statuses, np.ndarray):
-        return statuses != "diverged", {s: int(np.sum(statuses == s)) for s in STATUSES}
+        return {s: statuses == s for s in STATUSES}
     import pyarrow.compute as pc
 
-    kept = pc.not_equal(statuses, "diverged").to_numpy(zero_copy_only=False)
-    return kept, {s: int(pc.sum(pc.equal(statuses, s)).as_py() or 0) for s in STATUSES}
+    return {s: pc.equal(statuses, s).to_numpy(zero_copy_only=False) for s in STATUSES}
 
 
 def read_arrow_column(path: Path, name: str):
@@ -141,26 +143,37 @@ def figure_rows(n: int) -> np.ndarray:
 
 
 def summary_document(result, staging: Path | None, spec, scenario_name: str) -> dict:
-    """summary.json of a sweep: counts and percentiles (:func:`summary_of`) of the runs
-    of ``result`` (a SweepResult), or of runs.parquet in ``staging`` when it keeps none;
-    what was varied, the seed and the seconds."""
+    """summary.json of a sweep: counts and percentiles over all runs
+    (:func:`summary_of`) of ``result`` (a SweepResult), or of runs.parquet in
+    ``staging`` when it keeps none; with a grid, the same per cell
+    (:func:`._sweep_cells.cells_of`); what was varied, the seed and the seconds."""
     if result.metrics is not None:
-        counts = summary_of(lambda name: result.metrics[name], result.statuses)
+        column, statuses = (lambda name: result.metrics[name]), result.statuses
     else:
         path = staging / "runs.parquet"
-        counts = summary_of(lambda name: read_column(path, name),
-                            read_arrow_column(path, "status"))
+        column, statuses = (lambda name: read_column(path, name)), read_arrow_column(path, "status")
+    counts = summary_of(column, statuses)
+    cells = {"cells": cells_of(spec, column, status_masks(statuses))} if spec.axes else {}
     return {"scenario": scenario_name, **counts, "seed": spec.seed,
             "varied": {v.key: list(v.bounds) for v in spec.variations},
             "grid": {a.key: list(a.values) for a in spec.axes},
-            "seconds": result.seconds}
+            "runs_per_cell": spec.runs_per_cell, **cells, "seconds": result.seconds}
 
 
-def write_figure(result, staging: Path, scenario_name: str, total: int, seed: int) -> None:
-    """sweep.png in ``staging``: the runs of ``result`` (a SweepResult), or those of
+def write_figure(result, staging: Path, scenario_name: str, total: int, spec,
+                 units: dict[str, str]) -> None:
+    """sweep.png in ``staging``: a grid's cells (:func:`~wmrgen.plots.grid_figure`,
+    from ``result.summary``), else the runs of ``result`` (a SweepResult), or those of
     runs.parquet there when it keeps none (at most FIGURE_RUNS of them)."""
-    from ..plots import sweep_figure
+    from ..plots import grid_figure, sweep_figure
 
+    draws = f", {spec.runs_per_cell} draws per cell" if spec.runs_per_cell > 1 else ""
+    if spec.axes:
+        figure = grid_figure(result.summary["cells"], [(a.key, a.values) for a in spec.axes],
+                             f"Sweep of {scenario_name}: {total} runs{draws}, seed {spec.seed}",
+                             units)
+        save_figure(figure, staging / "sweep.png", dpi=110)
+        return
     keys = result.keys
     rows = figure_rows(total)
     if result.metrics is not None:
@@ -173,5 +186,5 @@ def write_figure(result, staging: Path, scenario_name: str, total: int, seed: in
             else np.empty((len(rows), 0))
     shown = f" ({len(rows)} shown)" if len(rows) < total else ""
     figure = sweep_figure(values, keys, metrics,
-                          f"Sweep of {scenario_name}: {total} runs{shown}, seed {seed}")
+                          f"Sweep of {scenario_name}: {total} runs{shown}, seed {spec.seed}", units)
     save_figure(figure, staging / "sweep.png", dpi=110)
