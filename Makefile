@@ -16,8 +16,8 @@ all: sim
 # Packages go in with uv where it installs (from PyPI, like pip): it fetches and unpacks
 # in parallel (measured on a fresh machine: 16 s with uv itself, against 63 s for pip);
 # pip does the same job where uv is not to be had.
-TEST_EXTRAS := test,dask,mujoco
-BENCH_EXTRAS := test,dask,bench
+TEST_EXTRAS := test,dask,mujoco,pandas
+BENCH_EXTRAS := test,dask,pandas,bench
 INSTALL = $(PY) -m uv pip install --quiet --python $(PY)
 define install
 	if $(PY) -m uv --version >/dev/null 2>&1 || $(PY) -m pip install --quiet uv; then \
@@ -45,9 +45,13 @@ sim: codegen
 	$(PY) -m wmrgen real-plants --out $(OUT)
 	$(PY) -m wmrgen report --out $(OUT)
 
-# README figures (docs/*.png) and claims table, from the last `make sim`
+# README figures (docs/*.png) and claims table, from the last `make sim`; and the
+# README's grid heatmap, a sweep of the proposed law's two gains with and without slip
+GRID_SWEEP := --grid gains.kD=1:6:6 --grid gains.kL=0.25,0.5,1,2,4 --grid disturbance.scale=0,1
 gallery: sim
 	$(PY) -m wmrgen gallery --out $(OUT)
+	$(PY) -m wmrgen sweep scenarios/circle_proposed.toml $(GRID_SWEEP) --name gains_grid --force --out $(OUT)
+	cp $(OUT)/gains_grid-sweep/sweep.png docs/sweep_grid.png
 
 verify: codegen
 	$(PY) -m wmrgen verify --out $(OUT) scenarios

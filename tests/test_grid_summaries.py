@@ -29,7 +29,8 @@ def _runs(path):
 def test_each_cell_has_its_own_percentiles_not_the_pooled_ones(tmp_path):
     """Recomputed from runs.csv, grouped by cell: each cell's p5/p50/p95, and counts."""
     result = wmrgen.sweep(ZOH, vary={"robot.initial_pose[0]": (-1.0, 1.0)}, n=6, seed=2,
-                          out=tmp_path, grid={"controller.law": ["bflbc", "point"], "gains.kD": [2.0, 4.0]})
+                          out=tmp_path,
+                          grid={"controller.law": ["bflbc", "point"], "gains.kD": [2.0, 4.0]})
     summary = json.loads((result.directory / "summary.json").read_text())
     rows = _runs(result.directory / "runs.csv")
     assert [c["point"] for c in summary["cells"]] == [

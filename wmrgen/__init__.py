@@ -11,6 +11,9 @@ Public surface::
     sweep = wmrgen.sweep(scenario, vary={"gains.kD": (2.0, 4.0)}, n=1000, seed=1)
     sweep.values, sweep.metrics["rms_pos_err_last10s"], sweep.statuses
     saved = wmrgen.load_run("out/circle_proposed")  # a run folder, as the result it was
+    swept = wmrgen.load_sweep("out/circle_proposed-sweep")  # a sweep folder, likewise
+    result.plot(), swept.plot(), result.animate()   # figures a notebook shows inline
+    result.to_pandas(), swept.to_pandas()          # DataFrames (wmrgen[pandas])
 
 Sub-packages, in the order they build on each other: ``spec`` (parameters as
 data), ``model`` (components and the closed loop as CasADi graphs),
@@ -32,7 +35,7 @@ _EXPORTS = {
     "Structure": "model",
     "Scenario": "scenario", "ScenarioError": "scenario", "load_scenario": "scenario",
     "SimulationDiverged": "sim", "SimulationResult": "sim", "simulate": "sim",
-    "load_run": "sim",
+    "load_run": "sim", "load_sweep": "sim",
     "SweepResult": "sim", "sweep": "sim",
     "WmrgenError": "errors",
 }

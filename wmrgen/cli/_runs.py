@@ -85,6 +85,11 @@ def _sweep(args) -> int:
         n = args.n if args.n is not None or not variations else DEFAULT_DRAWS
         spec = sweep_arguments(variations, grid, n, args.seed, args.threads)
     scenario = with_sets(load_scenario(args.scenario), args)
+    if not args.force:  # before any run: another experiment's sweep is never replaced silently
+        from ..sim._run_folder import check_replaces
+
+        check_replaces(Path(args.out) / f"{scenario.name}-sweep", scenario, "summary.json",
+                       "sweep")
     where = "on " + (f"the Dask scheduler {args.dask}" if args.dask not in (None, "local")
                      else f"a local Dask cluster of {args.threads} workers" if args.dask
                      else f"{args.threads} thread(s)")
@@ -162,6 +167,8 @@ def add_sweep(commands) -> None:
                      help="run on Dask: a scheduler's ADDRESS, or without one a local "
                           "cluster of --threads worker processes (needs wmrgen[dask])")
     sub.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    sub.add_argument("--force", action="store_true",
+                     help="replace a sweep of the same name whose scenario values differ")
     sub.add_argument("--threads", type=int, default=os.cpu_count() or 1,
                      help="threads (default: all cores)")
     out_option(sub)

@@ -8,8 +8,10 @@ metrics.json does not hold is measured on the saved samples, which
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
+from .._locations import bundled_scenarios
 from .._metrics import Tracker, as_figures
 from ..errors import RunError
 from ..sim._run_folder import RunFolder, read_document, read_runs
@@ -42,7 +44,39 @@ def load_runs(directory: Path) -> dict[str, RunFolder]:
     if missing:
         raise RunError(f"{directory}: the report needs the paper's scenarios; missing runs: "
                        f"{', '.join(missing)}; {hint}")
+    for run in runs.values():
+        check_bundled(run, directory)
     return runs
+
+
+def bundled_values(name: str) -> dict | None:
+    """The values the bundled scenario file ``name`` gives, by key (as scenario.json's
+    ``given`` holds them); None when no bundled scenario has that name."""
+    path = bundled_scenarios() / f"{name}.toml"
+    if not path.is_file():
+        return None
+    document = tomllib.loads(path.read_text())
+    return {f"{section}.{key}": value for section, table in document.items()
+            if isinstance(table, dict) for key, value in table.items()}
+
+
+def check_bundled(run: RunFolder, directory: Path) -> None:
+    """A run named like a bundled scenario is graded as that scenario: refuse
+    (:class:`RunError`) one whose scenario.json gives other values (a copied file
+    run under the bundled name with ``--force``), naming the keys and the file."""
+    expected = bundled_values(run.name)
+    given = (run.document or {}).get("given")
+    if expected is None or not isinstance(given, dict):
+        return
+    differ = sorted(k for k in set(expected) | set(given) if given.get(k) != expected.get(k))
+    if differ:
+        shown = ", ".join(f"{k} = {given.get(k)!r} (bundled: {expected.get(k)!r})"
+                          for k in differ[:3]) + (", ..." if len(differ) > 3 else "")
+        source = (run.document or {}).get("source", "another file")
+        raise RunError(f"{run.directory}: is not the bundled scenario {run.name} ({shown}; run "
+                       f"from {source}), and the report grades the paper's scenarios; run "
+                       f"`wmrgen sim --paper --force --out {directory}` to put them back, and "
+                       "give your variant its own name (--name)")
 
 
 def load_verify(directory: Path) -> list | None:

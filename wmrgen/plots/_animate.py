@@ -1,6 +1,7 @@
 """An animation of a run: the robot as an oriented body, its heading, point C and the
 reference point, with both trails, written as GIF (matplotlib's PillowWriter,
-pure Python) or MP4 (FFMpegWriter, when ffmpeg is on PATH).
+pure Python) or MP4 (FFMpegWriter, when ffmpeg is on PATH), or for a notebook as
+HTML with matplotlib's JavaScript player and the frames inside (no ffmpeg).
 
 The recorded x, y are point C, the point the controller steers, ``r`` ahead of
 the wheel axle along the heading: the body is drawn around the axle centre
@@ -17,6 +18,8 @@ a failed or interrupted render leaves an earlier file untouched.
 
 from __future__ import annotations
 
+import base64
+import io
 import os
 import subprocess
 import tempfile
@@ -24,7 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from matplotlib.animation import FFMpegWriter, PillowWriter
+from matplotlib.animation import FFMpegWriter, HTMLWriter, PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
@@ -62,6 +65,9 @@ MARGIN = 0.08
 BODY = np.array([[0.75, 0.0], [-0.35, 0.42], [-0.35, -0.42]])
 WHEELS = np.array([[-0.2, 0.5], [0.2, 0.5], [np.nan, np.nan], [-0.2, -0.5], [0.2, -0.5]])
 FORMATS = (".gif", ".mp4")
+#: Frames of an animation shown in a notebook at most (each a PNG of ~10-30 kB inside
+#: the notebook's HTML: 20 s at 20 frames per second, a few MB).
+HTML_MAX_FRAMES = 400
 
 
 def frame_indices(t: np.ndarray, fps: float, speed: float = 1.0,
@@ -200,6 +206,65 @@ class CanvasFFMpegWriter(FFMpegWriter):
         if self.frame_format != "rgba":  # what ffmpeg is told the pipe carries
             raise AnimationError(f"ffmpeg frames are {self.frame_format}, expected rgba")
         self._proc.stdin.write(self.fig.canvas.buffer_rgba())
+
+
+class CanvasHTMLWriter(HTMLWriter):
+    """matplotlib's HTMLWriter (its JavaScript player, frames embedded) taking each frame
+    as a PNG of the scene's canvas as blitted, instead of a full redraw."""
+
+    def setup(self, fig, outfile, dpi=None, frame_dir=None):
+        super().setup(fig, outfile, dpi, frame_dir)
+        self.frame_format = "png"
+
+    def grab_frame(self, **savefig_kwargs):
+        canvas = self.fig.canvas
+        image = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(),
+                                 "raw", "RGBA", 0, 1).convert("RGB")
+        buffer = io.BytesIO()
+        image.save(buffer, format="png")
+        self._saved_frames.append(base64.encodebytes(buffer.getvalue()).decode("ascii"))
+
+
+class InlineAnimation:
+    """An animation as HTML: a notebook shows it (``_repr_html_``), ``save`` writes it
+    to a file any browser plays."""
+
+    def __init__(self, html: str, frames: int, fps: float):
+        self.html, self.frames, self.fps = html, frames, fps
+
+    def _repr_html_(self) -> str:
+        return self.html
+
+    def save(self, path: Path) -> Path:
+        from .._io import atomic_write
+
+        return atomic_write(Path(path), self.html.encode())
+
+    def __repr__(self) -> str:
+        return f"<InlineAnimation: {self.frames} frames at {self.fps:g} fps>"
+
+
+def animation_html(run: Run, fps: float = DEFAULT_FPS, *, offset: float = 0.0,
+                   title: str | None = None, speed: float = 1.0,
+                   duration: float | None = None, dpi: int = ANIMATION_DPI) -> InlineAnimation:
+    """``run`` as an HTML animation for a notebook (matplotlib's JavaScript player), at
+    ``fps`` frames per second of :func:`frame_indices` (``speed``, ``duration``); at
+    most :data:`HTML_MAX_FRAMES` frames."""
+    frames = frame_indices(run["t"], fps, speed, duration)
+    if len(frames) > HTML_MAX_FRAMES:
+        raise AnimationError(f"{len(frames)} frames is more than an animation in a notebook "
+                             f"holds ({HTML_MAX_FRAMES}: each is an image inside the page); "
+                             "play faster (speed=), shorten it (duration=) or lower fps")
+    scene = RobotScene(run, offset, title, dpi)
+    writer = CanvasHTMLWriter(fps=fps, embed_frames=True)
+    with tempfile.TemporaryDirectory(prefix="wmrgen-animation-") as folder:
+        page = Path(folder) / "animation.html"
+        with writer.saving(scene.fig, str(page), dpi):
+            for i in frames:
+                scene.show(int(i))
+                scene.blit()
+                writer.grab_frame()
+        return InlineAnimation(page.read_text(), len(frames), fps)
 
 
 def writer_for(path: Path, fps: float):

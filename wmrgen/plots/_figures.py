@@ -163,8 +163,23 @@ def disturbance_figure(run: Run, axis: str, title: str | None = None, *,
     return fig
 
 
+class Figures(dict):
+    """Figures by name; a notebook shows them all, each under its name."""
+
+    def _repr_html_(self) -> str:
+        import base64
+
+        parts = []
+        for name, figure in self.items():
+            data = base64.b64encode(figure._repr_png_()).decode("ascii")
+            parts.append(f'<figure style="display:inline-block;margin:4px"><img '
+                         f'src="data:image/png;base64,{data}"/><figcaption>{name}'
+                         '</figcaption></figure>')
+        return "<div>" + "".join(parts) + "</div>"
+
+
 def run_figures(run: Run, title: str | None = None, *, signals: Signals = None
-                ) -> dict[str, Figure]:
+                ) -> Figures:
     """The figures of one run by file stem: the inputs (``control``), ``errors``,
     ``trajectory`` and the observer along the robot's D and L axes (``ndob_D``,
     ``ndob_L``, when the run records the disturbance and its estimate): what the
@@ -179,7 +194,7 @@ def run_figures(run: Run, title: str | None = None, *, signals: Signals = None
             figures[f"ndob_{axis}"] = disturbance_figure(
                 run, axis, heading(f"Disturbance and NDOB estimate along {axis}"),
                 signals=signals)
-    return figures
+    return Figures(figures)
 
 
 def save_figures(figures: dict[str, Figure], directory: Path, dpi: int = 110) -> list[Path]:

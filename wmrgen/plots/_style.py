@@ -41,10 +41,27 @@ def color(index: int) -> str:
     return CYCLE[index % len(CYCLE)]
 
 
+#: Resolution of a figure shown in a notebook [dots per inch].
+NOTEBOOK_DPI = 100
+
+
+class ShownFigure(Figure):
+    """A matplotlib Figure that a notebook shows by itself: IPython's rich display
+    asks for ``_repr_png_``, so it needs no pyplot, no ``%matplotlib`` and no backend.
+    Where the inline backend is on, its own printer of Figures is used instead."""
+
+    def _repr_png_(self) -> bytes:
+        import io
+
+        buffer = io.BytesIO()
+        self.savefig(buffer, format="png", dpi=NOTEBOOK_DPI)
+        return buffer.getvalue()
+
+
 def new_figure(size: tuple[float, float], rows: int = 1, columns: int = 1, **options):
-    """A Figure (object API, constrained layout) and its axes, each with the palette as
-    its property cycle and a light grid."""
-    fig = Figure(figsize=size, layout="constrained")
+    """A Figure (object API, constrained layout; shown by itself in a notebook) and its
+    axes, each with the palette as its property cycle and a light grid."""
+    fig = ShownFigure(figsize=size, layout="constrained")
     axes = fig.subplots(rows, columns, squeeze=False, **options)
     for ax in axes.flat:
         style_axes(ax)

@@ -23,6 +23,8 @@ GRID_METRIC = "rms_pos_err_last10s"
 GRID_METRIC_LABEL = "RMS position error, last 10 s [m]"
 #: Panels per row of a grid figure's small multiples.
 PANEL_COLUMNS = 4
+#: A heatmap axis with at most this many values has a tick at each (else the scale's).
+MAX_TICKED = 12
 #: Size of one panel [in].
 PANEL_SIZE = (3.6, 3.0)
 
@@ -184,6 +186,10 @@ def _heatmap(ax, shown, cell, metric, norm, units):
         ax.set_xscale("log")
     if ylog:
         ax.set_yscale("log")
+    for axis, values in ((ax.xaxis, xs), (ax.yaxis, ys)):  # a tick at each grid value
+        if len(values) <= MAX_TICKED:
+            axis.set_ticks(values, [f"{v:g}" for v in values])
+            axis.set_ticks([], minor=True)
     ax.grid(False)
     ax.set_xlabel(with_unit(xkey, units.get(xkey, "")))
     ax.set_ylabel(with_unit(ykey, units.get(ykey, "")))

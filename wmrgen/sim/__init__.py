@@ -14,7 +14,7 @@ _EXPORTS = {
     "RunFolder": "._run_folder", "read_run": "._run_folder",
     "load_run": "._results", "run_to_folder": "._results", "write_run": "._results",
     "SimulationResult": "._simulate", "simulate": "._simulate",
-    "SweepResult": "._sweep", "sweep": "._sweep",
+    "SweepResult": "._sweep", "sweep": "._sweep", "load_sweep": "._sweep_files",
     "GridAxis": "._sweep_spec", "SweepSpec": "._sweep_spec", "Variation": "._sweep_spec",
 }
 __all__ = sorted(_EXPORTS)

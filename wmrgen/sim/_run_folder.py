@@ -68,9 +68,9 @@ def metrics_document(result) -> dict:
     return document
 
 
-def _plain(value):
+def plain(value):
     """JSON's view of a value: lists for tuples."""
-    return [_plain(x) for x in value] if isinstance(value, tuple) else value
+    return [plain(x) for x in value] if isinstance(value, tuple) else value
 
 
 def scenario_document(scenario, every: int = 1, backend: str = "compiled") -> dict:
@@ -79,19 +79,21 @@ def scenario_document(scenario, every: int = 1, backend: str = "compiled") -> di
     return {"name": scenario.name, "description": scenario.description,
             "source": str(scenario.source),
             "structure": scenario.structure.as_dict(), "label": scenario.structure.label,
-            "given": {k: _plain(v) for k, v in scenario.values.items()},
-            "values": {k: _plain(v) for k, v in scenario.effective_values().items()},
+            "given": {k: plain(v) for k, v in scenario.values.items()},
+            "values": {k: plain(v) for k, v in scenario.effective_values().items()},
             "signals": [dataclasses.asdict(s) for s in scenario.assembly.signals],
             "every": every, "backend": backend}
 
 
-def check_replaces(directory: Path, scenario) -> None:
-    """Refuse (OutputError) to replace the run in ``directory`` by a run of ``scenario``
-    from another file with other values: a copied scenario file keeps its ``name``, and
-    its run would silently take the place of the original's. The same file run again
-    (edited or not) replaces its own run; a folder without a readable scenario.json
-    that names its file is not a run this rule can tell apart."""
-    path = Path(directory) / "scenario.json"
+def check_replaces(directory: Path, scenario, record: str = "scenario.json",
+                   what: str = "run") -> None:
+    """Refuse (OutputError) to replace the run (or sweep) in ``directory`` by one of
+    ``scenario`` from another file with other values: a copied scenario file keeps its
+    ``name``, and its run would silently take the place of the original's. The same
+    file run again (edited or not) replaces its own run; a folder without a readable
+    ``record`` (scenario.json, a sweep's summary.json) that names its file is not a run
+    this rule can tell apart."""
+    path = Path(directory) / record
     try:
         document = json.loads(path.read_text())
         given, source = document["given"], document["source"]
@@ -99,11 +101,11 @@ def check_replaces(directory: Path, scenario) -> None:
         return
     if _same_file(source, str(scenario.source)):
         return
-    new = {k: _plain(v) for k, v in scenario.values.items()}  # JSON's view: lists, numbers
+    new = {k: plain(v) for k, v in scenario.values.items()}  # JSON's view: lists, numbers
     if given == new:
         return
     changed = sorted(k for k in set(given) | set(new) if given.get(k) != new.get(k))
-    raise OutputError(f"{directory}: holds a run of {source} with other values "
+    raise OutputError(f"{directory}: holds a {what} of {source} with other values "
                       f"({', '.join(changed[:3])}{', ...' if len(changed) > 3 else ''}) than "
                       f"{scenario.source}; give the run another name (--name, or a name = in "
                       "the file) or another --out, or --force to replace it")

@@ -73,13 +73,31 @@ class SimulationResult:
         """The run's figures by file stem, as ``wmrgen plot`` draws them (a dict of
         matplotlib Figures: control, errors, trajectory, ndob_D, ndob_L), titled with
         the scenario's description (and its name, ``with_name``). Built with
-        matplotlib's object API: no pyplot, no backend switch; a notebook shows them
-        inline."""
+        matplotlib's object API: no pyplot, no backend switch. A notebook shows the
+        dict (every figure) and each figure by itself, no ``%matplotlib`` needed."""
         from ..plots import run_figures, run_title
 
         s = self.scenario
         return run_figures(self.as_dict(), run_title(s.name, s.description, with_name),
                            signals=s.assembly.signals)
+
+    def animate(self, fps: float = 10.0, speed: float = 2.0, duration: float | None = None):
+        """The run as an animation a notebook plays (an InlineAnimation: HTML with
+        matplotlib's JavaScript player, no ffmpeg; ``.save("a.html")`` writes it), at
+        ``fps`` frames per second, ``speed`` times real time or ``duration`` seconds long."""
+        from ..plots import animation_html, run_title
+
+        s = self.scenario
+        return animation_html(self.as_dict(), fps, offset=float(s["robot.r"]),
+                              title=run_title(s.name, s.description, False), speed=speed,
+                              duration=duration)
+
+    def to_pandas(self):
+        """The kept samples as a pandas DataFrame, one column per signal (t first);
+        needs the extra ``wmrgen[pandas]``."""
+        from ._tables import pandas
+
+        return pandas().DataFrame(self.as_dict())
 
 
 def foreseen_instabilities(scenario: Scenario) -> list[str]:

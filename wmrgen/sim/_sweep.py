@@ -23,14 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from .._arguments import whole_number
-from .._io import replace_directory, staging_directory, write_json
+from .._io import replace_directory, save_figure, staging_directory, write_json
 from .._metrics import METRIC_DEFINITIONS
 from ..codegen._batch import LANES, load_batch
 from ..errors import ArgumentError
 from ..model import DT, T_END
 from ..scenario import Scenario
 from ._sweep_cells import key_units, write_cell_table
-from ._sweep_files import RunsWriter, summary_document, write_figure
+from ._sweep_files import RunsWriter, summary_document, sweep_plot
 from ._sweep_plan import CHECK_CHUNK, chunks, plan
 from ._sweep_run import ordered, run_chunk
 from ._sweep_spec import SweepSpec
@@ -59,6 +59,8 @@ class SweepResult:
     seconds: float
     directory: Path | None = None
     summary: dict = field(default_factory=dict)  # as written to summary.json
+    #: The unit of each swept key ("" where it has none), for the figure's axes.
+    units: dict = field(default_factory=dict)
 
     @property
     def statuses(self) -> np.ndarray:
@@ -68,6 +70,27 @@ class SweepResult:
     @property
     def diverged(self) -> np.ndarray:
         return self.statuses == "diverged"
+
+    def plot(self):
+        """sweep.png's figure (a grid's cells, or the runs' histograms and scatters), from
+        the runs in memory or, without them, from the files; a notebook shows it."""
+        return sweep_plot(self, None if self.metrics is not None else self.directory)
+
+    def to_pandas(self):
+        """One row per run, as runs.csv (the swept keys, the metrics, the status), as a
+        pandas DataFrame; needs the extra ``wmrgen[pandas]``."""
+        from ._tables import pandas
+
+        pd = pandas()
+        if self.metrics is None:
+            import pyarrow.parquet as pq
+
+            return pq.read_table(self.directory / "runs.parquet").to_pandas()
+        columns = {"run": np.arange(len(self.statuses))}
+        columns.update({k: self.values[:, i] for i, k in enumerate(self.keys)})
+        columns.update({k: self.metrics[k] for k in METRIC_DEFINITIONS})
+        columns["status"] = self.statuses
+        return pd.DataFrame(columns)
 
 
 def _progress(done: int, total: int, start: float, stream=None) -> None:
@@ -182,14 +205,15 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
         seconds = time.perf_counter() - start
         if keep:
             kept["status"] = statuses.astype(str)
-        result = SweepResult(keys, values, kept, seconds, directory)
-        result.summary = summary_document(result, staging, spec, scenario.name)
+        result = SweepResult(keys, values, kept, seconds, directory,
+                             units=key_units(scenario, keys))
+        result.summary = summary_document(result, staging, spec, scenario)
         if staging:
             write_json(staging / "summary.json", result.summary)
-            units = key_units(scenario, keys)
             if spec.axes:
-                write_cell_table(result.summary["cells"], spec, staging, units)
-            write_figure(result, staging, scenario.name, total, spec, units)
+                write_cell_table(result.summary["cells"], spec, staging, result.units)
+            save_figure(sweep_plot(result, None if keep else staging), staging / "sweep.png",
+                        dpi=110)
             replace_directory(staging, directory)
     finally:
         if writer:

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import save_figure
 from .._metrics import METRIC_DEFINITIONS, STATUSES
+from ._run_folder import plain
 from ._sweep_cells import cells_of
 
 #: Rows per parquet row group (64k rows of ~14 columns: a few MB buffered).
@@ -142,7 +142,7 @@ def figure_rows(n: int) -> np.ndarray:
     return np.arange(0, n, max(1, -(-n // FIGURE_RUNS)))
 
 
-def summary_document(result, staging: Path | None, spec, scenario_name: str) -> dict:
+def summary_document(result, staging: Path | None, spec, scenario) -> dict:
     """summary.json of a sweep: counts and percentiles over all runs
     (:func:`summary_of`) of ``result`` (a SweepResult), or of runs.parquet in
     ``staging`` when it keeps none; with a grid, the same per cell
@@ -154,37 +154,72 @@ def summary_document(result, staging: Path | None, spec, scenario_name: str) -> 
         column, statuses = (lambda name: read_column(path, name)), read_arrow_column(path, "status")
     counts = summary_of(column, statuses)
     cells = {"cells": cells_of(spec, column, status_masks(statuses))} if spec.axes else {}
-    return {"scenario": scenario_name, **counts, "seed": spec.seed,
+    return {"scenario": scenario.name, "source": str(scenario.source),
+            "given": {k: plain(v) for k, v in scenario.values.items()}, **counts, "seed": spec.seed,
             "varied": {v.key: list(v.bounds) for v in spec.variations},
             "grid": {a.key: list(a.values) for a in spec.axes},
-            "runs_per_cell": spec.runs_per_cell, **cells, "seconds": result.seconds}
+            "units": result.units, "runs_per_cell": spec.runs_per_cell, **cells,
+            "seconds": result.seconds}
 
 
-def write_figure(result, staging: Path, scenario_name: str, total: int, spec,
-                 units: dict[str, str]) -> None:
-    """sweep.png in ``staging``: a grid's cells (:func:`~wmrgen.plots.grid_figure`,
-    from ``result.summary``), else the runs of ``result`` (a SweepResult), or those of
-    runs.parquet there when it keeps none (at most FIGURE_RUNS of them)."""
+def sweep_plot(result, files: Path | None):
+    """The figure of a sweep (a SweepResult with its summary): a grid's cells
+    (:func:`~wmrgen.plots.grid_figure`), else its runs (at most FIGURE_RUNS of them),
+    from memory, or from runs.parquet in ``files`` when ``result`` keeps none."""
     from ..plots import grid_figure, sweep_figure
 
-    draws = f", {spec.runs_per_cell} draws per cell" if spec.runs_per_cell > 1 else ""
-    if spec.axes:
-        figure = grid_figure(result.summary["cells"], [(a.key, a.values) for a in spec.axes],
-                             f"Sweep of {scenario_name}: {total} runs{draws}, seed {spec.seed}",
-                             units)
-        save_figure(figure, staging / "sweep.png", dpi=110)
-        return
+    summary = result.summary
+    total = summary["runs"]
+    draws = summary.get("runs_per_cell", 1)
+    if summary.get("grid"):
+        axes = [(key, tuple(values)) for key, values in summary["grid"].items()]
+        per_cell = f", {draws} draws per cell" if draws > 1 else ""
+        return grid_figure(summary["cells"], axes, f"Sweep of {summary['scenario']}: {total} "
+                           f"runs{per_cell}, seed {summary['seed']}", result.units)
     keys = result.keys
     rows = figure_rows(total)
-    if result.metrics is not None:
+    if files is None:
         values = result.values[rows]
         metrics = {k: result.metrics[k][rows] for k in METRIC_DEFINITIONS}
     else:
-        path = staging / "runs.parquet"
+        path = files / "runs.parquet"
         metrics = {k: read_column(path, k)[rows] for k in METRIC_DEFINITIONS}
         values = np.column_stack([read_column(path, k)[rows] for k in keys]) if keys \
             else np.empty((len(rows), 0))
     shown = f" ({len(rows)} shown)" if len(rows) < total else ""
-    figure = sweep_figure(values, keys, metrics,
-                          f"Sweep of {scenario_name}: {total} runs{shown}, seed {spec.seed}", units)
-    save_figure(figure, staging / "sweep.png", dpi=110)
+    return sweep_figure(values, keys, metrics, f"Sweep of {summary['scenario']}: {total} "
+                        f"runs{shown}, seed {summary['seed']}", result.units)
+
+
+def load_sweep(directory: Path):
+    """The sweep saved in ``directory`` (``out/<name>-sweep``) as a SweepResult: its
+    runs from runs.parquet, its summary from summary.json. A folder that is not a
+    complete sweep raises :class:`~wmrgen.errors.RunError` naming the file."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    from ..errors import RunError
+    from ._sweep import SweepResult
+
+    directory = Path(directory)
+    path = directory / "summary.json"
+    try:
+        summary = json.loads(path.read_text())
+        table = pq.read_table(directory / "runs.parquet")
+    except (OSError, ValueError) as exc:
+        raise RunError(f"{directory}: not a sweep folder ({exc})") from None
+    if not isinstance(summary, dict) or not {"grid", "varied", "scenario", "runs"} <= set(summary):
+        raise RunError(f"{path}: not a sweep's summary (written by another version?)")
+    keys = [*summary["grid"], *summary["varied"]]
+    missing = [c for c in (*keys, *METRIC_DEFINITIONS, "status") if c not in table.column_names]
+    if missing:
+        raise RunError(f"{directory / 'runs.parquet'}: no column {missing[0]!r}")
+    columns = [table.column(k).to_numpy(zero_copy_only=False) for k in keys]
+    numeric = all(c.dtype.kind == "f" for c in columns)
+    values = (np.column_stack(columns).astype(float if numeric else object) if keys
+              else np.empty((table.num_rows, 0)))
+    metrics = {k: table.column(k).to_numpy() for k in METRIC_DEFINITIONS}
+    metrics["status"] = np.asarray(table.column("status").to_pylist(), dtype=str)
+    return SweepResult(keys, values, metrics, float(summary.get("seconds", 0.0)), directory,
+                       summary, dict(summary.get("units") or {}))
