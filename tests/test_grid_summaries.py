@@ -139,3 +139,17 @@ def test_the_cli_prints_one_line_per_cell(tmp_path, capsys):
         assert float(rms) == pytest.approx(cell["percentiles"]["rms_pos_err_last10s"]["p50"],
                                            rel=1e-3)  # printed to 4 digits
     assert "cells.csv, cells.md, sweep.png" in out
+
+
+def test_the_readme_states_the_rules_the_code_applies():
+    from pathlib import Path
+
+    from wmrgen.cli._runs import SHOWN_CELLS
+    from wmrgen.plots._sweep_figures import DECADES
+
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    assert f"one line per cell on the console (up to {SHOWN_CELLS} cells)" in readme
+    assert DECADES == 1.0 and "log scales where values span a decade" in readme
+    makefile = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
+    grid = makefile.split("GRID_SWEEP := ", 1)[1].splitlines()[0]
+    assert f"wmrgen sweep scenarios/circle_proposed.toml {grid} --name gains_grid" in readme
