@@ -44,7 +44,13 @@ PAPER_RUNS = (STRAIGHT, CIRCLE, CONVENTIONAL)
 EVIDENCE_RUNS = ("straight_proposed_no_disturbance", "straight_proposed_c_identity",
                  "circle_proposed_no_disturbance", "circle_bflbc_r0_no_disturbance",
                  "circle_bflbc_no_ndob_no_disturbance")
-FULL_LENGTH = PAPER_RUNS + EVIDENCE_RUNS
+#: The other runs the report reads by name (the findings beyond the paper: the other
+#: laws, with and without slip, sampled): full length as well, since the report grades
+#: only a run that is its bundled scenario (test_the_report_reads_by_name_exactly_...).
+GRADED_RUNS = ("circle_conventional_no_disturbance", "circle_point", "circle_point_no_disturbance",
+               "circle_point_zoh", "straight_conventional", "straight_conventional_no_disturbance",
+               "straight_point", "straight_point_no_disturbance")
+FULL_LENGTH = PAPER_RUNS + EVIDENCE_RUNS + GRADED_RUNS
 #: Horizon [s] of the other scenarios, where the point is only that they run.
 SHORT_T_END = 1.0
 CLAIM_IDS = [f"C{i}" for i in range(1, 9)]
@@ -133,6 +139,19 @@ def test_full_length_runs_are_exactly_the_scenarios_the_report_quotes():
     assert set(FULL_LENGTH) <= shipped
     # every ablation the report names runs the full 40 s, and none is run long for nothing
     assert quoted & shipped == set(EVIDENCE_RUNS)
+
+
+def test_the_report_reads_by_name_exactly_the_full_length_runs(out, monkeypatch):
+    """The runs a claim reads by name (each checked to be its bundled scenario) are the
+    ones run full length here; the others run SHORT_T_END, only to show that they run."""
+    from wmrgen.paper import _runs
+    from wmrgen.paper._report import build_report
+
+    read, real = set(), _runs.GradedRuns.__getitem__
+    monkeypatch.setattr(_runs.GradedRuns, "__getitem__",
+                        lambda self, name: read.add(name) or real(self, name))
+    build_report(_runs.load_runs(out), _runs.load_verify(out))
+    assert read == set(FULL_LENGTH)
 
 
 #: The cases of test_scenario_file_loads_runs_and_is_saved in the fast tier: one per law

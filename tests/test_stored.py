@@ -51,14 +51,16 @@ def test_a_result_read_back_is_the_one_computed_and_a_second_run_computes_nothin
         store, monkeypatch):
     cold = _everything()
     written = sorted(p.name for p in store.iterdir())
-    assert [n.split("-")[0] for n in written] == ["equilibrium", "heading", "identity"]
+    assert [n.rsplit("-", 1)[0] for n in written] == [
+        "equilibrium-analysis", "equilibrium-rates", "heading", "identity"]
     _forget()
     calls = [_counting(monkeypatch, _identity, "_prove"),
              _counting(monkeypatch, _zero_dynamics, "_zero_dynamics"),
-             _counting(monkeypatch, _equilibrium, "_simplified")]
+             _counting(monkeypatch, _equilibrium, "_simplified"),
+             _counting(monkeypatch, _equilibrium, "_eliminate")]
     warm = _everything()
     assert warm == cold
-    assert calls == [[], [], []]
+    assert calls == [[], [], [], []]
     assert isinstance(warm[1][2], sp.Expr) and warm[1][0] == "asin(r*w_r/v_r)"
 
 

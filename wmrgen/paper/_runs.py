@@ -44,9 +44,27 @@ def load_runs(directory: Path) -> dict[str, RunFolder]:
     if missing:
         raise RunError(f"{directory}: the report needs the paper's scenarios; missing runs: "
                        f"{', '.join(missing)}; {hint}")
-    for run in runs.values():
-        check_bundled(run, directory)
-    return runs
+    return GradedRuns(runs, directory)
+
+
+class GradedRuns(dict):
+    """The runs by name. A run read by its name, as a claim reads the run it grades, is
+    checked to be the bundled scenario of that name (:func:`check_bundled`) the first
+    time; iterating over the runs (the table of every run's metrics) checks nothing."""
+
+    def __init__(self, runs: dict, directory: Path):
+        super().__init__(runs)
+        self._directory, self._checked = Path(directory), set()
+
+    def __getitem__(self, name):
+        run = super().__getitem__(name)
+        if name not in self._checked:
+            check_bundled(run, self._directory)
+            self._checked.add(name)
+        return run
+
+    def get(self, name, default=None):
+        return self[name] if name in self else default
 
 
 def bundled_values(name: str) -> dict | None:

@@ -109,7 +109,14 @@ def _analysis(config: Configuration, law):
 
 def _analyse(config: Configuration):
     rates, symbols = _rates(config)
-    inputs = [symbols["v"], symbols["w"]]
+    exists, condition, steps = stored("equilibrium-analysis", _eliminate, tuple(rates),
+                                      (symbols["v"], symbols["w"]))
+    return exists, condition, list(steps), symbols
+
+
+def _eliminate(rates: tuple, inputs: tuple) -> tuple:
+    """(exists, condition, steps): the inputs eliminated from e' = 0 one equation at a
+    time (a linear one solved, or one whose only input it is and onto), and what is left."""
     steps = [f"at e = 0: {n}' = {sp.sstr(r)}" for n, r in zip(ERRORS, rates)]
     pending = dict(zip(ERRORS, rates))
     free = list(inputs)
@@ -143,16 +150,16 @@ def _analyse(config: Configuration):
     undecided = [n for n, e in pending.items() if any(e.has(u) for u in free)]
     if undecided:
         steps.append(f"undecided: {', '.join(undecided)} could not be eliminated")
-        return "undecided", None, steps, symbols
+        return "undecided", None, tuple(steps)
     condition = sp.simplify(sum(c**2 for c in conditions)) if conditions else sp.Integer(0)
     if condition == 0:
         steps.append("every equation is met: an input holds e = 0")
-        return "always", None, steps, symbols
+        return "always", None, tuple(steps)
     (single,) = conditions if len(conditions) == 1 else (condition,)
     steps.append(f"left without an input: {sp.sstr(single)} = 0, which no input can change")
     if single.is_number:
-        return "never", single, steps, symbols
-    return "where", single, steps, symbols
+        return "never", single, tuple(steps)
+    return "where", single, tuple(steps)
 
 
 def _interval_of(expression, symbols: dict, ranges: dict):
