@@ -19,6 +19,7 @@ from matplotlib.colors import to_hex
 
 from wmrgen.cli import main
 from wmrgen.plots import OKABE_ITO, compare_figures, legends, metrics_rows
+from wmrgen.plots._runs import LEGEND_LINE
 from wmrgen.scenario import load_scenario
 from wmrgen.sim import METRIC_DEFINITIONS, read_run, simulate, write_run
 from tiers import slow
@@ -82,6 +83,10 @@ def test_legends_name_each_runs_law_mode_and_description(runs):
         assert document["description"].split()[0] in entry
     assert entries[0].startswith("bflbc, continuous: Ablation: BFLBC eq (6)")
     assert entries[1].startswith("bc, continuous: Ablation: conventional BC eq (5)")
+    for entry, folder in zip(entries, runs):  # the whole description, wrapped, never cut
+        description = " ".join(scenario_of(folder)["description"].split())
+        assert description in " ".join(entry.split("\n"))
+        assert "..." not in entry and max(map(len, entry.split("\n"))) <= LEGEND_LINE
     figures = compare_figures(folders)
     for stem, fig in figures.items():
         (legend,) = fig.legends

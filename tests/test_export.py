@@ -425,7 +425,7 @@ def test_a_foreign_folder_is_refused_and_left_alone(tmp_path, n_foreign, shown, 
     message = str(error.value)
     assert all(name in message for name in shown) and "f.txt" not in message
     assert (more in message) if more else "more" not in message
-    assert "--force" in message
+    assert "pass force=True to write into it" in message  # Python's words (CLI: --force)
     assert _listing(target) == before  # nothing written, not even the marker
 
 
@@ -486,7 +486,10 @@ def test_force_writes_into_a_foreign_folder_and_keeps_the_other_files(tmp_path, 
     err = capsys.readouterr().err
     # changed on purpose: the library's ExportError as it is, no "export-c:" relabel
     assert err.startswith(f"wmrgen: error: {target} is not empty")
-    assert "keep.txt, wmr.h" in err and "--force" in err
+    assert "keep.txt, wmr.h" in err and "or pass --force to write into it" in err
+    assert "force=True" not in err  # the command names its option, Python its argument
+    with pytest.raises(ExportError, match="or pass force=True to write into it"):
+        export_c(wmrgen.load_scenario(SCENARIOS / "circle_proposed.toml"), target)
     assert main([*arguments, "--force"]) == 0
     assert (target / "keep.txt").read_text() == "mine"
     assert "wmr_step" in (target / "wmr.h").read_text()

@@ -34,9 +34,12 @@ def plugin(tmp_path_factory):
     """(working folder, environment) with the example installed into its own site folder."""
     work = tmp_path_factory.mktemp("plugin")
     shutil.copytree(EXAMPLE, work / "custom_law")
+    before = sorted(p.name for p in (work / "custom_law").iterdir())
     site = work / "site"
     _run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
           "--target", str(site), str(work / "custom_law")], work, dict(os.environ))
+    # the install leaves the example's folder as it was (no build/, no .egg-info)
+    assert sorted(p.name for p in (work / "custom_law").iterdir()) == before
     env = dict(os.environ, PYTHONPATH=str(site))
     return work, env
 

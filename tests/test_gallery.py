@@ -162,8 +162,13 @@ def test_the_repository_readme_has_the_markers_and_shows_the_gallery():
     assert text.count(START) == 1 and text.count(END) == 1 and text.index(START) < text.index(END)
     assert text.count(BEYOND_START) == 1 and text.index(BEYOND_START) < text.index(BEYOND_END)
     shown = set(re.findall(r"\]\(docs/([\w.-]+)\.(?:png|gif)\)", text))
-    # changed on purpose: the sample-time study's figure, written by `make sample-times`
+    # changed on purpose: the sample-time study's figure, written by `make sample-times`,
+    # and the grid sweep's heatmap, written by `make gallery`'s sweep (its Makefile rule)
     assert shown == {*GALLERY, *(f"{BEYOND}_{stem}" for stem in BEYOND_FIGURES),
-                     ANIMATION.removesuffix(".gif"), COMPARISON, REAL_PLANTS, "sample_times"}
+                     ANIMATION.removesuffix(".gif"), COMPARISON, REAL_PLANTS, "sample_times",
+                     "sweep_grid"}
     assert text.count(PLANTS_START) == 1 and text.index(PLANTS_START) < text.index(PLANTS_END)
     assert (ROOT / "docs" / "sample_times.png").is_file()
+    assert (ROOT / "docs" / "sweep_grid.png").is_file()
+    assert "cp $(OUT)/gains_grid-sweep/sweep.png docs/sweep_grid.png" in (
+        ROOT / "Makefile").read_text()

@@ -501,9 +501,11 @@ def test_with_values_keeps_earlier_values_and_the_source(tmp_path):
     scenario = load_scenario(write(tmp_path, "[gains]\nkD = 2.0\n", name="mine.toml"))
     changed = scenario.with_values({"gains.kL": 0.5})
     assert (changed["gains.kD"], changed["gains.kL"]) == (2.0, 0.5)
-    with pytest.raises(ScenarioError, match=file_error(tmp_path / "mine.toml",
-                                                       r"gains\.kL: must be > 0")):
+    # changed on purpose: the error says the value came from with_values, not the file
+    with pytest.raises(ScenarioError, match="^" + re.escape(f"{tmp_path / 'mine.toml'}, changed "
+                                                            "by with_values: gains.kL: must be > 0")):
         scenario.with_values({"gains.kL": 0.0})
+    assert changed.source == str(tmp_path / "mine.toml")  # the copy keeps where it was read
 
 
 @pytest.mark.parametrize("updates, match", [
@@ -524,7 +526,9 @@ def test_with_values_keeps_earlier_values_and_the_source(tmp_path):
                  id="circle-key-on-line"),
 ])
 def test_with_values_rejects_like_a_file(updates, match):
-    with pytest.raises(ScenarioError, match=r"^scenario 'circle_proposed': " + match):
+    # changed on purpose: the error says the value came from with_values
+    with pytest.raises(ScenarioError,
+                       match=r"^scenario 'circle_proposed', changed by with_values: " + match):
         Scenario().with_values(updates)
 
 

@@ -47,9 +47,11 @@ def test_name_replaces_the_suffix(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["short"]
 
 
+# changed on purpose: the error names the file and what changed it, "<file>, changed by
+# --set gains.kD=-1: gains.kD: ...", where it began "--set gains.kD=-1: <file>: ..."
 @pytest.mark.parametrize("text, code, message", [
-    ("gains.kD=-1", 1, "wmrgen: error: --set gains.kD=-1: "),
-    ("gains.nope=1", 1, "wmrgen: error: --set gains.nope=1: "),
+    ("gains.kD=-1", 1, f"wmrgen: error: {SCENARIO}, changed by --set gains.kD=-1: gains.kD: "),
+    ("gains.nope=1", 1, f"wmrgen: error: {SCENARIO}, changed by --set gains.nope=1: gains.nope"),
     ("gains.kD", 2, "wmrgen sim: error: --set 'gains.kD': expected KEY=VALUE"),
 ])
 def test_a_wrong_set_is_one_line_naming_the_option(tmp_path, capsys, text, code, message):

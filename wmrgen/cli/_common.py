@@ -66,11 +66,8 @@ def with_sets(scenario, args):
     name = getattr(args, "name", None)
     if not updates:
         return scenario if name is None else scenario.with_values({}, name=name)
-    given = " ".join(f"{k}={_short(v)}" for k, v in updates.items())
-    try:
-        return scenario.with_values(updates, name=name or set_name(scenario.name, updates))
-    except ScenarioError as exc:
-        raise ScenarioError(f"--set {given}: {exc}") from None
+    given = " ".join(f"--set {k}={_short(v)}" for k, v in updates.items())
+    return scenario.with_values(updates, name=name or set_name(scenario.name, updates), by=given)
 
 
 def set_name(name: str, updates: dict) -> str:

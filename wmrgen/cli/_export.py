@@ -23,9 +23,15 @@ def _export(args) -> int:
     from ..codegen._export import export_c
     from ..codegen._plan import export_structure
 
+    from ..codegen._export_folder import ForeignFolder
+    from ..errors import ExportError
+
     scenario = with_sets(load_scenario(args.scenario), args)
-    files = export_c(scenario, Path(args.out), args.compiler, force=args.force, pose=args.pose,
-                     reference=args.reference)
+    try:
+        files = export_c(scenario, Path(args.out), args.compiler, force=args.force,
+                         pose=args.pose, reference=args.reference)
+    except ForeignFolder as exc:  # the option as this command names it
+        raise ExportError(exc.worded("--force")) from None
     print(f"wrote {len(files)} files to {args.out}/ for {scenario.name} "
           f"({export_structure(scenario).label}); `make -C {args.out} run` builds the example")
     return 0

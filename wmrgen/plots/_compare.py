@@ -19,7 +19,7 @@ from matplotlib.lines import Line2D
 
 from .._io import atomic_write
 from ._figures import PANEL_HEIGHT, Run, Signals, save_figures
-from ._runs import RunFolder, legends
+from ._runs import RunFolder, legend_lines, legends
 from ._style import (REFERENCE_COLOR, axis_label, color, fit_title, new_figure, signal_table,
                      time_series)
 
@@ -43,7 +43,7 @@ def overlay_figure(runs: dict[str, Run], keys=COMPARED, title: str | None = None
     ``runs`` maps a legend entry to a run (lines follow its order). Angles are
     drawn with their line broken where they wrap at +-pi."""
     table = signal_table(signals)
-    fig, axes = new_figure((7.5, PANEL_HEIGHT * len(keys) + 0.6 + 0.25 * len(runs)),
+    fig, axes = new_figure((7.5, PANEL_HEIGHT * len(keys) + 0.6 + 0.2 * legend_lines(runs)),
                            len(keys), 1, sharex=True)
     for ax, key in zip(axes[:, 0], keys):
         for i, (legend, run) in enumerate(runs.items()):
@@ -74,7 +74,7 @@ def trajectories_figure(runs: dict[str, Run], title: str | None = None, *,
     (circle) and end (square); a reference the runs share is drawn once, black dashed,
     others dashed in their run's colour."""
     table = signal_table(signals)
-    fig, axes = new_figure((6.5, 6.0 + 0.25 * len(runs)))
+    fig, axes = new_figure((6.5, 6.0 + 0.2 * legend_lines(runs)))
     ax = axes[0, 0]
     drawn: list[Run] = []
     shared = all(_same_path(run, next(iter(runs.values()))) for run in runs.values())

@@ -14,8 +14,9 @@ import textwrap
 from ..sim._run_folder import RunFolder
 from ._style import plain_text
 
-#: Characters of a run's description kept in a legend entry.
-LEGEND_DESCRIPTION = 60
+#: Characters of a legend line: a run's description is wrapped onto lines of this
+#: length, whole (a figure's legend is one entry per run, below the plots).
+LEGEND_LINE = 80
 
 
 def run_title(name: str, description: str = "", with_name: bool = False) -> str:
@@ -33,14 +34,20 @@ def figure_title(run: RunFolder, with_name: bool = False) -> str:
 
 
 def legend(run: RunFolder) -> str:
-    """Law, control mode and description (shortened), e.g. ``bflbc+ndob, continuous:
-    Section 4.2 ...``; the folder's name for a run without scenario.json."""
+    """Law, control mode and the whole description, wrapped onto lines of LEGEND_LINE
+    characters, e.g. ``bflbc+ndob, continuous: Section 4.2, proposed controller ...``;
+    the folder's name for a run without scenario.json."""
     if run.document is None:
         return plain_text(run.directory.name)
     what = ", ".join(part for part in (run.law, run.mode) if part) or run.name
     if run.description:
-        what += ": " + textwrap.shorten(run.description, LEGEND_DESCRIPTION, placeholder=" ...")
-    return plain_text(what)
+        what += ": " + " ".join(run.description.split())
+    return "\n".join(textwrap.wrap(plain_text(what), LEGEND_LINE))
+
+
+def legend_lines(entries) -> int:
+    """Lines the legend entries take (a wrapped entry takes several)."""
+    return sum(entry.count("\n") + 1 for entry in entries)
 
 
 def legends(runs: list[RunFolder]) -> list[str]:

@@ -165,19 +165,25 @@ class Scenario:
         return {key: self[key] for key in dict.fromkeys(keys)}
 
     # -- changing ------------------------------------------------------------
-    def with_values(self, updates: Mapping[str, Any], name: str | None = None) -> "Scenario":
-        """A validated copy with ``updates`` applied; ``key[i]`` sets one list element."""
+    def with_values(self, updates: Mapping[str, Any], name: str | None = None, *,
+                    by: str = "with_values") -> "Scenario":
+        """A validated copy with ``updates`` applied; ``key[i]`` sets one list element.
+        An error names this scenario's source and what changed it (``by``: Python's
+        ``with_values``, the command line's ``--set ...``); the copy keeps the source."""
+        source = f"{self.source}, changed by {by}"
         values = dict(self.values)
         for key, value in updates.items():
             base, index = split_element(key)
             if index is not None:
                 current = values.get(base, self[base] if _is_list(self, base) else None)
                 if not isinstance(current, (tuple, list)) or index >= len(current):
-                    fail(self.source, key, f"{base} has no element {index}")
+                    fail(source, key, f"{base} has no element {index}")
                 values[base] = (*current[:index], value, *current[index + 1:])
             else:
                 values[key] = value
-        return Scenario(name or self.name, self.description, values, self.source)
+        changed = Scenario(name or self.name, self.description, values, source)
+        object.__setattr__(changed, "source", self.source)  # where it was read from
+        return changed
 
 
 def _is_list(scenario: Scenario, key: str) -> bool:

@@ -142,7 +142,8 @@ def plan(scenario: Scenario, spec: SweepSpec) -> list[Cell]:
         point = tuple(zip((a.key for a in spec.axes), values))
         cell = Cell(point, scenario, len(cells) * runs, runs)
         try:
-            cell_scenario = scenario.with_values(dict(point)) if point else scenario
+            cell_scenario = scenario.with_values(dict(point), by="the grid") if point \
+                else scenario
             varied_columns(cell_scenario, spec.variations)
             check_reference(cell_scenario)
         except ScenarioError as exc:
