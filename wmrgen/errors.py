@@ -81,6 +81,26 @@ class ExportError(WmrgenError, RuntimeError):
     folder, failed compile or measurement."""
 
 
+class ForeignFolder(ExportError):
+    """export-c's folder holds files it did not write. The message says ``force=True``
+    (Python's words); :meth:`worded` says the option as a caller names it (``--force``)."""
+
+    def __init__(self, directory, names: list[str], shown: int = 5):
+        self.directory, self.names, self.shown = directory, list(names), shown
+        super().__init__(self.worded("force=True"))
+
+    def worded(self, force: str) -> str:
+        listed = ", ".join(self.names[:self.shown])
+        more = len(self.names) - self.shown
+        return (f"{self.directory} is not empty and was not written by export-c (it holds "
+                f"{listed}{f' and {more} more' if more > 0 else ''}); choose a new or empty "
+                f"folder, or pass {force} to write into it: files of the export's names are "
+                "replaced, the others are left alone")
+
+    def __reduce__(self):
+        return type(self), (self.directory, self.names, self.shown)
+
+
 class UnknownFunction(WmrgenError, KeyError):
     """A generated function a library does not have; the message lists those it has."""
 

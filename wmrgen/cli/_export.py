@@ -23,8 +23,7 @@ def _export(args) -> int:
     from ..codegen._export import export_c
     from ..codegen._plan import export_structure
 
-    from ..codegen._export_folder import ForeignFolder
-    from ..errors import ExportError
+    from ..errors import ExportError, ForeignFolder
 
     scenario = with_sets(load_scenario(args.scenario), args)
     try:

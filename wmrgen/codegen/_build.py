@@ -30,6 +30,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -90,18 +91,33 @@ def _rewrite_digest() -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _library_source(functions, directory: Path, data) -> Path:
-    """CasADi's C of ``functions`` with the run's loop appended (:mod:`._simulate_loop`)."""
-    source = generate_sources(functions, directory, SOURCE_NAME)[0]
+#: Flags added for the unit of the functions the run's loop does not call (the plant,
+#: the law, the observer ... one at a time from Python, where the ctypes call costs more
+#: than their arithmetic): -O0 compiles them in 0.37 s against 1.25 s at -O3 (the
+#: circle's library), and without -ffast-math both give the same IEEE results.
+REST_FLAGS = ("-O0",)
+REST_NAME = SOURCE_NAME + "_rest"
+
+
+def _library_source(functions, directory: Path, data) -> list[tuple[Path, tuple[str, ...]]]:
+    """CasADi's C of ``functions`` with the run's loop appended (:mod:`._simulate_loop`),
+    as (source, extra flags) units: where the library has the loop, one unit of the loop
+    and the functions it calls, compiled with the build's flags, and one of the rest,
+    compiled with REST_FLAGS besides; else one unit."""
     loop = _simulate_loop.simulation_loop(functions, data)
+    hot = [f for f in functions if f.name() in _simulate_loop.LOOP_FUNCTIONS] if loop else []
+    rest = [f for f in functions if f not in hot]
+    source = generate_sources(hot or functions, directory, SOURCE_NAME)[0]
     if loop:
         with source.open("a") as handle:
             handle.write(loop)
-    return source
+    if not (hot and rest):
+        return [(source, ())]
+    return [(source, ()), (generate_sources(rest, directory, REST_NAME)[0], REST_FLAGS)]
 
 
-CASADI_GENERATOR = Generator(f"casadi-codegen tanh+loop={_rewrite_digest()}", _library_source,
-                             LIBRARY_NAME)
+CASADI_GENERATOR = Generator(f"casadi-codegen tanh+loop={_rewrite_digest()} "
+                             f"rest={' '.join(REST_FLAGS)}", _library_source, LIBRARY_NAME)
 
 
 @dataclass(frozen=True)
@@ -247,15 +263,23 @@ def _remember(path: Path | None, key: str) -> None:
 
 def _compile(functions, data: dict | None, staging: Path, compiler: str, flags: list[str],
              generator: Generator) -> Path:
-    """Write the C into ``staging`` and compile it there; the library's path."""
-    source = generator.write(functions, staging, data)
+    """Write the C into ``staging`` and compile it there; the library's path. A generator
+    that writes several units ((source, extra flags) pairs) has them compiled to objects
+    side by side, one compiler process each, then linked."""
+    written = generator.write(functions, staging, data)
+    units = [(written, ())] if isinstance(written, Path) else list(written)
     output = staging / generator.library_name
-    what = f"compiling {source.name}"
-    if not generator.separate_link:
-        return compile_c(compiler, flags, [source], output, what=what)
-    objects = compile_c(compiler, [*flags, "-c"], [source], source.with_suffix(".o"), what=what,
-                        libraries=())
-    return compile_c(compiler, ["-shared"], [objects], output, what=what)
+    if len(units) == 1 and not generator.separate_link:
+        (source, extra), = units
+        return compile_c(compiler, [*flags, *extra], [source], output,
+                         what=f"compiling {source.name}")
+    objects_flags = [f for f in flags if f != "-shared"] + ["-c"]
+    with ThreadPoolExecutor(len(units)) as pool:  # each waits on its own compiler process
+        objects = list(pool.map(lambda unit: compile_c(
+            compiler, [*objects_flags, *unit[1]], [unit[0]], unit[0].with_suffix(".o"),
+            what=f"compiling {unit[0].name}", libraries=()), units))
+    return compile_c(compiler, ["-shared"], objects, output,
+                     what=f"linking {generator.library_name}")
 
 
 def check_loads(library: Path) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..errors import ExportError
+from ..errors import ExportError, ForeignFolder
 from .._io import atomic_write, json_text
 
 #: The marker file of a folder export-c wrote: the scenario and the files written.
@@ -51,28 +51,8 @@ def claim(directory: Path, force: bool) -> list[str]:
         return previous
     foreign = sorted(p.name for p in directory.iterdir())
     if foreign and not force:
-        raise ForeignFolder(directory, foreign)
+        raise ForeignFolder(directory, foreign, SHOWN_FILES)
     return []
-
-
-class ForeignFolder(ExportError):
-    """A folder that holds files export-c did not write. The message says ``force=True``
-    (Python's words); :meth:`worded` says the option as a caller names it (``--force``)."""
-
-    def __init__(self, directory: Path, names: list[str]):
-        self.directory, self.names = directory, names
-        super().__init__(self.worded("force=True"))
-
-    def worded(self, force: str) -> str:
-        listed = ", ".join(self.names[:SHOWN_FILES])
-        more = len(self.names) - SHOWN_FILES
-        return (f"{self.directory} is not empty and was not written by export-c (it holds "
-                f"{listed}{f' and {more} more' if more > 0 else ''}); choose a new or empty "
-                f"folder, or pass {force} to write into it: files of the export's names are "
-                "replaced, the others are left alone")
-
-    def __reduce__(self):
-        return type(self), (self.directory, self.names)
 
 
 def mark(directory: Path, scenario_name: str, names) -> None:

@@ -1,0 +1,41 @@
+"""A structure's library is two units compiled side by side: the run's loop and the
+functions it calls with the build's flags, the rest (called one at a time from Python)
+at -O0, which compiles in a third of the time and gives the same IEEE results."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+import wmrgen
+from wmrgen.codegen import _build, load_library
+from wmrgen.codegen._simulate_loop import LOOP_FUNCTIONS
+
+
+def _defined(source) -> set[str]:
+    """The functions a CasADi unit defines (its exported entry points)."""
+    return set(re.findall(r"^CASADI_SYMBOL_EXPORT int (\w+)\(const casadi_real\*\* arg",
+                          source.read_text(), re.M))
+
+
+def test_the_loop_and_its_functions_are_one_unit_the_rest_another(tmp_path):
+    lib = load_library(wmrgen.Scenario(), root=tmp_path)
+    folder = lib.build.directory
+    hot, rest = folder / f"{_build.SOURCE_NAME}.c", folder / f"{_build.REST_NAME}.c"
+    assert _defined(hot) == set(LOOP_FUNCTIONS)
+    assert "wmrgen_simulate" in hot.read_text()
+    assert _defined(rest) == set(lib.names) - set(LOOP_FUNCTIONS)
+    assert _build.REST_FLAGS == ("-O0",) and "rest=-O0" in _build.CASADI_GENERATOR.identity
+
+
+def test_both_units_give_what_casadi_gives(tmp_path):
+    """A function of the -O0 unit and the run of the -O3 one against CasADi's VM."""
+    scenario = wmrgen.Scenario()
+    compiled = load_library(scenario, root=tmp_path)
+    vm = load_library(scenario, backend="casadi-vm")
+    state, command = [0.1, -0.2, 0.3], [1.0, 0.5]
+    np.testing.assert_array_equal(compiled.plant(state, command, 1.0, 1.0),
+                                  vm.plant(state, command, 1.0, 1.0))
+    ran = wmrgen.simulate(scenario, compiled)
+    assert ran.status == "ok" and np.all(np.isfinite(ran.signals))
