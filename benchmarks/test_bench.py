@@ -31,6 +31,7 @@ import wmrgen
 from layout import hand_vector
 from numpy_batch import simulate_batch
 from sweep_helpers import chunk_metrics, map_chunks
+from wmrgen._locations import BENCH_JSON
 from wmrgen._metrics import Tracker
 from wmrgen.testing import load_signal_batch
 
@@ -607,7 +608,7 @@ def test_write_report(results):
               "dask": results["dask"], "side_by_side": results["side_by_side"],
               "plants": {k: v for k, v in results["plants"].items() if k != "mujoco_trajectory"}}
     report["targets"] = targets(report)
-    out = ROOT / "out" / "bench.json"
+    out = ROOT / "out" / BENCH_JSON
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
     if report["scaling"]:

@@ -55,15 +55,25 @@ DIVERGED = re.compile(r"^wmrgen: error: scenario '(?P<name>[^']+)': the run dive
 MB = 1_000_000
 LINE_ON_PATH = ('[time]\nt_end = 5.0\n[path]\nkind = "line"\n[robot]\n'
                 'initial_pose = [10.0, 10.0, 0.0]\n')
+# changed on purpose (the hostile-inputs issue, class 4): a file larger than a scenario
+# (MAX_FILE_BYTES) is refused by its size before it is read, whatever it holds; the
+# value and name checks these cases made are made below the limit (3 MB).
+TOO_BIG = {"class": "size", "error": "", "reason": "more than a scenario file holds"}
 GENERATED = {
     "size_25mb_string_value.toml": (
-        lambda: '[gains]\nkD = "' + "x" * (25 * MB) + '"\n',
-        {"class": "size", "error": "gains.kD", "reason": "must be a number"}),
+        lambda: '[gains]\nkD = "' + "x" * (25 * MB) + '"\n', TOO_BIG),
     "size_25mb_name.toml": (
-        lambda: 'name = "' + "n" * (25 * MB) + '"\n',
-        {"class": "size", "error": "name", "reason": "at most 200 characters"}),
+        lambda: 'name = "' + "n" * (25 * MB) + '"\n', TOO_BIG),
     "size_10mb_comments.toml": (
-        lambda: ("# " + "c" * 98 + "\n") * (10 * MB // 100) + LINE_ON_PATH,
+        lambda: ("# " + "c" * 98 + "\n") * (10 * MB // 100) + LINE_ON_PATH, TOO_BIG),
+    "size_3mb_string_value.toml": (
+        lambda: '[gains]\nkD = "' + "x" * (3 * MB) + '"\n',
+        {"class": "size", "error": "gains.kD", "reason": "must be a number"}),
+    "size_3mb_name.toml": (
+        lambda: 'name = "' + "n" * (3 * MB) + '"\n',
+        {"class": "size", "error": "name", "reason": "at most 200 characters"}),
+    "size_3mb_comments.toml": (
+        lambda: ("# " + "c" * 98 + "\n") * (3 * MB // 100) + LINE_ON_PATH,
         {"class": "size", "status": "ok"}),
     "size_100k_key.toml": (
         lambda: "[gains]\n" + "k" * 100_000 + " = 1.0\n",

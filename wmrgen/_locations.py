@@ -15,6 +15,20 @@ import platformdirs
 
 _CHECKOUT = Path(__file__).resolve().parents[1]
 
+# -- what the commands write directly under their --out folder (default ``out/``) --------
+FIGURES = "figures"                    # report: the paper's figures
+REPORT_MD, REPORT_JSON = "report.md", "report.json"   # report
+VERIFY_JSON = "verify.json"            # verify
+REAL_PLANTS_JSON = "real_plants.json"  # real-plants
+SAMPLE_TIMES_JSON = "sample_times.json"  # sample-times
+COMPARE = "compare"                    # compare's default folder
+BENCH_JSON = "bench.json"              # make bench
+#: Every one of them: a run's folder (``out/<name>``) may not take one's place.
+OUT_NAMES = (FIGURES, REPORT_MD, REPORT_JSON, VERIFY_JSON, REAL_PLANTS_JSON,
+             SAMPLE_TIMES_JSON, COMPARE, BENCH_JSON)
+#: A sweep's folder is ``out/<name>`` followed by this.
+SWEEP_SUFFIX = "-sweep"
+
 
 def in_checkout() -> bool:
     """True when this package is the ``wmrgen/`` folder of a source checkout."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .._locations import COMPARE, FIGURES, REPORT_JSON, REPORT_MD
 from ..errors import UsageError
 from ._common import DEFAULT_OUT, out_option, usage_errors
 
@@ -22,8 +23,8 @@ def _report(args) -> int:
     out = Path(args.out)
     written = write_reproduction(out)
     figures = sum(p.suffix == ".png" for p in written)
-    print(f"wrote {figures} figures to {out / 'figures'} and {out / 'report.md'}, "
-          f"{out / 'report.json'}")
+    print(f"wrote {figures} figures to {out / FIGURES} and {out / REPORT_MD}, "
+          f"{out / REPORT_JSON}")
     return 0
 
 def add_report(commands) -> None:
@@ -70,7 +71,7 @@ def add_compare(commands) -> None:
                                               "errors, inputs) and a table of their metrics")
     sub.add_argument("runs", nargs="+", metavar="RUN_DIR",
                      help="two or more folders written by `wmrgen sim`")
-    out_option(sub, "where the figures, compare.md and compare.csv go", DEFAULT_OUT / "compare")
+    out_option(sub, "where the figures, compare.md and compare.csv go", DEFAULT_OUT / COMPARE)
     sub.set_defaults(run=_compare, usage=sub.format_usage)
 
 def _animate(args) -> int:
@@ -118,7 +119,7 @@ def _gallery(args) -> int:
 
     out = Path(args.out)
     written = write_gallery(out, Path(args.docs))
-    update_readme(Path(args.readme), out / "report.json")
+    update_readme(Path(args.readme), out / REPORT_JSON)
     print(f"wrote {len(written)} figures to {args.docs} and the claims table to {args.readme}")
     return 0
 

@@ -64,6 +64,10 @@ def _version() -> str:
         return "(not installed)"
 
 
+#: The exit status of a command stopped by Ctrl-C (128 + SIGINT, as shells report it).
+INTERRUPTED = 130
+
+
 def main(argv: list[str] | None = None) -> int:
     args, unknown = parser().parse_known_args(argv)
     if unknown:  # the subcommand's usage, not the top level's, names what it takes
@@ -87,6 +91,10 @@ def main(argv: list[str] | None = None) -> int:
         where = f" {exc.filename}" if exc.filename else ""
         print(f"wmrgen: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # Ctrl-C: outputs are swapped in whole, so nothing is half done
+        print(f"\nwmrgen {args.command}: interrupted; earlier outputs are as they were",
+              file=sys.stderr)
+        return INTERRUPTED
     finally:  # a caller of main in its own process keeps its own warning format and log
         warnings.formatwarning = previous
         logging.getLogger("wmrgen.build").removeHandler(handler)

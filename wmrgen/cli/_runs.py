@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .._locations import bundled_scenarios
+from .._locations import SAMPLE_TIMES_JSON, SWEEP_SUFFIX, bundled_scenarios
 from ..codegen import BACKENDS, load_library
 from ..scenario import load_scenario
 from ._common import (build_options, out_option, relative, scenario_arguments, scenarios_of,
@@ -88,7 +88,7 @@ def _sweep(args) -> int:
     if not args.force:  # before any run: another experiment's sweep is never replaced silently
         from ..sim._run_folder import check_replaces
 
-        check_replaces(Path(args.out) / f"{scenario.name}-sweep", scenario, "summary.json",
+        check_replaces(Path(args.out) / f"{scenario.name}{SWEEP_SUFFIX}", scenario, "summary.json",
                        "sweep")
     where = "on " + (f"the Dask scheduler {args.dask}" if args.dask not in (None, "local")
                      else f"a local Dask cluster of {args.threads} workers" if args.dask
@@ -185,13 +185,13 @@ def _sample_times(args) -> int:
     with usage_errors():  # --threads, as its sweeps check it before their first run
         study = sample_time_study(folder, args.threads)
     out = Path(args.out)
-    write_json(out / "sample_times.json", study)
+    write_json(out / SAMPLE_TIMES_JSON, study)
     save_figure(sample_time_figure(study, TRACKING_GROWTH), Path(args.figure), dpi=110)
     for law, row in study.items():
         best = row["largest_tracking_dt"]
         print(f"{law:<26} tracks up to dt = {best:g} s" if best is not None
               else f"{law:<26} does not track at dt = {row['dt'][0]:g} s")
-    print(f"wrote {out / 'sample_times.json'} and {args.figure}")
+    print(f"wrote {out / SAMPLE_TIMES_JSON} and {args.figure}")
     return 0
 
 def add_sample_times(commands) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .._arguments import whole_number
+from .._locations import VERIFY_JSON
 from ..codegen import load_library
 from ._common import (build_options, out_option, scenario_arguments, scenarios_of, set_options,
                       usage_errors)
@@ -15,6 +17,8 @@ def _verify(args) -> int:
 
     with usage_errors("--box"):
         box = [BoxRange.parse(item) for item in args.box]
+    with usage_errors():  # the library's rule of its seed, named by the option
+        whole_number(args.seed, "seed", least=0, where="verify")
     scenarios = scenarios_of(args)
     results: dict = {}
 
@@ -34,7 +38,7 @@ def _verify(args) -> int:
           "the slip plus g (u_a - u) when it reads the command of a robot that lags)")
     for row in observer_rows(verdicts):
         print(row)
-    path = write_verdicts(verdicts, Path(args.out) / "verify.json")
+    path = write_verdicts(verdicts, Path(args.out) / VERIFY_JSON)
     print(f"wrote {path}")
     return 0
 

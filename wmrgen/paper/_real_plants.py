@@ -8,6 +8,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from .._locations import REAL_PLANTS_JSON
 from ..plots._style import REFERENCE_COLOR, new_figure
 from ..sim._run_folder import read_document
 
@@ -17,7 +18,7 @@ PLANT_TEXT = {"kinematic": "kinematic, eq (1)-(4)", "actuated": "wheel servos (a
 
 def load_study(directory: Path) -> dict | None:
     """real_plants.json of ``directory``, or None when the study has not run there."""
-    return read_document(Path(directory) / "real_plants.json")
+    return read_document(Path(directory) / REAL_PLANTS_JSON)
 
 
 def _n(value, digits: int = 3) -> str:

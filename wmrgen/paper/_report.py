@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .._io import atomic_write, write_json
+from .._locations import FIGURES, REPORT_JSON, REPORT_MD
 from .._metrics import METRIC_DEFINITIONS
 from ..plots import save_figures
 from ..sim._run_folder import RunFolder
@@ -46,8 +47,8 @@ def build_report(runs: dict[str, RunFolder], verify: list | None = None,
 
 def write_report(report: dict, directory: Path) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.json`` into ``directory``."""
-    js = write_json(directory / "report.json", report)
-    return atomic_write(directory / "report.md", report_markdown(report)), js
+    js = write_json(directory / REPORT_JSON, report)
+    return atomic_write(directory / REPORT_MD, report_markdown(report)), js
 
 
 def write_reproduction(directory: Path) -> list[Path]:
@@ -63,5 +64,5 @@ def write_reproduction(directory: Path) -> list[Path]:
     plants = real_plant_figure(study)
     if plants is not None:
         figures["real_plants"] = plants
-    written = save_figures(figures, directory / "figures")
+    written = save_figures(figures, directory / FIGURES)
     return written + list(write_report(report, directory))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from .._locations import bundled_scenarios
+from .._locations import VERIFY_JSON, bundled_scenarios
 from .._metrics import Tracker, as_figures
 from ..errors import RunError
 from ..sim._run_folder import RunFolder, read_document, read_runs
@@ -101,6 +101,6 @@ def load_verify(directory: Path) -> list | None:
     """verify.json of ``directory``, or None when verify has not run there;
     :class:`RunError` naming it, and the command that writes it, when it is damaged."""
     try:
-        return read_document(Path(directory) / "verify.json", kind=list)
+        return read_document(Path(directory) / VERIFY_JSON, kind=list)
     except RunError as exc:
         raise RunError(f"{exc}; run `wmrgen verify --out {directory}` again") from None

@@ -65,23 +65,32 @@ MARGIN = 0.08
 BODY = np.array([[0.75, 0.0], [-0.35, 0.42], [-0.35, -0.42]])
 WHEELS = np.array([[-0.2, 0.5], [0.2, 0.5], [np.nan, np.nan], [-0.2, -0.5], [0.2, -0.5]])
 FORMATS = (".gif", ".mp4")
+#: Frames of any animation at most (an MP4's, streamed to ffmpeg: an hour at 25 frames
+#: per second); a GIF's and a notebook's are fewer, below.
+MAX_FRAMES = 90_000
 #: Frames of an animation shown in a notebook at most (each a PNG of ~10-30 kB inside
 #: the notebook's HTML: 20 s at 20 frames per second, a few MB).
 HTML_MAX_FRAMES = 400
 
 
 def frame_indices(t: np.ndarray, fps: float, speed: float = 1.0,
-                  duration: float | None = None) -> np.ndarray:
+                  duration: float | None = None, most: int = MAX_FRAMES) -> np.ndarray:
     """The grid point each frame shows: ``duration`` seconds of animation (default: the
     run's time span over ``speed``) at ``fps`` frames per second, spread evenly over
     the run from its first grid point to its last. Each of ``fps``, ``speed`` and
-    ``duration`` must be a finite number > 0 (ArgumentError)."""
+    ``duration`` must be a finite number > 0 (ArgumentError); more than ``most`` frames
+    is an AnimationError, said before any frame is made."""
     fps = positive_number(fps, "fps", "frame_indices")
     if duration is None:
         duration = float(t[-1] - t[0]) / positive_number(speed, "speed", "frame_indices")
     else:
         duration = positive_number(duration, "duration", "frame_indices")
-    n = max(1, round(duration * fps))
+    frames = duration * fps
+    if not frames <= most:  # an overflow to inf included
+        raise AnimationError(f"{frames:.3g} frames ({duration:.3g} s at {fps:g} frames per "
+                             f"second) is more than {most}; play it faster (speed), shorter "
+                             "(duration) or at fewer frames per second (fps)")
+    n = max(1, round(frames))
     times = np.linspace(t[0], t[-1], n)
     return np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 1)
 

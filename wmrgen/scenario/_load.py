@@ -7,6 +7,8 @@ key. Errors name the file and the key.
 
 from __future__ import annotations
 
+import os
+import stat
 import tomllib
 from pathlib import Path
 
@@ -37,11 +39,38 @@ def parse_scenario(document: dict, source: str = "<scenario>") -> Scenario:
     return Scenario(name, document.get("description", ""), values, source)
 
 
+#: Largest scenario file read [bytes]: a scenario is a page of TOML (the bundled ones are
+#: under 2 kB; a waypoint list of 10 000 points is about 300 kB).
+MAX_FILE_BYTES = 4 << 20
+
+
+def _read_limited(path: Path) -> bytes:
+    """The bytes of the regular file ``path``, at most MAX_FILE_BYTES; ScenarioError for
+    anything else (a device such as /dev/zero, a FIFO that would block, a larger file),
+    decided before a byte is read. The file is opened without blocking."""
+    try:
+        descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
+    with os.fdopen(descriptor, "rb") as handle:
+        info = os.fstat(handle.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError(f"{path}: not a regular file: a scenario is a .toml file")
+        if info.st_size > MAX_FILE_BYTES:
+            raise ScenarioError(f"{path}: {info.st_size} bytes, more than a scenario file "
+                                f"holds ({MAX_FILE_BYTES})")
+        data = handle.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:  # it grew while read
+        raise ScenarioError(f"{path}: more than {MAX_FILE_BYTES} bytes")
+    return data
+
+
 def load_scenario(path: str | Path) -> Scenario:
-    """Load and validate one scenario file; its name defaults to the file's stem."""
+    """Load and validate one scenario file (a regular file of at most MAX_FILE_BYTES);
+    its name defaults to the file's stem."""
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8-sig")
+        text = _read_limited(path).decode("utf-8-sig")
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
     except UnicodeDecodeError as exc:

@@ -18,6 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .._locations import OUT_NAMES, SWEEP_SUFFIX
 from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, PLANT_KIND, PLANTS,
                      STRUCTURAL, T_END, Assembly, Structure, n_steps)
 from ..model.laws import Composite
@@ -56,10 +57,11 @@ def accepted_parameters(path_kind: str) -> dict[str, Parameter]:
     return table
 
 
-#: Names the outputs beside the runs use themselves (``out/figures/``, ``out/report.md`` ...).
-RESERVED_NAMES = ("figures", "report.md", "report.json", "verify.json", "bench.json")
+#: Names the commands' own outputs beside the runs take (``out/figures/``, ``out/compare/``,
+#: ``out/report.md`` ...), from the one list of them.
+RESERVED_NAMES = OUT_NAMES
 #: A run named like this would collide with the sweep folder of another scenario.
-RESERVED_SUFFIX = "-sweep"
+RESERVED_SUFFIX = SWEEP_SUFFIX
 #: Longest name (one path component, with room for the suffixes wmrgen adds).
 MAX_NAME = 200
 

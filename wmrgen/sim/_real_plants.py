@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import write_json
-from .._locations import bundled_scenarios
+from .._locations import REAL_PLANTS_JSON, bundled_scenarios
 from ..codegen import load_library
 from ..errors import MissingExtra
 from ..scenario import load_scenario
@@ -265,4 +265,4 @@ def targets(study: dict) -> list[dict]:
 
 def write_real_plants(out: Path, progress=None) -> Path:
     """``out/real_plants.json``: :func:`real_plant_study`."""
-    return write_json(Path(out) / "real_plants.json", real_plant_study(progress))
+    return write_json(Path(out) / REAL_PLANTS_JSON, real_plant_study(progress))

@@ -24,6 +24,7 @@ import numpy as np
 
 from .._arguments import whole_number
 from .._io import replace_directory, save_figure, staging_directory, write_json
+from .._locations import SWEEP_SUFFIX
 from .._metrics import METRIC_DEFINITIONS
 from ..codegen._batch import LANES, load_batch
 from ..errors import ArgumentError
@@ -182,7 +183,7 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
         else None
     kept = {k: np.empty(total) for k in METRIC_DEFINITIONS} if keep else None
     statuses = np.empty(total, dtype=object) if keep else None
-    directory = None if out is None else Path(out) / f"{scenario.name}-sweep"
+    directory = None if out is None else Path(out) / f"{scenario.name}{SWEEP_SUFFIX}"
     staging = None if directory is None else staging_directory(directory)
     writer = None
     try:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .._arguments import Range
+from .._arguments import Range, whole_number
 from ..errors import ArgumentError
 from ..spec import NONZERO as NONZERO_RULE
 from ..model import LAWS
@@ -294,7 +294,9 @@ def verify(scenarios: list[Scenario], seed: int = 0, box_override=None, progress
     has the name. ``run(scenario)`` gives a SimulationResult: the runs bound the
     observer's error (the reachable set) and are checked against the a-priori input
     bound, the heading offset and the observer's error bound; without it the estimate
-    of a disturbed loop is left free on the box."""
+    of a disturbed loop is left free on the box. A ``seed`` that is not a whole number
+    >= 0 raises ArgumentError, before any work."""
+    whole_number(seed, "seed", least=0, where="verify")
     override = box_bounds(box_override)
     verdicts = []
     plans = _plans(scenarios, run)

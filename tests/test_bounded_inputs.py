@@ -1,0 +1,60 @@
+"""Sizes and rates checked from the arguments before anything is read or allocated (the
+hostile-inputs issue, class 4): scenario files only when regular and of a page's size,
+an animation's frame count before its frames."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmrgen.cli import main
+from wmrgen.errors import AnimationError
+from wmrgen.plots import frame_indices
+from wmrgen.plots._animate import MAX_FRAMES
+from wmrgen.scenario import ScenarioError, load_scenario
+from wmrgen.scenario._load import MAX_FILE_BYTES
+
+
+def test_a_device_is_refused_before_a_byte_is_read():
+    with pytest.raises(ScenarioError, match="^/dev/zero: not a regular file"):
+        load_scenario("/dev/zero")
+
+
+def test_a_fifo_is_refused_without_waiting_for_a_writer(tmp_path):
+    fifo = tmp_path / "s.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(ScenarioError, match="not a regular file"):
+        load_scenario(fifo)  # would block forever on a plain open()
+
+
+def test_a_file_larger_than_a_scenario_is_refused(tmp_path, capsys):
+    big = tmp_path / "big.toml"
+    with big.open("wb") as handle:
+        handle.truncate(MAX_FILE_BYTES + 1)  # sparse: no disk used
+    assert main(["sim", str(big), "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert f"{big}: {MAX_FILE_BYTES + 1} bytes, more than a scenario file holds" in err
+    assert err.count("\n") == 1
+
+
+@pytest.mark.parametrize("arguments", [{"duration": 2e7}, {"speed": 1e-12}, {"fps": 1e300,
+                                                                            "duration": 1e300}])
+def test_too_many_frames_are_refused_before_they_are_made(arguments):
+    t = np.linspace(0.0, 40.0, 4001)
+    with pytest.raises(AnimationError, match=rf"is more than {MAX_FRAMES}; play it faster"):
+        frame_indices(t, arguments.pop("fps", 20), **arguments)
+
+
+def test_the_animate_command_says_so_in_one_line(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["sim", str(Path(__file__).resolve().parents[1] / "scenarios" /
+                             "circle_proposed.toml"), "--set", "time.t_end=1.0", "--name", "run",
+                 "--out", str(tmp_path)]) == 0
+    capsys.readouterr()
+    assert main(["animate", str(run), "--duration", "2e7", "--out", str(tmp_path / "a.gif")]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("\n") == 1 and "frames" in err
+    assert not (tmp_path / "a.gif").exists()
