@@ -58,3 +58,17 @@ def test_the_animate_command_says_so_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "Traceback" not in err and err.count("\n") == 1 and "frames" in err
     assert not (tmp_path / "a.gif").exists()
+
+
+@pytest.mark.parametrize("bound", ["1e200", "1e308"])
+def test_a_box_beyond_what_the_search_can_evaluate_is_named(tmp_path, capsys, bound):
+    """--box e_D=-1e200:1e200 printed 144 lines of CasADi warnings and exited 0;
+    -1e308:1e308 ended in an OverflowError traceback."""
+    from wmrgen.verify._verify import MAX_BOUND
+
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "circle_proposed.toml"
+    assert main(["verify", str(scenario), "--box", f"e_D=-{bound}:{bound}", "--out",
+                 str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert f"--box 'e_D=-{bound}:{bound}': bounds of magnitude at most {MAX_BOUND:g}" in err
+    assert "Traceback" not in err and not (tmp_path / "verify.json").exists()

@@ -87,12 +87,26 @@ def default_box(scenario: Scenario, config: Configuration) -> dict[str, tuple[fl
     return box
 
 
+#: Largest magnitude of a box's bound: the search draws points uniformly between the
+#: bounds and evaluates exp, tanh and squares there; at 1e200 the error dynamics
+#: overflow (CasADi warned 144 lines), at 1e308 numpy cannot draw (OverflowError).
+MAX_BOUND = 1e6
+
+
 class BoxRange(Range):
     """One range of the box: a variable of V_dot (``e_D``, ``t``, ...) or a parameter of
-    the configuration (``gains.kD``, ``observer.C[1]``), finite low <= high."""
+    the configuration (``gains.kD``, ``observer.C[1]``), finite low <= high, each of
+    magnitude at most MAX_BOUND."""
 
     FORM = "NAME=LO:HI, e.g. e_D=-5:5"
     LABEL = "verify: box {key}"
+
+    def __post_init__(self):
+        super().__post_init__()
+        if max(abs(self.low), abs(self.high)) > MAX_BOUND:
+            reason = (f"bounds of magnitude at most {MAX_BOUND:g}, got {self.low!r}:"
+                      f"{self.high!r} (the search evaluates the dynamics between them)")
+            raise ArgumentError(f"{self.LABEL.format(key=self.key)}: {reason}", reason)
 
 
 def box_bounds(box) -> dict[str, tuple[float, float]]:
