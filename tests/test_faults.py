@@ -7,6 +7,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -76,6 +77,7 @@ def test_a_killed_run_leaves_the_old_or_the_new_complete_folder(tmp_path, rng):
     duration = _complete(_wmrgen("sim", "old.toml", "--out", "out", cwd=tmp_path))
     old = _digest(out / "long")
     old_peak = _a_complete_run(out / "long")
+    kept = shutil.copytree(out / "long", tmp_path / "kept")  # to put back after a trial
     assert old_peak != new_peak
     outcomes = []
     for delay in rng.uniform(0.05, 1.5 * duration, TRIALS):
@@ -89,10 +91,11 @@ def test_a_killed_run_leaves_the_old_or_the_new_complete_folder(tmp_path, rng):
             assert _digest(out / "long") == old
         outcomes.append("old" if peak == old_peak else "new")
         if peak == new_peak:  # put the old one back for the next trial
-            _complete(_wmrgen("sim", "old.toml", "--out", "out", cwd=tmp_path))
-            assert _digest(out / "long") == old  # runs are reproducible to the byte
+            shutil.rmtree(out / "long")
+            shutil.copytree(kept, out / "long")
     print(f"killed runs left: {outcomes}")
     _complete(_wmrgen("sim", "old.toml", "--out", "out", cwd=tmp_path))
+    assert _digest(out / "long") == old  # runs are reproducible to the byte
     assert _hidden(out) == []  # the staging folders of killed runs are gone
 
 
@@ -114,20 +117,22 @@ def test_a_killed_sweep_leaves_the_previous_complete_sweep(tmp_path, rng):
     _complete(sweep(40))  # builds the batch simulator
     duration = _complete(sweep(SWEEP_RUNS))
     _complete(sweep(40))
-    old = _digest(tmp_path / "out" / "s-sweep")
+    folder = tmp_path / "out" / "s-sweep"
+    old = _digest(folder)
+    kept = shutil.copytree(folder, tmp_path / "kept")  # the small sweep, to put back
     outcomes = []
     for delay in rng.uniform(0.05, 1.5 * duration, TRIALS):
         process = sweep(SWEEP_RUNS)
         time.sleep(delay)
         process.send_signal(signal.SIGKILL)
         process.wait()
-        runs = _a_complete_sweep(tmp_path / "out" / "s-sweep")
+        runs = _a_complete_sweep(folder)
         assert runs in (40, SWEEP_RUNS)
         if runs == 40:
-            assert _digest(tmp_path / "out" / "s-sweep") == old
-        else:  # put a small sweep back (its summary records its own run time)
-            _complete(sweep(40))
-            old = _digest(tmp_path / "out" / "s-sweep")
+            assert _digest(folder) == old
+        else:  # put the small sweep back for the next trial
+            shutil.rmtree(folder)
+            shutil.copytree(kept, folder)
         outcomes.append(runs)
     print(f"killed sweeps left: {outcomes}")
     _complete(sweep(40))

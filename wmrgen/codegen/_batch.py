@@ -43,11 +43,12 @@ from ._simulate_loop import rule_data
 LANES = 8
 #: -ffast-math lets GCC use libmvec for sin, cos, exp, atan2 (glibc >= 2.35); 512-bit
 #: vectors hold the 8 lanes in one register where the CPU has AVX-512 (-march=native
-#: keys the build by CPU; elsewhere GCC ignores the preference). -O2, not -O3: the lane
-#: loops are vectorised by their `omp simd` pragmas either way, and -O3's extra passes
-#: doubled the compile (1.5 s against 0.5 s for a kernel) for the same speed (0.385 and
-#: 0.384 ms per run, 4000 runs of the circle, best of 12 taken in turn on one thread).
-BATCH_FLAGS = ("-O2", "-march=native", "-mprefer-vector-width=512", "-ffast-math",
+#: keys the build by CPU; elsewhere GCC ignores the preference). -O1 with the vectoriser,
+#: not -O2 or -O3: the lane loops are vectorised by their `omp simd` pragmas either way,
+#: and the other passes tripled the compile of the circle's kernel (2.8 s at -O2, 2.9 s
+#: at -O3, 0.9 s here) for the same speed (0.332 and 0.329 ms per run at -O2 and here,
+#: 4000 runs of the circle, best of 20 taken in turn on one thread).
+BATCH_FLAGS = ("-O1", "-ftree-vectorize", "-march=native", "-mprefer-vector-width=512", "-ffast-math",
                "-fopenmp-simd", "-fPIC")
 SOURCE_NAME = "wmrgen_batch"
 METRICS_SYMBOL = "sweep_batch"
