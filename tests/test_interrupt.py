@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+from tiers import slow
 from wmrgen.cli._main import INTERRUPTED
 
 #: A run long enough (2e6 steps, ~6 s here) that the interrupt lands in its simulation;
@@ -17,6 +18,7 @@ LONG = 'name = "long"\n[time]\nt_end = 20000.0\n'
 STARTED = 1.5
 
 
+@slow  # a process started and then interrupted
 def test_ctrl_c_during_sim_is_one_line_and_changes_nothing(tmp_path):
     (tmp_path / "long.toml").write_text(LONG)
     process = subprocess.Popen([sys.executable, "-m", "wmrgen", "sim", "long.toml", "--out",

@@ -10,6 +10,12 @@ from pathlib import Path
 
 import pytest
 
+from tiers import slow
+
+#: The slow tier: a real kernel (a process of its own); tests/test_results_in_python.py
+#: checks the same rich display in-process in the fast tier.
+pytestmark = slow
+
 nbformat = pytest.importorskip("nbformat", reason="the test extra installs nbformat")
 nbclient = pytest.importorskip("nbclient", reason="the test extra installs nbclient")
 
