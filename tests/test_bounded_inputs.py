@@ -72,3 +72,33 @@ def test_a_box_beyond_what_the_search_can_evaluate_is_named(tmp_path, capsys, bo
     err = capsys.readouterr().err
     assert f"--box 'e_D=-{bound}:{bound}': bounds of magnitude at most {MAX_BOUND:g}" in err
     assert "Traceback" not in err and not (tmp_path / "verify.json").exists()
+
+
+def test_a_sweep_the_disk_cannot_hold_is_refused_before_its_first_run(tmp_path, monkeypatch):
+    import shutil as shutil_module
+
+    import wmrgen
+    from wmrgen.errors import OutputError
+
+    usage = shutil_module.disk_usage(tmp_path)
+    monkeypatch.setattr(shutil_module, "disk_usage",
+                        lambda path: usage._replace(free=10_000))  # 10 kB left
+    ran = []
+    monkeypatch.setattr("wmrgen.sim._sweep.ordered", lambda *a: ran.append(a) or iter(()))
+    with pytest.raises(OutputError, match=r"the sweep needs about .* GB and 1e-05 GB are free; "
+                                          r"run fewer runs"):
+        wmrgen.sweep(wmrgen.Scenario(), vary={"gains.kD": (2.0, 4.0)}, n=1000, out=tmp_path)
+    assert ran == [] and list(tmp_path.iterdir()) == []
+
+
+def test_a_sweep_whose_files_fail_to_close_leaves_no_staging(tmp_path, monkeypatch):
+    import wmrgen
+    from wmrgen.sim import _sweep_files
+
+    def full(self):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(_sweep_files.RunsWriter, "close", full)
+    with pytest.raises(OSError, match="No space left"):
+        wmrgen.sweep(wmrgen.Scenario(values={"time.t_end": 2.0}), vary={"gains.kD": (2.0, 4.0)},
+                     n=8, out=tmp_path)
+    assert list(tmp_path.iterdir()) == []  # no .name-sweep.PID.tmp filling the disk

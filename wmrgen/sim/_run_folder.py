@@ -125,14 +125,15 @@ def csv_text(signals: np.ndarray) -> str:
     return buffer.getvalue()
 
 
-def check_disk(directory: Path, n_values: int) -> None:
-    """Refuse, before anything is written, a run the disk cannot hold."""
+def check_disk(directory: Path, n_values: int, what: str = "run",
+               advice: str = "keep fewer points with --every K") -> None:
+    """Refuse, before anything is written, a run (or sweep) the disk cannot hold."""
     need = n_values * BYTES_PER_VALUE * DISK_MARGIN
     existing = next(p for p in (directory, *directory.parents) if p.exists())
     free = shutil.disk_usage(existing).free
     if need > free:
-        raise OutputError(f"{directory}: the run needs about {need / 1e9:.3g} GB and "
-                          f"{free / 1e9:.3g} GB are free; keep fewer points with --every K")
+        raise OutputError(f"{directory}: the {what} needs about {need / 1e9:.3g} GB and "
+                          f"{free / 1e9:.3g} GB are free; {advice}")
 
 
 # -- writing -------------------------------------------------------------------------

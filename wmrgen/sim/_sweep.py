@@ -30,6 +30,7 @@ from ..codegen._batch import LANES, load_batch
 from ..errors import ArgumentError
 from ..model import DT, T_END
 from ..scenario import Scenario
+from ._run_folder import check_disk
 from ._sweep_cells import key_units, write_cell_table
 from ._sweep_files import RunsWriter, summary_document, sweep_plot
 from ._sweep_plan import CHECK_CHUNK, chunks, plan
@@ -158,11 +159,15 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
     for _ in chunks(cells, spec, CHECK_CHUNK):
         pass  # a value outside its declaration stops here, before any run
     total = sum(cell.n for cell in cells)
+    keys, numeric = spec.keys, spec.numeric
+    directory = None if out is None else Path(out) / f"{scenario.name}{SWEEP_SUFFIX}"
+    if directory is not None:  # runs.csv and runs.parquet: each run's values and figures
+        check_disk(directory, 2 * total * (1 + len(keys) + len(METRIC_DEFINITIONS) + 1),
+                   "sweep", "run fewer runs, or give another --out")
     workers = _worker_count(client) if client is not None else threads
     if chunk_runs is None:
         chunk_runs = CHUNK_RUNS if client is None else DASK_CHUNK_RUNS
     size = min(chunk_runs, LANES * -(-total // (LANES * workers)))  # every worker gets work
-    keys, numeric = spec.keys, spec.numeric
 
     def tasks():
         for chunk in chunks(cells, spec, size, check_paths=False):  # checked above
@@ -183,7 +188,6 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
         else None
     kept = {k: np.empty(total) for k in METRIC_DEFINITIONS} if keep else None
     statuses = np.empty(total, dtype=object) if keep else None
-    directory = None if out is None else Path(out) / f"{scenario.name}{SWEEP_SUFFIX}"
     staging = None if directory is None else staging_directory(directory)
     writer = None
     try:
@@ -217,10 +221,12 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
                         dpi=110)
             replace_directory(staging, directory)
     finally:
-        if writer:
-            writer.close()
-        if staging:
-            shutil.rmtree(staging, ignore_errors=True)
+        try:
+            if writer:
+                writer.close()  # may fail itself (a full disk): the staging goes anyway
+        finally:
+            if staging:
+                shutil.rmtree(staging, ignore_errors=True)
     return result
 
 
