@@ -33,9 +33,16 @@ def test_a_run_as_a_dataframe_has_every_signal(run):
 
 
 def test_figures_render_themselves_and_the_dict_shows_them_all(run):
+    """One figure as PNG, and a dict of two as HTML with both (the notebook test, in the
+    slow tier, shows all five of a run in a real kernel)."""
+    from wmrgen.plots._figures import Figures
+
     figures = run.plot()
+    assert isinstance(figures, Figures) and set(figures) >= {"control", "errors", "trajectory"}
     assert figures["trajectory"]._repr_png_().startswith(PNG)
-    assert figures._repr_html_().count("<img") == len(figures)
+    two = Figures({k: figures[k] for k in ("control", "errors")})
+    html = two._repr_html_()
+    assert html.count("<img") == 2 and "<figcaption>errors</figcaption>" in html
 
 
 def test_an_animation_is_html_with_one_image_per_frame(run):
@@ -57,7 +64,7 @@ def test_a_saved_sweep_loads_back_as_the_result_it_was(tmp_path):
     for name, column in result.metrics.items():
         np.testing.assert_array_equal(loaded.metrics[name], column)
     assert loaded.summary == result.summary
-    assert loaded.plot()._repr_png_().startswith(PNG)
+    assert [ax.get_xlabel() for ax in loaded.plot().axes][5] == "gains.kD [1/s]"  # its scatter
     frame = loaded.to_pandas()
     with open(result.directory / "runs.csv", newline="") as handle:
         header = next(csv.reader(handle))
