@@ -73,6 +73,8 @@ def read_json_if_present(path: Path):
         return json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise RunError(f"{path}: cannot read: {exc}") from None
+    except RecursionError:  # a 100 000-deep array: no file wmrgen writes
+        raise RunError(f"{path}: cannot read: JSON nested too deeply") from None
 
 
 def write_json(path: Path, value) -> Path:

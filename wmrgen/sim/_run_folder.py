@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write, json_text, read_json_if_present, replace_directory, staging_directory
+from .._metrics import METRIC_DEFINITIONS, STATUSES
 from ..errors import OutputError, RunError
 from ..spec import Signal, core_signals
 
@@ -44,6 +45,10 @@ CORE_BY_NAME = {s.name: s for s in core_signals()}
 #: Bytes a kept value costs on disk while a run is written: about 24 in the CSV
 #: (%.17g and a comma), 8 in the npz and 8 in its staging .npy file.
 BYTES_PER_VALUE = 40
+#: Largest magnitude of a saved signal: a run is saved only when it did not diverge
+#: (every signal within 10 times its scale, _metrics), far below this; beyond it the
+#: figures' axes overflow (a 1e308 value ended plot in an OverflowError).
+MAX_SIGNAL = 1e15
 #: Free space kept beyond the estimate (the file system's own needs, rounding).
 DISK_MARGIN = 1.1
 #: The time stamp of every npz member: a fixed one keeps reruns identical to the byte.
@@ -252,7 +257,40 @@ def _signals(path: Path) -> dict[str, np.ndarray]:
                        "length")
     if signals["t"].size == 0:
         raise RunError(f"{path}: cannot read a run: it holds no grid point")
+    for name, values in signals.items():  # a saved run did not diverge: finite, bounded
+        bad = np.flatnonzero(~(np.abs(values) <= MAX_SIGNAL))
+        if bad.size:
+            raise RunError(f"{path}: cannot read a run: {name} is {float(values[bad[0]])!r} at row "
+                           f"{bad[0]} (a saved run's signals are finite and within "
+                           f"{MAX_SIGNAL:g})")
     return signals
+
+
+#: What scenario.json's entries must be, where a reader uses them (a key may be absent).
+SCENARIO_TYPES = {"name": str, "description": str, "source": str, "label": str,
+                  "backend": str, "structure": dict, "given": dict, "values": dict,
+                  "signals": (list, dict), "every": int}
+
+
+def _checked_documents(directory: Path, scenario: dict | None, metrics: dict | None) -> None:
+    """RunError naming the file and the entry where scenario.json or metrics.json is not
+    what wmrgen writes (a structure that is text, values that are a list, a figure that
+    is not a number, a status that is none of the three)."""
+    for key, kind in SCENARIO_TYPES.items():
+        value = (scenario or {}).get(key)
+        if value is not None and (not isinstance(value, kind) or isinstance(value, bool)):
+            raise RunError(f"{directory / 'scenario.json'}: {key} is "
+                           f"{type(value).__name__}, not what wmrgen writes there")
+    if metrics is None:
+        return
+    for name in METRIC_DEFINITIONS:  # one an older wmrgen did not write may be absent
+        value = metrics.get(name)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise RunError(f"{directory / 'metrics.json'}: {name} is {repr(value)[:40]}, not a "
+                           "number or null")
+    if metrics.get("status") not in STATUSES:
+        raise RunError(f"{directory / 'metrics.json'}: status is {metrics.get('status')!r:.40}, "
+                       f"not one of {', '.join(STATUSES)}")
 
 
 def _declared(entry: dict) -> Signal:
@@ -368,7 +406,8 @@ def read_run(directory: Path, metrics: bool = False) -> RunFolder:
     signals = _signals(directory / "trajectory.npz")
     run = RunFolder(directory, signals, read_document(directory / "scenario.json"),
                     read_document(directory / "metrics.json", metrics))
-    declared_signals(run.document, directory / "scenario.json")  # damaged: raise it now
+    _checked_documents(directory, run.document, run.metrics)  # damaged: raise it now
+    declared_signals(run.document, directory / "scenario.json")
     return run
 
 
