@@ -5,8 +5,10 @@ at -O0, which compiles in a third of the time and gives the same IEEE results.""
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 import wmrgen
 from wmrgen.codegen import _build, load_library
@@ -39,3 +41,21 @@ def test_both_units_give_what_casadi_gives(tmp_path):
                                   vm.plant(state, command, 1.0, 1.0))
     ran = wmrgen.simulate(scenario, compiled)
     assert ran.status == "ok" and np.all(np.isfinite(ran.signals))
+
+
+def test_a_long_compiler_output_is_shortened_and_kept_whole_in_a_log(tmp_path, monkeypatch):
+    """Strict CFLAGS made the error 280 lines of the compiler's output (the hostile-inputs
+    issue, class 8): now its first lines, and a log file that holds all of it."""
+    from wmrgen.codegen._compiler import SHOWN_LINES
+    from wmrgen.errors import BuildError
+
+    monkeypatch.setenv("CFLAGS", "-Wall -Wextra -Werror -pedantic -Wconversion")
+    with pytest.raises(BuildError) as error:
+        load_library(wmrgen.Scenario(), root=tmp_path)
+    message = str(error.value)
+    lines = message.splitlines()
+    assert len(lines) <= 1 + SHOWN_LINES + 1 and "error:" in message
+    log = Path(re.search(r"the whole output is in (\S+\.log)$", lines[-1]).group(1))
+    assert len(log.read_text().splitlines()) > SHOWN_LINES + 10
+    log.unlink()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".build-")]  # no staging left

@@ -9,6 +9,7 @@ import platform
 import shlex
 import shutil
 import subprocess
+import tempfile
 from collections.abc import Iterable
 from functools import lru_cache
 from pathlib import Path
@@ -70,6 +71,28 @@ def _processor() -> str:
     return platform.machine() + " " + " | ".join(sorted(set(lines)))
 
 
+#: Lines of a failed compiler's output in the error (strict CFLAGS such as -Wall -Wextra
+#: -Werror -Wconversion made 280); the whole output goes to a log file it names.
+SHOWN_LINES = 20
+
+
+def shortened(output: str, command: str) -> str:
+    """The compiler's ``output``: whole when short, else its first SHOWN_LINES lines (the
+    first errors) and the name of a log file that keeps all of it."""
+    lines = output.rstrip().splitlines()
+    if len(lines) <= SHOWN_LINES:
+        return output
+    try:
+        handle = tempfile.NamedTemporaryFile("w", prefix="wmrgen-compile-", suffix=".log",
+                                             delete=False)
+        with handle:
+            handle.write(command + "\n\n" + output)
+        kept = f"the whole output is in {handle.name}"
+    except OSError:
+        kept = "the whole output could not be kept in a file"
+    return "\n".join([*lines[:SHOWN_LINES], f"... {len(lines) - SHOWN_LINES} more lines; {kept}"])
+
+
 def compile_c(compiler: str, flags: Iterable[str], sources: Iterable, output: Path, *,
               what: str, libraries: Iterable[str] = ("-lm",), cwd: Path | None = None,
               error: type[Exception] = BuildError) -> Path:
@@ -80,7 +103,8 @@ def compile_c(compiler: str, flags: Iterable[str], sources: Iterable, output: Pa
     command = [compiler, *flags, "-o", str(output), *map(str, sources), *libraries]
     result = subprocess.run(command, capture_output=True, text=True, check=False, cwd=cwd)
     if result.returncode != 0:
-        raise error(f"{what} failed ({' '.join(command)}):\n{result.stderr or result.stdout}")
+        said = shortened(result.stderr or result.stdout, " ".join(command))
+        raise error(f"{what} failed ({' '.join(command)}):\n{said}")
     if not (output if cwd is None else Path(cwd) / output).is_file():
         said = (result.stderr or result.stdout).strip()
         raise error(f"the compiler exited 0 but wrote no {output.name} ({' '.join(command)})"
