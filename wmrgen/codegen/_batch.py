@@ -48,8 +48,8 @@ LANES = 8
 #: and the other passes tripled the compile of the circle's kernel (2.8 s at -O2, 2.9 s
 #: at -O3, 0.9 s here) for the same speed (0.332 and 0.329 ms per run at -O2 and here,
 #: 4000 runs of the circle, best of 20 taken in turn on one thread).
-BATCH_FLAGS = ("-O1", "-ftree-vectorize", "-march=native", "-mprefer-vector-width=512", "-ffast-math",
-               "-fopenmp-simd", "-fPIC")
+BATCH_FLAGS = ("-O1", "-ftree-vectorize", "-march=native", "-mprefer-vector-width=512",
+               "-ffast-math", "-fopenmp-simd", "-fPIC")
 SOURCE_NAME = "wmrgen_batch"
 METRICS_SYMBOL = "sweep_batch"
 

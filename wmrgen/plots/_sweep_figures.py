@@ -68,8 +68,8 @@ def sweep_figure(values: np.ndarray, keys: list[str], metrics: dict[str, np.ndar
                  ("peak_abs_w", _metric_label("peak $|${}$|$", "w")))
     columns = max(len(hist_keys), len(keys))
     fig, axes = new_figure((3.0 * columns, 6.0), 2, columns)
-    # Fixed margins: the panels are alike, and constrained layout's search for them
-    # took 40 % of the figure's time (0.5 s of a sweep of 40 runs that took 1.4 s).
+    # Fixed margins: the panels are alike, and constrained layout's search for them made
+    # drawing and saving this figure (200 runs, two keys) 1.47 s against 0.94 s without.
     fig.set_layout_engine(None)
     fig.subplots_adjust(left=0.6 / (3.0 * columns), right=1 - 0.2 / (3.0 * columns),
                         bottom=0.09, top=0.92, wspace=0.38, hspace=0.36)

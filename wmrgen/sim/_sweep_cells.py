@@ -63,7 +63,7 @@ def cells_of(spec, metric_column, status_masks: dict[str, np.ndarray]) -> list[d
     return cells
 
 
-def _columns(spec, draws: bool) -> list[tuple[str, str]]:
+def _columns(draws: bool) -> list[tuple[str, str]]:
     """(metric, percentile) of the table's metric columns: the median, and with draws
     per cell the 5th and 95th percentiles beside it."""
     shown = CELL_PERCENTILES if draws else (50,)
@@ -78,7 +78,8 @@ def write_cell_table(cells: list[dict], spec, directory: Path, units: dict[str, 
     """cells.csv (every figure at full precision) and cells.md (a readable table, units
     in the header) in ``directory``: one row per cell."""
     keys = [a.key for a in spec.axes]
-    columns = _columns(spec, spec.runs_per_cell > 1)
+    draws = spec.runs_per_cell > 1
+    columns = _columns(draws)
     rows = []
     for cell in cells:
         figures = [(cell["percentiles"][name] or {}).get(q) for name, q in columns]
@@ -92,9 +93,8 @@ def write_cell_table(cells: list[dict], spec, directory: Path, units: dict[str, 
                              spec.runs_per_cell, *(statuses[s] for s in STATUSES),
                              *(_number(x) for x in figures)])
     header = [_with_unit(k, units.get(k, "")) for k in keys] + ["runs", "diverged"]
-    header += [_with_unit(f"{CELL_METRICS[name][0]}{'' if q == 'p50' else ' ' + q}"
-                          if len(columns) > len(CELL_METRICS) else CELL_METRICS[name][0],
-                          CELL_METRICS[name][1]) for name, q in columns]
+    header += [_with_unit(CELL_METRICS[name][0] + (f" {q}" if draws else ""), CELL_METRICS[name][1])
+               for name, q in columns]
     header = [h.replace("|", "\\|") for h in header]  # a bar inside a cell is escaped
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for point, statuses, figures in rows:
@@ -102,7 +102,7 @@ def write_cell_table(cells: list[dict], spec, directory: Path, units: dict[str, 
         cells_text += [str(spec.runs_per_cell), str(statuses["diverged"])]
         cells_text += ["-" if x is None else f"{x:.4g}" for x in figures]
         lines.append("| " + " | ".join(cells_text) + " |")
-    median = "median over each cell's runs; " if spec.runs_per_cell > 1 else ""
+    median = "p50: median over each cell's runs; " if draws else ""
     note = (f"\nOne row per grid cell ({median}the figures leave out runs that diverged;"
             " - where every run of the cell diverged).\n")
     (directory / "cells.md").write_text("\n".join(lines) + "\n" + note)

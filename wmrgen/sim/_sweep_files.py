@@ -103,11 +103,10 @@ def read_column(path: Path, name: str) -> np.ndarray:
     return read_arrow_column(path, name).to_numpy()
 
 
-def summary_of(metric_column, statuses) -> dict:
+def summary_of(metric_column, masks: dict[str, np.ndarray]) -> dict:
     """Counts per status, and percentiles of the figures over the runs that did not
     diverge (all runs pooled); ``metric_column(name)`` gives one metric's values over
-    the runs, and ``statuses`` is an array of them or the status column of runs.parquet."""
-    masks = status_masks(statuses)
+    the runs, and ``masks`` a boolean array per status (:func:`status_masks`)."""
     kept = ~masks["diverged"]
     counts = {s: int(np.sum(masks[s])) for s in STATUSES}
     table = {}
@@ -152,8 +151,9 @@ def summary_document(result, staging: Path | None, spec, scenario) -> dict:
     else:
         path = staging / "runs.parquet"
         column, statuses = (lambda name: read_column(path, name)), read_arrow_column(path, "status")
-    counts = summary_of(column, statuses)
-    cells = {"cells": cells_of(spec, column, status_masks(statuses))} if spec.axes else {}
+    masks = status_masks(statuses)  # once: a million statuses compared three times
+    counts = summary_of(column, masks)
+    cells = {"cells": cells_of(spec, column, masks)} if spec.axes else {}
     return {"scenario": scenario.name, "source": str(scenario.source),
             "given": {k: plain(v) for k, v in scenario.values.items()}, **counts, "seed": spec.seed,
             "varied": {v.key: list(v.bounds) for v in spec.variations},
@@ -195,21 +195,22 @@ def load_sweep(directory: Path):
     """The sweep saved in ``directory`` (``out/<name>-sweep``) as a SweepResult: its
     runs from runs.parquet, its summary from summary.json. A folder that is not a
     complete sweep raises :class:`~wmrgen.errors.RunError` naming the file."""
-    import json
-
     import pyarrow.parquet as pq
 
     from ..errors import RunError
+    from ._run_folder import read_document
     from ._sweep import SweepResult
 
     directory = Path(directory)
     path = directory / "summary.json"
+    if not directory.is_dir():
+        raise RunError(f"{directory}: not a sweep folder (no such folder)")
+    summary = read_document(path, required=True)  # RunError naming a missing or bad file
     try:
-        summary = json.loads(path.read_text())
         table = pq.read_table(directory / "runs.parquet")
     except (OSError, ValueError) as exc:
-        raise RunError(f"{directory}: not a sweep folder ({exc})") from None
-    if not isinstance(summary, dict) or not {"grid", "varied", "scenario", "runs"} <= set(summary):
+        raise RunError(f"{directory / 'runs.parquet'}: cannot read: {exc}") from None
+    if not {"grid", "varied", "scenario", "runs"} <= set(summary):
         raise RunError(f"{path}: not a sweep's summary (written by another version?)")
     keys = [*summary["grid"], *summary["varied"]]
     missing = [c for c in (*keys, *METRIC_DEFINITIONS, "status") if c not in table.column_names]
