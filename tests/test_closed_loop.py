@@ -116,8 +116,7 @@ def test_reference_model_columns_are_the_signal_order(scenario):
     assert ("e_D_norm" in columns) == (scenario.structure.law == "bflbc")
 
 
-@pytest.mark.parametrize("scenario", exhaustive(RUNS, fast={"circle_bflbc_ndob", "circle_bflbc_ndob_zoh",
-                                                          "circle_point_ndob"}))
+@pytest.mark.parametrize("scenario", exhaustive(RUNS, fast={"circle_bflbc_ndob", "circle_bflbc_ndob_zoh"}))
 def test_compiled_run_matches_numpy_model(scenario):
     result = simulate(scenario)  # the compiled library of the scenario's own structure
     assert result.backend == "compiled"

@@ -88,7 +88,7 @@ def circle_export(tmp_path_factory):
     return directory
 
 
-@pytest.mark.parametrize("compiler", ["gcc", "clang"])
+@pytest.mark.parametrize("compiler", ["gcc", pytest.param("clang", marks=slow)])
 def test_builds_without_warnings_and_matches_the_simulator(circle_export, tmp_path, compiler):
     cc = _tool(compiler)
     folder = _copy(circle_export, tmp_path, compiler)

@@ -251,7 +251,7 @@ def test_hostile_generated_file(case, build, generated_dir, tmp_path):
 # -- the process itself: the same outcomes from `python -m wmrgen` -----------------------
 
 #: One case of each outcome, run as the real command.
-SMOKE = ("range_kP_zero.toml", "accepted_E_slope_exactly_2.toml",
+SMOKE = ("range_kP_zero.toml", pytest.param("accepted_E_slope_exactly_2.toml", marks=slow),
          "blowup_continuous_every_rate_huge.toml")
 
 
