@@ -23,6 +23,12 @@ LONGEST_FIRST = ("test_faults.py", "test_export.py", "test_cache.py", "test_inst
                  "test_point_law.py", "test_export_achieved.py", "test_hostile.py")
 
 
+def pytest_configure(config):
+    """CasADi's warning that a numpy function met a casadi value (it prints 19 lines to
+    a user of every command that does it) fails the test that does it."""
+    config.addinivalue_line("filterwarnings", r"error::FutureWarning:casadi\..*")
+
+
 @pytest.hookimpl(tryfirst=True)  # before ``-m`` deselects by the marks added here
 def pytest_collection_modifyitems(config, items):
     """The tests that need a fixture of :data:`tiers.SLOW_FIXTURES` in the slow tier; the

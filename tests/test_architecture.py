@@ -14,7 +14,7 @@ PACKAGE = ROOT / "wmrgen"
 #: The layers in the order they build on each other; a layer imports only earlier ones.
 LAYERS = ("spec", "model", "scenario", "codegen", "sim", "verify", "plots", "paper", "cli")
 #: Modules every layer may import (they import no layer themselves but spec).
-LEAVES = ("errors", "_arguments", "_io", "_locations", "_metrics")
+LEAVES = ("errors", "_arguments", "_children", "_io", "_locations", "_metrics")
 #: What the CasADi-free layers may take from the layers before them.
 NARROW = {"plots": {"sim": ("_run_folder",)}, "paper": {"sim": ("_run_folder",)}}
 #: The one way up: a result of sim draws itself (``SimulationResult.plot``, a sweep's

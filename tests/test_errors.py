@@ -29,6 +29,10 @@ def _modules():
             yield importlib.import_module(info.name)
 
 
+#: Exceptions that stop a command rather than report a fault (a signal).
+STOPS = {"Terminated"}
+
+
 def test_every_exception_class_lives_in_errors_under_the_root():
     found = {}
     for module in _modules():
@@ -39,7 +43,10 @@ def test_every_exception_class_lives_in_errors_under_the_root():
     assert found, "no exception classes found: the walk is broken"
     for name, cls in found.items():
         assert cls.__module__ == "wmrgen.errors", f"{name} is defined in {cls.__module__}"
-        assert issubclass(cls, WmrgenError), f"{name} does not derive from WmrgenError"
+        if name in STOPS:  # like KeyboardInterrupt: no handler of errors may take it
+            assert not issubclass(cls, Exception), f"{name} is caught as an error"
+        else:
+            assert issubclass(cls, WmrgenError), f"{name} does not derive from WmrgenError"
 
 
 @pytest.mark.parametrize("npz", [None, b"not an npz archive"], ids=["missing", "damaged"])

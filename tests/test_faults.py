@@ -146,8 +146,12 @@ def test_stale_staging_of_a_dead_process_is_removed(tmp_path):
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True, check=True)
     pid = int(dead.stdout)
-    stale = tmp_path / f".run.{pid}.tmp"
+    stale = tmp_path / f".run.{pid}.abc123.tmp"
     stale.mkdir()
     (stale / "trajectory.csv").write_text("half")
+    alive = tmp_path / f".run.{os.getppid()}.def456.tmp"  # a running process's: kept
+    alive.mkdir()
     mine = staging_directory(tmp_path / "run")
-    assert not stale.exists() and mine.name == f".run.{os.getpid()}.tmp"
+    assert not stale.exists() and alive.exists()
+    assert mine.name.startswith(f".run.{os.getpid()}.") and mine.name.endswith(".tmp")
+    assert staging_directory(tmp_path / "run") != mine  # a second writer stages apart

@@ -38,16 +38,41 @@ def atomic_writer(path: Path, mode: str = "w"):
     """A file handle on a temporary file beside ``path``, renamed over ``path`` when
     the block ends without an error (and removed when it raises)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, staging = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with naming(path):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        descriptor, staging = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(descriptor, mode, **({} if "b" in mode else {"newline": ""})) as handle:
-            yield handle
-        os.chmod(staging, FILE_MODE)
-        os.replace(staging, path)
+        with naming(path, Path(staging)):
+            with os.fdopen(descriptor, mode, **({} if "b" in mode else {"newline": ""})) as handle:
+                yield handle
+            os.chmod(staging, FILE_MODE)
+            os.replace(staging, path)
     except BaseException:
         Path(staging).unlink(missing_ok=True)
         raise
+
+
+@contextmanager
+def naming(path: Path, staging: Path | None = None):
+    """An OSError of the block names ``path`` where it names no file (a full disk fails
+    a write with no name), and ``path`` in place of ``staging`` where it names a file
+    of the staging folder: the user reads the output they asked for."""
+    try:
+        yield
+    except OSError as exc:
+        name = exc.filename
+        if name and staging is not None and str(name).startswith(str(staging)):
+            name = str(path) + str(name)[len(str(staging)):]
+        if name == exc.filename and name:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), str(name or path)) from None
+
+
+def write_text(path: Path, text: str) -> Path:
+    """``path.write_text(text)``, an OSError naming ``path``."""
+    with naming(path):
+        path.write_text(text)
+    return path
 
 
 def atomic_write(path: Path, data: bytes | str) -> Path:
@@ -129,13 +154,13 @@ def staging_directory(target: Path) -> Path:
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     for stale in target.parent.glob(f".{target.name}.*.tmp"):
-        pid = stale.name[len(target.name) + 2:-4]
+        pid = stale.name[len(target.name) + 2:-4].split(".")[0]
         if pid.isdigit() and not _alive(int(pid)):
             shutil.rmtree(stale, ignore_errors=True)
-    staging = target.parent / f".{target.name}.{os.getpid()}.tmp"
-    shutil.rmtree(staging, ignore_errors=True)
-    staging.mkdir()
-    return staging
+    # the process id (for that clean-up) and a part of its own: two writers of one
+    # target in one process (threads) stage apart too
+    return Path(tempfile.mkdtemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp",
+                                 dir=target.parent))
 
 
 def replace_directory(staging: Path, target: Path) -> None:

@@ -202,3 +202,10 @@ class ArgumentTypeError(WmrgenError, TypeError):
 # -- the command line ---------------------------------------------------------------------
 class UsageError(WmrgenError):
     """A command-line mistake: printed with the command's usage, exit status 2."""
+
+
+# -- stops, not errors --------------------------------------------------------------
+class Terminated(BaseException):
+    """SIGTERM reached the command (``wmrgen._children``). A BaseException, as
+    KeyboardInterrupt is, and no WmrgenError: no ``except`` of an error may take it
+    for a failure to recover from; ``finally`` blocks still remove staging files."""

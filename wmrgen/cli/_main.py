@@ -15,7 +15,8 @@ import logging
 import sys
 import warnings
 
-from ..errors import UsageError, WmrgenError
+from .._children import stops_in_order
+from ..errors import Terminated, UsageError, WmrgenError
 from . import _build, _export, _figures, _runs, _verify
 
 #: The commands in the order ``wmrgen --help`` lists them.
@@ -66,6 +67,8 @@ def _version() -> str:
 
 #: The exit status of a command stopped by Ctrl-C (128 + SIGINT, as shells report it).
 INTERRUPTED = 130
+#: The exit status of a command stopped by SIGTERM (128 + SIGTERM).
+TERMINATED = 143
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     warnings.formatwarning = _one_line_warning  # the command speaks in one-line messages
     handler, level = _build_messages_on()
     try:
-        return args.run(args)
+        with stops_in_order():
+            return args.run(args)
     except UsageError as exc:
         print(f"{args.usage()}wmrgen {args.command}: error: {exc}", file=sys.stderr)
         return 2
@@ -95,6 +99,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nwmrgen {args.command}: interrupted; earlier outputs are as they were",
               file=sys.stderr)
         return INTERRUPTED
+    except Terminated:  # SIGTERM: the same, staging files and compilers removed
+        print(f"wmrgen {args.command}: terminated; earlier outputs are as they were",
+              file=sys.stderr)
+        return TERMINATED
     finally:  # a caller of main in its own process keeps its own warning format and log
         warnings.formatwarning = previous
         logging.getLogger("wmrgen.build").removeHandler(handler)

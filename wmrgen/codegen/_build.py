@@ -36,6 +36,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from .._children import run_child
 from ..errors import BuildError, DamagedBuild
 from .._io import atomic_write, json_text
 from ._cache import (MANIFEST_NAME, remove_leftovers, set_aside, sha256_of, staging_prefix,
@@ -291,7 +292,7 @@ def check_loads(library: Path) -> None:
         raise BuildError(f"the compiler wrote an empty {library.name}")
     command = [sys.executable, "-I", "-c", LOAD_CHECK, str(library)]
     try:
-        result = subprocess.run(command, capture_output=True, text=True, check=False,
+        result = run_child(command, capture_output=True, text=True,
                                 timeout=LOAD_CHECK_TIMEOUT)
     except subprocess.TimeoutExpired:
         raise BuildError(f"loading the new {library.name} did not finish in "

@@ -8,12 +8,12 @@ import os
 import platform
 import shlex
 import shutil
-import subprocess
 import tempfile
 from collections.abc import Iterable
 from functools import lru_cache
 from pathlib import Path
 
+from .._children import run_child
 from ..errors import BuildError, CompilerNotFound
 
 COMPILER_CANDIDATES = ("cc", "gcc", "clang")
@@ -56,9 +56,12 @@ def compiler_identity(compiler: str) -> str:
     """The compiler's path, the first line of ``--version`` and the CPU it targets
     (flags such as -march=native make a library specific to the processor)."""
     try:
-        out = subprocess.run([compiler, "--version"], capture_output=True, text=True, check=True)
-    except (OSError, subprocess.CalledProcessError) as exc:
+        out = run_child([compiler, "--version"], capture_output=True, text=True)
+    except OSError as exc:
         raise CompilerNotFound(f"C compiler {compiler} does not run: {exc}") from exc
+    if out.returncode != 0:
+        raise CompilerNotFound(f"C compiler {compiler} does not run: `{compiler} --version` "
+                               f"exited with status {out.returncode}")
     return f"{compiler} {out.stdout.splitlines()[0] if out.stdout else ''} {_processor()}"
 
 
@@ -101,7 +104,7 @@ def compile_c(compiler: str, flags: Iterable[str], sources: Iterable, output: Pa
     compiler's own output) when the compiler fails or exits 0 without writing ``output``."""
     output = Path(output)
     command = [compiler, *flags, "-o", str(output), *map(str, sources), *libraries]
-    result = subprocess.run(command, capture_output=True, text=True, check=False, cwd=cwd)
+    result = run_child(command, capture_output=True, text=True, cwd=cwd)
     if result.returncode != 0:
         said = shortened(result.stderr or result.stdout, " ".join(command))
         raise error(f"{what} failed ({' '.join(command)}):\n{said}")

@@ -16,16 +16,16 @@ global mutable state, no CasADi runtime. Where the folder may be written is
 
 from __future__ import annotations
 
-import tempfile
+import shutil
 from pathlib import Path
 
 import casadi as ca
 
-from .._io import atomic_write
+from .._io import naming, replace_directory, staging_directory, write_text
 from ..model import DT
 from ..scenario import Scenario
 from ..spec import SOURCES, elements
-from ._export_folder import claim, mark
+from ._export_folder import MARKER, carry_over, claim, mark
 from ._generate import generate_sources
 from ._measure import measure
 from ..model._plant import R
@@ -192,24 +192,23 @@ def write_export(plan: Export, directory: Path, compiler: str | None = None,
 
 def _write(plan: Export, directory: Path, previous: list[str], compiler: str | None,
            measured: bool) -> list[Path]:
-    with tempfile.TemporaryDirectory(prefix="wmrgen-export-") as staging:
-        staging = Path(staging)
-        generate_sources(plan.functions, staging, GENERATED)
-        common = context(plan)
-        for name, content in _files(plan, common).items():
-            (staging / name).write_text(content)
-        sizes = measure(staging, compiler) if measured else {}
-        (staging / "README.md").write_text(_readme(plan, common, sizes))
-        names = sorted(path.name for path in staging.iterdir())
-        directory.mkdir(parents=True, exist_ok=True)
-        mark(directory, plan.scenario.name, {*names, *previous})
-        written = [atomic_write(directory / name, (staging / name).read_bytes()) for name in names]
-    for stale in set(previous) - set(names):
-        path = directory / stale
-        if path.is_file() or path.is_symlink():
-            path.unlink()
-    mark(directory, plan.scenario.name, names)
-    return written
+    with naming(directory):
+        staging = staging_directory(directory.resolve())
+    try:
+        with naming(directory, staging):  # a full disk: the folder is as it was
+            generate_sources(plan.functions, staging, GENERATED)
+            common = context(plan)
+            for name, content in _files(plan, common).items():
+                write_text(staging / name, content)
+            sizes = measure(staging, compiler) if measured else {}
+            write_text(staging / "README.md", _readme(plan, common, sizes))
+            names = sorted(path.name for path in staging.iterdir())
+            mark(staging, plan.scenario.name, names)
+            carry_over(directory, staging, {*names, *previous, MARKER})
+            replace_directory(staging, directory.resolve())
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return [directory / name for name in names]
 
 
 def export_c(scenario: Scenario, directory: Path, compiler: str | None = None,
@@ -224,10 +223,11 @@ def export_c(scenario: Scenario, directory: Path, compiler: str | None = None,
     ``force`` a folder holding other files is written into too (same names replaced).
     Raises ExportError otherwise, before anything is generated or written.
 
-    Everything is generated, written and measured in a staging folder first, so a
-    failure there leaves ``directory`` as it was; then the marker is written (listing
-    the old files and the new, so an interrupted export can be rerun), each file is
-    moved in atomically, one after the other, and the marker is rewritten.
+    The whole new folder (the export, its marker and the files of ``directory`` that
+    are not the earlier export's) is made in a staging folder beside it and swapped
+    in with one rename (:func:`~wmrgen._io.replace_directory`): a failure (a full
+    disk) or a kill at any moment leaves ``directory`` as it was, never a mixture of
+    two exports.
     """
     directory = Path(directory)
     plan = export_plan(scenario, pose, reference)

@@ -2,13 +2,16 @@
 
 An export leaves a marker file, ``.wmrgen-export``, listing the scenario and the
 files it wrote; exporting into the folder again replaces (or removes) only
-those, and files the user added stay. A folder holding other files is refused
+those, and files the user added stay: they are carried over (hard links where
+the file system allows) into the new folder that takes the old one's place. A folder holding other files is refused
 unless ``force`` is given (then files of the export's names are replaced).
 """
 
 from __future__ import annotations
 
 import json
+import os
+import shutil
 from pathlib import Path
 
 from ..errors import ExportError, ForeignFolder
@@ -60,3 +63,27 @@ def mark(directory: Path, scenario_name: str, names) -> None:
     atomic_write(directory / MARKER, json_text({"written_by": "wmrgen export-c",
                                                 "scenario": scenario_name,
                                                 "files": sorted(names)}))
+
+
+def _link_or_copy(source: str, destination: str) -> None:
+    try:
+        os.link(source, destination)
+    except OSError:  # a file system without hard links
+        shutil.copy2(source, destination)
+
+
+def carry_over(directory: Path, staging: Path, skip) -> None:
+    """Put the entries of ``directory`` whose names are not in ``skip`` (the user's own
+    files and folders) into ``staging``, as they are: links kept as links."""
+    if not directory.is_dir():
+        return
+    for entry in directory.iterdir():
+        if entry.name in skip:
+            continue
+        target = staging / entry.name
+        if entry.is_symlink():
+            os.symlink(os.readlink(entry), target)
+        elif entry.is_dir():
+            shutil.copytree(entry, target, symlinks=True, copy_function=_link_or_copy)
+        else:
+            _link_or_copy(str(entry), str(target))

@@ -30,6 +30,7 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
+from .._io import atomic_writer
 from ..errors import ExportError
 from ..model import DT, T_END
 from ..model._plant import INITIAL_POSE
@@ -93,7 +94,7 @@ def value_references(plan: Export, kind: str = "controller") -> dict[str, int]:
 def planner_start(plan: Export) -> list[float]:
     """The planner inputs' start values: the scenario's path at t = 0."""
     sample = plan.function("wmr_path_sample")
-    return [float(v) for v in np.ravel(sample(0.0, np.array(plan.defaults)))]
+    return [float(v) for v in sample(0.0, np.array(plan.defaults)).full().ravel()]
 
 
 def planner_inputs(plan: Export) -> tuple:
@@ -309,9 +310,10 @@ def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
         compile_c(find_compiler(compiler), [*FLAGS, "-I", str(sources)],
                   [sources / name for name in COMPILED], library, what="compiling the FMU",
                   error=ExportError)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        partial = path.with_name(f".{path.name}.part")
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+        # under a name of its own beside path, renamed over it when whole: a full disk
+        # or a kill leaves the earlier file as it was
+        with atomic_writer(path, "wb") as handle, \
+                zipfile.ZipFile(handle, "w", zipfile.ZIP_DEFLATED) as archive:
             for file in sorted((staging / "fmu").rglob("*")):
                 if file.is_file():  # a fixed date: the same sources give the same archive
                     entry = zipfile.ZipInfo(file.relative_to(staging / "fmu").as_posix(),
@@ -319,5 +321,4 @@ def export_fmu(scenario: Scenario, path: Path, closed_loop: bool = False,
                     entry.compress_type = zipfile.ZIP_DEFLATED
                     entry.external_attr = 0o644 << 16
                     archive.writestr(entry, file.read_bytes())
-        partial.replace(path)
     return path

@@ -3,6 +3,7 @@ builds and for ``export-c`` alike, with the ``#error`` scan CasADi needs."""
 
 from __future__ import annotations
 
+import errno
 import re
 from pathlib import Path
 
@@ -29,6 +30,8 @@ def generate_sources(functions, directory: Path, name: str,
         generator.add(f)
     generator.generate(str(directory) + "/")
     source, header = directory / (name + ".c"), directory / (name + ".h")
+    for path in (source, header):
+        written_whole(path)
     text = source.read_text()
     errors = [line.strip() for line in text.splitlines() if line.lstrip().startswith("#error")]
     if errors:
@@ -37,6 +40,20 @@ def generate_sources(functions, directory: Path, name: str,
     if fast_tanh:
         source.write_text(with_fast_tanh(text))
     return source, header
+
+
+#: How every file CasADi generates ends (its extern "C" block closed).
+CASADI_TRAILER = '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n'
+
+
+def written_whole(path: Path) -> None:
+    """Raise OSError naming ``path`` unless it ends as CasADi ends every file: CasADi
+    reports no error when a write fails (a full disk, a file-size limit) and leaves
+    the file cut short."""
+    with open(path, "rb") as handle:
+        handle.seek(max(0, path.stat().st_size - len(CASADI_TRAILER)))
+        if handle.read().decode(errors="replace") != CASADI_TRAILER:
+            raise OSError(errno.EIO, "CasADi wrote it cut short (is the disk full?)", str(path))
 
 
 #: A call of libm's tanh in CasADi's C (not atanh, not a longer name).

@@ -13,10 +13,10 @@ import copy
 import hashlib
 import re
 import shutil
-import subprocess
 import tempfile
 from pathlib import Path
 
+from .._children import run_child
 from ..errors import CompilerNotFound, ExportError
 from ._compiler import compile_c, find_compiler
 from ._plan import GENERATED
@@ -80,7 +80,9 @@ def _measure(directory: Path, cc: str, size: str) -> dict:
             for line in su.read_text().splitlines():
                 location, amount, kind = line.rsplit("\t", 2)
                 stack[location.rsplit(":", 1)[-1]] = (int(amount), kind)
-        out = subprocess.run([size, *map(str, objects)], check=True, capture_output=True, text=True)
+        out = run_child([size, *map(str, objects)], capture_output=True, text=True)
+        if out.returncode != 0:
+            raise ExportError(f"measuring the code size: {size} failed: {out.stderr.strip()}")
         rows = [line.split() for line in out.stdout.splitlines()[1:]]
         sizes = {Path(r[5]).name: {"text": int(r[0]), "data": int(r[1]), "bss": int(r[2])}
                  for r in rows}
