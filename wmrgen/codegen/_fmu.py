@@ -13,7 +13,11 @@ from ``templates/``, from the same export plan as the C folder. The
 communication step is the sample time. The GUID is a digest of the FMU's
 sources and description, so the same scenario gives the same FMU. The binary
 is compiled here, for this platform (``binaries/linux64`` on x86-64 Linux);
-the sources ship in ``sources/``.
+the sources ship in ``sources/``. fmu.c checks every call against the FMI 2.0
+co-simulation calling sequence (one table of the states each call is allowed in)
+and its arguments, value references against the table :func:`variable_table`
+renders from the description's variables; a refused call returns fmi2Error, logs
+why and changes nothing.
 """
 
 from __future__ import annotations
@@ -176,57 +180,71 @@ def _element_unit(entry) -> str:
     return element_unit(entry.parameter.unit, entry.index)
 
 
-def model_description(plan: Export, kind: str, identifier: str, guid: str) -> str:
-    """modelDescription.xml of an FMU of ``kind`` (:data:`KINDS`), from the parameter
-    and signal declarations of the plan."""
+def variables(plan: Export, kind: str) -> dict[str, list[dict]]:
+    """The variables of an FMU of ``kind`` by causality (``"parameter"``, ``"input"``,
+    ``"output"``), from the parameter and signal declarations of the plan: each a dict
+    of its name, value reference, variability (parameters), description, start
+    (parameters and inputs), unit name and limits (parameters), the text unescaped.
+    modelDescription.xml and fmu.c's table of value references are rendered from it."""
     scenario, entries = plan.scenario, plan.entries
     pose = elements(plan.signals, "pose")
     refs = value_references(plan, kind)
     shown = plant_parameters(plan) if kind == "plant" else set(range(len(entries)))
-    parameters = [{"name": _attribute(e.name), "vr": vr,
+    parameters = [{"name": e.name, "vr": vr,
                    "variability": "fixed" if e.parameter is DT else "tunable",
-                   "description": _attribute(f"{e.parameter.meaning} [{e.parameter.unit}], "
-                                             f"{e.parameter.equation}; must be "
-                                             f"{e.parameter.rule.text}"),
-                   "start": repr(value), "unit": _unit(_element_unit(e)),
-                   "unit_name": _element_unit(e), "limits": _limits(e.parameter.rule)}
+                   "description": f"{e.parameter.meaning} [{e.parameter.unit}], "
+                                  f"{e.parameter.equation}; must be {e.parameter.rule.text}",
+                   "start": repr(value), "unit_name": _element_unit(e),
+                   "limits": _limits(e.parameter.rule)}
                   for vr, (e, value) in enumerate(zip(entries, plan.defaults)) if vr in shown]
     if kind in ("loop", "plant"):
-        parameters += [{"name": _attribute(f"{INITIAL_POSE.key}[{s.index}]"),
-                        "vr": refs["vr_pose0"] + s.index,
-                        "variability": "fixed", "description": _attribute(f"initial {s.meaning}"),
-                        "start": repr(float(scenario.initial_pose[s.index])), "unit": _unit(s.unit),
-                        "unit_name": s.unit, "limits": ""} for s in pose]
+        parameters += [{"name": f"{INITIAL_POSE.key}[{s.index}]", "vr": refs["vr_pose0"] + s.index,
+                        "variability": "fixed", "description": f"initial {s.meaning}",
+                        "start": repr(float(scenario.initial_pose[s.index])), "unit_name": s.unit,
+                        "limits": ""} for s in pose]
     inputs = [] if kind != "controller" else [
-        {"name": _attribute(s.name), "vr": refs["vr_input"] + s.index, "unit": _unit(s.unit),
-         "description": _attribute(f"measured {_pose_meaning(plan, s)} (read at each "
-                                   "sample)"),
-         "start": repr(float(scenario.initial_pose[s.index])), "unit_name": s.unit}
-        for s in pose]
+        {"name": s.name, "vr": refs["vr_input"] + s.index, "unit_name": s.unit,
+         "description": f"measured {_pose_meaning(plan, s)} (read at each sample)",
+         "start": repr(float(scenario.initial_pose[s.index]))} for s in pose]
     if kind == "plant":
-        inputs = [{"name": _attribute(s.name), "vr": refs["vr_input"] + s.index,
-                   "unit": _unit(s.unit), "unit_name": s.unit, "start": "0.0",
-                   "description": _attribute(f"commanded {s.meaning} (held over each step)")}
+        inputs = [{"name": s.name, "vr": refs["vr_input"] + s.index, "unit_name": s.unit,
+                   "start": "0.0", "description": f"commanded {s.meaning} (held over each step)"}
                   for s in elements(plan.signals, "u")]
     if kind == "controller":
-        inputs += [{"name": _attribute(s.name), "vr": refs["vr_input"] + len(pose) + i,
-                    "unit": _unit(s.unit), "unit_name": s.unit, "start": "0.0",
-                    "description": _attribute(f"mean {s.meaning.split(' (')[0]} over the last "
-                                              "sample, as the wheel encoders measure it (read "
-                                              "at each sample; the observer's input)")}
+        inputs += [{"name": s.name, "vr": refs["vr_input"] + len(pose) + i, "unit_name": s.unit,
+                    "start": "0.0",
+                    "description": f"mean {s.meaning.split(' (')[0]} over the last sample, as "
+                                   "the wheel encoders measure it (read at each sample; the "
+                                   "observer's input)"}
                    for i, s in enumerate(encoder_inputs(plan))]
         first_planner = refs["vr_input"] + len(pose) + len(encoder_inputs(plan))
         starts = planner_start(plan)
-        inputs += [{"name": _attribute(name), "vr": first_planner + i, "unit": _unit(unit),
-                    "unit_name": unit, "start": repr(starts[i]),
-                    "description": _attribute(f"the planner's reference: {what} (read at each "
-                                              "sample)")}
+        inputs += [{"name": name, "vr": first_planner + i, "unit_name": unit,
+                    "start": repr(starts[i]),
+                    "description": f"the planner's reference: {what} (read at each sample)"}
                    for i, (name, unit, what) in enumerate(planner_inputs(plan))]
+    described = [{"name": s.name, "vr": refs["vr_output"] + i, "unit_name": s.unit,
+                  "description": f"{s.meaning} (at the current sample)"}
+                 for i, s in enumerate(outputs(plan, kind))]
+    return {"parameter": parameters, "input": inputs, "output": described}
+
+
+def _escaped(variable: dict) -> dict:
+    """A variable of :func:`variables` as the description's template takes it."""
+    return {**variable, "name": _attribute(variable["name"]),
+            "description": _attribute(variable["description"]),
+            "unit": _unit(variable["unit_name"])}
+
+
+def model_description(plan: Export, kind: str, identifier: str, guid: str) -> str:
+    """modelDescription.xml of an FMU of ``kind`` (:data:`KINDS`), from
+    :func:`variables`."""
+    scenario = plan.scenario
+    found = {causality: [_escaped(v) for v in listed]
+             for causality, listed in variables(plan, kind).items()}
+    parameters, inputs = found["parameter"], found["input"]
     first = len(parameters) + len(inputs) + 1  # ModelStructure indices are 1-based
-    signals = outputs(plan, kind)
-    described = [{"name": _attribute(s.name), "vr": refs["vr_output"] + i, "index": first + i,
-                  "description": _attribute(f"{s.meaning} (at the current sample)"),
-                  "unit": _unit(s.unit), "unit_name": s.unit} for i, s in enumerate(signals)]
+    described = [{**v, "index": first + i} for i, v in enumerate(found["output"])]
     units = sorted({v["unit_name"] for v in (*parameters, *inputs, *described)}
                    - set(DIMENSIONLESS))
     what = {"loop": "controller and example plant, closed loop",
@@ -240,8 +258,29 @@ def model_description(plan: Export, kind: str, identifier: str, guid: str) -> st
                   parameters=parameters, inputs=inputs, outputs=described)
 
 
+#: fmu.c's name of each kind of variable (a parameter by its variability).
+C_KINDS = {("parameter", "fixed"): "FIXED_PARAMETER",
+           ("parameter", "tunable"): "TUNABLE_PARAMETER",
+           ("input", None): "INPUT", ("output", None): "OUTPUT"}
+
+
+def variable_table(plan: Export, kind: str) -> list[dict]:
+    """fmu.c's table of the value references from 0 to the last output's: the kind of
+    the variable of each (``UNDECLARED`` where the description has none, so the FMU
+    refuses it) and its name (a field of wmr_params keeps its name where the plant FMU
+    does not declare it: a message about the field names it)."""
+    found = variables(plan, kind)
+    table = [{"kind": "UNDECLARED", "name": "(none)"}
+             for _ in range(value_references(plan, kind)["vr_output"] + len(found["output"]))]
+    for vr, entry in enumerate(plan.entries):
+        table[vr]["name"] = entry.name
+    for causality, listed in found.items():
+        for v in listed:
+            table[v["vr"]] = {"kind": C_KINDS[causality, v.get("variability")], "name": v["name"]}
+    return table
+
+
 def _fmu_c(plan: Export, kind: str, identifier: str, guid: str) -> str:
-    dt_index = [e.name for e in plan.entries].index(DT.key)
     signals = outputs(plan, kind)
     return render("fmu.c.in", **context(plan), **value_references(plan, kind), guid=guid,
                   model_identifier=identifier, closed_loop=int(kind == "loop"),
@@ -251,7 +290,8 @@ def _fmu_c(plan: Export, kind: str, identifier: str, guid: str) -> str:
                   planner0=[{"index": i, "value": c_double(v)} for i, v in
                             enumerate(planner_start(plan))] if plan.reference == "external"
                   else [],
-                  n_outputs=len(signals), dt_index=dt_index, step_slack=c_double(STEP_SLACK),
+                  n_outputs=len(signals), step_slack=c_double(STEP_SLACK),
+                  variables=variable_table(plan, kind),
                   outputs=[{"index": i, "expression": plan.c_value(s, "o", "m->pose")}
                            for i, s in enumerate(signals)],
                   pose0=[{"index": i, "value": repr(float(v))}
