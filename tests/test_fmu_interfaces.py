@@ -333,7 +333,7 @@ def _path_samples(scenario):
     t = ca.SX.sym("t")
     f = ca.Function("path", [t, p], [ca.vertcat(*path_derivatives(a.path, t, prm))])
     q = scenario.parameter_vector()
-    return [np.ravel(f(k * scenario.dt, q)) for k in range(scenario.n_steps + 1)]
+    return [f(k * scenario.dt, q).full().ravel() for k in range(scenario.n_steps + 1)]
 
 
 def test_the_controller_fmu_follows_a_planner_given_as_inputs(tmp_path):
