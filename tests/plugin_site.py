@@ -9,10 +9,10 @@ from pathlib import Path
 
 def plugin_site(root: Path, module: str, source: str, entry_points: str) -> dict:
     """Write ``module``.py holding ``source`` and its dist-info (``entry_points`` is the
-    text of entry_points.txt) under ``root / "site"``; return an environment that
-    finds it."""
+    text of entry_points.txt) under ``root / "site"`` (beside any package written there
+    before); return an environment that finds it."""
     site = root / "site"
-    site.mkdir()
+    site.mkdir(parents=True, exist_ok=True)
     (site / f"{module}.py").write_text(source)
     info = site / f"{module}-0.1.dist-info"
     info.mkdir()

@@ -36,8 +36,10 @@ def plugin(tmp_path_factory):
     shutil.copytree(EXAMPLE, work / "custom_law")
     before = sorted(p.name for p in (work / "custom_law").iterdir())
     site = work / "site"
-    _run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-          "--target", str(site), str(work / "custom_law")], work, dict(os.environ))
+    # offline, as docs/EXTENDING.md says: no index, no dependencies, the installed flit_core
+    _run([sys.executable, "-m", "pip", "install", "--quiet", "--no-index", "--no-deps",
+          "--no-build-isolation", "--target", str(site), str(work / "custom_law")], work,
+         dict(os.environ))
     # the install leaves the example's folder as it was (no build/, no .egg-info)
     assert sorted(p.name for p in (work / "custom_law").iterdir()) == before
     env = dict(os.environ, PYTHONPATH=str(site))

@@ -27,6 +27,24 @@ class ComponentError(WmrgenError, TypeError):
     """A component that does not follow the protocol of ``docs/EXTENDING.md``."""
 
 
+class UndeclaredParameter(ComponentError, KeyError):
+    """A graph's parameter values read by a ``key`` no component of the graph declares
+    (``declared``: the keys it has). A ``KeyError`` too, so ``key in p`` stays false."""
+
+    def __init__(self, key: str, declared: tuple[str, ...]):
+        super().__init__(key, declared)  # args as given, so it pickles
+        self.key, self.declared = key, tuple(declared)
+
+    def __str__(self) -> str:
+        return (f"parameter {self.key!r} is not declared by the components of this graph "
+                f"(declared: {', '.join(self.declared)})")
+
+
+class SymbolWithoutValue(ComponentError):
+    """A Python number asked of a CasADi symbol while a plug-in builds a graph
+    (``float(x)``, ``math.sin(x)``): CasADi answers nan, so wmrgen refuses instead."""
+
+
 class UnitError(WmrgenError, ValueError):
     """A unit the specification cannot express in SI exponents (``wmrgen.spec._units``)."""
 

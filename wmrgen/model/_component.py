@@ -13,12 +13,14 @@ from typing import Callable, Mapping
 
 import casadi as ca
 
+from ..errors import UndeclaredParameter
 from ..spec import Constraint, Parameter, Signal
 
 
 class Values(Mapping):
     """Parameter values inside a graph: ``p[KD]`` or ``p["gains.kD"]`` -> SX
-    (a scalar, or a column for a list parameter)."""
+    (a scalar, or a column for a list parameter); a key the graph's components do not
+    declare raises :class:`~wmrgen.errors.UndeclaredParameter`."""
 
     def __init__(self, table: dict[str, object]):
         self._table = dict(table)
@@ -28,8 +30,7 @@ class Values(Mapping):
         try:
             return self._table[name]
         except KeyError:
-            raise KeyError(f"parameter {name!r} is not declared by the components of this "
-                           f"graph (declared: {', '.join(self._table)})") from None
+            raise UndeclaredParameter(name, tuple(self._table)) from None
 
     def __iter__(self):
         return iter(self._table)

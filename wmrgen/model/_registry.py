@@ -3,12 +3,15 @@
 Packages add laws, paths and plants through the entry-point groups
 ``wmrgen.laws``, ``wmrgen.paths`` and ``wmrgen.plants`` (``docs/EXTENDING.md``); wmrgen declares its own the
 same way in its ``pyproject.toml``. Built-ins and plug-ins pass the same
-protocol check; a plug-in that fails it is skipped with a warning naming its
-entry point, so a broken package cannot stop the rest of the toolkit.
+protocol check; a plug-in that fails it (or fails to import) is skipped, so a
+broken package cannot stop the rest of the toolkit, and said where it matters: by
+the scenario that asks for it, and by ``wmrgen keys``. A plug-in that is taken has
+its code behind one guard (:mod:`._plugin`): a mistake in it is one line.
 """
 
 from __future__ import annotations
 
+import importlib
 import keyword
 import warnings
 from importlib.metadata import entry_points
@@ -19,6 +22,7 @@ import numpy as np
 from ..errors import ComponentError
 from ..spec import CORE_SIGNALS, Parameter, Signal
 from ._component import Candidate, Law, Path, Plant, State
+from ._plugin import Origin, described, guarded, import_fault, load_fault, object_fault
 from .laws import BoundedFuzzyBackstepping, Composite, ConventionalBackstepping, PointLaw
 from .paths import Circle, ExpressionPath, Lemniscate, Line, Waypoints
 from .plants import Actuated, Dynamic, Kinematic, Mujoco
@@ -48,9 +52,10 @@ def _probe(test, parameters, what: str) -> None:
                   for p in parameters]
         try:
             np.asarray(test(*values))
-        except Exception as exc:
-            _fail(f"{what} does not work on {type(sample).__name__} values ({exc}); write it "
-                  "with arithmetic and comparisons only, elementwise")
+        except Exception as exc:  # noqa: BLE001 -- the component's mistake, said in one line
+            _fail(f"{what} does not work on {type(sample).__name__} values "
+                  f"({described(exc)}); write it with arithmetic and comparisons only, "
+                  "elementwise")
 
 
 def _check_parameters(component, base: type) -> None:
@@ -154,13 +159,20 @@ def _loop_parameters() -> tuple[Parameter, ...]:
 
 
 class Registry:
-    """Components of one kind by name: the built-ins, then installed plug-ins."""
+    """Components of one kind by name: the built-ins, then installed plug-ins.
+
+    A plug-in that cannot be imported or fails the protocol is skipped, its reason kept
+    in ``skipped`` (one line naming it) under its entry point's name and, when known,
+    its component's: a scenario that asks for it says why (``Registry.get``, the
+    scenario's check), and :meth:`warn_skipped` warns of each once, where the list of
+    components is shown (``wmrgen keys``). Other commands say nothing of it."""
 
     def __init__(self, base: type, group: str, builtins: tuple):
-        self.base, self.group = base, group
+        self.base, self.group, self.kind = base, group, base.__name__.lower()
         self._builtins = {c.name: c for c in (_instance(b, base) for b in builtins)}
         self._all: dict | None = None
-        self.skipped: dict[str, str] = {}  # entry point name -> why it was skipped
+        self._skipped: dict[str, str] = {}  # entry point or component name -> why
+        self._warned: set[str] = set()
 
     def builtin(self) -> dict:
         return dict(self._builtins)
@@ -169,46 +181,100 @@ class Registry:
         """Every component by name, plug-ins loaded on first use."""
         if self._all is None:
             found = dict(self._builtins)
-            keys = {p.key: p for p in _loop_parameters()}
-            for component in found.values():
-                keys.update({p.key: p for p in component.parameters})
+            owners = {p.key: (p, "the loop") for p in _loop_parameters()}
+            for name, component in found.items():
+                owners.update({p.key: (p, f"the built-in {self.kind} {name!r}")
+                               for p in component.parameters})
+            self._skipped = {}
             for point in entry_points(group=self.group):
-                try:
-                    component = self._load(point, found, keys)
-                except Exception as exc:  # a plug-in's error is the plug-in's, not ours
-                    self.skipped[point.name] = f"{exc}"
-                    warnings.warn(f"skipping entry point {point.name!r} ({point.value}) of group "
-                                  f"{self.group}: {exc}", RuntimeWarning, stacklevel=2)
-                    continue
-                if component is not None:
-                    found[component.name] = component
+                self._take(point, found, owners)
             self._all = found
         return self._all
 
-    def _load(self, point, found: dict, keys: dict):
-        component = _instance(point.load(), self.base)
+    def _take(self, point, found: dict, owners: dict) -> None:
+        """Add the component of entry point ``point`` to ``found``, or record why not."""
+        origin = Origin.of(point, self.kind)
+        try:
+            importlib.import_module(origin.module)
+        except Exception as exc:  # noqa: BLE001 -- a plug-in's error is the plug-in's
+            self._skipped[point.name] = import_fault(origin, exc)
+            return
+        try:
+            obj = point.load()
+        except Exception as exc:  # noqa: BLE001 -- as above
+            self._skipped[point.name] = object_fault(origin, exc)
+            return
+        component = None
+        try:
+            component = _instance(obj, self.base)
+            if self._builtin_listed(component, found):
+                return
+            self._admit(component, origin, found, owners)
+        except Exception as exc:  # noqa: BLE001 -- as above
+            why = load_fault(origin, exc)
+            self._skipped[point.name] = why
+            if component is not None:
+                self._skipped.setdefault(component.name, why)
+            return
+        found[component.name] = guarded(component, origin)
+
+    @property
+    def skipped(self) -> dict[str, str]:
+        """Why each skipped plug-in was skipped (one line), by entry point and component
+        name."""
+        self.all()
+        return self._skipped
+
+    @staticmethod
+    def _builtin_listed(component, found: dict) -> bool:
+        """A built-in listed in wmrgen's own entry points."""
+        return component.name in found and type(found[component.name]) is type(component)
+
+    def _admit(self, component, origin: Origin, found: dict, owners: dict) -> None:
+        """Refuse a plug-in whose name or keys another component has, naming that one;
+        then record its keys as its own."""
         if component.name in found:
-            if type(found[component.name]) is type(component):
-                return None  # a built-in listed in wmrgen's own entry points
-            _fail(f"the name {component.name!r} is taken")
+            holder = getattr(found[component.name], "_wmrgen_origin", None) or \
+                f"the built-in {self.kind}"
+            _fail(f"the name {component.name!r} is taken by {holder}; choose another name")
         if self.base in (Law, Plant):  # law and plant keys are global; [path] keys belong to a kind
             for p in component.parameters:
-                if p.key in keys and keys[p.key] is not p:
-                    _fail(f"{p.key} is already declared by another component; share its "
-                          "Parameter object instead of declaring it again")
-            keys.update({p.key: p for p in component.parameters})
-        return component
+                if p.key in owners and owners[p.key][0] is not p:
+                    _fail(f"parameter {p.key} is already declared by {owners[p.key][1]}; "
+                          "share its Parameter object instead of declaring it again "
+                          "(docs/EXTENDING.md, 'Parameters')")
+            owners.update({p.key: (p, str(origin)) for p in component.parameters})
+
+    def warn_skipped(self) -> None:
+        """Warn of each skipped plug-in once per process."""
+        for why in dict.fromkeys(self.skipped.values()):
+            self._warn_once(why)
+
+    def _warn_once(self, why: str) -> None:
+        if why not in self._warned:
+            self._warned.add(why)
+            warnings.warn(why, RuntimeWarning, stacklevel=3)
 
     def names(self) -> tuple[str, ...]:
         return tuple(self.all())
 
     def get(self, name: str):
-        try:
-            return self.all()[name]
-        except KeyError:
-            raise KeyError(f"no {self.base.__name__.lower()} named {name!r} (known: "
-                           f"{', '.join(self.all())}; plug-ins register in the entry-point "
-                           f"group {self.group})") from None
+        """The component ``name``; where a skipped plug-in wanted that name too (it was
+        taken), a warning says so once: the scenario runs the other component."""
+        found, skipped = self.all(), self.skipped
+        if name in found:
+            if name in skipped:
+                self._warn_once(skipped[name])
+            return found[name]
+        if name in skipped:
+            raise KeyError(skipped[name])
+        raise KeyError(f"no {self.kind} named {name!r} (known: {', '.join(found)}; plug-ins "
+                       f"register in the entry-point group {self.group}{self.skipped_note()})")
+
+    def skipped_note(self) -> str:
+        """``; skipped ...: NAMES`` when plug-ins of this group were skipped, else empty."""
+        return (f"; skipped plug-ins, `wmrgen keys` says why: {', '.join(self.skipped)}"
+                if self.skipped else "")
 
 
 LAWS = Registry(Law, LAW_GROUP, (BoundedFuzzyBackstepping, ConventionalBackstepping, PointLaw))

@@ -96,6 +96,9 @@ def _component(title: str, component, extra: list[str] = ()) -> list[str]:
 
 def scenario_reference(builtin_only: bool = True) -> str:
     """The Markdown text of ``docs/SCENARIOS.md`` (plug-ins included unless ``builtin_only``)."""
+    if not builtin_only:  # the components listed: a plug-in skipped is said here
+        for registry in (LAWS, PATHS, PLANTS):
+            registry.warn_skipped()
     laws = LAWS.builtin() if builtin_only else LAWS.all()
     paths = PATHS.builtin() if builtin_only else PATHS.all()
     structural = {p.key for p in STRUCTURAL.values()}

@@ -160,11 +160,17 @@ class Scenario:
     def initial_pose(self) -> tuple[float, float, float]:
         return self[INITIAL_POSE]
 
-    def effective_values(self) -> dict[str, Any]:
-        """Every key that shapes this scenario's runs, with its value (given or default)."""
+    def read_keys(self) -> tuple[str, ...]:
+        """Every key that shapes this scenario's runs: the structural ones, the time's,
+        the initial pose, and those its components read. A file may hold other keys
+        (another law's gains, kept for when it switches); they change nothing."""
         keys = [p.key for p in (*STRUCTURAL.values(), T_END, INITIAL_POSE, *self.assembly.parameters,
                                 *self.assembly.path.parameters)]
-        return {key: self[key] for key in dict.fromkeys(keys)}
+        return tuple(dict.fromkeys(keys))
+
+    def effective_values(self) -> dict[str, Any]:
+        """Every key that shapes this scenario's runs, with its value (given or default)."""
+        return {key: self[key] for key in self.read_keys()}
 
     # -- changing ------------------------------------------------------------
     def with_values(self, updates: Mapping[str, Any], name: str | None = None, *,
@@ -208,9 +214,11 @@ def _validated(values: dict, source: str) -> tuple[dict, dict]:
                 registry = registries[parameter.key]
                 given = values[parameter.key]
                 skipped = registry.skipped.get(given) if isinstance(given, str) else None
-                hint = (f"its entry point was skipped: {skipped}" if skipped else
-                        f"plug-ins add more through the entry-point group {registry.group}")
-                fail(source, parameter.key, f"{exc.reason} ({hint})")
+                if skipped:
+                    fail(source, parameter.key, skipped)
+                fail(source, parameter.key, f"{exc.reason} (plug-ins add more through the "
+                                            f"entry-point group {registry.group}"
+                                            f"{registry.skipped_note()})")
     table = accepted_parameters(converted.get(PATH_KIND.key, PATH_KIND.default))
     for key, value in values.items():
         parameter = table.get(key)

@@ -8,9 +8,9 @@ generator read in run order; without variations each cell is one run. A grid
 axis may be any scenario key, structural ones (``controller.law``,
 ``time.control``) and ``time.dt`` included: a cell is a scenario of its own,
 validated as a file would be, and the runs are grouped by its structure and
-time grid. A varied key must be a runtime number of each cell's graph, and
-every drawn value must keep its declaration's rule and the structure's
-constraints.
+time grid. A varied key must be a runtime number of each cell's graph, a grid
+axis a key that some cell reads, and every drawn value must keep its
+declaration's rule and the structure's constraints.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ScenarioError
+from ..model import LAWS, PLANTS
 from ..model._sensor import STREAM
 from ..model._plant import INITIAL_POSE
 from ..scenario import Scenario
@@ -151,7 +152,31 @@ def plan(scenario: Scenario, spec: SweepSpec) -> list[Cell]:
                 raise
             raise ScenarioError(f"sweep cell {cell.label()}: {exc}") from None
         cells.append(Cell(point, cell_scenario, cell.first, runs))
+    for axis in spec.axes:
+        _refuse_unread(axis.key, cells)
     return cells
+
+
+def _refuse_unread(key: str, cells: list[Cell]) -> None:
+    """An axis no cell reads would sweep identical runs and report them as a study of
+    its key: refused, naming the components of the cells and those that read it. An
+    axis some cells read is a study of those cells (the others repeat along it)."""
+    base = split_element(key)[0]
+    if any(base in cell.scenario.read_keys() for cell in cells):
+        return
+    for kind, registry in (("law", LAWS), ("plant", PLANTS)):
+        readers = [name for name, c in registry.all().items()
+                   if any(p.key == base for p in c.parameters)]
+        if readers:
+            used = sorted({getattr(cell.scenario.structure, kind) for cell in cells})
+            cells_use = (f"the {kind} {used[0]} of its cells does" if len(used) == 1 else
+                         f"the {kind}s {', '.join(used)} of its cells do")
+            raise ScenarioError(
+                f"sweep: the grid axis {key}: no cell reads it ({cells_use} not declare it; "
+                f"{kind} {', '.join(readers)} does); drop the axis, or put a {kind} that "
+                "reads it on the grid too")
+    raise ScenarioError(f"sweep: the grid axis {key}: no cell reads it (no component of its "
+                        "cells declares it); drop the axis")
 
 
 @dataclass(frozen=True)
