@@ -16,6 +16,14 @@ from ._component import Path, Reference, Values
 
 #: The reference's outputs, as the signal declarations name them (source ``ref``).
 REFERENCE_NAMES = tuple(s.name for s in elements(core_signals(), "ref"))
+#: How far a reference's position may move otherwise than its velocity says, as a
+#: fraction of the distance v_r predicts: over half a step h (RK4's finest reading of
+#: it) p(t + h) - p(t) and the trapezoid h (p'(t) + p'(t + h)) / 2 must agree to within
+#: this fraction of h (v_r(t) + v_r(t + h)) / 2. A smooth path that turns by dtheta over
+#: the interval misses by about dtheta^2 / 12 of it (5 % at pi/4 per half step); a
+#: reference that stands still although v_r > 0 misses by all of it, one that jumps by
+#: more. The same fraction bounds the rounding of a path's angle (``paths._phase``).
+MOTION_TOLERANCE = 0.25
 
 
 def path_derivatives(path: Path, t, p: Values):

@@ -10,6 +10,7 @@ from __future__ import annotations
 from ..model import LAWS, PATHS, PLANTS, STRUCTURAL
 from ..model.laws import Composite
 from ..model._observer import NDOB
+from ..model._reference import MOTION_TOLERANCE
 from ..model._sensor import Sensor
 from ..model._shaping import CommandShaper
 from ._scenario import CORE
@@ -34,6 +35,20 @@ only. The `[plant]` table holds `kind` and the numbers of any plant (shared
 keys, such as the wheel radius, mean the same on every plant); only the
 chosen plant's reach the graph. docs/PLANTS.md gives the plants' equations.
 """
+
+
+#: What every path's reference must do, checked before a run (under "Path kinds").
+REFERENCE_RULES = f"""\
+Before a run the reference of every kind is evaluated where RK4 reads it, at
+the grid points and the half steps (of every step, or of every s-th step of a
+long run), and refused, naming the time, where it is not
+finite, stands still (v_r = 0: its heading is undefined), turns back between two
+samples, or does not move as its velocity says: over each half step the
+position's change must match the trapezoid of v_r along theta_d to within
+{MOTION_TOLERANCE:g} of the distance v_r predicts (a point held still by a time
+rounded away, as in `cos(t + 1e300)`, or a pole between grid points, is
+refused so). A run that diverges where its reference is wrong says the path
+caused it."""
 
 
 def _value(value) -> str:
@@ -120,7 +135,7 @@ def scenario_reference(builtin_only: bool = True) -> str:
     lines += _component("`command`", shaper, ["", states, "", records])
     lines += ["", "## Sensor (`sensor.noise = true` or `sensor.delay` > 0)"]
     lines += _component("`sensor`", Sensor(noise=True, delay=1))
-    lines += ["", "## Path kinds (`path.kind`)"]
+    lines += ["", "## Path kinds (`path.kind`)", "", REFERENCE_RULES]
     for name, path in paths.items():
         lines += _component(f"`{name}`", path)
     lines += ["", "## Plants (`plant.kind`)"]

@@ -1,11 +1,15 @@
 """The reference over a run's horizon: checked before any run, and its ranges.
 
 A path gives the heading theta_d = atan2(y_d', x_d'), undefined where the
-reference stands still; so before a run the reference speed v_r is evaluated
-over the horizon (on the grid, or on :data:`PROFILE_POINTS` points of it for a
-longer run; the graph evaluated on numpy arrays) and must stay above :data:`STANDSTILL` of its largest value, and
-every reference signal must be finite. The same profile gives the ranges of
-v_r and w_r that the verification box takes.
+reference stands still, and a run reads it at RK4's times, the grid points and
+the half steps. So before a run the reference is evaluated at those times (of
+every step, or of every s-th step of a run of more than :data:`CHECK_POINTS`
+of them; the graph evaluated on numpy arrays) and refused where it is not
+finite, stands still, turns back or moves otherwise than its velocity says
+(:mod:`._reference_faults`). A run that diverges anyway is checked again at every
+step before its divergence (:func:`reference_cause`), so that a divergence the
+path caused says so. The profile on :data:`PROFILE_POINTS` points of the grid
+gives the ranges of v_r and w_r that the verification box takes.
 """
 
 from __future__ import annotations
@@ -14,18 +18,21 @@ import numpy as np
 
 from ..codegen._walk import evaluate_arrays
 from ..errors import ScenarioError
-from ..model import T_END
+from ..model import DT, T_END
 from ..model._closed_loop import reference_function
+from ..model._reference import REFERENCE_NAMES
 from ..scenario import Scenario
+from ._reference_faults import described, first_faults, masks, rk4_times
 
 #: Points of the horizon the reference is evaluated at (at most: a run's grid if shorter).
 PROFILE_POINTS = 20_001
 #: Profiles remembered (a sweep of paths checks each once; the oldest goes first).
 CACHED = 256
 _CHECKED: dict = {}
-#: v_r at or below this fraction of the path's largest speed counts as standing still
-#: (a path that truly stops reaches 0 there; rounding leaves ~1e-16 of the speed).
-STANDSTILL = 1e-9
+#: RK4 times at which a run's reference is checked (at most: every step and half step of
+#: a run of up to 20 000 steps, as many as the grid profile's points; 25 ms of numpy for
+#: a spline through six points).
+CHECK_POINTS = 40_001
 
 
 def reference_profile(scenario: Scenario, p: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -37,14 +44,14 @@ def reference_profile(scenario: Scenario, p: np.ndarray | None = None) -> dict[s
                              [t[None, :], scenario.parameter_vector() if p is None else p], n)
     profile = {"t": t}
     profile.update({name: v.ravel() for name, v in
-                    zip(("x_d", "y_d", "theta_d", "v_r", "w_r"), values)})
+                    zip(REFERENCE_NAMES, values)})
     return profile
 
 
 def check_reference(scenario: Scenario) -> dict[str, np.ndarray]:
-    """The profile, after refusing a reference that is not finite or stands still
-    (remembered per structure, parameter vector and horizon: a repeated run is not
-    checked twice)."""
+    """The profile, after refusing a reference that is wrong at the RK4 times (not finite,
+    standing still, turning back, or off the course its velocity gives; remembered per
+    structure, parameter vector and horizon: a repeated run is not checked twice)."""
     key = (scenario.structure, tuple(scenario.parameter_vector()), scenario[T_END],
            scenario.n_steps)
     return _checked(key, scenario)
@@ -62,51 +69,44 @@ def _checked(key, scenario: Scenario) -> dict[str, np.ndarray]:
 
 
 def _check(scenario: Scenario) -> dict[str, np.ndarray]:
-    profile = reference_profile(scenario)
-    for name in ("x_d", "y_d", "theta_d", "v_r", "w_r"):
-        bad = ~np.isfinite(profile[name])
-        if bad.any():
-            t = profile["t"][np.argmax(bad)]
-            raise ScenarioError(f"{scenario.source}: path: the reference is not finite at "
-                                f"t = {t:.6g} s ({name} is {profile[name][np.argmax(bad)]})")
-    v_r = profile["v_r"]
-    still = v_r <= STANDSTILL * max(np.max(v_r), 1e-300)
-    if still.any():
-        t = profile["t"][np.argmax(still)]
-        raise ScenarioError(f"{scenario.source}: path: the reference stands still at "
-                            f"t = {t:.6g} s (v_r = {v_r[np.argmax(still)]:.3g} m/s): its heading "
-                            "is undefined there; change the path")
-    turn = turns_back(profile["theta_d"], profile["w_r"], profile["t"][1] - profile["t"][0])
-    if turn is not None:
-        t = profile["t"]
-        raise ScenarioError(f"{scenario.source}: path: the reference stands still between "
-                            f"t = {t[turn]:.6g} s and {t[turn + 1]:.6g} s (it turns back: its "
-                            "heading changes by more than 90 degrees from one point to the "
-                            "next); change the path")
-    return profile
+    t, fine = rk4_times(scenario.n_steps, scenario[DT], CHECK_POINTS)
+    fault = _first_fault(scenario, t, fine)
+    if fault is not None:
+        raise ScenarioError(f"{scenario.source}: path: the reference {fault}")
+    return reference_profile(scenario)
 
 
-#: A step whose heading change the reference's own turn rate explains (|w_r| dt at
-#: either end at least this) is a fast turn sampled coarsely, not a reversal.
-RESOLVED_TURN = np.pi / 4
+def _first_fault(scenario: Scenario, t: np.ndarray, fine: np.ndarray) -> str | None:
+    """The first fault of the scenario's reference at times ``t``, worded, or None."""
+    ref = _evaluated(scenario, t, scenario.parameter_vector()[None, :])
+    first = first_faults(masks(t, fine, ref))[0]
+    if first is None:
+        return None
+    return described(*first, t, {name: v[0] for name, v in ref.items()})
 
 
-def _turns(theta_d: np.ndarray, w_r: np.ndarray, dt: float, axis: int = -1) -> np.ndarray:
-    """True at each step where the heading changes by more than pi/2 although the turn
-    rate at both ends predicts less than :data:`RESOLVED_TURN`: the velocity reversed
-    there, so the path passed through zero speed between two samples (a standstill the
-    samples themselves may miss). A path that turns fast between coarse samples is not
-    flagged."""
-    change = np.abs(np.angle(np.exp(1j * np.diff(theta_d, axis=axis))))
-    rate = np.abs(w_r)
-    slow = np.maximum(np.delete(rate, 0, axis=axis), np.delete(rate, -1, axis=axis)) * dt
-    return (change > np.pi / 2) & (slow < RESOLVED_TURN)
+def _evaluated(scenario: Scenario, t: np.ndarray, P: np.ndarray) -> dict[str, np.ndarray]:
+    """The reference of each run (rows of ``P``) at times ``t``: arrays (runs, points)."""
+    n_runs, n = len(P), len(t)
+    values = evaluate_arrays(reference_function(scenario.assembly),
+                             [np.tile(t, n_runs)[None, :], np.repeat(P, n, axis=0).T], n * n_runs)
+    return {name: v.reshape(n_runs, n) for name, v in zip(REFERENCE_NAMES, values)}
 
 
-def turns_back(theta_d: np.ndarray, w_r: np.ndarray, dt: float) -> int | None:
-    """Index of the first such step of one profile (samples ``dt`` s apart), or None."""
-    turned = _turns(theta_d, w_r, dt)
-    return int(np.argmax(turned)) if turned.any() else None
+#: Steps before a divergence whose reference is read again for its cause: a reference
+#: that is not finite or jumps drives the run out of its bounds in the step it is read
+#: or the next (the position error takes the jump at once); ten leave a margin.
+CAUSE_STEPS = 10
+
+
+def reference_cause(scenario: Scenario, t: float) -> str | None:
+    """Why the reference itself is wrong just before the time ``t`` [s] at which the run
+    diverged (every step and half step of the last :data:`CAUSE_STEPS` steps read, as
+    the check before the run reads them), or None where it is not."""
+    dt = scenario[DT]
+    last = min(int(round(t / dt)), scenario.n_steps)
+    first = max(last - CAUSE_STEPS, 0)
+    return _first_fault(scenario, *rk4_times(last, dt, CHECK_POINTS, first))
 
 
 #: Points of the horizon at which a sweep checks each run whose path it varies.
@@ -120,7 +120,8 @@ CHECK_RUNS = 256
 
 def first_bad_reference(scenario: Scenario, P: np.ndarray) -> tuple[int, str] | None:
     """(run, reason) of the first of the runs with parameter rows ``P`` whose reference
-    is not finite or stands still on :data:`SWEEP_PROFILE_POINTS` points of the horizon."""
+    is wrong (:mod:`._reference_faults`) at the RK4 times of :data:`SWEEP_PROFILE_POINTS`
+    points of the horizon."""
     for first in range(0, len(P), CHECK_RUNS):
         bad = _first_bad_of(scenario, P[first:first + CHECK_RUNS])
         if bad is not None:
@@ -128,23 +129,17 @@ def first_bad_reference(scenario: Scenario, P: np.ndarray) -> tuple[int, str] | 
     return None
 
 
+#: The reason a sweep gives for each kind of fault.
+_SWEEP_REASONS = {"not finite": "is not finite", "stands still": "stands still (v_r = 0)",
+                  "turns back": "stands still (v_r = 0)",
+                  "off course": "does not move as its velocity says"}
+
+
 def _first_bad_of(scenario: Scenario, P: np.ndarray) -> tuple[int, str] | None:
-    n_runs, n = len(P), min(scenario.n_steps + 1, SWEEP_PROFILE_POINTS)
-    t = np.linspace(0.0, scenario[T_END], n)
-    values = [v.reshape(n_runs, n) for v in evaluate_arrays(
-        reference_function(scenario.assembly), [np.tile(t, n_runs)[None, :],
-                                                np.repeat(P, n, axis=0).T], n * n_runs)]
-    finite = np.all([np.isfinite(v) for v in values], axis=0)
-    v_r = values[3]
-    still = v_r <= STANDSTILL * np.maximum(np.nanmax(np.where(finite, v_r, -np.inf), axis=1,
-                                                     keepdims=True), 1e-300)
-    reversed_ = np.zeros_like(still)
-    reversed_[:, 1:] = _turns(np.where(finite, values[2], 0.0), np.where(finite, values[4], 0.0),
-                              t[1] - t[0], axis=1)
-    bad = ~finite | still | reversed_
-    if not bad.any():
+    t, fine = rk4_times(scenario.n_steps, scenario[DT], SWEEP_PROFILE_POINTS)
+    faults = first_faults(masks(t, fine, _evaluated(scenario, t, P)))
+    run = next((i for i, fault in enumerate(faults) if fault is not None), None)
+    if run is None:
         return None
-    run = int(np.argmax(bad.any(axis=1)))
-    at = t[np.argmax(bad[run])]
-    reason = ("is not finite" if not finite[run].all() else "stands still (v_r = 0)")
-    return run, f"the reference {reason} at t = {at:.6g} s"
+    kind, at = faults[run]
+    return run, f"the reference {_SWEEP_REASONS[kind]} at t = {t[at]:.6g} s"

@@ -24,7 +24,7 @@ from ..codegen import Library, load_library
 from ..codegen._simulate_loop import RUN_STATE
 from ..model import DT, GAIN, T_END
 from ..scenario import Scenario
-from ._reference_check import check_reference
+from ._reference_check import check_reference, reference_cause
 
 #: Grid points simulated per block: 100 000 x 19 signals x 8 bytes = 15 MB.
 BLOCK_POINTS = 100_000
@@ -301,5 +301,10 @@ def judged(judge, reported: Divergence | None = None):
 
 
 def divergence_message(result: SimulationResult) -> str:
-    return (f"scenario {result.scenario.name!r}: the run diverged {result.divergence.text()}; "
-            "try a smaller time.dt or check the gains")
+    """Where the run diverged, and why: the path where its reference is itself wrong
+    just before (:func:`reference_cause`), else advice on the step and the gains."""
+    cause = reference_cause(result.scenario, result.divergence.t)
+    advice = (f"the path caused it: its reference {cause}" if cause is not None
+              else "try a smaller time.dt or check the gains")
+    return (f"scenario {result.scenario.name!r}: the run diverged "
+            f"{result.divergence.text()}; {advice}")

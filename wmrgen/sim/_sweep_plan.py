@@ -55,7 +55,8 @@ def varied_columns(scenario: Scenario, variations: Sequence[Variation]) -> list[
 def sweep_inputs(scenario: Scenario, variations: Sequence[Variation], values: np.ndarray,
                  first: int = 0, check_paths: bool = True):
     """(poses (n, 3), P (n, n_p)) of every run, each drawn value checked by its
-    declaration's rule and the structure's constraints (all runs at once). With a
+    declaration's rule, the structure's constraints and, where the sweep varies the
+    path, the run's reference (all runs at once, in that order). With a
     noisy sensor, run ``first + i`` draws the noise stream ``first + i`` (unless the
     sweep varies ``sensor.stream`` itself). ``check_paths=False`` skips the check of
     each varied path's reference (the costliest), for values checked before."""
@@ -77,12 +78,6 @@ def sweep_inputs(scenario: Scenario, variations: Sequence[Variation], values: np
             rule = entries[index].parameter.rule
             _first_failure(variations, values, ~np.asarray(rule.test(P[:, index]), dtype=bool),
                            v.key, f"must be {rule.text}", first)
-    path_keys = {q.key for q in scenario.assembly.path.parameters}
-    if check_paths and any(entries[index].parameter.key in path_keys
-                           for (target, index) in places if target == "p"):
-        bad = first_bad_reference(scenario, P)
-        if bad is not None:
-            _first_failure(variations, values, np.arange(n) == bad[0], "path", bad[1], first)
     by_key = _columns_by_key(scenario, P)
     value_of = lambda key: by_key.get(key, scenario[key])
     for constraint in scenario.assembly.constraints:
@@ -94,6 +89,13 @@ def sweep_inputs(scenario: Scenario, variations: Sequence[Variation], values: np
             i = int(np.argmax(bad))
             message = constraint.message(*(_row(a, i) for a in args))
             _first_failure(variations, values, bad, constraint.reported, message, first)
+    # last, the costliest, after the constraints (which name their key: path.phase)
+    path_keys = {q.key for q in scenario.assembly.path.parameters}
+    if check_paths and any(entries[index].parameter.key in path_keys
+                           for (target, index) in places if target == "p"):
+        bad = first_bad_reference(scenario, P)
+        if bad is not None:
+            _first_failure(variations, values, np.arange(n) == bad[0], "path", bad[1], first)
     return poses, P
 
 

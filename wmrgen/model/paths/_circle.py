@@ -9,6 +9,7 @@ import casadi as ca
 from ...errors import InvalidValue
 from ...spec import NONZERO, POSITIVE, Parameter
 from .._component import Path, Values
+from ._phase import phase_constraint
 
 CENTER = Parameter("path.center", (15.0, 15.0), "m", "centre (cx, cy)", "eq (21)")
 RADIUS = Parameter("path.radius", 2.0, "m", "radius R", "eq (21)", POSITIVE)
@@ -25,6 +26,7 @@ class Circle(Path):
     name = "circle"
     description = "circle, eq (21)"
     parameters = (CENTER, RADIUS, OMEGA, PHASE, SPEED)
+    constraints = (phase_constraint(OMEGA, PHASE),)
 
     def resolve(self, value_of, given) -> dict:
         """omega from speed when the scenario gives the speed; the speed |omega| R otherwise."""

@@ -7,6 +7,7 @@ import casadi as ca
 
 from ...spec import NONZERO, POSITIVE, Parameter
 from .._component import Path, Values
+from ._phase import phase_constraint
 
 CENTER = Parameter("path.center", (15.0, 15.0), "m", "centre (cx, cy) of the figure eight")
 HALF_WIDTH = Parameter("path.half_width", 3.0, "m", "half width a (the height is a / 2)",
@@ -22,6 +23,7 @@ class Lemniscate(Path):
     name = "lemniscate"
     description = "Gerono's lemniscate (a figure eight)"
     parameters = (CENTER, HALF_WIDTH, OMEGA, PHASE)
+    constraints = (phase_constraint(OMEGA, PHASE),)
 
     def position(self, t, p: Values):
         u = p[OMEGA] * t + p[PHASE]

@@ -31,7 +31,8 @@ POINTS = Parameter("path.points", ((10.0, 10.0), (14.0, 10.0), (14.0, 14.0), (10
 SPEED = Parameter("path.speed", 1.0, "m/s", "speed along each chord (the times are chord "
                   "length / speed), unless path.times is given", rule=POSITIVE, role="structural")
 TIMES = Parameter("path.times", (), "s", "the time at each point (closed: one more, the time "
-                  "back at the first point); strictly increasing", role="structural",
+                  "back at the first point); strictly increasing, from 0 for an open path "
+                  "(which must cover the run: no extrapolation)", role="structural",
                   items="number", min_items=0, max_items=MAX_POINTS + 1)
 CLOSED = Parameter("path.closed", True, meaning="a closed loop back to the first point "
                    "(periodic), or an open path", role="structural")
@@ -122,8 +123,19 @@ class Waypoints(Path):
                 raise InvalidValue(TIMES.key, f"must start at t >= 0, got {times[0]}")
         knots = knot_times(points, value_of(SPEED.key), times, closed)
         t_end = value_of(T_END.key)
-        if not closed and knots[-1] < t_end:
-            key = TIMES.key if times else SPEED.key
+        if not closed:
+            self._covers_the_run(knots, t_end, TIMES.key if times else SPEED.key)
+
+    @staticmethod
+    def _covers_the_run(knots, t_end: float, key: str) -> None:
+        """An open path is a spline only between its first and last times: outside them
+        the end cubics would be extrapolated (x_d(0) hundreds of metres off for points
+        a few metres apart), so its times cover the run, [0, t_end]."""
+        if knots[0] > 0:
+            raise InvalidValue(key, f"the open path starts at t = {knots[0]:.6g} s, after t = 0: "
+                                    "before its first time the spline would be extrapolated; "
+                                    f"start {key} at 0, or close the path (path.closed = true)")
+        if knots[-1] < t_end:
             raise InvalidValue(key, f"the open path ends at t = {knots[-1]:.6g} s, before "
                                     f"time.t_end = {t_end:g} s: lower time.t_end, change {key}, "
                                     "or close the path (path.closed = true)")
@@ -141,7 +153,12 @@ class Waypoints(Path):
         knots = np.array(knots)
         loop = np.array([*points, points[0]] if closed else points, dtype=float)
         if closed:
-            t = ca.fmod(t - knots[0], knots[-1] - knots[0]) + knots[0]
+            period = knots[-1] - knots[0]
+            # fmod keeps the sign of t - knots[0]: times before the first knot (a path
+            # timed from knots[0] > 0) are first moved on by whole periods, so that every
+            # t >= 0 wraps into [knots[0], knots[-1]) (none is extrapolated)
+            ahead = math.ceil(knots[0] / period) * period
+            t = ca.fmod(t - knots[0] + ahead if ahead else t - knots[0], period) + knots[0]
         segments = len(knots) - 1
         # gate i is 1 on segment i (the first reaches back, the last forward)
         gates = [(1 if i == 0 else (t >= knots[i])) * (1 if i == segments - 1 else
