@@ -13,6 +13,7 @@ import pytest
 import wmrgen
 from wmrgen.codegen import _build, load_library
 from wmrgen.codegen._simulate_loop import LOOP_FUNCTIONS
+from tiers import exhaustive
 
 
 def _defined(source) -> set[str]:
@@ -59,3 +60,35 @@ def test_a_long_compiler_output_is_shortened_and_kept_whole_in_a_log(tmp_path, m
     assert len(log.read_text().splitlines()) > SHOWN_LINES + 10
     log.unlink()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".build-")]  # no staging left
+
+
+#: CFLAGS that redefine C, each with what its library does when called: the load test,
+#: in a process of its own, sees it before the library is cached or used.
+REDEFINING = {"-Dreturn=": "reported an error",  # every function's status is garbage
+              "-Dcasadi_real=int": "killed by SIGFPE",  # integer division by zero
+              "-Dsin=cos": "where the symbolic function gives"}  # compiles, wrong values
+
+
+@pytest.mark.parametrize("cflags, said", exhaustive(
+    {flags: (flags, said) for flags, said in REDEFINING.items()},
+    fast={"-Dcasadi_real=int", "-Dsin=cos"}, unpack=True))
+def test_a_library_that_computes_wrong_values_is_refused_and_not_cached(tmp_path, monkeypatch,
+                                                                         capsys, cflags, said):
+    """The hostile-inputs issue, class 8: a new library is evaluated against CasADi's VM
+    at one point before it is cached; before, -Dreturn= loaded a broken library (a
+    TypeError traceback later), -Dcasadi_real=int killed wmrgen with SIGFPE."""
+    from wmrgen.cli import main
+
+    monkeypatch.setenv("CFLAGS", cflags)
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "circle_proposed.toml"
+    assert main(["codegen", "--build-root", str(tmp_path), str(scenario)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("wmrgen: error: the new libwmrgen_generated.so does not load")
+    assert said in err[-1] and "Traceback" not in "\n".join(err)
+    assert not [p for p in tmp_path.iterdir() if p.is_dir() and not p.name.startswith(".")]
+
+
+def test_flags_that_change_no_value_build_and_are_cached(tmp_path, monkeypatch):
+    monkeypatch.setenv("CFLAGS", "-DNDEBUG -fno-strict-aliasing")
+    library = load_library(wmrgen.Scenario(), root=tmp_path)
+    assert library.backend == "compiled"

@@ -28,7 +28,9 @@ def run_child(command: list[str], **options) -> subprocess.CompletedProcess:
     """``subprocess.run(command, **options)`` (``check`` is not taken: read the return
     code), the process known to
     :func:`stop_children` while it runs; it is killed when this call is interrupted."""
-    timeout = options.pop("timeout", None)
+    timeout, data = options.pop("timeout", None), options.pop("input", None)
+    if data is not None:
+        options["stdin"] = subprocess.PIPE
     if options.pop("capture_output", False):
         options.update(stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     # a process group of its own: a compiler driver's own children (cc1, as, ld) are
@@ -37,7 +39,7 @@ def run_child(command: list[str], **options) -> subprocess.CompletedProcess:
     with _lock:
         _running.add(process)
     try:
-        stdout, stderr = process.communicate(timeout=timeout)
+        stdout, stderr = process.communicate(data, timeout=timeout)
     except BaseException:
         _kill(process)
         process.wait()

@@ -63,7 +63,15 @@ LIBRARY_NAME = "lib" + SOURCE_NAME + ".so"
 #: The load test of a new library normally takes ~30 ms (a Python start-up).
 LOAD_CHECK_TIMEOUT = 120.0  # s
 #: What the load test runs in a fresh interpreter, with the library's path as argv[1].
-LOAD_CHECK = "import ctypes, sys; ctypes.CDLL(sys.argv[1])"
+LOAD_CHECK = Path(__file__).with_name("_load_check.py")
+#: Where the load test evaluates a function: each input element from these values in
+#: turn (moderate numbers of either sign, none zero: no 0/0 where a law divides).
+CHECK_POINT = (0.3, -0.7, 1.1, 0.45, -1.3)
+#: How far the new library may differ from CasADi's VM at that point, relative to
+#: max(1, |value|): the codegen rewrites (tanh, the normaliser's one exp) and -O3 give
+#: differences of a few ulp; a library built with -Dreturn= or -Dcasadi_real=int is
+#: wrong in the first digits.
+CHECK_RTOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -81,6 +89,9 @@ class Generator:
     #: -ffast-math on the link line GCC 12 adds crtfastmath.o, which switches the
     #: whole process (numpy included) to flush-to-zero when the library loads.
     separate_link: bool = False
+    #: The library has CasADi's C API for each of the functions: the load test then
+    #: evaluates the first and the last against CasADi's VM.
+    casadi_api: bool = False
 
 
 def _rewrite_digest() -> str:
@@ -118,7 +129,8 @@ def _library_source(functions, directory: Path, data) -> list[tuple[Path, tuple[
 
 
 CASADI_GENERATOR = Generator(f"casadi-codegen tanh+loop={_rewrite_digest()} "
-                             f"rest={' '.join(REST_FLAGS)}", _library_source, LIBRARY_NAME)
+                             f"rest={' '.join(REST_FLAGS)}", _library_source, LIBRARY_NAME,
+                             casadi_api=True)
 
 
 @dataclass(frozen=True)
@@ -209,7 +221,7 @@ def build_library(functions, root: Path, compiler: str | None = None,
     log.info("building %s …", what)
     try:
         library = _compile(functions, data, staging, compiler, flags, generator)
-        check_loads(library)
+        check_loads(library, _checked(functions) if generator.casadi_api else ())
         sha = sha256_of(library)
         manifest = {"key": key, "generator": generator.identity, "compiler": compiler,
                     "flags": flags, "functions": [f.name() for f in functions],
@@ -225,6 +237,12 @@ def build_library(functions, root: Path, compiler: str | None = None,
     finally:
         if staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
+
+
+def _checked(functions) -> list:
+    """The functions the load test evaluates: the first and the last (in a library of
+    two units, one of each)."""
+    return list({id(f): f for f in (functions[0], functions[-1])}.values()) if functions else []
 
 
 def _what(about: dict | None) -> str:
@@ -283,28 +301,62 @@ def _compile(functions, data: dict | None, staging: Path, compiler: str, flags: 
                      what=f"linking {generator.library_name}")
 
 
-def check_loads(library: Path) -> None:
-    """Raise BuildError unless ``library`` is a non-empty file that loads; the load is
-    tried in a fresh interpreter, so a broken library cannot crash this process."""
+def check_loads(library: Path, functions=()) -> None:
+    """Raise BuildError unless ``library`` is a non-empty file that loads and whose
+    ``functions`` (CasADi Functions it holds) give what CasADi's VM gives at
+    CHECK_POINT; the test runs in a fresh interpreter (_load_check.py), so a broken
+    library cannot crash this process."""
     if not library.is_file():
         raise BuildError(f"no library {library}")
     if library.stat().st_size == 0:
         raise BuildError(f"the compiler wrote an empty {library.name}")
-    command = [sys.executable, "-I", "-c", LOAD_CHECK, str(library)]
+    requests = [(f.name(), _point(f)) for f in functions]
+    command = [sys.executable, "-I", str(LOAD_CHECK), str(library)]
     try:
-        result = run_child(command, capture_output=True, text=True,
-                                timeout=LOAD_CHECK_TIMEOUT)
+        result = run_child(command, capture_output=True, text=True, input=json.dumps(requests),
+                           timeout=LOAD_CHECK_TIMEOUT)
     except subprocess.TimeoutExpired:
         raise BuildError(f"loading the new {library.name} did not finish in "
                          f"{LOAD_CHECK_TIMEOUT:.0f} s") from None
-    if result.returncode == 0:
-        return
     if result.returncode < 0:
         reason = f"the loader was killed by {signal.Signals(-result.returncode).name}"
-    else:
+    elif result.returncode != 0:
         lines = result.stderr.strip().splitlines() or [f"exit status {result.returncode}"]
         reason = lines[-1]
-    raise BuildError(f"the new {library.name} does not load: {reason}")
+    else:
+        reason = _differs(functions, requests, result.stdout)
+    if reason:
+        raise BuildError(f"the new {library.name} does not load: {reason}")
+
+
+def _point(function: ca.Function) -> list[list[float]]:
+    """CHECK_POINT's values as the nonzeros of each input of ``function``."""
+    values, k = [], 0
+    for i in range(function.n_in()):
+        n = function.nnz_in(i)
+        values.append([CHECK_POINT[(k + j) % len(CHECK_POINT)] for j in range(n)])
+        k += n
+    return values
+
+
+def _differs(functions, requests, stdout: str) -> str:
+    """Why the library's outputs (``stdout``) are not CasADi's VM's, or ''."""
+    try:
+        compiled = json.loads(stdout)
+    except ValueError:
+        return "its load test printed no outputs"
+    for f, (name, inputs), outputs in zip(functions, requests, compiled):
+        expected = f.call([ca.DM(f.sparsity_in(i), v) for i, v in enumerate(inputs)])
+        for i, (want, got) in enumerate(zip(expected, outputs)):
+            want = want.nonzeros()
+            for j, (a, b) in enumerate(zip(want, got)):
+                same = (a != a and b != b) or abs(a - b) <= CHECK_RTOL * max(1.0, abs(a))
+                if not same:
+                    return (f"{name} computes {f.name_out(i)}[{j}] = {b!r} where the "
+                            f"symbolic function gives {a!r} (are CFLAGS redefining C?)")
+            if len(got) != len(want):
+                return f"{name} gives {len(got)} values for {f.name_out(i)}, not {len(want)}"
+    return ""
 
 
 def _install(staging: Path, directory: Path, library_name: str, sha: str) -> str:
