@@ -102,3 +102,32 @@ def test_a_sweep_whose_files_fail_to_close_leaves_no_staging(tmp_path, monkeypat
         wmrgen.sweep(wmrgen.Scenario(values={"time.t_end": 2.0}), vary={"gains.kD": (2.0, 4.0)},
                      n=8, out=tmp_path)
     assert list(tmp_path.iterdir()) == []  # no .name-sweep.PID.tmp filling the disk
+
+
+#: A description of 1 MB: matplotlib took minutes to lay it out as a title and legend.
+LONG_DESCRIPTION = "a long description " * 55_000
+
+
+def _drawn_texts(figure) -> list[str]:
+    return [text.get_text() for text in figure.findobj(lambda a: hasattr(a, "get_text"))]
+
+
+def test_long_text_from_a_file_is_shortened_where_it_is_drawn(tmp_path):
+    """Every figure of a run, and the comparison of two, shows at most DRAWN_CHARS of the
+    description (wrapped lines, an ellipsis at the end), not the megabyte."""
+    import wmrgen
+    from wmrgen.plots import compare_figures
+    from wmrgen.plots._style import DRAWN_CHARS
+    from wmrgen.sim import read_run, write_run
+
+    file = tmp_path / "long.toml"
+    file.write_text(f'name = "long"\ndescription = "{LONG_DESCRIPTION}"\n[time]\nt_end = 0.5\n')
+    folder = tmp_path / "long"
+    write_run(wmrgen.simulate(load_scenario(file)), folder)
+    figures = [*wmrgen.load_run(folder).plot().values(),
+               *compare_figures([read_run(folder), read_run(folder)]).values()]
+    for figure in figures:
+        texts = _drawn_texts(figure)
+        longest = max(len(t.replace("\n", "")) for t in texts)
+        assert longest <= DRAWN_CHARS + 100, longest  # + the law, mode and name before it
+        assert any("\u2026" in t for t in texts)

@@ -102,9 +102,16 @@ def axis_label(name: str, table: Mapping[str, Signal]) -> str:
     return with_unit(label_of(name, table), unit_of(name, table))
 
 
+#: The most characters of text from a file a figure shows (a description of 1 MB took
+#: matplotlib minutes to lay out); longer text ends in an ellipsis.
+DRAWN_CHARS = 300
+
+
 def plain_text(text: str) -> str:
     """Text from a file (a scenario's name or description) shown as written: a dollar
-    sign is not the start of mathtext."""
+    sign is not the start of mathtext; at most DRAWN_CHARS characters."""
+    if len(text) > DRAWN_CHARS:
+        text = text[:DRAWN_CHARS - 1] + "\u2026"
     return text.replace("$", r"\$")
 
 
