@@ -50,6 +50,14 @@ def _metric(value):
     return damage
 
 
+def _rows(keep):
+    """Every column of trajectory.npz cut to the rows ``keep`` picks."""
+    def damage(folder: Path):
+        data = dict(np.load(folder / "trajectory.npz"))
+        np.savez(folder / "trajectory.npz", **{k: keep(v) for k, v in data.items()})
+    return damage
+
+
 DAMAGE = {
     "structure-is-text": (_scenario(lambda d: d.__setitem__("structure", "bflbc")),
                           "scenario.json: structure is str, not what wmrgen writes there"),
@@ -61,6 +69,12 @@ DAMAGE = {
     "huge-signal": (_signal(1e308), "trajectory.npz: cannot read a run: e_D is 1e+308 at row 3"),
     "text-figure": (_metric("lots"), "metrics.json: peak_abs_v is 'lots', not a number or null"),
     "unknown-status": (lambda f: _metric_status(f, "fine"), "metrics.json: status is 'fine'"),
+    "cut-to-10-points": (_rows(lambda v: v[:10]), "trajectory.npz: cannot read a run: it "
+                         "covers t = 0 to 0.09 s of a run from 0 to time.t_end = 2 s"),
+    "first-half-gone": (_rows(lambda v: v[len(v) // 2:]), "trajectory.npz: cannot read a run: "
+                        "it covers t = 1 to 2 s"),
+    "time-reversed": (_rows(lambda v: v[::-1]), "trajectory.npz: cannot read a run: its time "
+                      "column t does not rise"),
 }
 
 
@@ -87,3 +101,19 @@ def test_a_damaged_run_is_one_line_naming_the_file(saved, tmp_path, capsys, case
     assert err.startswith(f"wmrgen: error: {folder / message.split(':')[0]}: ")
     assert message.split(": ", 1)[1] in err
     assert not out.exists()
+
+
+def test_the_report_refuses_a_run_cut_short(tmp_path, capsys):
+    """Before, the report over a paper run cut to 10 points exited 0 and said where e_D
+    settles from the 10th point."""
+    out = tmp_path / "out"
+    assert main(["sim", str(SCENARIO), "--out", str(out)]) == 0
+    _rows(lambda v: v[:10])(out / "circle_proposed")
+    capsys.readouterr()
+    assert main(["report", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith(f"wmrgen: error: {out / 'circle_proposed' / 'trajectory.npz'}: cannot "
+                          "read a run: it covers t = 0 to 0.09 s of a run from 0 to "
+                          "time.t_end = 40 s")
+    assert not (out / "report.md").exists()

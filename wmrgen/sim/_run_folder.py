@@ -293,6 +293,24 @@ def _checked_documents(directory: Path, scenario: dict | None, metrics: dict | N
                        f"not one of {', '.join(STATUSES)}")
 
 
+def _checked_coverage(run: "RunFolder") -> None:
+    """RunError unless the time column rises from 0 to the run's ``time.t_end`` (to
+    within one kept interval): a trajectory cut short (10 points of a 40 s run) would
+    be read as the whole run, its last sample as where the errors settle. A run that
+    diverged ends where it diverged."""
+    t, path = run.signals["t"], run.directory / "trajectory.npz"
+    if t.size > 1 and not np.all(np.diff(t) > 0):
+        raise RunError(f"{path}: cannot read a run: its time column t does not rise")
+    t_end, dt = run.values.get("time.t_end"), run.values.get("time.dt")
+    numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (t_end, dt))
+    if not numbers or run.status == "diverged":
+        return
+    kept = dt * (run.every or 1)
+    if abs(t[0]) > dt / 2 or t[-1] < t_end - kept - dt / 2:
+        raise RunError(f"{path}: cannot read a run: it covers t = {t[0]:g} to {t[-1]:g} s of a "
+                       f"run from 0 to time.t_end = {t_end:g} s (cut short?)")
+
+
 def _declared(entry: dict) -> Signal:
     """One signal of scenario.json: name, unit, meaning, label, source and index; an entry
     without a source (written before signals recorded one) takes the core declaration's
@@ -407,6 +425,7 @@ def read_run(directory: Path, metrics: bool = False) -> RunFolder:
     run = RunFolder(directory, signals, read_document(directory / "scenario.json"),
                     read_document(directory / "metrics.json", metrics))
     _checked_documents(directory, run.document, run.metrics)  # damaged: raise it now
+    _checked_coverage(run)
     declared_signals(run.document, directory / "scenario.json")
     return run
 
