@@ -122,9 +122,25 @@ class Waypoints(Path):
             if times[0] < 0:
                 raise InvalidValue(TIMES.key, f"must start at t >= 0, got {times[0]}")
         knots = knot_times(points, value_of(SPEED.key), times, closed)
+        self._fits_in_doubles(loop, knots, closed)
         t_end = value_of(T_END.key)
         if not closed:
             self._covers_the_run(knots, t_end, TIMES.key if times else SPEED.key)
+
+    @staticmethod
+    def _fits_in_doubles(loop, knots, closed: bool) -> None:
+        """Points so far apart that their distances, the knot times or the spline's
+        coefficients overflow are refused here, before a build (numpy's overflow is
+        named, not warned of; the reference would be NaN everywhere)."""
+        with np.errstate(all="ignore"):
+            fits = np.all(np.isfinite(knots)) and all(
+                np.all(np.isfinite(coefficients(np.array(knots), np.array(column, dtype=float),
+                                                closed)))
+                for column in zip(*loop))
+        if not fits:
+            raise InvalidValue(POINTS.key, "the spline through these points overflows double "
+                                           "precision: bring the points nearer each other "
+                                           "and to the origin")
 
     @staticmethod
     def _covers_the_run(knots, t_end: float, key: str) -> None:
