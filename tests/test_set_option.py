@@ -74,3 +74,18 @@ def test_export_c_takes_the_set_values(tmp_path):
     assert main(["export-c", str(SCENARIO), "--set", "gains.kD=4.5",
                  "--out", str(tmp_path / "c")]) == 0
     assert "p->gains_kD = 4.5;" in (tmp_path / "c" / "wmr.c").read_text()  # its default
+
+
+def test_a_set_name_writes_large_numbers_short_and_stays_within_the_name_limit():
+    """``--set path.phase=1e300`` named the run with the number's 301 digits, so the user
+    was told the name is too long instead of what is wrong with the phase."""
+    from wmrgen.cli._common import set_name
+    from wmrgen.scenario._scenario import MAX_NAME
+
+    assert set_name("c", {"path.phase": 1e300}) == "c_path.phase-1e_300"
+    assert set_name("c", {"gains.kD": 4.0}) == "c_gains.kD-4"
+    many = {f"gains.k{i}": float(i) + 0.123456789 for i in range(40)}
+    long_name = set_name("circle_proposed", many)
+    assert len(long_name) == MAX_NAME and long_name.startswith("circle_proposed_gains.k0-")
+    # two variants that differ only past the cut keep distinct names (the digest)
+    assert long_name != set_name("circle_proposed", {**many, "gains.k39": 9.5})

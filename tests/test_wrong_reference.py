@@ -234,8 +234,7 @@ def test_sim_names_the_wrong_reference_in_one_line(setting, named, tmp_path, cap
     scenario = tmp_path / "circle.toml"
     scenario.write_text("[time]\nt_end = 5.0\n")
     out = tmp_path / "out"
-    assert main(["sim", str(scenario), "--set", setting, "--name", "wrong", "--out",
-                 str(out)]) == 1
+    assert main(["sim", str(scenario), "--set", setting, "--out", str(out)]) == 1
     captured = capsys.readouterr()
     lines = captured.err.splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"wmrgen: error: {scenario}")

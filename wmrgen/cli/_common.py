@@ -75,16 +75,26 @@ def set_name(name: str, updates: dict) -> str:
     become ``_``: ``robot.initial_pose[1]`` -> ``robot.initial_pose_1_``)."""
     import re
 
+    import hashlib
+
+    from ..scenario._scenario import MAX_NAME
+
     parts = [f"{key}-{_short(value)}" for key, value in updates.items()]
-    return re.sub(r"[^A-Za-z0-9_.-]", "_", "_".join([name, *parts]))
+    named = re.sub(r"[^A-Za-z0-9_.-]", "_", "_".join([name, *parts]))
+    if len(named) <= MAX_NAME:
+        return named
+    digest = hashlib.sha256(named.encode()).hexdigest()[:12]  # long lists of values
+    return f"{named[:MAX_NAME - len(digest) - 1]}_{digest}"
 
 
 def _short(value) -> str:
     """A set value as the run's name shows it: 4.0 -> 4, [1, 2] -> 1,2, text as it is."""
     if isinstance(value, (list, tuple)):
         return ",".join(_short(v) for v in value)
-    if isinstance(value, float) and value.is_integer():
+    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
         return str(int(value))
+    if isinstance(value, float):
+        return repr(value)  # 1e+300, not its 301 digits
     return str(value).lower() if isinstance(value, bool) else str(value)
 
 
