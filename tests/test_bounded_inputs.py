@@ -131,3 +131,26 @@ def test_long_text_from_a_file_is_shortened_where_it_is_drawn(tmp_path):
         longest = max(len(t.replace("\n", "")) for t in texts)
         assert longest <= DRAWN_CHARS + 100, longest  # + the law, mode and name before it
         assert any("\u2026" in t for t in texts)
+
+
+#: More runs than any disk or memory here holds (each run keeps a few dozen values).
+TOO_MANY_RUNS = 10**12
+
+
+def test_a_sweep_too_large_for_the_disk_is_refused_from_its_count(tmp_path, capsys):
+    """Before, the sweep drew and checked every one of the 1e12 runs' values before it
+    looked at the disk (hours at full CPU)."""
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "circle_proposed.toml"
+    assert main(["sweep", str(scenario), "--vary", "gains.kD=1:2", "--n", str(TOO_MANY_RUNS),
+                 "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the sweep needs about" in err[0] and "GB are free" in err[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_sweep_kept_in_memory_is_refused_when_the_memory_cannot_hold_it():
+    import wmrgen
+    from wmrgen.errors import OutputError
+
+    with pytest.raises(OutputError, match="GB of results in memory .* GB are available"):
+        wmrgen.sweep(wmrgen.Scenario(), vary={"gains.kD": (1.0, 2.0)}, n=TOO_MANY_RUNS)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import os
 import shutil
 import zipfile
 from dataclasses import dataclass
@@ -139,6 +140,27 @@ def check_disk(directory: Path, n_values: int, what: str = "run",
     if need > free:
         raise OutputError(f"{directory}: the {what} needs about {need / 1e9:.3g} GB and "
                           f"{free / 1e9:.3g} GB are free; {advice}")
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation (Linux: MemAvailable), else the
+    free physical pages."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def check_memory(n_values: int, what: str, advice: str) -> None:
+    """Refuse, before it is allocated, a result of ``n_values`` 8-byte values that the
+    memory cannot hold."""
+    need, free = 8 * n_values, available_memory()
+    if need > free:
+        raise OutputError(f"the {what} keeps about {need / 1e9:.3g} GB of results in memory "
+                          f"and {free / 1e9:.3g} GB are available; {advice}")
 
 
 # -- writing -------------------------------------------------------------------------

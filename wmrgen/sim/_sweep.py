@@ -30,7 +30,7 @@ from ..codegen._batch import LANES, load_batch
 from ..errors import ArgumentError
 from ..model import DT, T_END
 from ..scenario import Scenario
-from ._run_folder import check_disk
+from ._run_folder import check_disk, check_memory
 from ._sweep_cells import key_units, write_cell_table
 from ._sweep_files import RunsWriter, summary_document, sweep_plot
 from ._sweep_plan import CHECK_CHUNK, chunks, plan
@@ -156,14 +156,18 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     cells = plan(scenario, spec)
-    for _ in chunks(cells, spec, CHECK_CHUNK):
-        pass  # a value outside its declaration stops here, before any run
     total = sum(cell.n for cell in cells)
     keys, numeric = spec.keys, spec.numeric
+    per_run = 1 + len(keys) + len(METRIC_DEFINITIONS) + 1  # index, values, figures, status
     directory = None if out is None else Path(out) / f"{scenario.name}{SWEEP_SUFFIX}"
+    # from the counts alone, before a value is drawn (drawing 1e12 runs to check them
+    # took hours)
     if directory is not None:  # runs.csv and runs.parquet: each run's values and figures
-        check_disk(directory, 2 * total * (1 + len(keys) + len(METRIC_DEFINITIONS) + 1),
-                   "sweep", "run fewer runs, or give another --out")
+        check_disk(directory, 2 * total * per_run, "sweep", "run fewer runs, or give another --out")
+    if keep:
+        check_memory(total * per_run, "sweep", "run fewer runs, or keep=False with an out folder")
+    for _ in chunks(cells, spec, CHECK_CHUNK):
+        pass  # a value outside its declaration stops here, before any run
     workers = _worker_count(client) if client is not None else threads
     if chunk_runs is None:
         chunk_runs = CHUNK_RUNS if client is None else DASK_CHUNK_RUNS
