@@ -304,7 +304,7 @@ def test_the_first_command_asks_the_wheels_for_what_docs_plants_md_says():
     from wmrgen.model.plants import wheel_commands
     first = wmrgen.simulate(PAPER.with_values({"time.t_end": 0.01}))
     assert (first.v[0], first.w[0]) == pytest.approx((2.0, 25.8))
-    right, left = np.ravel(ca.evalf(wheel_commands(ca.DM([first.v[0], first.w[0]]), 0.15, 0.6)))
+    right, left = ca.evalf(wheel_commands(ca.DM([first.v[0], first.w[0]]), 0.15, 0.6)).full().ravel()
     assert round(right) == 65 and round(left) == -38
 
 

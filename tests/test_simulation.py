@@ -169,8 +169,8 @@ def test_write_run_and_the_streamed_run_write_the_same_bytes(tmp_path):
 @pytest.mark.parametrize("damage, file, message", [
     (lambda d: (d / "scenario.json").unlink(), "scenario.json", "no such file"),
     (lambda d: (d / "metrics.json").unlink(), "metrics.json", "no such file"),
-    (lambda d: np.savez(d / "trajectory.npz", **{k: np.zeros(3) for k in
-                                                 BC_CSV_HEADER.split(",")}),
+    (lambda d: np.savez(d / "trajectory.npz", **{k: np.linspace(0.0, 40.0, 3) for k in
+                                                 BC_CSV_HEADER.split(",")}),  # 0 to t_end
      "trajectory.npz", "are not those of its scenario"),
 ], ids=["no-scenario-json", "no-metrics-json", "other-columns"])
 def test_load_run_of_an_incomplete_folder_names_the_file(paper_run, tmp_path, damage, file,
