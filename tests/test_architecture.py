@@ -12,14 +12,15 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "wmrgen"
 #: The layers in the order they build on each other; a layer imports only earlier ones.
-LAYERS = ("spec", "model", "scenario", "codegen", "sim", "verify", "plots", "paper", "cli")
+LAYERS = ("spec", "model", "scenario", "codegen", "sim", "tuning", "verify", "plots", "paper",
+          "cli")
 #: Modules every layer may import (they import no layer themselves but spec).
 LEAVES = ("errors", "_arguments", "_children", "_io", "_locations", "_metrics")
 #: What the CasADi-free layers may take from the layers before them.
 NARROW = {"plots": {"sim": ("_run_folder",)}, "paper": {"sim": ("_run_folder",)}}
 #: The one way up: a result of sim draws itself (``SimulationResult.plot``, a sweep's
 #: sweep.png) by calling plots, imported inside the function when it is called.
-DEFERRED = {"sim": {"plots"}}
+DEFERRED = {"sim": {"plots"}, "tuning": {"plots"}}
 
 
 def _imports(path: Path, deferred: bool = True) -> list[tuple[str, str]]:

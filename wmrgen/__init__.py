@@ -14,11 +14,13 @@ Public surface::
     swept = wmrgen.load_sweep("out/circle_proposed-sweep")  # a sweep folder, likewise
     result.plot(), swept.plot(), result.animate()   # figures a notebook shows inline
     result.to_pandas(), swept.to_pandas()          # DataFrames (wmrgen[pandas])
+    tuned = wmrgen.tune(scenario, ["gains.kD", "gains.kL"], limits=["peak_abs_w<=5"])
 
 Sub-packages, in the order they build on each other: ``spec`` (parameters as
 data), ``model`` (components and the closed loop as CasADi graphs),
 ``scenario`` (files and validation), ``codegen`` (C, builds, ctypes, export),
-``sim`` (runs, files, sweeps), ``verify`` (Lyapunov claims), ``plots`` and
+``sim`` (runs, files, sweeps), ``tuning`` (gains by IPOPT with exact gradients),
+``verify`` (Lyapunov claims), ``plots`` and
 ``paper`` (figures and the reproduction report; no CasADi), ``cli``.
 Extension authors import from :mod:`wmrgen.components`.
 
@@ -37,6 +39,7 @@ _EXPORTS = {
     "SimulationDiverged": "sim", "SimulationResult": "sim", "simulate": "sim",
     "load_run": "sim", "load_sweep": "sim",
     "SweepResult": "sim", "sweep": "sim",
+    "TuneResult": "tuning", "tune": "tuning",
     "WmrgenError": "errors",
 }
 __all__ = sorted(_EXPORTS)

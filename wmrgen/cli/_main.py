@@ -1,6 +1,6 @@
 """The wmrgen command: generate and compile (codegen), simulate scenarios (sim), the
 reproduction report (report, gallery), check the laws' Lyapunov claims (verify),
-parameter sweeps (sweep), standalone C and FMUs for a robot (export-c, export-fmu),
+parameter sweeps (sweep), gains tuned with exact gradients (tune), standalone C and FMUs for a robot (export-c, export-fmu),
 figures of any run (plot), several runs compared (compare), an animation of a run
 (animate), and the scenario keys (keys).
 
@@ -17,11 +17,11 @@ import warnings
 
 from .._children import stops_in_order
 from ..errors import Terminated, UsageError, WmrgenError
-from . import _build, _export, _figures, _runs, _verify
+from . import _build, _export, _figures, _runs, _tune, _verify
 
 #: The commands in the order ``wmrgen --help`` lists them.
 COMMANDS = (_build.add_codegen, _runs.add_sim, _figures.add_report, _runs.add_sweep,
-            _runs.add_sample_times, _runs.add_real_plants, _export.add_export_c, _export.add_export_fmu,
+            _runs.add_sample_times, _runs.add_real_plants, _tune.add_tune, _export.add_export_c, _export.add_export_fmu,
             _figures.add_plot, _figures.add_compare, _figures.add_animate, _figures.add_gallery,
             _verify.add_verify, _build.add_keys)
 

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from .._children import run_child
 from ..errors import BuildError, DamagedBuild
@@ -163,7 +164,8 @@ def cache_key(functions, compiler_identity: str, flags: list[str], generator: st
 def build_library(functions, root: Path, compiler: str | None = None,
                   flags: tuple[str, ...] = DEFAULT_FLAGS,
                   generator: Generator = CASADI_GENERATOR, about: dict | None = None,
-                  source: str | None = None, data: dict | None = None) -> Build:
+                  source: str | None = None, data: dict | None = None,
+                  check_at: dict | None = None) -> Build:
     """Generate and compile ``functions`` unless a good build with the same key exists;
     ``about`` (e.g. the structure) is recorded in the manifest for people.
 
@@ -181,7 +183,9 @@ def build_library(functions, root: Path, compiler: str | None = None,
     CFLAGS. Both enter the cache key: changing CC or CFLAGS builds a new library.
     A damaged folder of the key is set aside with a warning and built again.
     Raises BuildError (nothing cached) when the compiler fails, writes no library
-    or one that does not load.
+    or one that does not load. ``check_at`` ({function name: inputs}) is where the load
+    test evaluates a function instead of CHECK_POINT (a whole run, whose rounding would
+    grow at arbitrary inputs, is checked at its scenario's).
     """
     start = time.perf_counter()
     compiler = find_compiler(compiler)
@@ -221,7 +225,7 @@ def build_library(functions, root: Path, compiler: str | None = None,
     log.info("building %s …", what)
     try:
         library = _compile(functions, data, staging, compiler, flags, generator)
-        check_loads(library, _checked(functions) if generator.casadi_api else ())
+        check_loads(library, _checked(functions) if generator.casadi_api else (), check_at)
         sha = sha256_of(library)
         manifest = {"key": key, "generator": generator.identity, "compiler": compiler,
                     "flags": flags, "functions": [f.name() for f in functions],
@@ -301,16 +305,18 @@ def _compile(functions, data: dict | None, staging: Path, compiler: str, flags: 
                      what=f"linking {generator.library_name}")
 
 
-def check_loads(library: Path, functions=()) -> None:
+def check_loads(library: Path, functions=(), check_at: dict | None = None) -> None:
     """Raise BuildError unless ``library`` is a non-empty file that loads and whose
     ``functions`` (CasADi Functions it holds) give what CasADi's VM gives at
-    CHECK_POINT; the test runs in a fresh interpreter (_load_check.py), so a broken
-    library cannot crash this process."""
+    CHECK_POINT (or at ``check_at[name]``, the inputs of each); the test runs in a
+    fresh interpreter (_load_check.py), so a broken library cannot crash this process."""
     if not library.is_file():
         raise BuildError(f"no library {library}")
     if library.stat().st_size == 0:
         raise BuildError(f"the compiler wrote an empty {library.name}")
-    requests = [(f.name(), _point(f)) for f in functions]
+    at = check_at or {}
+    requests = [(f.name(), [np.ravel(v).tolist() for v in at[f.name()]] if f.name() in at
+                 else _point(f)) for f in functions]
     command = [sys.executable, "-I", str(LOAD_CHECK), str(library)]
     try:
         result = run_child(command, capture_output=True, text=True, input=json.dumps(requests),
