@@ -46,7 +46,7 @@ def _scenario(name, values):
 
 @pytest.mark.parametrize("case", exhaustive(STRUCTURES, fast={"bflbc+ndob circle"}))
 def test_the_gradient_is_that_of_the_compiled_run(case, tmp_path):
-    name, values, keys = STRUCTURES[case]
+    name, values, keys = case
     scenario = _scenario(name, values)
     roll = rollout(scenario, keys, Cost.parse("tracking + 0.01*command + transient"),
                    (Limit("w", 5.0),))
