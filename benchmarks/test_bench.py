@@ -81,7 +81,10 @@ TARGETS = {"careful_c": ("`wmrgen.simulate` / careful C", 1.2, "<="),
            "mujoco_loop": ("plain Python loop with the exported C / wmrgen's MuJoCo run", 2.0,
                            ">="),
            "mujoco_realtime": ("simulated / wall time of wmrgen's MuJoCo run", 50.0, ">="),
-           "actuated": ("actuated plant / kinematic plant, one run", 1.3, "<=")}
+           "actuated": ("actuated plant / kinematic plant, one run", 1.3, "<="),
+           "tuning": ("Nelder-Mead's rollout-equivalents to the gradient tuning's cost / the "
+                      "gradient tuning's (paper's law, 4 gains, |w|, |v| <= 5; Nelder-Mead "
+                      "stopped at 10x)", 10.0, ">=")}
 #: The single-run and batch peers of the "fastest peer" targets (keys of the report).
 SINGLE_PEERS = ("numba_rk4", "jax_rk4", "diffrax_single", "scipy_lsoda", "casadi_vm",
                 "python_rk4")
@@ -576,13 +579,22 @@ def targets(report: dict) -> list[dict]:
         "dask_throughput": ratio(report["dask"].get("threads", {}).get("seconds"),
                                  report["dask"].get("dask", {}).get("seconds")),
         "dask_memory": report["dask"].get("dask", {}).get("client_peak_rss_mb"),
-        "cold": codegen.get("cold"), "warm": codegen.get("warm")}
+        "cold": codegen.get("cold"), "warm": codegen.get("warm"),
+        "tuning": report.get("tuning", {}).get("ratio")}
     rows = []
     for key, (what, bound, sense) in TARGETS.items():
         value = measured[key]
         met = None if value is None else (value <= bound if sense == "<=" else value >= bound)
         rows.append({"target": what, "bound": f"{sense} {bound:g}", "measured": value, "met": met})
     return rows
+
+
+def test_tuning_against_nelder_mead(results, tmp_path):
+    """One tuning of the paper's law by IPOPT with exact gradients, and Nelder-Mead from
+    the same start on the same compiled rollout (benchmarks/tuning.py)."""
+    import tuning
+
+    results["tuning"] = tuning.compare(tmp_path)
 
 
 def test_write_report(results):
@@ -606,7 +618,8 @@ def test_write_report(results):
                            "seconds": results.get("long_run_s")},
               "levers": results["levers"], "scaling": results.get("scaling", {}),
               "dask": results["dask"], "side_by_side": results["side_by_side"],
-              "plants": {k: v for k, v in results["plants"].items() if k != "mujoco_trajectory"}}
+              "plants": {k: v for k, v in results["plants"].items() if k != "mujoco_trajectory"},
+              "tuning": results.get("tuning", {})}
     report["targets"] = targets(report)
     out = ROOT / "out" / BENCH_JSON
     out.parent.mkdir(exist_ok=True)
@@ -757,4 +770,19 @@ def markdown(report: dict) -> str:
               f"{_fmt(report['codegen_s'].get('cold'))} s; warm: "
               f"{_fmt(report['codegen_s'].get('warm'))} s; the first build of one new structure "
               f"({NEW_STRUCTURE.stem}): {_fmt(report['codegen_s'].get('first_build'))} s."]
+    tuned = report.get("tuning")
+    if tuned:
+        ipopt, nm = tuned["ipopt"], tuned["nelder_mead"]
+        reached = (f"reached it after {nm['reached_at']} rollouts" if tuned["reached"] else
+                   f"did not reach it in its {nm['budget']} rollouts (10x); its best cost "
+                   f"holding the limits was {_fmt(nm['best_feasible_cost'], 6)}")
+        lines += ["", "## Tuning the paper's law", "",
+                  "Four gains of circle_proposed under |w| <= 5 rad/s and |v| <= 5 m/s from the "
+                  f"paper's gains (benchmarks/tuning.py). IPOPT with exact gradients: cost "
+                  f"{_fmt(ipopt['cost'], 6)} ({ipopt['status']}, {ipopt['iterations']} "
+                  f"iterations) from {ipopt['rollouts']} rollouts and {ipopt['jacobians']} "
+                  f"Jacobians (a Jacobian {_ms(tuned['jacobian_s'])} ms, a rollout "
+                  f"{_ms(tuned['rollout_s'])} ms: {_fmt(ipopt['rollout_equivalents'], 5)} "
+                  f"rollout-equivalents) in {_fmt(ipopt['seconds'])} s. Nelder-Mead on the "
+                  f"penalised cost {reached}, in {_fmt(nm['seconds'])} s."]
     return "\n".join(lines) + "\n"

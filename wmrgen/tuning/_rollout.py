@@ -21,6 +21,7 @@ adjoints would get one sweep per row. Both are compiled into one cached library
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from dataclasses import dataclass
 
 import casadi as ca
@@ -130,7 +131,7 @@ def compiled(roll: Rollout, root=None) -> ca.Function:
     """The rollout and its Jacobian compiled (cached under the build root like the
     simulators) and loaded as one ``casadi.external`` function."""
     theta = roll.start()
-    build = build_library([roll.function, roll.jacobian], root or default_build_root(),
+    build = build_library([roll.function, roll.jacobian], Path(root or default_build_root()),
                           about={"kind": "rollout", "label": f"{roll.scenario.structure.label} "
                                  f"in {', '.join(roll.keys)}"},
                           check_at={"rollout": [theta, roll.q],  # a run the scenario makes

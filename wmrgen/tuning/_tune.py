@@ -297,7 +297,9 @@ def _solve(rolls: list[Rollout], functions, keys, start, low, high, limits, aggr
     options = {"print_time": False, "iteration_callback": callback,
                "show_eval_warnings": False,  # IPOPT steps back from a NaN trial point
                "ipopt": {"hessian_approximation": "limited-memory", "print_level": 0,
-                         "max_iter": max_iter, "tol": TOLERANCE, "sb": "yes"}}
+                         "max_iter": max_iter, "tol": TOLERANCE, "sb": "yes",
+                         # the keys' ranges as declared: a gain "> 0" is never -1e-8
+                         "bound_relax_factor": 0.0}}
     solver = ca.nlpsol("tune", "ipopt", {"x": x, "f": f, "g": g}, options)
     result = solver(x0=start0, lbx=low, ubx=high, lbg=lbg, ubg=ubg)
     gradients = ca.Function("gradients", [x], [ca.gradient(f, x), ca.jacobian(g, x)])
@@ -306,8 +308,8 @@ def _solve(rolls: list[Rollout], functions, keys, start, low, high, limits, aggr
     lagrangian = grad.ravel() + jac.T @ np.array(result["lam_g"]).ravel() \
         + np.array(result["lam_x"]).ravel()
     stationarity = float(np.max(np.abs(lagrangian)) / max(np.max(np.abs(grad0)), 1e-300))
-    return (np.array(result["x"]).ravel()[:n], float(result["f"]), stationarity,
-            solver.stats(), history)
+    solution = np.clip(np.array(result["x"]).ravel()[:n], low[:n], high[:n])
+    return solution, float(result["f"]), stationarity, solver.stats(), history
 
 
 def _active(keys, solution, low, high, limits, runs) -> tuple[str, ...]:
