@@ -9,7 +9,7 @@ OUT ?= out
 # asserts from source (measured: collection 4.8 s against 2.8 s per worker).
 unexport PYTHONDONTWRITEBYTECODE
 
-.PHONY: all setup codegen sim verify report gallery docs test test-fast bench sample-times clean
+.PHONY: all setup codegen sim verify report gallery docs test test-fast bench sample-times tuning clean
 
 all: sim
 
@@ -63,6 +63,13 @@ report: $(STAMP)
 # a grid sweep per law, out/sample_times.json and docs/sample_times.png (README)
 sample-times: codegen
 	$(PY) -m wmrgen sample-times --out $(OUT) --figure docs/sample_times.png
+
+# The report's tuning study: each law's gains tuned under |w|, |v| <= 5 on the paper's
+# circle, and the paper's law for the worst of five poses (out/tuning.json, minutes),
+# then the report again with its section
+tuning: codegen
+	$(PY) -m wmrgen tuning-study --out $(OUT)
+	$(PY) -m wmrgen report --out $(OUT)
 
 # docs/SCENARIOS.md from the parameters the built-in components declare
 docs: $(STAMP)

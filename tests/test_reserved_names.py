@@ -9,14 +9,14 @@ from pathlib import Path
 
 import pytest
 
-from wmrgen._locations import OUT_NAMES, SWEEP_SUFFIX
+from wmrgen._locations import OUT_NAMES, SWEEP_SUFFIX, TUNE_SUFFIX
 from wmrgen.cli import main
 from wmrgen.scenario import Scenario, ScenarioError
 
 PACKAGE = Path(__file__).resolve().parents[1] / "wmrgen"
 
 
-@pytest.mark.parametrize("name", [*OUT_NAMES, f"circle{SWEEP_SUFFIX}"])
+@pytest.mark.parametrize("name", [*OUT_NAMES, f"circle{SWEEP_SUFFIX}", f"circle{TUNE_SUFFIX}"])
 def test_a_scenario_named_like_an_output_is_refused(name):
     with pytest.raises(ScenarioError, match=rf"name: '{re.escape(name)}' is taken by wmrgen's "
                                             "own outputs"):

@@ -162,3 +162,27 @@ def test_bad_arguments_are_one_line_before_any_build(arguments, said, tmp_path, 
     assert code in (1, 2) and len(err) >= 1 and "Traceback" not in "\n".join(err)
     assert said in err[-1], err
     assert not root.exists() and not (tmp_path / "out").exists()
+
+
+@slow  # four tunings
+def test_the_report_study_tunes_each_law_and_the_report_shows_it(tmp_path):
+    """The study's rows on short runs (two poses for the robust row), as tuning.json, and
+    the report's section derived from them."""
+    from wmrgen._io import write_json
+    from wmrgen.paper._markdown import report_markdown
+    from wmrgen.paper._tuning import findings, load_tuning, markdown
+    from wmrgen.tuning._study import LAWS, LIMITS, POSES, tuning_study
+
+    study = tuning_study(overrides={"time.t_end": 6.0}, poses=POSES[:2])
+    assert [row["law"] for row in study["rows"]] == list(LAWS)
+    for row in [*study["rows"], study["robust"]]:
+        assert row["limits"] == list(LIMITS)
+        for run in row["after"]:  # the limits at every sample of every tuned run
+            assert run["peak_abs_w"] <= 5.0 and run["peak_abs_v"] <= 5.0
+    assert len(study["robust"]["after"]) == 2 and study["robust"]["aggregate"] == "worst"
+    write_json(tmp_path / "tuning.json", study)
+    loaded = load_tuning(tmp_path)
+    text = "\n".join(markdown(loaded))
+    assert "## Gains tuned with exact gradients" in text and "worst of 2 poses" in text
+    assert any(f.startswith("Floor:") for f in findings(loaded))
+    assert "Not computed: run `wmrgen tuning-study" in "\n".join(markdown(None))

@@ -21,13 +21,17 @@ REPORT_MD, REPORT_JSON = "report.md", "report.json"   # report
 VERIFY_JSON = "verify.json"            # verify
 REAL_PLANTS_JSON = "real_plants.json"  # real-plants
 SAMPLE_TIMES_JSON = "sample_times.json"  # sample-times
+TUNING_JSON = "tuning.json"            # tuning-study
 COMPARE = "compare"                    # compare's default folder
 BENCH_JSON = "bench.json"              # make bench
 #: Every one of them: a run's folder (``out/<name>``) may not take one's place.
 OUT_NAMES = (FIGURES, REPORT_MD, REPORT_JSON, VERIFY_JSON, REAL_PLANTS_JSON,
-             SAMPLE_TIMES_JSON, COMPARE, BENCH_JSON)
-#: A sweep's folder is ``out/<name>`` followed by this.
+             SAMPLE_TIMES_JSON, TUNING_JSON, COMPARE, BENCH_JSON)
+#: A sweep's folder is ``out/<name>`` followed by this, a tuning's by TUNE_SUFFIX.
 SWEEP_SUFFIX = "-sweep"
+TUNE_SUFFIX = "-tune"
+#: Every suffix of a command's folder: a run's name may not end in one.
+FOLDER_SUFFIXES = (SWEEP_SUFFIX, TUNE_SUFFIX)
 
 
 def in_checkout() -> bool:

@@ -21,7 +21,7 @@ from . import _build, _export, _figures, _runs, _tune, _verify
 
 #: The commands in the order ``wmrgen --help`` lists them.
 COMMANDS = (_build.add_codegen, _runs.add_sim, _figures.add_report, _runs.add_sweep,
-            _runs.add_sample_times, _runs.add_real_plants, _tune.add_tune, _export.add_export_c, _export.add_export_fmu,
+            _runs.add_sample_times, _runs.add_real_plants, _tune.add_tune, _tune.add_tuning_study, _export.add_export_c, _export.add_export_fmu,
             _figures.add_plot, _figures.add_compare, _figures.add_animate, _figures.add_gallery,
             _verify.add_verify, _build.add_keys)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .._arguments import Range
+from .._locations import TUNE_SUFFIX
 from ..scenario import load_scenario
 from ._common import build_options, out_option, relative, usage_errors, with_sets, set_options
 
@@ -18,7 +19,7 @@ def _tune(args) -> int:
     scenario = with_sets(load_scenario(args.scenario), args)
     result = tune(scenario, args.keys, bounds, args.cost, args.limit, args.scenarios,
                   args.aggregate, args.max_iter, progress=True, root=Path(args.build_root))
-    directory = Path(args.out) / f"{scenario.name}-tune"
+    directory = Path(args.out) / f"{scenario.name}{TUNE_SUFFIX}"
     write_tuning(result, directory)
     print(f"tuned {', '.join(result.keys)} of {scenario.name}: cost {result.cost_before:.6g} "
           f"-> {result.cost_after:.6g} ({result.status}, {result.iterations} iterations, "
@@ -53,3 +54,19 @@ def add_tune(commands) -> None:
     out_option(sub, "output directory: writes OUT/<name>-tune/")
     build_options(sub)
     sub.set_defaults(run=_tune, usage=sub.format_usage)
+
+
+def _tuning_study(args) -> int:
+    from ..tuning._study import write_tuning_study
+
+    path = write_tuning_study(Path(args.out), progress=lambda text: print(f"  {text}",
+                                                                          flush=True))
+    print(f"wrote {relative(path)}")
+    return 0
+
+
+def add_tuning_study(commands) -> None:
+    sub = commands.add_parser("tuning-study", help="the report's tuning study: each law tuned "
+                                                   "under |w|, |v| <= 5 (out/tuning.json)")
+    out_option(sub)
+    sub.set_defaults(run=_tuning_study, usage=sub.format_usage)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from .._metrics import METRIC_DEFINITIONS
 from ._beyond import beyond_markdown
-from . import _real_plants
+from . import _real_plants, _tuning
 
 
 def _number(value) -> str:
@@ -36,6 +36,7 @@ def report_markdown(report: dict) -> str:
         out += [f"- `{k}` = {_number(v)}" for k, v in c["evidence"].items()] + [""]
     out += beyond_markdown(report.get("beyond_table", []), report.get("beyond", []))
     out += _real_plants.markdown(report.get("real_plants"))
+    out += _tuning.markdown(report.get("tuning"))
     out += ["## Readings of the paper (README, \"How the paper is read\")", "",
             "R1 xi = (x, y); R2 p(xi) = L xi, z(0) = -L xi(0); R3 the composite law needs r != 0; "
             "R4 reference velocities from the path by AD; R5 Takagi-Sugeno normaliser with logistic "

@@ -19,15 +19,17 @@ from ._figures import paper_figures
 from ._inconsistencies import inconsistencies
 from ._markdown import report_markdown
 from ._real_plants import figure as real_plant_figure, load_study
+from ._tuning import load_tuning
 from ._runs import figures_of, load_runs, load_verify
 from ._theorem import claim_c8
 
 
 def build_report(runs: dict[str, RunFolder], verify: list | None = None,
-                 real_plants: dict | None = None) -> dict:
+                 real_plants: dict | None = None, tuning: dict | None = None) -> dict:
     """Claims, inconsistencies and the findings beyond the paper as a JSON-ready dict,
     from the run folders by name (the paper's three among them: :func:`load_runs`
-    checks), verify.json's rows and real_plants.json's study (None: not run)."""
+    checks), verify.json's rows, real_plants.json's and tuning.json's studies (None: not
+    run)."""
     claims = []
     for claim, (check, figures) in CLAIMS.items():
         verdict, evidence = check(runs, verify) if claim == "C6" else check(runs)
@@ -39,7 +41,7 @@ def build_report(runs: dict[str, RunFolder], verify: list | None = None,
     return {"claims": claims, "inconsistencies": inconsistencies(runs),
             "beyond": beyond_findings(runs, verify),
             "beyond_table": table_rows(runs),
-            "real_plants": real_plants,
+            "real_plants": real_plants, "tuning": tuning,
             "metrics": {name: figures_of(run) for name, run in sorted(runs.items())},
             "metric_definitions": METRIC_DEFINITIONS,
             "thresholds": THRESHOLDS}
@@ -55,7 +57,7 @@ def write_reproduction(directory: Path) -> list[Path]:
     """Figures (``figures/``) and both reports from the runs saved under ``directory``."""
     runs = load_runs(directory)  # raises before anything is written
     study = load_study(directory)
-    report = build_report(runs, load_verify(directory), study)
+    report = build_report(runs, load_verify(directory), study, load_tuning(directory))
     figures = paper_figures({name: run.signals for name, run in runs.items()},
                             {name: run.declared for name, run in runs.items()})
     beyond = beyond_figure(runs)

@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .._locations import OUT_NAMES, SWEEP_SUFFIX
+from .._locations import FOLDER_SUFFIXES, OUT_NAMES
 from ..model import (COMPENSATE, CONTROL, DT, LAW, LAWS, PATH_KIND, PATHS, PLANT_KIND, PLANTS,
                      STRUCTURAL, T_END, Assembly, Structure, n_steps)
 from ..model.laws import Composite
@@ -60,8 +60,8 @@ def accepted_parameters(path_kind: str) -> dict[str, Parameter]:
 #: Names the commands' own outputs beside the runs take (``out/figures/``, ``out/compare/``,
 #: ``out/report.md`` ...), from the one list of them.
 RESERVED_NAMES = OUT_NAMES
-#: A run named like this would collide with the sweep folder of another scenario.
-RESERVED_SUFFIX = SWEEP_SUFFIX
+#: A run named like this would collide with the sweep or tuning folder of another scenario.
+RESERVED_SUFFIX = FOLDER_SUFFIXES
 #: Longest name (one path component, with room for the suffixes wmrgen adds).
 MAX_NAME = 200
 
@@ -77,7 +77,7 @@ def name_problem(name) -> str | None:
         return f"must be at most {MAX_NAME} characters, got {len(name)}"
     if name in RESERVED_NAMES or name.endswith(RESERVED_SUFFIX):
         return (f"{name!r} is taken by wmrgen's own outputs ({', '.join(RESERVED_NAMES)}, "
-                f"*{RESERVED_SUFFIX})")
+                f"{', '.join('*' + suffix for suffix in RESERVED_SUFFIX)})")
     return None
 
 
