@@ -18,7 +18,8 @@ def _tune(args) -> int:
         bounds = {r.key: (r.low, r.high) for r in (Range.parse(b) for b in args.bounds)}
     scenario = with_sets(load_scenario(args.scenario), args)
     result = tune(scenario, args.keys, bounds, args.cost, args.limit, args.scenarios,
-                  args.aggregate, args.max_iter, progress=True, root=Path(args.build_root))
+                  args.aggregate, args.max_iter, progress=True, root=Path(args.build_root),
+                  max_seconds=args.max_seconds)
     directory = Path(args.out) / f"{scenario.name}{TUNE_SUFFIX}"
     write_tuning(result, directory)
     print(f"tuned {', '.join(result.keys)} of {scenario.name}: cost {result.cost_before:.6g} "
@@ -51,6 +52,8 @@ def add_tune(commands) -> None:
     sub.add_argument("--aggregate", choices=("mean", "worst"), default="mean",
                      help="of several scenarios' costs (default: mean)")
     sub.add_argument("--max-iter", type=int, default=200, help="IPOPT's iterations at most")
+    sub.add_argument("--max-seconds", type=float, default=600.0,
+                     help="the longest the tuning may take; IPOPT then stops with what it has")
     out_option(sub, "output directory: writes OUT/<name>-tune/")
     build_options(sub)
     sub.set_defaults(run=_tune, usage=sub.format_usage)

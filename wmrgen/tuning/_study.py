@@ -22,6 +22,11 @@ LAWS = {"paper's law (BFLBC + NDOB)": ("circle_proposed", ("gains.kD", "gains.kL
                                                            "gains.ktheta", "gains.T")),
         "conventional BC + NDOB": ("circle_conventional", ("gains.k1", "gains.k2", "gains.k3")),
         "point law + NDOB": ("circle_point", ("gains.kP",))}
+#: Each tuning's iterations and seconds at most: IPOPT then stops with what it has (the
+#: point law's cost on the circle is rough at the scale IPOPT ends in: its iterations
+#: go on without converging).
+MAX_ITER = 100
+MAX_SECONDS = 120.0
 #: The robust tuning's initial poses (x [m], y [m], theta [rad]): the paper's first, then
 #: four around it, nearer and farther from the circle, turned either way.
 POSES = ((0.0, 0.6, 0.0), (0.0, 0.0, 0.0), (2.0, -1.0, 0.5), (-1.0, 2.0, -0.5),
@@ -54,13 +59,15 @@ def tuning_study(progress=None, overrides: dict | None = None, poses=POSES) -> d
     for law, (name, keys) in LAWS.items():
         say(f"{law} on the circle")
         scenario = load_scenario(folder / f"{name}.toml").with_values(changes)
-        rows.append(_row(law, tune(scenario, keys, limits=LIMITS)))
+        rows.append(_row(law, tune(scenario, keys, limits=LIMITS, max_iter=MAX_ITER,
+                                   max_seconds=MAX_SECONDS)))
     law, (name, keys) = next(iter(LAWS.items()))
     say(f"{law}, the worst of {len(poses)} initial poses")
     base = load_scenario(folder / f"{name}.toml").with_values(changes)
     others = [base.with_values({"robot.initial_pose": list(pose)}, name=f"{name}_pose{i}")
               for i, pose in enumerate(poses[1:], 1)]
-    robust = _row(law, tune(base, keys, limits=LIMITS, scenarios=others, aggregate="worst"))
+    robust = _row(law, tune(base, keys, limits=LIMITS, scenarios=others, aggregate="worst",
+                            max_iter=MAX_ITER, max_seconds=MAX_SECONDS))
     robust["poses"] = [list(p) for p in poses]
     return {"limits": list(LIMITS), "rows": rows, "robust": robust}
 

@@ -26,7 +26,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .._arguments import whole_number
+from .._arguments import positive_number, whole_number
 from ..errors import ArgumentError
 from ..scenario import Scenario, load_scenario
 from ._objective import DEFAULT_COST, Cost, Limit, cost_of
@@ -37,9 +37,16 @@ GUARDED = ("divergence guard |v|", "divergence guard |w|", "divergence guard pos
 
 #: A limit (or a bound) is active at the end when the run comes within this share of it.
 ACTIVE = 1e-4
-#: IPOPT's iterations at most, and its convergence tolerance.
+#: IPOPT's iterations at most, its convergence tolerance, and when it may stop at the
+#: acceptable level: its scaled error within ACCEPTABLE and the cost changing by less
+#: than ACCEPTABLE_CHANGE (relative) over ACCEPTABLE_ITER iterations in a row.
 MAX_ITER = 200
 TOLERANCE = 1e-8
+ACCEPTABLE = 1e-5
+ACCEPTABLE_ITER = 10
+ACCEPTABLE_CHANGE = 1e-9
+#: The longest a tuning may take [s] before IPOPT stops with what it has.
+MAX_SECONDS = 600.0
 AGGREGATES = ("mean", "worst")
 
 
@@ -198,7 +205,7 @@ def _say(progress):
 
 def tune(scenario, keys, bounds: dict | None = None, cost: str = DEFAULT_COST,
          limits=(), scenarios=(), aggregate: str = "mean", max_iter: int = MAX_ITER,
-         progress=None, root=None) -> TuneResult:
+         progress=None, root=None, max_seconds: float = MAX_SECONDS) -> TuneResult:
     """Tune ``keys`` (runtime keys, e.g. ``["gains.kD", "gains.kL"]``) of ``scenario``
     (a Scenario or a file) to minimise ``cost`` (:mod:`._objective`) under ``limits``
     (``"peak_abs_w<=5"``, at every grid point), within each key's declared range and
@@ -213,6 +220,7 @@ def tune(scenario, keys, bounds: dict | None = None, cost: str = DEFAULT_COST,
         raise ArgumentError(f"--aggregate {aggregate!r}: one of {', '.join(AGGREGATES)}",
                             "aggregate")
     max_iter = whole_number(max_iter, "max_iter", where="tune")
+    max_seconds = positive_number(max_seconds, "max_seconds", where="tune")
     low, high = _ranges(keys, bounds, runs[0])
     rolls = [rollout(s, keys, cost, limits) for s in runs]
     start = np.clip(rolls[0].start(), low, high)
@@ -226,8 +234,8 @@ def tune(scenario, keys, bounds: dict | None = None, cost: str = DEFAULT_COST,
     say = _say(progress)
     functions = [compiled(roll, root) for roll in rolls]
     began = time.perf_counter()
-    solution, objective, stationarity, stats, history = _solve(rolls, functions, keys, start, low, high, limits,
-                                      aggregate, max_iter, say)
+    solution, objective, stationarity, stats, history = _solve(
+        rolls, functions, keys, start, low, high, limits, aggregate, max_iter, say, max_seconds)
     seconds = time.perf_counter() - began
     values = {k: float(v) for k, v in zip(keys, solution)}
     tuned = tuple(s.with_values(values, name=f"{s.name}_tuned", by="tune") for s in runs)
@@ -253,7 +261,7 @@ def _run(scenario: Scenario) -> dict:
 
 
 def _solve(rolls: list[Rollout], functions, keys, start, low, high, limits, aggregate,
-           max_iter, say):
+           max_iter, say, max_seconds):
     """IPOPT over the compiled rollouts; (solution, objective, stationarity, IPOPT's
     stats, history)."""
     n = len(keys)
@@ -298,6 +306,11 @@ def _solve(rolls: list[Rollout], functions, keys, start, low, high, limits, aggr
                "show_eval_warnings": False,  # IPOPT steps back from a NaN trial point
                "ipopt": {"hessian_approximation": "limited-memory", "print_level": 0,
                          "max_iter": max_iter, "tol": TOLERANCE, "sb": "yes",
+                         # a rollout's cost is flat to rounding near its optimum: stop
+                         # once it has stopped changing, within ACCEPTABLE
+                         "acceptable_tol": ACCEPTABLE, "acceptable_iter": ACCEPTABLE_ITER,
+                         "acceptable_obj_change_tol": ACCEPTABLE_CHANGE,
+                         "max_wall_time": max_seconds,
                          # the keys' ranges as declared: a gain "> 0" is never -1e-8
                          "bound_relax_factor": 0.0}}
     solver = ca.nlpsol("tune", "ipopt", {"x": x, "f": f, "g": g}, options)
