@@ -20,7 +20,9 @@ LONGEST_FIRST = ("test_faults.py", "test_export.py", "test_cache.py", "test_inst
                  "test_fmu_interfaces.py", "test_mujoco.py", "test_plots.py", "test_fmu.py",
                  "test_cli.py",
                  "test_export_probe.py", "test_closed_loop.py", "test_extension.py",
-                 "test_point_law.py", "test_export_achieved.py", "test_hostile.py")
+                 "test_point_law.py", "test_export_achieved.py", "test_hostile.py",
+                 "test_tune.py", "test_plugin_mistakes.py", "test_atomic_outputs.py",
+                 "test_fmu_sequence.py", "test_wrong_reference.py")
 
 
 def pytest_configure(config):

@@ -78,7 +78,8 @@ def exported(tmp_path, capsys) -> Path:
     return folder
 
 
-@pytest.mark.parametrize("failing", ["wmr.c", "README.md", "Makefile"])
+@pytest.mark.parametrize("failing", ["wmr.c", pytest.param("README.md", marks=slow),
+                                     pytest.param("Makefile", marks=slow)])
 def test_a_full_disk_leaves_the_earlier_export_whole_and_names_the_file(exported, capsys,
                                                                         monkeypatch, failing):
     before = _contents(exported)
@@ -119,6 +120,7 @@ def test_a_failed_measurement_leaves_the_earlier_export(exported, capsys, monkey
 
 # -- export-fmu ----------------------------------------------------------------------
 
+@slow  # two FMU builds
 def test_a_full_disk_leaves_the_earlier_fmu_and_names_it(tmp_path, capsys, monkeypatch):
     fmu = tmp_path / "c.fmu"
     assert main(["export-fmu", str(PAPER), "--out", str(fmu)]) == 0
@@ -164,6 +166,7 @@ def test_a_write_the_kernel_refuses_leaves_the_earlier_export(tmp_path):
     assert _contents(folder) == before and _hidden(tmp_path) == []
 
 
+@slow  # two FMU builds
 def test_two_exports_into_one_fmu_give_a_whole_archive(tmp_path, monkeypatch):
     """The first export pauses while it writes the archive; the second writes the same
     file meanwhile. Each stages under a name of its own, so the last to finish leaves

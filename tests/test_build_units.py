@@ -71,7 +71,7 @@ REDEFINING = {"-Dreturn=": "reported an error",  # every function's status is ga
 
 @pytest.mark.parametrize("cflags, said", exhaustive(
     {flags: (flags, said) for flags, said in REDEFINING.items()},
-    fast={"-Dcasadi_real=int", "-Dsin=cos"}, unpack=True))
+    fast={"-Dcasadi_real=int"}, unpack=True))
 def test_a_library_that_computes_wrong_values_is_refused_and_not_cached(tmp_path, monkeypatch,
                                                                          capsys, cflags, said):
     """The hostile-inputs issue, class 8: a new library is evaluated against CasADi's VM
@@ -88,6 +88,7 @@ def test_a_library_that_computes_wrong_values_is_refused_and_not_cached(tmp_path
     assert not [p for p in tmp_path.iterdir() if p.is_dir() and not p.name.startswith(".")]
 
 
+@pytest.mark.slow  # a build of its own; the fast tier builds with CFLAGS elsewhere
 def test_flags_that_change_no_value_build_and_are_cached(tmp_path, monkeypatch):
     monkeypatch.setenv("CFLAGS", "-DNDEBUG -fno-strict-aliasing")
     library = load_library(wmrgen.Scenario(), root=tmp_path)

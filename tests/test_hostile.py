@@ -84,8 +84,8 @@ CORPUS = sorted(p.name for p in HOSTILE.glob("*.toml") if p.name != "EXPECTED.to
 
 def _param(name: str, expect: dict):
     marks = [pytest.mark.xfail(strict=True, reason=expect["xfail"])] if "xfail" in expect else []
-    if "25mb" in name:  # seconds of parsing each: the slow tier
-        marks.append(slow)
+    if "25mb" in name or name in ("size_3mb_name.toml", "size_3mb_comments.toml"):
+        marks.append(slow)  # seconds of parsing each (3 MB: one stays in every tier)
     return pytest.param(name, id=name.removesuffix(".toml"), marks=marks)
 
 

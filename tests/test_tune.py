@@ -14,7 +14,7 @@ import pytest
 import wmrgen
 from wmrgen.cli import main
 from wmrgen.scenario import load_scenario
-from tiers import exhaustive, slow
+from tiers import slow
 from wmrgen.tuning import Cost, Limit, cost_of
 from wmrgen.tuning._rollout import compiled, rollout
 
@@ -44,7 +44,8 @@ def _scenario(name, values):
     return load_scenario(SCENARIOS / f"{name}.toml").with_values({**SHORT, **values})
 
 
-@pytest.mark.parametrize("case", exhaustive(STRUCTURES, fast={"bflbc+ndob circle"}))
+@slow  # a rollout library built for each
+@pytest.mark.parametrize("case", STRUCTURES.values(), ids=list(STRUCTURES))
 def test_the_gradient_is_that_of_the_compiled_run(case, tmp_path):
     name, values, keys = case
     scenario = _scenario(name, values)
@@ -91,6 +92,7 @@ def tuned(tmp_path_factory):
     return folder, json.loads((folder / "history.json").read_text())
 
 
+@slow  # the tuning of the fixture
 def test_the_tuned_file_runs_in_sim_to_the_reported_cost(tuned, tmp_path):
     folder, history = tuned
     toml = next(folder.glob("*_tuned.toml"))
@@ -110,6 +112,7 @@ def test_the_tuned_file_runs_in_sim_to_the_reported_cost(tuned, tmp_path):
 STATIONARITY = 1e-6
 
 
+@slow  # the tuning of the fixture
 def test_the_tuned_result_is_a_local_optimum(tuned):
     """Under |w| <= 2 the limit is active: the Lagrangian is stationary there."""
     folder, history = tuned
