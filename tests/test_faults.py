@@ -155,3 +155,13 @@ def test_stale_staging_of_a_dead_process_is_removed(tmp_path):
     assert not stale.exists() and alive.exists()
     assert mine.name.startswith(f".run.{os.getpid()}.") and mine.name.endswith(".tmp")
     assert staging_directory(tmp_path / "run") != mine  # a second writer stages apart
+
+
+def test_a_staging_folder_of_a_sibling_output_is_not_taken_for_a_dead_ones(tmp_path):
+    """``run_kD-2.75`` stages as ``.run_kD-2.75.<pid>.<random>.tmp``, which the glob of
+    ``run_kD-2`` matches: its 75 is no process id, and the folder stays."""
+    from wmrgen._io import staging_directory
+
+    sibling = staging_directory(tmp_path / "run_kD-2.75")
+    staging_directory(tmp_path / "run_kD-2")
+    assert sibling.exists()

@@ -189,3 +189,38 @@ def test_the_report_study_tunes_each_law_and_the_report_shows_it(tmp_path):
     assert "## Gains tuned with exact gradients" in text and "worst of 2 poses" in text
     assert any(f.startswith("Floor:") for f in findings(loaded))
     assert "Not computed: run `wmrgen tuning-study" in "\n".join(markdown(None))
+
+
+def test_two_scenarios_of_one_name_are_refused(tmp_path):
+    from wmrgen.errors import ArgumentError
+
+    scenario = SCENARIOS / "circle_proposed.toml"
+    with pytest.raises(ArgumentError, match="two scenarios are named circle_proposed"):
+        wmrgen.tune(scenario, ["gains.kD"], scenarios=[scenario], root=tmp_path)
+
+
+@slow  # a process stopped while IPOPT iterates
+def test_sigterm_while_ipopt_iterates_stops_the_command(tmp_path):
+    """Python runs the handler in IPOPT's iteration callback, where CasADi takes any
+    exception for a request to stop: the stop is raised again after IPOPT returns."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from wmrgen.cli._main import TERMINATED
+
+    process = subprocess.Popen(
+        [sys.executable, "-m", "wmrgen", "tune", str(SCENARIOS / "circle_proposed.toml"),
+         "--keys", "gains.kD,gains.kL", "--limit", "peak_abs_w<=5", "--out", str(tmp_path)],
+        stderr=subprocess.PIPE, text=True)
+    lines = []
+    while not any(" iteration   2 " in line for line in lines):
+        line = process.stderr.readline()
+        assert line, "".join(lines)
+        lines.append(line)
+    process.send_signal(signal.SIGTERM)
+    err = process.stderr.read()
+    assert process.wait(timeout=120) == TERMINATED, err
+    assert "terminated" in err and "Traceback" not in err
+    assert not list(tmp_path.glob("*-tune"))  # nothing written

@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from .errors import Terminated
 
 _running: set[subprocess.Popen] = set()
-_lock = threading.Lock()
+_lock = threading.RLock()  # re-entered by a signal handler while the main thread holds it
 
 
 def run_child(command: list[str], **options) -> subprocess.CompletedProcess:
@@ -105,6 +105,7 @@ def stops_in_order():
         yield
         return
     ours = {signal.SIGTERM: (signal.SIG_DFL, _on_sigterm),
+            signal.SIGHUP: (signal.SIG_DFL, _on_sigterm),  # the terminal closed
             signal.SIGINT: (signal.default_int_handler, _on_sigint)}
     before = {number: signal.getsignal(number) for number in ours}
     for number, (default, handler) in ours.items():

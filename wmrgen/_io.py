@@ -15,6 +15,7 @@ import errno
 import io
 import json
 import os
+import re
 import shutil
 import tempfile
 from contextlib import contextmanager
@@ -154,8 +155,9 @@ def staging_directory(target: Path) -> Path:
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     for stale in target.parent.glob(f".{target.name}.*.tmp"):
-        pid = stale.name[len(target.name) + 2:-4].split(".")[0]
-        if pid.isdigit() and not _alive(int(pid)):
+        # .<name>.<pid>.<random>.tmp: not another output's (<name>.75 matches the glob)
+        match = re.fullmatch(r"(\d+)\.[A-Za-z0-9_]+", stale.name[len(target.name) + 2:-4])
+        if match and not _alive(int(match[1])):
             shutil.rmtree(stale, ignore_errors=True)
     # the process id (for that clean-up) and a part of its own: two writers of one
     # target in one process (threads) stage apart too

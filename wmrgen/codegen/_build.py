@@ -356,7 +356,7 @@ def _differs(functions, requests, stdout: str) -> str:
         for i, (want, got) in enumerate(zip(expected, outputs)):
             want = want.nonzeros()
             for j, (a, b) in enumerate(zip(want, got)):
-                same = (a != a and b != b) or abs(a - b) <= CHECK_RTOL * max(1.0, abs(a))
+                same = a == b or (a != a and b != b) or abs(a - b) <= CHECK_RTOL * max(1.0, abs(a))
                 if not same:
                     return (f"{name} computes {f.name_out(i)}[{j}] = {b!r} where the "
                             f"symbolic function gives {a!r} (are CFLAGS redefining C?)")

@@ -37,6 +37,9 @@ from ._sweep_plan import CHECK_CHUNK, chunks, plan
 from ._sweep_run import ordered, run_chunk
 from ._sweep_spec import SweepSpec
 
+#: 8-byte values of memory a run's status takes when the sweep's results are returned.
+STATUS_VALUES = 8
+
 #: Runs per task of a sweep: a multiple of the SIMD width (no padded lanes), small
 #: enough that the progress moves and both threads have work from 128 runs on
 #: (make bench measures 8, 64 and 512: the kernel keeps no signals, so it is not
@@ -165,7 +168,9 @@ def sweep(scenario, vary=None, n: int | None = None, seed: int = 0, threads: int
     if directory is not None:  # runs.csv and runs.parquet: each run's values and figures
         check_disk(directory, 2 * total * per_run, "sweep", "run fewer runs, or give another --out")
     if keep:
-        check_memory(total * per_run, "sweep", "run fewer runs, or keep=False with an out folder")
+        # + the statuses as text at the end (numpy's <U13: 52 bytes a run)
+        check_memory(total * (per_run + STATUS_VALUES), "sweep",
+                     "run fewer runs, or keep=False with an out folder")
     for _ in chunks(cells, spec, CHECK_CHUNK):
         pass  # a value outside its declaration stops here, before any run
     workers = _worker_count(client) if client is not None else threads

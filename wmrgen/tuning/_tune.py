@@ -87,19 +87,35 @@ class TuneResult:
     runs_after: tuple[dict, ...] = field(default=(), repr=False)
 
     def document(self) -> dict:
-        """history.json: the result as JSON."""
-        return {"keys": list(self.keys), "start": self.start, "values": self.values,
+        """history.json: the result as JSON (a number that is not finite as null)."""
+        return _finite_or_null({"keys": list(self.keys), "start": self.start, "values": self.values,
                 "cost": self.cost, "limits": list(self.limits), "aggregate": self.aggregate,
                 "cost_before": self.cost_before, "cost_after": self.cost_after,
                 "cost_optimiser": self.cost_optimiser, "stationarity": self.stationarity,
                 "scenario_costs": self.scenario_costs, "status": self.status,
                 "iterations": self.iterations, "active": list(self.active),
                 "rollouts": self.rollouts, "jacobians": self.jacobians,
-                "seconds": self.seconds, "history": self.history}
+                "seconds": self.seconds, "history": self.history})
+
+
+def _finite_or_null(value):
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite_or_null(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_null(v) for v in value]
+    return value
 
 
 def _scenarios(scenario, scenarios) -> list[Scenario]:
-    return [s if isinstance(s, Scenario) else load_scenario(s) for s in (scenario, *scenarios)]
+    runs = [s if isinstance(s, Scenario) else load_scenario(s) for s in (scenario, *scenarios)]
+    names = [s.name for s in runs]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ArgumentError(f"--scenarios: two scenarios are named {', '.join(twice)}; each "
+                            "tuned file is named after its scenario", "same name")
+    return runs
 
 
 def _checked_keys(keys, runs: list[Scenario]) -> tuple[str, ...]:
@@ -168,6 +184,9 @@ class _Iterations(ca.Callback):
     def __init__(self, nx: int, ng: int, seen):
         ca.Callback.__init__(self)
         self.nx, self.ng, self.seen = nx, ng, seen
+        #: A stop (Ctrl-C, SIGTERM) raised while IPOPT ran: the callback asks IPOPT to
+        #: stop (CasADi would print an exception's traceback), and it is raised again after.
+        self.stopped: BaseException | None = None
         self.construct("iterations", {})
 
     def get_n_in(self):
@@ -193,7 +212,11 @@ class _Iterations(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
-        self.seen(np.array(arg[0]).ravel(), float(arg[1]), np.array(arg[2]).ravel())
+        try:
+            self.seen(np.array(arg[0]).ravel(), float(arg[1]), np.array(arg[2]).ravel())
+        except BaseException as exc:  # Python runs signal handlers here, inside IPOPT
+            self.stopped = exc
+            return [1]  # a non-zero return asks IPOPT to stop
         return [0]
 
 
@@ -315,12 +338,18 @@ def _solve(rolls: list[Rollout], functions, keys, start, low, high, limits, aggr
                          "bound_relax_factor": 0.0}}
     solver = ca.nlpsol("tune", "ipopt", {"x": x, "f": f, "g": g}, options)
     result = solver(x0=start0, lbx=low, ubx=high, lbg=lbg, ubg=ubg)
+    if callback.stopped is not None:
+        raise callback.stopped
     gradients = ca.Function("gradients", [x], [ca.gradient(f, x), ca.jacobian(g, x)])
-    grad0 = np.array(gradients(start0)[0]).ravel()
+    # the scale: the cost's gradient in the keys at the start (of the worst: the largest
+    # of the scenarios' costs' gradients, tau's own being 1)
+    scale = ca.Function("scale", [x], [ca.jacobian(ca.vertcat(*costs), x)])
+    grad0 = np.array(scale(start0)).ravel()[:n] if not worst else \
+        np.array(scale(start0))[:, :n].ravel()
     grad, jac = (np.array(m) for m in gradients(result["x"]))
     lagrangian = grad.ravel() + jac.T @ np.array(result["lam_g"]).ravel() \
         + np.array(result["lam_x"]).ravel()
-    stationarity = float(np.max(np.abs(lagrangian)) / max(np.max(np.abs(grad0)), 1e-300))
+    stationarity = float(np.max(np.abs(lagrangian[:n])) / max(np.max(np.abs(grad0)), 1e-300))
     solution = np.clip(np.array(result["x"]).ravel()[:n], low[:n], high[:n])
     return solution, float(result["f"]), stationarity, solver.stats(), history
 
