@@ -17,8 +17,8 @@ from wmrgen.cli._main import INTERRUPTED, TERMINATED
 #: A run long enough (2e6 steps, ~6 s here) that the interrupt lands in its simulation;
 #: every 100th point kept, so its files stay small.
 LONG = 'name = "long"\n[time]\nt_end = 20000.0\n'
-#: Time for the interpreter to start and the run to begin [s].
-STARTED = 1.5
+#: How long the run may take to start writing (its staging folder appears) [s].
+STARTED = 60.0
 
 
 @slow  # a process started and then interrupted
@@ -30,7 +30,10 @@ def test_a_stop_during_sim_is_one_line_and_changes_nothing(tmp_path, number, sta
     process = subprocess.Popen([sys.executable, "-m", "wmrgen", "sim", "long.toml", "--out",
                                 "out", "--every", "100"], cwd=tmp_path, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
-    time.sleep(STARTED)
+    deadline = time.monotonic() + STARTED  # the signal lands in the run, not the imports
+    while not list(tmp_path.glob("out/.long.*.tmp")) and time.monotonic() < deadline:
+        assert process.poll() is None, process.communicate()
+        time.sleep(0.02)
     process.send_signal(number)
     out, err = process.communicate(timeout=120)
     assert process.returncode == status, err
