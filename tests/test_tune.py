@@ -187,7 +187,11 @@ def test_the_report_study_tunes_each_law_and_the_report_shows_it(tmp_path):
     loaded = load_tuning(tmp_path)
     text = "\n".join(markdown(loaded))
     assert "## Gains tuned with exact gradients" in text and "worst of 2 poses" in text
-    assert any(f.startswith("Floor:") for f in findings(loaded))
+    assert any(f.startswith("Floor: not stated") for f in findings(loaded))  # no verify
+    attained = {**loaded, "attainable": {"verdict": "holds: ...",
+                                         "evidence": {"circle_proposed": "nowhere"}}}
+    floor = [f for f in findings(attained) if f.startswith("Floor:")]
+    assert floor and "e = 0 holds nowhere on its box" in floor[0]
     assert "Not computed: run `wmrgen tuning-study" in "\n".join(markdown(None))
 
 

@@ -319,7 +319,8 @@ def check_loads(library: Path, functions=(), check_at: dict | None = None) -> No
                  else _point(f)) for f in functions]
     command = [sys.executable, "-I", str(LOAD_CHECK), str(library)]
     try:
-        result = run_child(command, capture_output=True, text=True, input=json.dumps(requests),
+        result = run_child(command, capture_output=True, text=True,  # finite inputs only
+                           input=json.dumps(requests, allow_nan=False),
                            timeout=LOAD_CHECK_TIMEOUT)
     except subprocess.TimeoutExpired:
         raise BuildError(f"loading the new {library.name} did not finish in "

@@ -57,6 +57,8 @@ def main() -> None:
     library = ctypes.CDLL(sys.argv[1])
     requests = json.loads(sys.stdin.read() or "[]")
     try:
+        # NaN and infinity tokens on purpose: an output may be either, and the builder
+        # (Python's json too, never written to a file) compares them as values
         print(json.dumps([evaluate(library, name, inputs) for name, inputs in requests]))
     except RuntimeError as exc:  # the reason alone, as the builder shows it
         sys.exit(str(exc))

@@ -13,7 +13,7 @@ from .._locations import FIGURES, REPORT_JSON, REPORT_MD
 from .._metrics import METRIC_DEFINITIONS
 from ..plots import save_figures
 from ..sim._run_folder import RunFolder
-from ._beyond import beyond_figure, beyond_findings, table_rows
+from ._beyond import beyond_figure, beyond_findings, equilibrium_finding, table_rows
 from ._claims import CLAIM_TEXT, CLAIMS, THRESHOLDS
 from ._figures import paper_figures
 from ._inconsistencies import inconsistencies
@@ -41,7 +41,8 @@ def build_report(runs: dict[str, RunFolder], verify: list | None = None,
     return {"claims": claims, "inconsistencies": inconsistencies(runs),
             "beyond": beyond_findings(runs, verify),
             "beyond_table": table_rows(runs),
-            "real_plants": real_plants, "tuning": tuning,
+            "real_plants": real_plants,
+            "tuning": tuning and {**tuning, "attainable": equilibrium_finding(verify)},
             "metrics": {name: figures_of(run) for name, run in sorted(runs.items())},
             "metric_definitions": METRIC_DEFINITIONS,
             "thresholds": THRESHOLDS}

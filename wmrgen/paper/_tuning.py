@@ -8,6 +8,7 @@ from pathlib import Path
 
 from .._locations import TUNING_JSON
 from ..sim._run_folder import read_document
+from ._figures import CIRCLE
 
 
 def load_tuning(directory: Path) -> dict | None:
@@ -43,7 +44,8 @@ def table_markdown(study: dict) -> str:
 
 
 def findings(study: dict) -> list[str]:
-    """Statements derived from the rows."""
+    """Statements derived from the rows, and the floor from the attainability result
+    (``study["attainable"]``: the report's equilibrium finding from verify.json)."""
     rows = {row["law"]: row for row in study["rows"]}
     out = []
     for law, row in rows.items():
@@ -53,15 +55,19 @@ def findings(study: dict) -> list[str]:
                    f"{_n(row['cost_after'])} against {_n(row['cost_before'])}.")
     point = next((row for law, row in rows.items() if law.startswith("point")), None)
     others = [row for law, row in rows.items() if not law.startswith("point")]
-    if point and others:
+    attainable = study.get("attainable") or {}
+    verdict = str(attainable.get("verdict", ""))
+    if point and others and verdict.startswith("holds"):
         least = min(others, key=lambda r: r["cost_after"])
-        out.append("Floor: with r = 1 on the circle no input holds e = 0 (at e = 0, e_L' = "
-                   "-r w, and w = w_r = 1 rad/s there; `wmrgen verify`'s equilibrium finding), so "
-                   "a law that holds e = 0 only where r w_r = 0 keeps a position error whatever "
-                   "its gains: its tracking term stays above 0. The point law steers point C "
-                   "itself, whose floor is 0. Tuned under the same limits, the lowest cost of "
-                   f"the laws that hold e = 0 is {_n(least['cost_after'])} ({least['law']}), the "
-                   f"point law's {_n(point['cost_after'])}.")
+        out.append(f"Floor: `wmrgen verify` finds that no input holds e = 0 on the circle "
+                   f"(e = 0 holds {attainable['evidence'].get(CIRCLE, 'n/a')} on "
+                   "its box), so a law that holds e = 0 only where r w_r = 0 keeps a position "
+                   "error whatever its gains: its tracking term stays above 0. The point law "
+                   "steers point C itself, whose floor is 0. Tuned under the same limits, the "
+                   f"lowest cost of the laws that hold e = 0 is {_n(least['cost_after'])} "
+                   f"({least['law']}), the point law's {_n(point['cost_after'])}.")
+    elif point and others:
+        out.append(f"Floor: not stated, the attainability result is {verdict or 'missing'}.")
     return out
 
 
