@@ -31,6 +31,9 @@ BUDGET = 10
 PENALTY = 1e4
 #: A Nelder-Mead point holds the limits when it exceeds none by more than this share.
 FEASIBLE = 1e-6
+#: The rollout Nelder-Mead calls against IPOPT's objective at the tuned gains (one
+#: compiled function: rounding only).
+SAME_COST = 1e-12
 #: Rounds of the rollout and Jacobian timings (the least is kept).
 ROUNDS = 20
 
@@ -55,6 +58,9 @@ def compare(root) -> dict:
     roll = rollout(scenario, KEYS, Cost.parse(tuned.cost), tuple(map(Limit.parse, LIMITS)))
     run = compiled(roll, root)
     theta0 = roll.start()
+    tuned_J = float(run(np.array([tuned.values[k] for k in KEYS]), roll.q)[0])
+    # the baseline's rollout is the tuning's: the same cost at the tuned gains
+    assert abs(tuned_J - tuned.cost_optimiser) <= SAME_COST * abs(tuned.cost_optimiser)
     J, g = run(theta0, roll.q)
     jacobian = run.jacobian()
     rollout_s = _least(lambda: run(theta0, roll.q))
